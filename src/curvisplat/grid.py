@@ -1,0 +1,237 @@
+"""The curvilinear grid model and its trilinear (isoparametric) map.
+
+A curvilinear grid is an I x J x K lattice of nodes at arbitrary physical positions.
+Cell ``(i, j, k)`` is the hexahedron of the 8 nodes ``(i..i+1, j..j+1, k..k+1)``; inside
+it position and every field are trilinear in the computational offsets
+``(u, v, w) in [0, 1]^3`` (ALGORITHM.md section 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import FieldError, GridError
+
+
+def _corner_weights(uvw: np.ndarray) -> np.ndarray:
+    """Trilinear weights of the 8 cell corners.
+
+    Parameters
+    ----------
+    uvw : (N, 3) float
+        Computational offsets in the cell.
+
+    Returns
+    -------
+    (N, 8) float64
+        Weight of corner ``c = di + 2 dj + 4 dk``.
+    """
+    u, v, w = uvw[:, 0], uvw[:, 1], uvw[:, 2]
+    out = np.empty((uvw.shape[0], 8))
+    for c in range(8):
+        di, dj, dk = c & 1, (c >> 1) & 1, (c >> 2) & 1
+        out[:, c] = (u if di else 1 - u) * (v if dj else 1 - v) * (w if dk else 1 - w)
+    return out
+
+
+def trilinear(values: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
+    """Interpolate node values trilinearly inside cells.
+
+    Parameters
+    ----------
+    values : (I, J, K) or (I, J, K, C) array
+        Node values.
+    cells : (N, 3) int
+        Cell indices ``(i, j, k)``, each in ``[0, dim - 2]``.
+    uvw : (N, 3) float
+        Offsets in the cell, in ``[0, 1]``.
+
+    Returns
+    -------
+    (N,) or (N, C) float64
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    uvw = np.asarray(uvw, dtype=np.float64)
+    wts = _corner_weights(uvw)
+    i, j, k = cells[:, 0], cells[:, 1], cells[:, 2]
+    out = None
+    for c in range(8):
+        di, dj, dk = c & 1, (c >> 1) & 1, (c >> 2) & 1
+        term = values[i + di, j + dj, k + dk].astype(np.float64)
+        wc = wts[:, c] if term.ndim == 1 else wts[:, c, None]
+        out = term * wc if out is None else out + term * wc
+    assert out is not None
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class CurvilinearGrid:
+    """A structured, warped grid with named point fields.
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float64
+        Node positions in world units; index ``i`` varies fastest in PLOT3D files.
+    fields : dict of str to (I, J, K) or (I, J, K, 3) arrays, default: {}
+        Named point fields (scalars or 3-vectors).
+    iblank : (I, J, K) int or None, default: None
+        PLOT3D blanking flags; 0 marks a node that is not part of the field.
+    meta : dict, default: {}
+        Free-form facts from the file (source path, Q properties, gamma, gas constant).
+
+    Raises
+    ------
+    GridError
+        When coordinates are not finite, shapes disagree, or a dimension is below 2.
+    """
+
+    points: np.ndarray
+    fields: dict[str, np.ndarray] = field(default_factory=dict)
+    iblank: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        pts = np.asarray(self.points, dtype=np.float64)
+        if pts.ndim != 4 or pts.shape[3] != 3:
+            raise GridError(f"points must have shape (I, J, K, 3), got {pts.shape}")
+        if min(pts.shape[:3]) < 2:
+            raise GridError(
+                f"every grid dimension must be >= 2 (a grid with volume), got {pts.shape[:3]}"
+            )
+        if not np.all(np.isfinite(pts)):
+            bad = int(np.count_nonzero(~np.isfinite(pts).all(axis=3)))
+            raise GridError(f"{bad} grid node(s) have NaN or infinite coordinates")
+        dims = pts.shape[:3]
+        clean: dict[str, np.ndarray] = {}
+        for name, arr in self.fields.items():
+            a = np.asarray(arr)
+            if a.shape != dims and a.shape != (*dims, 3):
+                raise GridError(
+                    f"field {name!r} has shape {a.shape}, expected {dims} or {(*dims, 3)}"
+                )
+            clean[name] = a
+        ib = None
+        if self.iblank is not None:
+            ib = np.asarray(self.iblank)
+            if ib.shape != dims:
+                raise GridError(f"iblank has shape {ib.shape}, expected {dims}")
+            ib = ib.astype(np.int32)
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "fields", clean)
+        object.__setattr__(self, "iblank", ib)
+        object.__setattr__(self, "meta", dict(self.meta))
+
+    @property
+    def dims(self) -> tuple[int, int, int]:
+        """Node counts ``(I, J, K)``."""
+        i, j, k = self.points.shape[:3]
+        return int(i), int(j), int(k)
+
+    @property
+    def n_points(self) -> int:
+        """Number of nodes, I * J * K."""
+        return int(np.prod(self.dims))
+
+    @property
+    def n_cells(self) -> int:
+        """Number of hexahedral cells, (I-1)(J-1)(K-1)."""
+        i, j, k = self.dims
+        return (i - 1) * (j - 1) * (k - 1)
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float, float, float]:
+        """Axis-aligned box ``(xmin, xmax, ymin, ymax, zmin, zmax)`` of the nodes."""
+        p = self.points.reshape(-1, 3)
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), float(lo[2]), float(hi[2]))
+
+    def field_names(self) -> list[str]:
+        """Every field name this grid can give: stored ones and those derivable from them."""
+        from .fields import derivable_names
+
+        names = list(self.fields)
+        names += [n for n in derivable_names(self.fields) if n not in names]
+        return names
+
+    def field(self, name: str) -> np.ndarray:
+        """A stored or derived point field by name.
+
+        Parameters
+        ----------
+        name : str
+            A stored field (``grid.fields``) or a Q-derived one (``pressure``, ``mach``,
+            ...; see :mod:`curvisplat.fields`).
+
+        Returns
+        -------
+        (I, J, K) or (I, J, K, 3) float64
+
+        Raises
+        ------
+        FieldError
+            When the name is neither stored nor derivable.
+        """
+        if name in self.fields:
+            return np.asarray(self.fields[name], dtype=np.float64)
+        from .fields import derive
+
+        return derive(self, name)
+
+    def scalar(self, name: str) -> np.ndarray:
+        """Like :meth:`field` but the field must be scalar: shape (I, J, K)."""
+        values = self.field(name)
+        if values.ndim != 3:
+            raise FieldError(
+                f"field {name!r} is a vector; pick a scalar such as {name}_magnitude"
+                if name in ("velocity",)
+                else f"field {name!r} is a vector, not a scalar"
+            )
+        return values
+
+    def with_fields(self, **fields: np.ndarray) -> CurvilinearGrid:
+        """A copy of this grid with fields added or replaced."""
+        return CurvilinearGrid(self.points, {**self.fields, **fields}, self.iblank, self.meta)
+
+    def map(self, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
+        """Physical positions of computational points (vectorised trilinear map).
+
+        Parameters
+        ----------
+        cells : (N, 3) int
+            Cell indices.
+        uvw : (N, 3) float
+            Offsets in ``[0, 1]^3``.
+
+        Returns
+        -------
+        (N, 3) float64
+            World positions.
+        """
+        return trilinear(self.points, cells, uvw)
+
+    def interpolate(
+        self, values: str | np.ndarray, cells: np.ndarray, uvw: np.ndarray
+    ) -> np.ndarray:
+        """Trilinear interpolation of a field (by name or node array) at computational points.
+
+        Returns
+        -------
+        (N,) or (N, 3) float64
+        """
+        arr = self.field(values) if isinstance(values, str) else np.asarray(values)
+        return trilinear(arr, cells, uvw)
+
+    def cell_blanked(self) -> np.ndarray:
+        """Per-cell mask, (I-1, J-1, K-1) bool: True where any corner has IBLANK 0."""
+        i, j, k = self.dims
+        if self.iblank is None:
+            return np.zeros((i - 1, j - 1, k - 1), dtype=bool)
+        zero = self.iblank == 0
+        out = np.zeros((i - 1, j - 1, k - 1), dtype=bool)
+        for c in range(8):
+            di, dj, dk = c & 1, (c >> 1) & 1, (c >> 2) & 1
+            out |= zero[di : i - 1 + di, dj : j - 1 + dj, dk : k - 1 + dk]
+        return out

@@ -1,0 +1,112 @@
+"""Readers and writers. :func:`read` picks the reader from the file's bytes.
+
+========================  ============================================
+file                      recognised by
+========================  ============================================
+curvisplat grid .npz      zip magic ``PK``
+VTK XML ``.vts``          ``<?xml`` / ``<VTKFile`` at the start
+legacy VTK ``.vtk``       ``# vtk DataFile`` at the start
+PLOT3D (any variant)      anything else (see :mod:`curvisplat.io.plot3d`)
+========================  ============================================
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from ..errors import FileFormatError, located
+from ..grid import CurvilinearGrid
+from .npz import read_npz, write_npz
+from .plot3d import Plot3DFormat, read_plot3d, read_plot3d_format, write_plot3d
+from .vtkio import from_vtk, read_vtk
+
+__all__ = [
+    "Plot3DFormat",
+    "detect_format",
+    "from_vtk",
+    "read",
+    "read_blocks",
+    "read_npz",
+    "read_plot3d",
+    "read_plot3d_format",
+    "read_vtk",
+    "write_npz",
+    "write_plot3d",
+]
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """``"npz"``, ``"vts"``, ``"vtk"`` or ``"plot3d"``, from the first bytes of the file."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(64)
+    except OSError as exc:
+        raise FileFormatError(located(p, f"cannot read: {exc.strerror or exc}")) from None
+    stripped = head.lstrip()
+    if head.startswith(b"PK"):
+        return "npz"
+    if stripped.startswith((b"<?xml", b"<VTKFile")):
+        return "vts"
+    if head.startswith(b"# vtk DataFile"):
+        return "vtk"
+    return "plot3d"
+
+
+def read_blocks(
+    path: str | os.PathLike[str],
+    q: str | os.PathLike[str] | None = None,
+    *,
+    format: str | None = None,
+    **options: Any,
+) -> list[CurvilinearGrid]:
+    """Read any supported grid file; always returns a list, one grid per block.
+
+    Parameters
+    ----------
+    path : path-like
+        Grid file.
+    q : path-like, optional
+        PLOT3D solution file for a PLOT3D grid.
+    format : {"plot3d", "npz", "vts", "vtk"}, optional
+        Skip detection.
+    **options
+        Passed to :func:`read_plot3d` (``f``, ``function_names``, ``gamma``, layout
+        overrides such as ``byte_order="little"``).
+    """
+    kind = format or detect_format(path)
+    if kind != "plot3d" and (q is not None or options):
+        raise FileFormatError(located(path, f"a {kind} file takes no Q file or PLOT3D options"))
+    if kind == "npz":
+        return read_npz(path)
+    if kind in ("vts", "vtk"):
+        return read_vtk(path)
+    if kind == "plot3d":
+        return read_plot3d(path, q, **options)
+    raise ValueError(f"unknown format {format!r}")
+
+
+def read(
+    path: str | os.PathLike[str],
+    q: str | os.PathLike[str] | None = None,
+    **options: Any,
+) -> CurvilinearGrid | list[CurvilinearGrid]:
+    """Read a grid file: a single-block file gives a grid, a multi-block file a list.
+
+    See :func:`read_blocks` for the parameters.
+
+    Examples
+    --------
+    >>> import curvisplat
+    >>> xyz, q = curvisplat.datasets.blunt_fin_paths()
+    >>> grid = curvisplat.read(xyz, q)
+    >>> grid.dims
+    (40, 32, 32)
+    """
+    blocks = read_blocks(path, q, **options)
+    multi = len(blocks) > 1 or bool(
+        getattr(blocks[0].meta.get("plot3d_format"), "multiblock", False)
+    )
+    return blocks if multi else blocks[0]

@@ -1,0 +1,102 @@
+"""VTK structured grids: XML ``.vts``, legacy ``.vtk`` and in-memory vtkStructuredGrid or
+pyvista.StructuredGrid objects. Needs the optional extra ``curvisplat[vtk]``.
+
+Point-data array names are turned to snake case (``StagnationEnergy`` becomes
+``stagnation_energy``) so that fields are named alike whatever file they came from.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import CurvisplatError, FileFormatError, GridError, located
+from ..grid import CurvilinearGrid
+
+
+def snake_case(name: str) -> str:
+    """``"StagnationEnergy"`` -> ``"stagnation_energy"``; spaces and dashes become ``_``."""
+    s = re.sub(r"[\s\-]+", "_", name.strip())
+    s = re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", s)
+    return s.lower()
+
+
+def _vtk() -> Any:
+    try:
+        import vtkmodules.all as vtk
+        from vtkmodules.util import numpy_support
+    except ImportError:
+        raise CurvisplatError(
+            "reading VTK files needs the vtk extra: pip install 'curvisplat[vtk]'"
+        ) from None
+    return vtk, numpy_support
+
+
+def from_vtk(dataset: Any, source: str = "<vtkStructuredGrid>") -> CurvilinearGrid:
+    """A grid from a vtkStructuredGrid (pyvista.StructuredGrid is one).
+
+    Parameters
+    ----------
+    dataset : vtkStructuredGrid or pyvista.StructuredGrid
+    source : str
+        Recorded as ``meta["source"]`` and used in error messages.
+    """
+    vtk, ns = _vtk()
+    if not isinstance(dataset, vtk.vtkStructuredGrid):
+        raise GridError(f"{source}: expected a vtkStructuredGrid, got {type(dataset).__name__}")
+    dims_out = [0, 0, 0]
+    dataset.GetDimensions(dims_out)
+    dims = tuple(int(d) for d in dims_out)
+    if dataset.GetPoints() is None or dataset.GetNumberOfPoints() != int(np.prod(dims)):
+        raise GridError(f"{source}: structured grid has no points or a point count unlike its dims")
+    pts = ns.vtk_to_numpy(dataset.GetPoints().GetData()).astype(np.float64)
+    points = pts.reshape((*dims, 3), order="F")
+    fields: dict[str, np.ndarray] = {}
+    pd = dataset.GetPointData()
+    iblank = None
+    for a in range(pd.GetNumberOfArrays()):
+        arr = pd.GetArray(a)
+        if arr is None:
+            continue
+        values = ns.vtk_to_numpy(arr)
+        name = arr.GetName() or f"array{a}"
+        if name == "vtkGhostType":
+            continue
+        if name.lower() in ("iblank", "vtkvalidpointmask"):
+            iblank = values.reshape(dims, order="F").astype(np.int32)
+            continue
+        ncomp = arr.GetNumberOfComponents()
+        if ncomp == 1:
+            fields[snake_case(name)] = values.reshape(dims, order="F").astype(np.float64)
+        elif ncomp == 3:
+            fields[snake_case(name)] = values.reshape((*dims, 3), order="F").astype(np.float64)
+    try:
+        return CurvilinearGrid(points, fields, iblank, {"source": source})
+    except GridError as exc:
+        raise GridError(located(source, str(exc))) from None
+
+
+def read_vtk(path: str | os.PathLike[str]) -> list[CurvilinearGrid]:
+    """Read a ``.vts`` (XML) or legacy ``.vtk`` structured grid file."""
+    vtk, _ = _vtk()
+    p = Path(path)
+    head = p.read_bytes()[:256]
+    legacy = head.startswith(b"# vtk DataFile")
+    reader = vtk.vtkStructuredGridReader() if legacy else vtk.vtkXMLStructuredGridReader()
+    if not legacy and not reader.CanReadFile(str(p)):
+        raise FileFormatError(located(p, "not a VTK XML StructuredGrid (.vts) file"))
+    out_window = vtk.vtkOutputWindow()
+    out_window.SetGlobalWarningDisplay(0)
+    reader.SetFileName(str(p))
+    reader.Update()
+    out_window.SetGlobalWarningDisplay(1)
+    data = reader.GetOutput()
+    if data is None or data.GetNumberOfPoints() == 0:
+        raise FileFormatError(
+            located(p, "holds no structured grid (truncated or another dataset type)")
+        )
+    return [from_vtk(data, str(p))]

@@ -1,0 +1,91 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import box_grid, curved_grid
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import curvisplat as cs
+
+
+def affine_grid(matrix: np.ndarray, dims=(4, 5, 3)) -> cs.CurvilinearGrid:
+    ijk = np.stack(np.meshgrid(*[np.arange(n, dtype=float) for n in dims], indexing="ij"), -1)
+    return cs.CurvilinearGrid(ijk @ matrix.T + np.array([0.5, -1.0, 2.0]))
+
+
+def test_dims_bounds_counts():
+    g = box_grid((5, 4, 3), (2.0, 3.0, 4.0), (1.0, 0.0, -1.0))
+    assert g.dims == (5, 4, 3)
+    assert g.n_points == 60 and g.n_cells == 4 * 3 * 2
+    assert g.bounds == (1.0, 3.0, 0.0, 3.0, -1.0, 3.0)
+
+
+@pytest.mark.parametrize(
+    "points, message",
+    [
+        (np.zeros((3, 3, 3)), "shape"),
+        (np.zeros((3, 3, 1, 3)), ">= 2"),
+        (np.full((2, 2, 2, 3), np.nan), "NaN"),
+        (np.full((2, 2, 2, 3), np.inf), "infinite"),
+    ],
+)
+def test_invalid_points_raise(points, message):
+    with pytest.raises(cs.GridError, match=message):
+        cs.CurvilinearGrid(points)
+
+
+def test_field_shape_checked():
+    g = box_grid()
+    with pytest.raises(cs.GridError, match="field 'd'"):
+        cs.CurvilinearGrid(g.points, {"d": np.zeros((2, 2, 2))})
+    with pytest.raises(cs.GridError, match="iblank"):
+        cs.CurvilinearGrid(g.points, iblank=np.zeros((2, 2, 2)))
+
+
+def test_unknown_field_is_typed():
+    with pytest.raises(cs.FieldError, match="unknown field 'nope'"):
+        box_grid().field("nope")
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(st.floats(-3, 3), min_size=9, max_size=9),
+    st.lists(st.floats(0, 1), min_size=3, max_size=3),
+)
+def test_trilinear_map_reproduces_affine_maps(entries, uvw):
+    m = np.array(entries).reshape(3, 3)
+    g = affine_grid(m)
+    cells = np.array([[1, 2, 0]])
+    expected = (np.array([1, 2, 0]) + np.array(uvw)) @ m.T + np.array([0.5, -1.0, 2.0])
+    np.testing.assert_allclose(g.map(cells, np.array([uvw]))[0], expected, atol=1e-12)
+
+
+def test_interpolation_of_a_trilinear_field_is_exact():
+    g = curved_grid()
+    i, j, k = np.meshgrid(*[np.arange(n, dtype=float) for n in g.dims], indexing="ij")
+    g = g.with_fields(s=1 + 2 * i - j + 0.5 * k + 0.25 * i * j * k)
+    rng = np.random.default_rng(1)
+    cells = rng.integers(0, np.array(g.dims) - 1, size=(50, 3))
+    uvw = rng.random((50, 3))
+    c = cells + uvw
+    expected = 1 + 2 * c[:, 0] - c[:, 1] + 0.5 * c[:, 2] + 0.25 * c[:, 0] * c[:, 1] * c[:, 2]
+    np.testing.assert_allclose(g.interpolate("s", cells, uvw), expected, rtol=1e-12)
+
+
+def test_corner_offsets_give_nodes():
+    g = curved_grid()
+    cells = np.array([[2, 3, 1]] * 8)
+    uvw = np.array([[c & 1, (c >> 1) & 1, (c >> 2) & 1] for c in range(8)], dtype=float)
+    expected = [g.points[2 + a, 3 + b, 1 + d] for a, b, d in uvw.astype(int)]
+    np.testing.assert_allclose(g.map(cells, uvw), expected, atol=1e-14)
+
+
+def test_cell_blanked_marks_cells_touching_a_zero():
+    g = box_grid((4, 4, 4))
+    ib = np.ones(g.dims, int)
+    ib[0, 0, 0] = 0
+    g = cs.CurvilinearGrid(g.points, iblank=ib)
+    blanked = g.cell_blanked()
+    assert blanked.shape == (3, 3, 3)
+    assert blanked[0, 0, 0] and blanked.sum() == 1
