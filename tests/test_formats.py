@@ -10,7 +10,7 @@ from conftest import curved_grid
 
 import curvisplat as cs
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+SHARED = Path(__file__).resolve().parent / "data"
 
 
 def test_npz_round_trip_single_and_multi(tmp_path):

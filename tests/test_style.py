@@ -15,7 +15,13 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.skipif(importlib.util.find_spec("ruff") is None, reason="ruff is not installed")
 def test_ruff_check_is_clean():
     proc = subprocess.run(
-        [sys.executable, "-m", "ruff", "check", "src", "tests", "benchmarks"],
+        [
+            sys.executable,
+            "-m",
+            "ruff",
+            "check",
+            *(d for d in ("src", "tests", "benchmarks") if (ROOT / d).is_dir()),
+        ],
         cwd=ROOT,
         capture_output=True,
         text=True,
