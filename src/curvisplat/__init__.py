@@ -3,6 +3,8 @@ sphere/ellipsoid splatting (after Mao, Hong and Kaufman, IEEE Visualization 1995
 
 from __future__ import annotations
 
+__version__ = "0.1.0"
+
 from . import datasets
 from .analysis import cell_quality, grid_size, jacobian, scalar_variance
 from .errors import (
@@ -17,8 +19,8 @@ from .errors import (
 )
 from .grid import CurvilinearGrid
 from .io import Plot3DFormat, from_vtk, read, read_blocks, read_plot3d, write_npz, write_plot3d
-
-__version__ = "0.1.0"
+from .sampling import resample
+from .splatset import SplatSet
 
 __all__ = [
     "CameraError",
@@ -30,6 +32,7 @@ __all__ = [
     "ImageError",
     "Plot3DFormat",
     "SplatFileError",
+    "SplatSet",
     "TransferFunctionError",
     "cell_quality",
     "datasets",
@@ -39,6 +42,7 @@ __all__ = [
     "read",
     "read_blocks",
     "read_plot3d",
+    "resample",
     "scalar_variance",
     "write_npz",
     "write_plot3d",

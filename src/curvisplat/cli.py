@@ -40,6 +40,75 @@ def load_blocks(args: argparse.Namespace) -> list[CurvilinearGrid]:
     return read_blocks(args.file, args.q, **options)
 
 
+def _add_sampling(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scalar", default="density", help="field to render (default: density)")
+    p.add_argument("--block", type=int, default=0, help="block of a multi-block file (default 0)")
+    p.add_argument("--lam", type=float, help="sampling density lambda (default 0.79)")
+    p.add_argument("--nu", type=float, help="variance threshold nu (default 4)")
+    p.add_argument("--ratio", type=float, help="sphere/ellipsoid ratio threshold C (default 10)")
+    p.add_argument("--target-points", type=int, help="find lambda for this many points")
+    p.add_argument("--seed", type=int, help="random seed (default 0)")
+
+
+def sampling_params(args: argparse.Namespace) -> dict:
+    """Keywords of :func:`curvisplat.resample` given on the command line."""
+    names = {
+        "lam": "lam",
+        "nu": "nu",
+        "ratio": "ratio_threshold",
+        "target_points": "target_points",
+        "seed": "seed",
+    }
+    return {kw: getattr(args, a) for a, kw in names.items() if getattr(args, a, None) is not None}
+
+
+def is_splat_file(path: str | None) -> bool:
+    """Does ``path`` hold a saved SplatSet (rather than a grid)?"""
+    if path is None or not str(path).lower().endswith(".npz"):
+        return False
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return "sphere_centers.npy" in z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
+def input_files(args: argparse.Namespace) -> list:
+    """The files a grid is read from, for the cache key."""
+    from .datasets import blunt_fin_paths
+
+    if args.file is None:
+        xyz, q = blunt_fin_paths()
+        return [xyz, args.q or q, None]
+    return [args.file, args.q, getattr(args, "f", None)]
+
+
+def pick_block(args: argparse.Namespace) -> CurvilinearGrid:
+    """The block of the input named by ``--block``."""
+    from .errors import CurvisplatError
+
+    blocks = load_blocks(args)
+    if not 0 <= args.block < len(blocks):
+        raise CurvisplatError(f"--block {args.block}: the file has {len(blocks)} block(s)")
+    return blocks[args.block]
+
+
+def load_splats(args: argparse.Namespace, progress: bool = True):
+    """A SplatSet from a splat file, or the input grid resampled (through the cache)."""
+    from .cache import cached_resample
+    from .splatset import SplatSet
+
+    if is_splat_file(args.file):
+        return SplatSet.load(args.file), True
+    grid = pick_block(args)  # read once here: bad input fails before any sampling
+    grid.scalar(args.scalar)  # an unknown field fails now, with the list of known ones
+    return cached_resample(
+        lambda: grid, input_files(args), args.block, args.scalar, sampling_params(args), progress
+    )
+
+
 def _range(a: np.ndarray) -> list[float | None]:
     finite = a[np.isfinite(a)]
     if finite.size == 0:
@@ -103,6 +172,35 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_resample(args: argparse.Namespace) -> int:
+    import time
+
+    from .sampling import resample
+
+    grid = pick_block(args)
+    t0 = time.perf_counter()
+    splats = resample(grid, args.scalar, progress=not args.quiet, **sampling_params(args))
+    seconds = time.perf_counter() - t0
+    coverage = splats.coverage(grid, n=100_000)
+    splats.save(args.output)
+    print(
+        f"{args.output}: {splats.n_spheres} spheres, {splats.n_ellipsoids} ellipsoids, "
+        f"{seconds:.2f} s, coverage {100 * coverage:.2f} %"
+    )
+    return 0
+
+
+def cmd_samples(args: argparse.Namespace) -> int:
+    from .plates import save_samples_png
+
+    splats, _ = load_splats(args)
+    save_samples_png(
+        splats, args.output, size=args.size, azimuth=args.azimuth, elevation=args.elevation
+    )
+    print(f"{args.output}: {splats.n_spheres} sphere and {splats.n_ellipsoids} ellipsoid centres")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(
@@ -115,6 +213,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_input(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("resample", help="resample a grid with Poisson sphere/ellipsoid points")
+    _add_input(p)
+    _add_sampling(p)
+    p.add_argument("-o", "--output", required=True, help="splat set to write (.npz)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_resample)
+
+    p = sub.add_parser("samples", help="draw sphere and ellipsoid centres (paper Plates 1a, 1b)")
+    p.add_argument("file", nargs="?", help="splat set (.npz) or grid file; default: the blunt fin")
+    p.add_argument("--q", help="PLOT3D solution (Q) file for a PLOT3D grid")
+    _add_sampling(p)
+    p.add_argument("-o", "--output", required=True, help="PNG to write")
+    p.add_argument("--size", type=int, default=512, help="panel size in pixels (default 512)")
+    p.add_argument("--azimuth", type=float, default=-60.0, help="view azimuth, degrees")
+    p.add_argument("--elevation", type=float, default=25.0, help="view elevation, degrees")
+    p.set_defaults(func=cmd_samples)
     return parser
 
 

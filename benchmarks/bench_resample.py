@@ -1,0 +1,109 @@
+"""Benchmark of Poisson sphere/ellipsoid resampling.
+
+Prints a table of data set, parameters, spheres, ellipsoids, seconds (median, min and
+max of the repeats after a jit warm-up), coverage (100,000 uniform points) and bytes per
+point of the saved file.
+
+    python benchmarks/bench_resample.py [--repeats 3] [--threads 1 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import machine, stats, table, timed
+
+
+def _thin_shell():
+    import numpy as np
+
+    import curvisplat as cs
+
+    dims = (40, 40, 20)
+    i, j, k = np.meshgrid(*[np.linspace(0, 1, n) for n in dims], indexing="ij")
+    r = 2.0 + 0.2 * i**2
+    theta = 1.5 * j + 0.3 * k
+    pts = np.stack([r * np.cos(theta), r * np.sin(theta), 1.0 * k + 0.4 * j], axis=-1)
+    shock = np.tanh((theta - 0.7) * 20)
+    return cs.CurvilinearGrid(pts, {"s": shock})
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    args = parser.parse_args()
+
+    import numba
+
+    import curvisplat as cs
+
+    fin = cs.datasets.blunt_fin()
+    cases = [
+        ("blunt fin", fin, "density", {}),
+        ("blunt fin", fin, "density", {"variance_mode": "linear", "target_points": 85_000}),
+        ("blunt fin", fin, "density", {"lam": 0.5}),
+        ("sheared shell 40x40x20", _thin_shell(), "s", {}),
+    ]
+    cs.resample(fin, "density", lam=0.3, progress=False)  # jit warm-up
+    rows = []
+    for threads in args.threads:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        for name, grid, scalar, params in cases:
+            result = {}
+
+            def run(grid=grid, scalar=scalar, params=params, result=result):
+                result["s"] = cs.resample(grid, scalar, progress=False, **params)
+
+            secs = timed(run, args.repeats)
+            s = result["s"]
+            cov = s.coverage(grid, n=100_000)
+            with tempfile.TemporaryDirectory() as d:
+                path = os.path.join(d, "s.npz")
+                s.save(path)
+                size = os.path.getsize(path)
+            med, lo, hi = stats(secs)
+            p = s.meta["parameters"]
+            shown = (
+                f"lam={p['lam']:.3g} nu={p['nu']:g} C={p['ratio_threshold']:g} {p['variance_mode']}"
+            )
+            if p["target_points"]:
+                shown += f" target={p['target_points']}"
+            rows.append(
+                [
+                    name,
+                    shown,
+                    threads,
+                    s.n_spheres,
+                    s.n_ellipsoids,
+                    f"{med:.2f} ({lo:.2f}-{hi:.2f})",
+                    f"{100 * cov:.2f} %",
+                    f"{size / s.n_points:.0f}",
+                ]
+            )
+    print(f"resampling, {machine()}, median (min-max) of {args.repeats} after warm-up")
+    print(
+        table(
+            [
+                "data set",
+                "parameters",
+                "threads",
+                "spheres",
+                "ellipsoids",
+                "seconds",
+                "coverage",
+                "bytes/point",
+            ],
+            rows,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,94 @@
+"""The resampling cache: splat sets of grid files, kept in the user cache directory.
+
+Keyed by the SHA-256 of the input files' bytes, the block, the scalar and every sampling
+parameter, so a second render of the same file starts at once and any change resamples.
+``CURVISPLAT_CACHE_DIR`` overrides the folder; ``CURVISPLAT_NO_CACHE=1`` turns it off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from .errors import SplatFileError
+from .splatset import SplatSet
+
+
+def cache_dir() -> Path:
+    """The folder holding cached splat sets."""
+    env = os.environ.get("CURVISPLAT_CACHE_DIR")
+    if env:
+        return Path(env)
+    from platformdirs import user_cache_dir
+
+    return Path(user_cache_dir("curvisplat")) / "splats"
+
+
+def _file_digest(path: str | os.PathLike[str]) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def cache_key(
+    files: list[str | os.PathLike[str] | None], block: int, scalar: str, params: dict[str, Any]
+) -> str:
+    """A hex key for these input files (by content), block, scalar and parameters."""
+    from . import __version__
+
+    doc = {
+        "files": [None if f is None else _file_digest(f) for f in files],
+        "block": block,
+        "scalar": scalar,
+        "params": params,
+        "version": __version__,
+    }
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def cached_resample(
+    grid_loader,
+    files: list[str | os.PathLike[str] | None],
+    block: int,
+    scalar: str,
+    params: dict[str, Any],
+    progress: bool = True,
+) -> tuple[SplatSet, bool]:
+    """The splat set of a grid file, from the cache or freshly resampled (then cached).
+
+    Parameters
+    ----------
+    grid_loader : callable
+        Returns the grid (called only on a cache miss).
+    files : list of paths
+        The files the grid is read from (grid, Q, F).
+    block, scalar, params
+        What else decides the sampling (``params`` as keywords of :func:`resample`).
+
+    Returns
+    -------
+    (SplatSet, bool)
+        The set and whether it came from the cache.
+    """
+    from .sampling import resample
+
+    use = os.environ.get("CURVISPLAT_NO_CACHE", "") not in ("1", "true", "yes")
+    path = cache_dir() / f"{cache_key(files, block, scalar, params)}.npz"
+    if use and path.exists():
+        try:
+            return SplatSet.load(path), True
+        except SplatFileError:
+            path.unlink(missing_ok=True)  # a damaged entry: resample
+    splats = resample(grid_loader(), scalar, progress=progress, **params)
+    if use:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            splats.save(path)
+        except OSError:
+            pass  # an unwritable cache is no reason to fail
+    return splats, False

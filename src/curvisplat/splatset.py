@@ -1,0 +1,301 @@
+"""SplatSet: the resampled points with their sphere or ellipsoid extents.
+
+Saved as ``.npz`` with exactly these keys (float32 unless noted):
+
+====================  ==========  ===================================================
+key                   shape       meaning
+====================  ==========  ===================================================
+sphere_centers        (N, 3)      world position
+sphere_radii          (N,)        world units
+sphere_values         (N,)        scalar at the centre (trilinear interpolation)
+ellipsoid_centers     (M, 3)
+ellipsoid_axes        (M, 3, 3)   ``axes[m, a]``: the a-th semi-axis vector
+ellipsoid_values      (M,)
+sphere_cells          (N, 3)      int32 computational cell (i, j, k) of the centre
+sphere_uvw            (N, 3)      offsets (u, v, w) in that cell
+sphere_rank           (N,)        int64 acceptance order among all points
+ellipsoid_cells       (M, 3)      int32
+ellipsoid_uvw         (M, 3)
+ellipsoid_rank        (M,)        int64
+meta                  ()          JSON string: source, scalar, parameters, seed, version
+====================  ==========  ===================================================
+
+Optional per-point kernel weights (``sphere_weights``, ``ellipsoid_weights``) may follow.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import SplatFileError, located
+from .grid import CurvilinearGrid, trilinear
+
+_SHAPES: dict[str, tuple[str, ...]] = {
+    "sphere_centers": ("N", "3"),
+    "sphere_radii": ("N",),
+    "sphere_values": ("N",),
+    "ellipsoid_centers": ("M", "3"),
+    "ellipsoid_axes": ("M", "3", "3"),
+    "ellipsoid_values": ("M",),
+    "sphere_cells": ("N", "3"),
+    "sphere_uvw": ("N", "3"),
+    "sphere_rank": ("N",),
+    "ellipsoid_cells": ("M", "3"),
+    "ellipsoid_uvw": ("M", "3"),
+    "ellipsoid_rank": ("M",),
+}
+REQUIRED = (
+    "sphere_centers",
+    "sphere_radii",
+    "sphere_values",
+    "ellipsoid_centers",
+    "ellipsoid_axes",
+    "ellipsoid_values",
+)
+_INT_KEYS = ("sphere_cells", "ellipsoid_cells", "sphere_rank", "ellipsoid_rank")
+
+
+def _check(arrays: dict[str, np.ndarray], where: str) -> None:
+    """Shapes agree with the table, values are finite, radii and axes positive."""
+    sizes: dict[str, int] = {}
+    for key, dims in _SHAPES.items():
+        if key not in arrays:
+            continue
+        a = arrays[key]
+        if a.ndim != len(dims):
+            raise SplatFileError(located(where, f"{key} has shape {a.shape}, expected {dims}"))
+        for d, name in zip(a.shape, dims, strict=True):
+            if name.isdigit():
+                if d != int(name):
+                    raise SplatFileError(
+                        located(where, f"{key} has shape {a.shape}, expected {dims}")
+                    )
+            elif sizes.setdefault(name, d) != d:
+                raise SplatFileError(
+                    located(where, f"{key} has {d} rows, other {name}-arrays have {sizes[name]}")
+                )
+        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+            raise SplatFileError(located(where, f"{key} holds NaN or infinite values"))
+    if np.any(arrays["sphere_radii"] <= 0):
+        raise SplatFileError(located(where, "sphere_radii must be positive"))
+    ax = arrays["ellipsoid_axes"]
+    if ax.size and np.any(np.linalg.norm(ax, axis=2) <= 0):
+        raise SplatFileError(located(where, "ellipsoid_axes has a zero-length axis"))
+
+
+@dataclass(frozen=True, eq=False)
+class SplatSet:
+    """Resampled points of a grid: spheres and ellipsoids with their values.
+
+    Construct with :func:`curvisplat.resample` or :meth:`load`. Arrays are float32 (the
+    integer ones int32 / int64), spheres and ellipsoids each in acceptance order.
+    """
+
+    sphere_centers: np.ndarray
+    sphere_radii: np.ndarray
+    sphere_values: np.ndarray
+    ellipsoid_centers: np.ndarray
+    ellipsoid_axes: np.ndarray
+    ellipsoid_values: np.ndarray
+    sphere_cells: np.ndarray | None = None
+    sphere_uvw: np.ndarray | None = None
+    sphere_rank: np.ndarray | None = None
+    ellipsoid_cells: np.ndarray | None = None
+    ellipsoid_uvw: np.ndarray | None = None
+    ellipsoid_rank: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        arrays = self._arrays()
+        _check(arrays, "SplatSet")
+        for key, a in arrays.items():
+            dtype = (
+                np.int64 if key.endswith("rank") else np.int32 if key in _INT_KEYS else np.float32
+            )
+            object.__setattr__(self, key, np.ascontiguousarray(a, dtype=dtype))
+
+    def _arrays(self) -> dict[str, np.ndarray]:
+        out = {}
+        for key in _SHAPES:
+            a = getattr(self, key)
+            if a is not None:
+                out[key] = np.asarray(a)
+        return out
+
+    # -------------------------------------------------------------- sizes
+
+    @property
+    def n_spheres(self) -> int:
+        """Number of sphere points N."""
+        return int(self.sphere_radii.shape[0])
+
+    @property
+    def n_ellipsoids(self) -> int:
+        """Number of ellipsoid points M."""
+        return int(self.ellipsoid_values.shape[0])
+
+    @property
+    def n_points(self) -> int:
+        """N + M."""
+        return self.n_spheres + self.n_ellipsoids
+
+    def __len__(self) -> int:
+        return self.n_points
+
+    def __repr__(self) -> str:
+        return (
+            f"SplatSet({self.n_spheres} spheres, {self.n_ellipsoids} ellipsoids, "
+            f"scalar={self.meta.get('scalar')!r})"
+        )
+
+    # -------------------------------------------------------------- unified view
+
+    def order(self) -> np.ndarray:
+        """(N + M,) indices into the concatenation [spheres, ellipsoids] in acceptance
+        order (storage order when ranks are absent)."""
+        if self.sphere_rank is None or self.ellipsoid_rank is None:
+            return np.arange(self.n_points)
+        return np.argsort(np.concatenate([self.sphere_rank, self.ellipsoid_rank]), kind="stable")
+
+    def centers(self) -> np.ndarray:
+        """(N + M, 3) float64 centres, spheres first."""
+        return np.concatenate([self.sphere_centers, self.ellipsoid_centers]).astype(np.float64)
+
+    def values(self) -> np.ndarray:
+        """(N + M,) float64 values, spheres first."""
+        return np.concatenate([self.sphere_values, self.ellipsoid_values]).astype(np.float64)
+
+    def axes(self) -> np.ndarray:
+        """(N + M, 3, 3) float64 semi-axis vectors (rows), spheres as r times identity."""
+        sph = self.sphere_radii.astype(np.float64)[:, None, None] * np.eye(3)
+        return np.concatenate([sph, self.ellipsoid_axes.astype(np.float64)])
+
+    def inverse_axes(self) -> np.ndarray:
+        """(N + M, 3, 3) matrices mapping a world offset to unit-ball coordinates."""
+        ax = self.axes()
+        return ax / np.einsum("nab,nab->na", ax, ax)[:, :, None]
+
+    def bounding_radii(self) -> np.ndarray:
+        """(N + M,) longest semi-axis of each extent."""
+        return np.linalg.norm(self.axes(), axis=2).max(axis=1)
+
+    @cached_property
+    def _index(self) -> tuple:
+        """Hash index over all extents, in acceptance order."""
+        from .sampling import _hash as k
+
+        order = self.order()
+        centers = np.ascontiguousarray(self.centers()[order])
+        minv = np.ascontiguousarray(self.inverse_axes()[order])
+        rb = np.ascontiguousarray(self.bounding_radii()[order])
+        index = k.new_index(centers.shape[0], _hbase(centers, rb))
+        k.fill_index(centers, rb, index)
+        return centers, minv, rb, index
+
+    # -------------------------------------------------------------- checks
+
+    def contains(self, queries: np.ndarray) -> np.ndarray:
+        """(Q,) bool: which query points (Q, 3) lie inside at least one extent."""
+        from .sampling import _hash as k
+
+        centers, minv, rb, index = self._index
+        q = np.ascontiguousarray(np.asarray(queries, dtype=np.float64).reshape(-1, 3))
+        return k.count_covered(q, centers, minv, rb, index)
+
+    def coverage(self, grid: CurvilinearGrid, n: int = 100_000, seed: int = 0) -> float:
+        """Fraction of ``n`` random points, uniform in the grid's physical volume, that
+        lie inside at least one sphere or ellipsoid."""
+        from .sampling.volume import uniform_points
+
+        return float(self.contains(uniform_points(grid, n, seed)).mean())
+
+    def poisson_violations(self) -> int:
+        """Number of points whose centre lies inside the extent of a point accepted
+        before them (0 for a valid Poisson sphere/ellipsoid sampling)."""
+        from .sampling import _hash as k
+
+        centers, minv, rb, index = self._index
+        return int(k.count_violations(centers, minv, rb, index))
+
+    # -------------------------------------------------------------- other fields
+
+    def revalue(self, grid: CurvilinearGrid, scalar: str | np.ndarray) -> SplatSet:
+        """The same points and extents with values of another scalar of ``grid``,
+        interpolated at each point's computational coordinates (no resampling).
+
+        Raises
+        ------
+        SplatFileError
+            When the set has no computational coordinates or they do not fit the grid.
+        """
+        if self.sphere_cells is None or self.ellipsoid_cells is None:
+            raise SplatFileError("this splat set has no computational coordinates to revalue")
+        values = grid.scalar(scalar) if isinstance(scalar, str) else np.asarray(scalar, float)
+        cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)
+        if cells.size and np.any(cells.max(axis=0) > np.array(grid.dims) - 2):
+            raise SplatFileError("the splat set's cells do not fit this grid's dims")
+        uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)
+        new = trilinear(values, cells, uvw)
+        meta = {**self.meta, "scalar": scalar if isinstance(scalar, str) else "<array>"}
+        return replace(
+            self,
+            sphere_values=new[: self.n_spheres],
+            ellipsoid_values=new[self.n_spheres :],
+            meta=meta,
+        )
+
+    # -------------------------------------------------------------- files
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the set as ``.npz`` with the keys of the module table (atomically)."""
+        from .io._atomic import atomic_path
+
+        arrays = self._arrays()
+        arrays["meta"] = np.array(json.dumps(self.meta, sort_keys=True))
+        with atomic_path(path, suffix=".npz") as tmp:
+            np.savez(tmp, **arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> SplatSet:
+        """Read a set saved by :meth:`save`; shapes and finiteness are validated.
+
+        Raises
+        ------
+        SplatFileError
+            When the file is unreadable, lacks a key, or holds bad arrays.
+        """
+        p = Path(path)
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise SplatFileError(located(p, f"not a readable splat .npz file ({exc})")) from None
+        missing = [k for k in REQUIRED if k not in data]
+        if missing:
+            raise SplatFileError(located(p, f"not a splat file: missing {', '.join(missing)}"))
+        meta: dict[str, Any] = {}
+        if "meta" in data:
+            try:
+                meta = json.loads(str(data["meta"]))
+            except json.JSONDecodeError:
+                raise SplatFileError(located(p, "'meta' is not a JSON string")) from None
+        arrays = {k: data[k] for k in _SHAPES if k in data}
+        _check(arrays, str(p))
+        return cls(**arrays, meta=meta)
+
+
+def _hbase(centers: np.ndarray, rb: np.ndarray) -> float:
+    """Finest hash cell size: below the smallest extent, a power of two below the box."""
+    if centers.shape[0] == 0:
+        return 1.0
+    span = float(np.ptp(centers, axis=0).max()) if centers.shape[0] > 1 else 1.0
+    small = float(rb.min())
+    return max(min(small, span if span > 0 else 1.0), 1e-300)

@@ -1,0 +1,240 @@
+"""Poisson sphere/ellipsoid resampling on analytic grids and the blunt fin."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import box_grid
+
+import curvisplat as cs
+from curvisplat.analysis import jacobian
+from curvisplat.grid import trilinear
+
+
+def _const(g: cs.CurvilinearGrid) -> np.ndarray:
+    return np.ones(g.dims)
+
+
+def test_uniform_box_gives_spheres_of_the_expected_radius():
+    g = box_grid((7, 7, 7), (1.0, 1.0, 1.0))  # spacing 1/6
+    s = cs.resample(g, _const(g), lam=0.8, progress=False)
+    assert s.n_ellipsoids == 0 and s.n_spheres > 50
+    np.testing.assert_allclose(s.sphere_radii, (1 / 6) / 0.8, rtol=1e-6)
+    assert s.poisson_violations() == 0
+    assert s.coverage(g, n=20_000) >= 0.999
+
+
+def test_box_stretched_50_fold_gives_ellipsoids_along_the_stretch():
+    g = box_grid((6, 6, 6), (50.0, 1.0, 1.0))  # cells 10 x 0.2 x 0.2
+    s = cs.resample(g, _const(g), lam=1.0, progress=False)
+    assert s.n_spheres == 0 and s.n_ellipsoids > 20
+    ax = s.ellipsoid_axes.astype(float)
+    lengths = np.linalg.norm(ax, axis=2)
+    np.testing.assert_allclose(lengths[:, 0], 10.0, rtol=1e-5)
+    np.testing.assert_allclose(lengths[:, 1:], 0.2, rtol=1e-5)
+    cos = np.abs(ax[:, 0, 0]) / lengths[:, 0]
+    assert cos.min() > 1 - 1e-6
+    # the axes are orthogonal
+    gram = np.einsum("mab,mcb->mac", ax, ax)
+    off = gram - np.einsum("mab->ma", gram)[..., None] * np.eye(3)
+    assert np.abs(off).max() < 1e-5
+    assert s.poisson_violations() == 0
+
+
+def thin_shell(dims=(12, 10, 6)) -> cs.CurvilinearGrid:
+    """A sheared cylindrical shell, thin in the radial direction (i)."""
+    i, j, k = np.meshgrid(*[np.linspace(0, 1, n) for n in dims], indexing="ij")
+    r = 2.0 + 0.05 * i
+    theta = 1.5 * j + 0.3 * k
+    pts = np.stack([r * np.cos(theta), r * np.sin(theta), 1.0 * k + 0.4 * j], axis=-1)
+    return cs.CurvilinearGrid(pts)
+
+
+def test_curved_sheared_grid_axes_follow_the_jacobian():
+    g = thin_shell()
+    s = cs.resample(g, _const(g), lam=1.0, progress=False)
+    assert s.n_ellipsoids > 20
+    jac = jacobian(g.points).reshape(*g.dims, 9)
+    jp = trilinear(jac, s.ellipsoid_cells, s.ellipsoid_uvw).reshape(-1, 3, 3)
+    ax = s.ellipsoid_axes.astype(float)
+    lengths = np.linalg.norm(ax, axis=2)
+    # the longest axis is along a Jacobian column, the shortest along the thin (i) one's
+    # normal: the cross product of the two long axes is parallel to d/di's normal part
+    long_dir = ax[:, 0] / lengths[:, 0, None]
+    cols = jp / np.linalg.norm(jp, axis=1, keepdims=True)  # columns normalised
+    best = np.max(np.abs(np.einsum("ma,mad->md", long_dir, cols)), axis=1)
+    assert best.min() > 0.999
+    normal = np.cross(cols[:, :, 1], cols[:, :, 2])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    short = ax[:, 2] / lengths[:, 2, None]
+    assert np.abs(np.einsum("ma,ma->m", short, normal)).min() > 0.999
+    assert s.poisson_violations() == 0
+
+
+def test_determinism_and_seed():
+    g = thin_shell((8, 6, 5))
+    a = cs.resample(g, _const(g), lam=1.0, seed=3, progress=False)
+    b = cs.resample(g, _const(g), lam=1.0, seed=3, progress=False)
+    c = cs.resample(g, _const(g), lam=1.0, seed=4, progress=False)
+    np.testing.assert_array_equal(a.sphere_centers, b.sphere_centers)
+    np.testing.assert_array_equal(a.ellipsoid_axes, b.ellipsoid_axes)
+    assert a.n_points != c.n_points or not np.array_equal(a.ellipsoid_centers, c.ellipsoid_centers)
+
+
+def test_values_and_computational_coordinates():
+    g = box_grid((6, 5, 4), (2.0, 1.0, 1.0))
+    x = g.points[..., 0]
+    g = g.with_fields(s=1 + x, t=x * 3 - 2)
+    s = cs.resample(g, "s", lam=0.9, progress=False)
+    np.testing.assert_allclose(s.values(), 1 + s.centers()[:, 0], atol=1e-5)
+    mapped = g.map(
+        np.concatenate([s.sphere_cells, s.ellipsoid_cells]),
+        np.concatenate([s.sphere_uvw, s.ellipsoid_uvw]),
+    )
+    np.testing.assert_allclose(mapped, s.centers(), atol=1e-5)
+    t = s.revalue(g, "t")
+    np.testing.assert_allclose(t.values(), 3 * s.centers()[:, 0] - 2, atol=1e-4)
+    assert t.meta["scalar"] == "t"
+    np.testing.assert_array_equal(t.sphere_centers, s.sphere_centers)
+
+
+def test_variance_raises_the_density_where_the_scalar_jumps():
+    g = box_grid((12, 6, 6), (1.0, 0.5, 0.5))
+    x = g.points[..., 0]
+    step = np.tanh((x - 0.5) * 40)
+    s = cs.resample(g, step, lam=0.8, progress=False)
+    near = np.abs(s.centers()[:, 0] - 0.5) < 0.1
+    far = np.abs(s.centers()[:, 0] - 0.5) > 0.3
+    # per unit length along x, more points near the jump
+    assert near.sum() / 0.2 > 2 * far.sum() / 0.4
+    lin = cs.resample(g, step, lam=0.8, variance_mode="linear", progress=False)
+    assert lin.n_points > s.n_points
+
+
+def test_no_point_in_blanked_cells():
+    g = box_grid((8, 6, 6))
+    ib = np.ones(g.dims, int)
+    ib[:4] = 0  # nodes i < 4 blanked: cells i < 4 touch a zero
+    g = cs.CurvilinearGrid(g.points, iblank=ib)
+    s = cs.resample(g, _const(g), lam=0.8, progress=False)
+    cells = np.concatenate([s.sphere_cells, s.ellipsoid_cells])
+    assert s.n_points > 0 and cells[:, 0].min() >= 4
+
+
+def test_target_points_within_five_percent():
+    g = thin_shell((10, 8, 6))
+    s = cs.resample(g, _const(g), target_points=3000, progress=False)
+    assert abs(s.n_points - 3000) <= 150
+    assert s.meta["parameters"]["target_points"] == 3000
+
+
+def test_bad_parameters_are_typed():
+    g = box_grid()
+    with pytest.raises(cs.CurvisplatError, match="variance_mode"):
+        cs.resample(g, _const(g), variance_mode="cubic", progress=False)
+    with pytest.raises(cs.CurvisplatError, match="lam"):
+        cs.resample(g, _const(g), lam=-1, progress=False)
+    with pytest.raises(cs.FieldError, match="unknown field"):
+        cs.resample(g, "nope", progress=False)
+
+
+# ------------------------------------------------------------------ files
+
+
+def test_save_load_round_trip_with_exact_keys(tmp_path):
+    g = thin_shell((8, 6, 5))
+    s = cs.resample(g, _const(g), lam=1.0, progress=False)
+    s.save(tmp_path / "s.npz")
+    with np.load(tmp_path / "s.npz") as z:
+        keys = set(z.files)
+        for key in (
+            "sphere_centers",
+            "sphere_radii",
+            "sphere_values",
+            "ellipsoid_centers",
+            "ellipsoid_axes",
+            "ellipsoid_values",
+        ):
+            assert z[key].dtype == np.float32
+        meta = json.loads(str(z["meta"]))
+    assert {
+        "sphere_centers",
+        "sphere_radii",
+        "sphere_values",
+        "ellipsoid_centers",
+        "ellipsoid_axes",
+        "ellipsoid_values",
+        "meta",
+    } <= keys
+    assert {"source", "scalar", "parameters", "seed", "version"} <= set(meta)
+    back = cs.SplatSet.load(tmp_path / "s.npz")
+    for key in ("sphere_centers", "ellipsoid_axes", "sphere_cells", "ellipsoid_uvw", "sphere_rank"):
+        np.testing.assert_array_equal(getattr(back, key), getattr(s, key))
+    assert back.meta == s.meta
+    assert back.poisson_violations() == 0
+
+
+def _write(path, **arrays):
+    base = {
+        "sphere_centers": np.zeros((2, 3), np.float32),
+        "sphere_radii": np.ones(2, np.float32),
+        "sphere_values": np.zeros(2, np.float32),
+        "ellipsoid_centers": np.zeros((1, 3), np.float32),
+        "ellipsoid_axes": np.eye(3, dtype=np.float32)[None],
+        "ellipsoid_values": np.zeros(1, np.float32),
+    }
+    base.update(arrays)
+    base = {k: v for k, v in base.items() if v is not None}
+    np.savez(path, **base)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"sphere_radii": None}, "missing sphere_radii"),
+        ({"sphere_radii": np.ones(3, np.float32)}, "sphere_radii has 3 rows"),
+        ({"ellipsoid_axes": np.ones((1, 3), np.float32)}, "ellipsoid_axes has shape"),
+        ({"sphere_centers": np.full((2, 3), np.nan, np.float32)}, "NaN or infinite"),
+        ({"sphere_radii": np.array([1.0, -1.0], np.float32)}, "positive"),
+    ],
+)
+def test_bad_splat_files_are_typed(tmp_path, change, message):
+    _write(tmp_path / "bad.npz", **change)
+    with pytest.raises(cs.SplatFileError, match=message) as info:
+        cs.SplatSet.load(tmp_path / "bad.npz")
+    assert "bad.npz" in str(info.value)
+
+
+def test_not_an_npz_is_typed(tmp_path):
+    (tmp_path / "x.npz").write_text("hello")
+    with pytest.raises(cs.SplatFileError, match="not a readable"):
+        cs.SplatSet.load(tmp_path / "x.npz")
+
+
+# ------------------------------------------------------------------ the blunt fin
+
+
+@pytest.fixture(scope="module")
+def fin_splats(blunt_fin):
+    return cs.resample(blunt_fin, "density", progress=False)
+
+
+def test_blunt_fin_paper_parameters(blunt_fin, fin_splats):
+    s = fin_splats
+    assert 80_000 <= s.n_points <= 92_000
+    assert s.n_ellipsoids / s.n_points < 0.15
+    assert s.poisson_violations() == 0
+    assert s.coverage(blunt_fin, n=100_000) >= 0.999
+
+
+def test_blunt_fin_ellipsoids_only_in_thin_cells(blunt_fin, fin_splats):
+    from curvisplat.sampling.poisson import node_grid_size
+
+    size = node_grid_size(blunt_fin.points)
+    ratio = size.max(axis=-1) / size.min(axis=-1)
+    at = trilinear(ratio, fin_splats.ellipsoid_cells, fin_splats.ellipsoid_uvw)
+    assert np.median(at) > 10
+    sph = trilinear(ratio, fin_splats.sphere_cells, fin_splats.sphere_uvw)
+    assert np.median(sph) < np.median(at)
