@@ -7,6 +7,7 @@ __version__ = "0.1.0"
 
 from . import datasets
 from .analysis import cell_quality, grid_size, jacobian, scalar_variance
+from .camera import Camera
 from .errors import (
     CameraError,
     CurvisplatError,
@@ -18,11 +19,15 @@ from .errors import (
     TransferFunctionError,
 )
 from .grid import CurvilinearGrid
+from .image import save_png, save_raw
 from .io import Plot3DFormat, from_vtk, read, read_blocks, read_plot3d, write_npz, write_plot3d
+from .render import RenderOptions, render
 from .sampling import resample
 from .splatset import SplatSet
+from .transfer import TransferFunction
 
 __all__ = [
+    "Camera",
     "CameraError",
     "CurvilinearGrid",
     "CurvisplatError",
@@ -31,8 +36,10 @@ __all__ = [
     "GridError",
     "ImageError",
     "Plot3DFormat",
+    "RenderOptions",
     "SplatFileError",
     "SplatSet",
+    "TransferFunction",
     "TransferFunctionError",
     "cell_quality",
     "datasets",
@@ -42,7 +49,10 @@ __all__ = [
     "read",
     "read_blocks",
     "read_plot3d",
+    "render",
     "resample",
+    "save_png",
+    "save_raw",
     "scalar_variance",
     "write_npz",
     "write_plot3d",

@@ -51,6 +51,8 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "ellipsoid_cells": ("M", "3"),
     "ellipsoid_uvw": ("M", "3"),
     "ellipsoid_rank": ("M",),
+    "sphere_weights": ("N",),
+    "ellipsoid_weights": ("M",),
 }
 REQUIRED = (
     "sphere_centers",
@@ -111,6 +113,8 @@ class SplatSet:
     ellipsoid_cells: np.ndarray | None = None
     ellipsoid_uvw: np.ndarray | None = None
     ellipsoid_rank: np.ndarray | None = None
+    sphere_weights: np.ndarray | None = None
+    ellipsoid_weights: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -172,6 +176,12 @@ class SplatSet:
     def values(self) -> np.ndarray:
         """(N + M,) float64 values, spheres first."""
         return np.concatenate([self.sphere_values, self.ellipsoid_values]).astype(np.float64)
+
+    def weights(self) -> np.ndarray | None:
+        """(N + M,) per-point kernel weights (volume units) or None when not computed."""
+        if self.sphere_weights is None or self.ellipsoid_weights is None:
+            return None
+        return np.concatenate([self.sphere_weights, self.ellipsoid_weights]).astype(np.float64)
 
     def axes(self) -> np.ndarray:
         """(N + M, 3, 3) float64 semi-axis vectors (rows), spheres as r times identity."""

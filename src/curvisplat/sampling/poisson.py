@@ -366,6 +366,8 @@ def resample(
         "darts": darts,
         "seconds": seconds,
         "grid_dims": list(grid.dims),
+        "volume": float(prep.cell_volume.sum()),
+        "scalar_range": [float(values.min()), float(values.max())],
         "version": _version(),
         "generator": "curvisplat",
     }

@@ -1,0 +1,99 @@
+"""Benchmark of the splatting renderer.
+
+For each case: 30 frames (after a warm-up frame) with the camera turning 5 degrees a
+frame about the blunt fin, orthographic; prints median, min and max milliseconds per
+frame and the median split into project, sort, bin and rasterise.
+
+    python benchmarks/bench_render.py [--frames 30] [--threads 1 2] [--sizes 300 512 1024]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import machine, table
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=30)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[300, 512, 1024])
+    parser.add_argument("--quick", action="store_true", help="only the default case")
+    args = parser.parse_args()
+
+    import numpy as np
+
+    import curvisplat as cs
+    from curvisplat.render import RenderOptions, SplatRenderer
+
+    grid = cs.datasets.blunt_fin()
+    splats = cs.resample(grid, "density", progress=False)
+    default_tf = cs.TransferFunction.default()
+    upper_half = cs.TransferFunction(
+        default_tf.rgb_points, np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.5]]), relative=True
+    )
+    cases = [("default", default_tf, RenderOptions())]
+    if not args.quick:
+        cases += [
+            ("lower half transparent", upper_half, RenderOptions()),
+            ("paper mode", default_tf, RenderOptions.paper()),
+        ]
+    rows = []
+    for threads in args.threads:
+        for size in args.sizes:
+            for name, tf, options in cases:
+                opts = RenderOptions(**{**options.__dict__, "threads": threads})
+                renderer = SplatRenderer(splats, tf, opts)
+                renderer.render(cs.Camera.orbit(grid.bounds, size, size, azimuth=0, elevation=20))
+                total, stages = [], []
+                for f in range(args.frames):
+                    cam = cs.Camera.orbit(grid.bounds, size, size, azimuth=5.0 * f, elevation=20)
+                    t0 = time.perf_counter()
+                    renderer.render(cam)
+                    total.append(1e3 * (time.perf_counter() - t0))
+                    tm = renderer.timings
+                    stages.append(
+                        [1e3 * tm.project, 1e3 * tm.sort, 1e3 * tm.bin, 1e3 * tm.rasterise]
+                    )
+                split = [statistics.median(s[i] for s in stages) for i in range(4)]
+                rows.append(
+                    [
+                        "blunt fin",
+                        name,
+                        renderer.timings.visible,
+                        f"{size} x {size}",
+                        threads,
+                        f"{statistics.median(total):.1f}",
+                        f"{min(total):.1f}",
+                        f"{max(total):.1f}",
+                        " / ".join(f"{v:.1f}" for v in split),
+                    ]
+                )
+    print(f"splat rendering, {machine()}, {args.frames} frames turning 5 degrees, orthographic")
+    print(
+        table(
+            [
+                "data set",
+                "case",
+                "splats drawn",
+                "image",
+                "threads",
+                "median ms",
+                "min ms",
+                "max ms",
+                "project / sort / bin / rasterise ms",
+            ],
+            rows,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,510 @@
+"""Numba kernels of the tiled splat rasteriser: project, sort, bin, rasterise.
+
+Plain arrays in and out; the orchestration is in :mod:`curvisplat.render.splat`.
+
+Per splat, projection gives its pixel-space centre, the conic ``(qa, qb, qc)`` of its
+projected ellipse (``q = qa dx^2 + 2 qb dx dy + qc dy^2``, inside for q < 1), its pixel
+bounding box, its depth, and its optical-depth amplitude ``amp``; a pixel at ``q``
+gains optical depth ``amp * f(q)`` with ``f`` the kernel's unit-ball footprint.
+
+Rasterising composites each 64 x 16 tile front to back with every pixel stopped once its
+transmittance drops below ``t_min``; the inner loop over a row of pixels is branch-free
+(masks, a polynomial exp) so that it vectorises.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+TILE_W = 64  # wide tiles: long rows for the vectorised inner loop
+TILE_H = 16
+GAUSS_K = 1.0 / (2.0 * 0.4 * 0.4)  # exp(-q / (2 sigma^2)), sigma = 0.4
+GAUSS_PEAK = math.sqrt(2.0 * math.pi) * 0.4
+EXP_CLAMP = 40.0
+
+
+F32 = np.float32
+_C = tuple(np.float32(c) for c in (1.0, 0.5, 1 / 6, 1 / 24, 1 / 120, 1 / 720, 1 / 5040, 1 / 40320))
+_INV64 = np.float32(1.0 / 64.0)
+_CLAMP = np.float32(EXP_CLAMP)
+_ONE = np.float32(1.0)
+_ZERO = np.float32(0.0)
+_GK = np.float32(GAUSS_K)
+_GP = np.float32(GAUSS_PEAK)
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def exp_neg(x):
+    """exp(-x) for float32 x >= 0 to a few 1e-7 relative: a degree-8 Taylor polynomial at
+    x/64, squared six times. Branch-free, so loops using it vectorise; x is clamped at
+    40 (exp(-40) is 4e-18)."""
+    y = min(x, _CLAMP) * _INV64
+    c0, c1, c2, c3, c4, c5, c6, c7 = _C
+    p = c0 - y * (c0 - y * (c1 - y * (c2 - y * (c3 - y * (c4 - y * (c5 - y * (c6 - y * c7)))))))
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
+SMALL_OD = 0.25  # below this optical depth a short series for alpha is accurate to 1e-7
+_K = tuple(np.float32(1.0 / k) for k in range(2, 10))
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def alpha_of(x):
+    """1 - exp(-x) for float32 x >= 0, accurate to a few 1e-7 relative even when tiny.
+
+    Kept as d = 1 - exp(-y): d = y (1 - y/2 (1 - y/3 (...))) at y = x / 64, then six
+    doublings exp(-2y) = (1 - d)^2, i.e. d <- d (2 - d), which never cancel."""
+    y = min(x, _CLAMP) * _INV64
+    k2, k3, k4, k5, k6, k7, k8, k9 = _K
+    d = y * (_ONE - y * k2 * (_ONE - y * k3 * (_ONE - y * k4 * (_ONE - y * k5 * (_ONE - y * k6)))))
+    two = F32(2.0)
+    d = d * (two - d)
+    d = d * (two - d)
+    d = d * (two - d)
+    d = d * (two - d)
+    d = d * (two - d)
+    return d * (two - d)
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def alpha_small(x):
+    """1 - exp(-x) for float32 0 <= x <= SMALL_OD: its Taylor series to x^8."""
+    k2, k3, k4, k5, k6, k7, k8, _ = _K
+    return x * (
+        _ONE
+        - x
+        * k2
+        * (
+            _ONE
+            - x
+            * k3
+            * (
+                _ONE
+                - x * k4 * (_ONE - x * k5 * (_ONE - x * k6 * (_ONE - x * k7 * (_ONE - x * k8))))
+            )
+        )
+    )
+
+
+# ------------------------------------------------------------------ projection
+
+
+@njit(cache=True, parallel=True)
+def project(
+    centers: np.ndarray,
+    axes: np.ndarray,
+    radius: np.ndarray,
+    scale: np.ndarray,
+    view: np.ndarray,
+    proj: np.ndarray,
+    width: int,
+    height: int,
+    lowpass: float,
+    perspective: bool,
+    out_xy: np.ndarray,
+    out_conic: np.ndarray,
+    out_box: np.ndarray,
+    out_depth: np.ndarray,
+    out_amp: np.ndarray,
+) -> None:
+    """Project ellipsoid splats to pixel space (affine approximation at each centre).
+
+    Parameters
+    ----------
+    centers : (N, 3) world centres
+    axes : (N, 3, 3) orthogonal semi-axis vectors (rows), world units
+    radius : (N,) sphere radius, or 0 for an ellipsoid (then ``axes`` is used)
+    scale : (N,) optical depth per unit of the footprint's chord (tau times weight)
+    view, proj : (4, 4) camera matrices
+    lowpass : float
+        Screen-space low-pass filter variance added to every projected ellipse, pixels^2
+        (0: none); the amplitude is scaled so the footprint's integral is kept.
+    out_* : written in place. ``out_box`` is (N, 4) int32 x0, x1, y0, y1 inclusive, with
+        x0 > x1 for a splat that misses the image or lies behind the eye.
+    """
+    for n in prange(centers.shape[0]):
+        cx, cy, cz = centers[n, 0], centers[n, 1], centers[n, 2]
+        e0 = view[0, 0] * cx + view[0, 1] * cy + view[0, 2] * cz + view[0, 3]
+        e1 = view[1, 0] * cx + view[1, 1] * cy + view[1, 2] * cz + view[1, 3]
+        e2 = view[2, 0] * cx + view[2, 1] * cy + view[2, 2] * cz + view[2, 3]
+        w = proj[3, 0] * e0 + proj[3, 1] * e1 + proj[3, 2] * e2 + proj[3, 3]
+        if w <= 1e-12:
+            out_box[n, 0], out_box[n, 1] = 1, 0
+            continue
+        nx = (proj[0, 0] * e0 + proj[0, 1] * e1 + proj[0, 2] * e2 + proj[0, 3]) / w
+        ny = (proj[1, 0] * e0 + proj[1, 1] * e1 + proj[1, 2] * e2 + proj[1, 3]) / w
+        sx = (nx + 1.0) * 0.5 * width - 0.5
+        sy = (1.0 - ny) * 0.5 * height - 0.5
+        # Jacobian of pixel position by eye position, rows j0 and j1
+        hw, hh = 0.5 * width / w, -0.5 * height / w
+        j00 = hw * (proj[0, 0] - nx * proj[3, 0])
+        j01 = hw * (proj[0, 1] - nx * proj[3, 1])
+        j02 = hw * (proj[0, 2] - nx * proj[3, 2])
+        j10 = hh * (proj[1, 0] - ny * proj[3, 0])
+        j11 = hh * (proj[1, 1] - ny * proj[3, 1])
+        j12 = hh * (proj[1, 2] - ny * proj[3, 2])
+        if perspective:
+            norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+            d0, d1, d2 = e0 / norm, e1 / norm, e2 / norm
+        else:
+            d0, d1, d2 = 0.0, 0.0, 1.0
+        # projected covariance-like S = sum over semi-axes (J a)(J a)^T; and d^T A d with
+        # A = (sum a a^T)^-1, which for orthogonal semi-axes is sum (a . d)^2 / |a|^4
+        s00 = 0.0
+        s01 = 0.0
+        s11 = 0.0
+        dad = 0.0
+        rad = radius[n]
+        if rad > 0.0:  # a sphere: rotation-invariant, S = r^2 J J^T, chord 2 r
+            r2 = rad * rad
+            s00 = r2 * (j00 * j00 + j01 * j01 + j02 * j02)
+            s01 = r2 * (j00 * j10 + j01 * j11 + j02 * j12)
+            s11 = r2 * (j10 * j10 + j11 * j11 + j12 * j12)
+            dad = 1.0 / r2
+        for a in range(3 if rad <= 0.0 else 0):
+            wx, wy, wz = axes[n, a, 0], axes[n, a, 1], axes[n, a, 2]
+            a0 = view[0, 0] * wx + view[0, 1] * wy + view[0, 2] * wz
+            a1 = view[1, 0] * wx + view[1, 1] * wy + view[1, 2] * wz
+            a2 = view[2, 0] * wx + view[2, 1] * wy + view[2, 2] * wz
+            p0 = j00 * a0 + j01 * a1 + j02 * a2
+            p1 = j10 * a0 + j11 * a1 + j12 * a2
+            s00 += p0 * p0
+            s01 += p0 * p1
+            s11 += p1 * p1
+            l2 = a0 * a0 + a1 * a1 + a2 * a2
+            proj_d = (a0 * d0 + a1 * d1 + a2 * d2) / l2
+            dad += proj_d * proj_d
+        det0 = s00 * s11 - s01 * s01
+        s00 += lowpass
+        s11 += lowpass
+        det = s00 * s11 - s01 * s01
+        if det <= 1e-30 or dad <= 0.0:
+            out_box[n, 0], out_box[n, 1] = 1, 0
+            continue
+        half_chord = 1.0 / math.sqrt(dad)
+        out_xy[n, 0] = sx
+        out_xy[n, 1] = sy
+        out_conic[n, 0] = s11 / det
+        out_conic[n, 1] = -s01 / det
+        out_conic[n, 2] = s00 / det
+        out_depth[n] = -e2
+        out_amp[n] = scale[n] * half_chord * math.sqrt(max(det0, 0.0) / det)
+        rx = math.sqrt(s00)
+        ry = math.sqrt(s11)
+        bx0 = max(0, int(math.ceil(sx - rx)))
+        bx1 = min(width - 1, int(math.floor(sx + rx)))
+        by0 = max(0, int(math.ceil(sy - ry)))
+        by1 = min(height - 1, int(math.floor(sy + ry)))
+        if bx0 > bx1 or by0 > by1:
+            bx0, bx1 = 1, 0
+        out_box[n, 0] = bx0
+        out_box[n, 1] = bx1
+        out_box[n, 2] = by0
+        out_box[n, 3] = by1
+
+
+# ------------------------------------------------------------------ sorting
+
+
+@njit(cache=True)
+def radix_argsort(keys: np.ndarray) -> np.ndarray:
+    """Stable argsort of float32 keys (ascending): LSD radix sort, 2 passes of 16 bits."""
+    n = keys.size
+    bits = keys.view(np.uint32)
+    ukey = np.empty(n, dtype=np.uint32)
+    for i in range(n):
+        b = bits[i]
+        # flip so that the unsigned order is the float order
+        ukey[i] = (~b) if (b >> np.uint32(31)) else (b | np.uint32(0x80000000))
+    order = np.empty(n, dtype=np.int64)
+    tmp = np.empty(n, dtype=np.int64)
+    count = np.zeros(65537, dtype=np.int64)
+    for i in range(n):
+        count[(ukey[i] & np.uint32(0xFFFF)) + 1] += 1
+    for d in range(65536):
+        count[d + 1] += count[d]
+    for i in range(n):
+        d = ukey[i] & np.uint32(0xFFFF)
+        tmp[count[d]] = i
+        count[d] += 1
+    count[:] = 0
+    for i in range(n):
+        count[(ukey[i] >> np.uint32(16)) + 1] += 1
+    for d in range(65536):
+        count[d + 1] += count[d]
+    for i in range(n):
+        j = tmp[i]
+        d = ukey[j] >> np.uint32(16)
+        order[count[d]] = j
+        count[d] += 1
+    return order
+
+
+# ------------------------------------------------------------------ binning
+
+
+@njit(cache=True, parallel=True)
+def bin_tiles(order: np.ndarray, box: np.ndarray, tiles_x: int, tiles_y: int):
+    """Per screen tile, the splats touching it in ``order`` (front to back).
+
+    The order is cut into one chunk per thread; each chunk counts its tiles, a prefix
+    sum over (tile, chunk) places every chunk's run, and the chunks fill in parallel,
+    so each tile's list keeps the global order.
+
+    Returns
+    -------
+    offsets : (tiles + 1,) int64
+        Tile t's splats are ``items[offsets[t]:offsets[t + 1]]``.
+    items : (pairs,) int32
+    """
+    ntiles = tiles_x * tiles_y
+    nchunks = 8
+    size = (order.size + nchunks - 1) // nchunks
+    count = np.zeros((nchunks, ntiles), dtype=np.int64)
+    for c in prange(nchunks):
+        for k in range(c * size, min(order.size, (c + 1) * size)):
+            n = order[k]
+            if box[n, 0] > box[n, 1]:
+                continue
+            for ty in range(box[n, 2] // TILE_H, box[n, 3] // TILE_H + 1):
+                for tx in range(box[n, 0] // TILE_W, box[n, 1] // TILE_W + 1):
+                    count[c, ty * tiles_x + tx] += 1
+    offsets = np.zeros(ntiles + 1, dtype=np.int64)
+    start = np.empty((nchunks, ntiles), dtype=np.int64)
+    total = 0
+    for t in range(ntiles):
+        offsets[t] = total
+        for c in range(nchunks):
+            start[c, t] = total
+            total += count[c, t]
+    offsets[ntiles] = total
+    items = np.empty(total, dtype=np.int32)
+    for c in prange(nchunks):
+        cursor = start[c]
+        for k in range(c * size, min(order.size, (c + 1) * size)):
+            n = order[k]
+            if box[n, 0] > box[n, 1]:
+                continue
+            for ty in range(box[n, 2] // TILE_H, box[n, 3] // TILE_H + 1):
+                for tx in range(box[n, 0] // TILE_W, box[n, 1] // TILE_W + 1):
+                    t = ty * tiles_x + tx
+                    items[cursor[t]] = n
+                    cursor[t] += 1
+    return offsets, items
+
+
+# ------------------------------------------------------------------ rasterising
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _tent(q: float) -> float:
+    ell = math.sqrt(max(1.0 - q, 0.0))
+    if q <= 0.0:
+        return 1.0
+    return ell - 0.5 * q * math.log((1.0 + ell) / max(1.0 - ell, 1e-300))
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _row_gauss(tr, cr, cg, cb, x0, x1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min, small):
+    """One row of a Gaussian splat: pixels x0..x1, dx0 the first pixel's x offset;
+    ``small``: the splat's peak optical depth is below SMALL_OD."""
+    dx = dx0
+    for i in range(x1 - x0 + 1):
+        x = np.uint64(i) + np.uint64(x0)  # unsigned: no wraparound test, the loop vectorises
+        q = qa * dx * dx + row_b * dx + row_c
+        dx += _ONE  # a float induction: no int-to-float conversion per lane
+        t = tr[x]
+        od = a_n * _GP * exp_neg(_GK * q)
+        od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
+        d = t * (alpha_small(od) if small else alpha_of(od))
+        tn = t - d
+        cr[x] += d * r_
+        cg[x] += d * g_
+        cb[x] += d * b_
+        tr[x] = tn
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _row_table(tr, cr, cg, cb, x0, x1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min, table):
+    """One row of a splat whose footprint comes from the table (linear interpolation)."""
+    nt = table.size - 1
+    dx = dx0
+    for i in range(x1 - x0 + 1):
+        x = np.uint64(i) + np.uint64(x0)  # unsigned: no wraparound test, the loop vectorises
+        q = qa * dx * dx + row_b * dx + row_c
+        dx += _ONE  # a float induction: no int-to-float conversion per lane
+        t = tr[x]
+        pos = math.sqrt(min(max(q, _ZERO), _ONE)) * F32(nt)
+        i0 = min(int(pos), nt - 1)
+        fr = pos - F32(i0)
+        od = a_n * (table[i0] * (_ONE - fr) + table[i0 + 1] * fr)
+        od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
+        d = t * alpha_of(od)
+        tn = t - d
+        cr[x] += d * r_
+        cg[x] += d * g_
+        cb[x] += d * b_
+        tr[x] = tn
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _row_tent(tr, cr, cg, cb, x0, x1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min):
+    """One row of a tent splat, closed-form footprint."""
+    dx = dx0
+    for i in range(x1 - x0 + 1):
+        x = np.uint64(i) + np.uint64(x0)  # unsigned: no wraparound test, the loop vectorises
+        q = qa * dx * dx + row_b * dx + row_c
+        dx += _ONE  # a float induction: no int-to-float conversion per lane
+        t = tr[x]
+        od = a_n * F32(_tent(min(max(float(q), 0.0), 1.0)))
+        od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
+        d = t * alpha_of(od)
+        tn = t - d
+        cr[x] += d * r_
+        cg[x] += d * g_
+        cb[x] += d * b_
+        tr[x] = tn
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def rasterise(
+    offsets: np.ndarray,
+    items: np.ndarray,
+    xy: np.ndarray,
+    conic: np.ndarray,
+    box: np.ndarray,
+    amp: np.ndarray,
+    colour: np.ndarray,
+    width: int,
+    height: int,
+    tiles_x: int,
+    kernel: int,
+    table: np.ndarray,
+    t_min: float,
+    image: np.ndarray,
+) -> None:
+    """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
+    RGBA. ``kernel``: 0 tent (closed form), 1 tent table, 2 Gaussian. Each row of a
+    splat covers only the pixels inside its ellipse."""
+    ntiles = offsets.size - 1
+    for t in prange(ntiles):
+        tx = t % tiles_x
+        ty = t // tiles_x
+        px0 = tx * TILE_W
+        py0 = ty * TILE_H
+        tw = min(TILE_W, width - px0)
+        th = min(TILE_H, height - py0)
+        trans = np.ones((TILE_H, TILE_W), dtype=np.float32)
+        cr = np.zeros((TILE_H, TILE_W), dtype=np.float32)
+        cg = np.zeros((TILE_H, TILE_W), dtype=np.float32)
+        cb = np.zeros((TILE_H, TILE_W), dtype=np.float32)
+        tmin = F32(t_min)
+        for k in range(offsets[t], offsets[t + 1]):
+            n = items[k]
+            y0 = max(box[n, 2], py0) - py0
+            y1 = min(box[n, 3], py0 + th - 1) - py0
+            cx = xy[n, 0] - px0
+            cy = xy[n, 1] - py0
+            qa, qb, qc = conic[n, 0], conic[n, 1], conic[n, 2]
+            a_n = F32(amp[n])
+            r_, g_, b_ = F32(colour[n, 0]), F32(colour[n, 1]), F32(colour[n, 2])
+            small = a_n * _GP < F32(SMALL_OD)
+            bx0 = max(box[n, 0], px0) - px0
+            bx1 = min(box[n, 1], px0 + tw - 1) - px0
+            inv_qa = 1.0 / qa
+            shear = qb * inv_qa
+            curv = (qc - qb * shear) * inv_qa
+            for y in range(y0, y1 + 1):
+                dy = y - cy
+                # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
+                disc = inv_qa - curv * dy * dy
+                if disc <= 0.0:
+                    continue
+                half = math.sqrt(disc)
+                mid = cx - shear * dy
+                x0 = max(bx0, int(math.ceil(mid - half)))
+                x1 = min(bx1, int(math.floor(mid + half)))
+                if x0 > x1:
+                    continue
+                row_b = F32(2.0 * qb * dy)
+                row_c = F32(qc * dy * dy)
+                dx0 = F32(x0 - cx)
+                qa32 = F32(qa)
+                if kernel == 2:
+                    _row_gauss(
+                        trans[y],
+                        cr[y],
+                        cg[y],
+                        cb[y],
+                        x0,
+                        x1,
+                        dx0,
+                        qa32,
+                        row_b,
+                        row_c,
+                        a_n,
+                        r_,
+                        g_,
+                        b_,
+                        tmin,
+                        small,
+                    )
+                elif kernel == 1:
+                    _row_table(
+                        trans[y],
+                        cr[y],
+                        cg[y],
+                        cb[y],
+                        x0,
+                        x1,
+                        dx0,
+                        qa32,
+                        row_b,
+                        row_c,
+                        a_n,
+                        r_,
+                        g_,
+                        b_,
+                        tmin,
+                        table,
+                    )
+                else:
+                    _row_tent(
+                        trans[y],
+                        cr[y],
+                        cg[y],
+                        cb[y],
+                        x0,
+                        x1,
+                        dx0,
+                        qa32,
+                        row_b,
+                        row_c,
+                        a_n,
+                        r_,
+                        g_,
+                        b_,
+                        tmin,
+                    )
+            if (k - offsets[t]) % 32 == 31:
+                done = True
+                for y in range(th):
+                    for x in range(tw):
+                        if trans[y, x] > tmin:
+                            done = False
+                if done:
+                    break
+        for y in range(th):
+            for x in range(tw):
+                image[py0 + y, px0 + x, 0] = cr[y, x]
+                image[py0 + y, px0 + x, 1] = cg[y, x]
+                image[py0 + y, px0 + x, 2] = cb[y, x]
+                image[py0 + y, px0 + x, 3] = _ONE - trans[y, x]

@@ -1,0 +1,277 @@
+"""Rendering a SplatSet: options, splat preparation, and the tiled renderer."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..camera import Camera
+from ..errors import CurvisplatError
+from ..splatset import SplatSet
+from ..transfer import TransferFunction
+from . import _kernels as k
+from .footprint import KERNEL_CODES, KERNELS, mass, peak, tent_table
+
+ORDERS = ("depth", "axis")
+NORMALISATIONS = ("mass", "paper", "weights")
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How a splat set becomes an image.
+
+    Parameters
+    ----------
+    kernel : {"gaussian", "tent", "tent-table"}, default: "gaussian"
+        Reconstruction kernel (:mod:`curvisplat.render.footprint`).
+    order : {"depth", "axis"}, default: "depth"
+        Exact per-view depth sort of the centres, or the paper's three presorted axis
+        lists (the one closest to the view axis, walked front to back).
+    normalisation : {"mass", "paper", "weights"}, default: "mass"
+        Kernel amplitude: ``"paper"`` the footprint times the thickness (table value 1 at
+        the centre times the chord); ``"mass"`` one factor for the whole set so that its
+        kernels hold the volume they cover; ``"weights"`` the per-point weights stored
+        in the set (falls back to ``"mass"`` when it has none).
+    lowpass : float, default: 0.3
+        Screen-space low-pass filter variance in pixels^2 added to every footprint
+        (EWA-style antialiasing; 0 turns it off).
+    t_min : float, default: 1e-4
+        A pixel stops compositing once its transmittance is below this.
+    threads : int or None, default: None
+        numba threads (None: all).
+    """
+
+    kernel: str = "gaussian"
+    order: str = "depth"
+    normalisation: str = "mass"
+    lowpass: float = 0.3
+    t_min: float = 1e-4
+    threads: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.kernel not in KERNELS:
+            raise CurvisplatError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
+        if self.order not in ORDERS:
+            raise CurvisplatError(f"order must be one of {ORDERS}, got {self.order!r}")
+        if self.normalisation not in NORMALISATIONS:
+            raise CurvisplatError(f"normalisation must be one of {NORMALISATIONS}")
+        if not self.lowpass >= 0 or not 0 <= self.t_min < 1:
+            raise CurvisplatError("lowpass must be >= 0 and t_min in [0, 1)")
+
+    @classmethod
+    def paper(cls) -> RenderOptions:
+        """The paper's method: tent table, thickness scaling, axis-list order, no
+        normalisation, no low-pass filter."""
+        return cls(kernel="tent-table", order="axis", normalisation="paper", lowpass=0.0)
+
+
+@dataclass
+class Timings:
+    """Seconds spent in each stage of the last frame."""
+
+    project: float = 0.0
+    sort: float = 0.0
+    bin: float = 0.0
+    rasterise: float = 0.0
+    pairs: int = 0
+    visible: int = 0
+
+    @property
+    def total(self) -> float:
+        return self.project + self.sort + self.bin + self.rasterise
+
+
+@dataclass
+class PreparedSplats:
+    """A splat set's arrays in the renderer's layout, for one transfer function.
+
+    Only splats with non-zero extinction are kept (transparent ones cost nothing).
+    """
+
+    centers: np.ndarray  # (N, 3) float64
+    axes: np.ndarray  # (N, 3, 3) float64
+    radius: np.ndarray  # (N,) sphere radius, 0 for ellipsoids
+    scale: np.ndarray  # (N,) optical depth per unit chord of the footprint
+    colour: np.ndarray  # (N, 3)
+    index: np.ndarray  # (N,) positions in the full set (spheres then ellipsoids)
+    axis_orders: list[np.ndarray] = field(default_factory=list)
+
+
+def data_range(splats: SplatSet) -> tuple[float, float]:
+    """The scalar range the transfer function spans by default: the grid's (recorded at
+    resampling), else the splat values'."""
+    rng = splats.meta.get("scalar_range")
+    if rng is not None and len(rng) == 2 and np.all(np.isfinite(rng)):
+        return float(rng[0]), float(rng[1])
+    v = splats.values()
+    return (float(v.min()), float(v.max())) if v.size else (0.0, 1.0)
+
+
+def resolve_tf(splats: SplatSet, tf: TransferFunction) -> TransferFunction:
+    """``tf`` made absolute for this set's data range and size."""
+    c = splats.centers()
+    diag = float(np.linalg.norm(np.ptp(c, axis=0))) if c.shape[0] > 1 else 1.0
+    lo, hi = data_range(splats)
+    return tf.resolve(lo, hi, diag)
+
+
+def amplitude_weights(splats: SplatSet, options: RenderOptions) -> np.ndarray:
+    """Per-splat kernel amplitude (N + M,), footprint units: optical depth of a chord
+    through the centre is ``tau * weight * half_chord * F(0)``."""
+    n = splats.n_points
+    if options.normalisation == "paper":
+        # footprint = table value (F(0) = 1) times the thickness (the full chord)
+        return np.full(n, 2.0 / peak(options.kernel))
+    if options.normalisation == "weights":
+        w = splats.weights()
+        if w is not None:
+            return w / mass(options.kernel)
+    volume = splats.meta.get("volume")
+    ax = splats.axes()
+    ext_volume = np.abs(np.linalg.det(ax))  # product of semi-axes
+    total = float(ext_volume.sum()) * mass(options.kernel)
+    if volume is None or total <= 0:
+        # without a recorded volume assume the packing of maximal sampling
+        from ..sampling.poisson import PACKING
+
+        return np.full(n, (4.0 * np.pi / 3.0) / (PACKING * mass(options.kernel)))
+    return np.full(n, float(volume) / total)
+
+
+def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> PreparedSplats:
+    """Colour, extinction and amplitude per splat; transparent splats dropped."""
+    tf = resolve_tf(splats, tf)
+    values = splats.values()
+    tau = tf.extinction(values)
+    keep = np.nonzero(tau > 0)[0]
+    weight = amplitude_weights(splats, options)
+    prepared = PreparedSplats(
+        centers=np.ascontiguousarray(splats.centers()[keep]),
+        axes=np.ascontiguousarray(splats.axes()[keep]),
+        radius=np.ascontiguousarray(
+            np.concatenate([splats.sphere_radii, np.zeros(splats.n_ellipsoids)])[keep],
+            dtype=np.float64,
+        ),
+        scale=np.ascontiguousarray((tau * weight)[keep]),
+        colour=np.ascontiguousarray(tf.colour(values[keep])),
+        index=keep,
+    )
+    if options.order == "axis":
+        prepared.axis_orders = [np.argsort(prepared.centers[:, a], kind="stable") for a in range(3)]
+    return prepared
+
+
+def _axis_order(prepared: PreparedSplats, camera: Camera) -> np.ndarray:
+    """The paper's order: the presorted list along the world axis closest to the view
+    direction, walked from the eye's side."""
+    view_dir = -camera.view_matrix[2, :3]  # world direction the camera looks along
+    a = int(np.argmax(np.abs(view_dir)))
+    order = prepared.axis_orders[a]
+    return order if view_dir[a] > 0 else order[::-1]
+
+
+class SplatRenderer:
+    """Renders one splat set repeatedly (the transfer function fixed, any camera).
+
+    Examples
+    --------
+    >>> r = SplatRenderer(splats, TransferFunction.default())  # doctest: +SKIP
+    >>> rgba = r.render(Camera.orbit(grid.bounds, 512, 512))  # doctest: +SKIP
+    """
+
+    def __init__(
+        self, splats: SplatSet, tf: TransferFunction, options: RenderOptions = RenderOptions()
+    ) -> None:
+        self.options = options
+        self.prepared = prepare(splats, tf, options)
+        self.timings = Timings()
+        self._table32 = tent_table().astype(np.float32)
+
+    def render(self, camera: Camera) -> np.ndarray:
+        """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md."""
+        import numba
+
+        opt, prep = self.options, self.prepared
+        if opt.threads is not None:
+            numba.set_num_threads(max(1, min(opt.threads, numba.config.NUMBA_NUM_THREADS)))
+        width, height = camera.width, camera.height
+        n = prep.centers.shape[0]
+        t0 = time.perf_counter()
+        xy = np.empty((n, 2))
+        conic = np.empty((n, 3))
+        box = np.empty((n, 4), dtype=np.int32)
+        depth = np.empty(n)
+        amp = np.empty(n)
+        k.project(
+            prep.centers,
+            prep.axes,
+            prep.radius,
+            prep.scale,
+            camera.view_matrix,
+            camera.projection_matrix,
+            width,
+            height,
+            opt.lowpass,
+            camera.perspective,
+            xy,
+            conic,
+            box,
+            depth,
+            amp,
+        )
+        t1 = time.perf_counter()
+        if opt.order == "axis":
+            order = _axis_order(prep, camera)
+        else:
+            order = k.radix_argsort(depth.astype(np.float32))
+        t2 = time.perf_counter()
+        tiles_x = -(-width // k.TILE_W)
+        tiles_y = -(-height // k.TILE_H)
+        offsets, items = k.bin_tiles(order, box, tiles_x, tiles_y)
+        t3 = time.perf_counter()
+        image = np.zeros((height, width, 4), dtype=np.float32)
+        k.rasterise(
+            offsets,
+            items,
+            xy,
+            conic,
+            box,
+            amp,
+            prep.colour,
+            width,
+            height,
+            tiles_x,
+            KERNEL_CODES[opt.kernel],
+            self._table32,
+            opt.t_min,
+            image,
+        )
+        t4 = time.perf_counter()
+        self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n)
+        return image
+
+
+def render(
+    splats: SplatSet,
+    camera: Camera,
+    tf: TransferFunction | None = None,
+    options: RenderOptions = RenderOptions(),
+) -> np.ndarray:
+    """Render a splat set: (H, W, 4) float32 premultiplied RGBA (CONTRACT.md).
+
+    Parameters
+    ----------
+    splats : SplatSet
+    camera : Camera
+    tf : TransferFunction, optional
+        Default :meth:`TransferFunction.default` (blue to red, linear opacity ramp).
+    options : RenderOptions
+
+    Returns
+    -------
+    (H, W, 4) float32
+        Colour premultiplied by alpha, and alpha = 1 - transmittance.
+    """
+    return SplatRenderer(splats, tf or TransferFunction.default(), options).render(camera)

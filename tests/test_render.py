@@ -1,0 +1,153 @@
+"""The tiled renderer against analytic footprints and the serial numpy reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import curvisplat as cs
+from curvisplat.render import RenderOptions, render_reference
+from curvisplat.render.footprint import footprint, peak
+
+BOX = (-1.2, 1.2, -1.2, 1.2, -1.2, 1.2)
+
+
+def one_splat(axes: np.ndarray | None = None, radius: float = 1.0) -> cs.SplatSet:
+    z3 = np.zeros((0, 3), np.float32)
+    if axes is None:
+        return cs.SplatSet(
+            np.zeros((1, 3)), np.array([radius]), np.ones(1), z3, np.zeros((0, 3, 3)), np.zeros(0)
+        )
+    return cs.SplatSet(
+        np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((1, 3)), axes[None], np.ones(1)
+    )
+
+
+CONST_TF = cs.TransferFunction(
+    np.array([[0.0, 1.0, 1.0, 1.0], [2.0, 1.0, 1.0, 1.0]]),
+    np.array([[0.0, 0.3], [2.0, 0.3]]),
+    opacity_unit_distance=0.5,
+)
+TAU = -np.log(1 - 0.3) / 0.5
+
+
+def _top_camera(size=48):
+    return cs.Camera.orbit(BOX, size, size, azimuth=0.0, elevation=90.0)
+
+
+@pytest.mark.parametrize("kernel", ["tent", "tent-table", "gaussian"])
+def test_single_sphere_gives_the_analytic_alpha_profile(kernel):
+    cam = _top_camera()
+    opts = RenderOptions(kernel=kernel, normalisation="paper", lowpass=0.0, t_min=0.0)
+    img = cs.render(one_splat(radius=0.9), cam, CONST_TF, opts)
+    origins, _ = cam.rays()
+    b = np.hypot(origins[..., 0], origins[..., 1]) / 0.9
+    expected = 1 - np.exp(-TAU * (2.0 / peak(kernel)) * 0.9 * footprint(kernel, np.minimum(b, 1.0)))
+    expected[b >= 1] = 0
+    tol = 3e-4 if kernel == "tent-table" else 2e-6  # the paper's 100-entry table
+    np.testing.assert_allclose(img[..., 3], expected, atol=tol)
+    np.testing.assert_allclose(img[..., 0], img[..., 3], atol=1e-6)  # white, premultiplied
+    assert img[..., 3].max() > 0.3
+
+
+def _rotation(seed: int) -> np.ndarray:
+    q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q
+
+
+@pytest.mark.parametrize("kernel", ["tent", "gaussian"])
+def test_single_ellipsoid_gives_the_analytic_alpha_profile(kernel):
+    rot = _rotation(5)
+    axes = np.array([1.0, 0.6, 0.3])[:, None] * rot  # rows: orthogonal semi-axes
+    cam = _top_camera(64)
+    opts = RenderOptions(kernel=kernel, normalisation="paper", lowpass=0.0, t_min=0.0)
+    img = cs.render(one_splat(axes), cam, CONST_TF, opts)
+    origins, _ = cam.rays()
+    # the vertical line through (x, y) in unit-ball coordinates u = minv @ p
+    minv = axes / np.sum(axes**2, axis=1, keepdims=True)
+    p0 = np.stack([origins[..., 0], origins[..., 1], np.zeros_like(origins[..., 0])], axis=-1)
+    u0 = p0 @ minv.T
+    m = minv @ np.array([0.0, 0.0, 1.0])
+    mhat = m / np.linalg.norm(m)
+    b = np.sqrt(np.maximum(np.sum(u0**2, -1) - (u0 @ mhat) ** 2, 0))
+    depth = TAU * (2.0 / peak(kernel)) / np.linalg.norm(m) * footprint(kernel, np.minimum(b, 1.0))
+    expected = np.where(b < 1, 1 - np.exp(-depth), 0.0)
+    np.testing.assert_allclose(img[..., 3], expected, atol=2e-6)
+    assert (img[..., 3] > 0).sum() > 100
+
+
+def random_splats(seed=0, n_sph=150, n_ell=40) -> cs.SplatSet:
+    rng = np.random.default_rng(seed)
+    ell_axes = np.stack(
+        [rng.uniform(0.05, 0.3, 3)[:, None] * _rotation(seed + i) for i in range(n_ell)]
+    )
+    return cs.SplatSet(
+        rng.uniform(-1, 1, (n_sph, 3)),
+        rng.uniform(0.02, 0.4, n_sph),
+        rng.uniform(0, 1, n_sph),
+        rng.uniform(-1, 1, (n_ell, 3)),
+        ell_axes,
+        rng.uniform(0, 1, n_ell),
+        meta={"volume": 8.0},
+    )
+
+
+@pytest.mark.parametrize("perspective", [False, True])
+@pytest.mark.parametrize("kernel", ["gaussian", "tent", "tent-table"])
+def test_tiled_renderer_matches_the_numpy_reference(kernel, perspective):
+    splats = random_splats()
+    tf = cs.TransferFunction.default()
+    opts = RenderOptions(kernel=kernel, lowpass=0.3)
+    for az, el in ((20, 30), (200, -60)):
+        cam = cs.Camera.orbit(BOX, 72, 56, azimuth=az, elevation=el, perspective=perspective)
+        fast = cs.render(splats, cam, tf, opts)
+        slow = render_reference(splats, cam, tf, opts)
+        assert fast.shape == (56, 72, 4) and fast.dtype == np.float32
+        assert slow[..., 3].max() > 0.2
+        np.testing.assert_allclose(fast, slow, atol=1e-5)
+
+
+def test_early_termination_matches_reference_when_opaque():
+    splats = random_splats(seed=2, n_sph=400)
+    tf = cs.TransferFunction(
+        np.array([[0, 1, 0, 0], [1, 0, 0, 1]]),
+        np.array([[0, 0.99], [1, 0.99]]),
+        opacity_unit_distance=0.01,
+    )
+    cam = cs.Camera.orbit(BOX, 40, 40, azimuth=10, elevation=10)
+    fast = cs.render(splats, cam, tf, RenderOptions(t_min=1e-3))
+    slow = render_reference(splats, cam, tf, RenderOptions(t_min=1e-3))
+    assert fast[..., 3].max() > 0.999
+    np.testing.assert_allclose(fast, slow, atol=1e-5)
+
+
+def test_transparent_splats_are_skipped():
+    from curvisplat.render import SplatRenderer
+
+    splats = random_splats()
+    half = cs.TransferFunction(
+        np.array([[0, 0, 0, 1], [1, 1, 0, 0]]),
+        np.array([[0, 0], [0.5, 0], [1, 0.5]]),
+        relative=True,
+    )
+    r = SplatRenderer(splats, half)
+    kept = r.prepared.index
+    values = splats.values()
+    lo, hi = values.min(), values.max()
+    assert np.all(values[kept] > lo + 0.5 * (hi - lo))
+    assert kept.size < splats.n_points
+
+
+def test_axis_order_uses_the_presorted_list():
+    from curvisplat.render import SplatRenderer
+
+    splats = random_splats(seed=3)
+    r = SplatRenderer(splats, cs.TransferFunction.default(), RenderOptions.paper())
+    cam = cs.Camera.orbit(BOX, 32, 32, azimuth=0, elevation=5)  # looking along -x
+    img = r.render(cam)
+    assert img[..., 3].max() > 0
+    from curvisplat.render.splat import _axis_order
+
+    order = _axis_order(r.prepared, cam)
+    x = r.prepared.centers[order, 0]
+    assert np.all(np.diff(x) <= 0)  # the eye is at +x: front to back is decreasing x
