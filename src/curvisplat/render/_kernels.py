@@ -63,7 +63,7 @@ def alpha_of(x):
     Kept as d = 1 - exp(-y): d = y (1 - y/2 (1 - y/3 (...))) at y = x / 64, then six
     doublings exp(-2y) = (1 - d)^2, i.e. d <- d (2 - d), which never cancel."""
     y = min(x, _CLAMP) * _INV64
-    k2, k3, k4, k5, k6, k7, k8, k9 = _K
+    k2, k3, k4, k5, k6, _, _, _ = _K
     d = y * (_ONE - y * k2 * (_ONE - y * k3 * (_ONE - y * k4 * (_ONE - y * k5 * (_ONE - y * k6)))))
     two = F32(2.0)
     d = d * (two - d)
@@ -199,10 +199,10 @@ def project(
         out_amp[n] = scale[n] * half_chord * math.sqrt(max(det0, 0.0) / det)
         rx = math.sqrt(s00)
         ry = math.sqrt(s11)
-        bx0 = max(0, int(math.ceil(sx - rx)))
-        bx1 = min(width - 1, int(math.floor(sx + rx)))
-        by0 = max(0, int(math.ceil(sy - ry)))
-        by1 = min(height - 1, int(math.floor(sy + ry)))
+        bx0 = max(0, math.ceil(sx - rx))
+        bx1 = min(width - 1, math.floor(sx + rx))
+        by0 = max(0, math.ceil(sy - ry))
+        by1 = min(height - 1, math.floor(sy + ry))
         if bx0 > bx1 or by0 > by1:
             bx0, bx1 = 1, 0
         out_box[n, 0] = bx0
@@ -430,8 +430,8 @@ def rasterise(
                     continue
                 half = math.sqrt(disc)
                 mid = cx - shear * dy
-                x0 = max(bx0, int(math.ceil(mid - half)))
-                x1 = min(bx1, int(math.floor(mid + half)))
+                x0 = max(bx0, math.ceil(mid - half))
+                x1 = min(bx1, math.floor(mid + half))
                 if x0 > x1:
                     continue
                 row_b = F32(2.0 * qb * dy)

@@ -18,9 +18,10 @@ def render_reference(
     splats: SplatSet,
     camera: Camera,
     tf: TransferFunction | None = None,
-    options: RenderOptions = RenderOptions(),
+    options: RenderOptions | None = None,
 ) -> np.ndarray:
     """Render like :func:`curvisplat.render`, slowly: (H, W, 4) float64."""
+    options = options or RenderOptions()
     tf = resolve_tf(splats, tf or TransferFunction.default())
     values = splats.values()
     tau = tf.extinction(values)

@@ -182,8 +182,9 @@ class SplatRenderer:
     """
 
     def __init__(
-        self, splats: SplatSet, tf: TransferFunction, options: RenderOptions = RenderOptions()
+        self, splats: SplatSet, tf: TransferFunction, options: RenderOptions | None = None
     ) -> None:
+        options = options or RenderOptions()
         self.options = options
         self.prepared = prepare(splats, tf, options)
         self.timings = Timings()
@@ -257,7 +258,7 @@ def render(
     splats: SplatSet,
     camera: Camera,
     tf: TransferFunction | None = None,
-    options: RenderOptions = RenderOptions(),
+    options: RenderOptions | None = None,
 ) -> np.ndarray:
     """Render a splat set: (H, W, 4) float32 premultiplied RGBA (CONTRACT.md).
 
@@ -267,11 +268,11 @@ def render(
     camera : Camera
     tf : TransferFunction, optional
         Default :meth:`TransferFunction.default` (blue to red, linear opacity ramp).
-    options : RenderOptions
+    options : RenderOptions, optional
 
     Returns
     -------
     (H, W, 4) float32
         Colour premultiplied by alpha, and alpha = 1 - transmittance.
     """
-    return SplatRenderer(splats, tf or TransferFunction.default(), options).render(camera)
+    return SplatRenderer(splats, tf or TransferFunction.default(), options or RenderOptions()).render(camera)
