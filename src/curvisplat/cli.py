@@ -62,19 +62,6 @@ def sampling_params(args: argparse.Namespace) -> dict:
     return {kw: getattr(args, a) for a, kw in names.items() if getattr(args, a, None) is not None}
 
 
-def is_splat_file(path: str | None) -> bool:
-    """Does ``path`` hold a saved SplatSet (rather than a grid)?"""
-    if path is None or not str(path).lower().endswith(".npz"):
-        return False
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as z:
-            return "sphere_centers.npy" in z.namelist()
-    except (OSError, zipfile.BadZipFile):
-        return False
-
-
 def input_files(args: argparse.Namespace) -> list:
     """The files a grid is read from, for the cache key."""
     from .datasets import blunt_fin_paths
@@ -96,17 +83,37 @@ def pick_block(args: argparse.Namespace) -> CurvilinearGrid:
 
 
 def load_splats(args: argparse.Namespace, progress: bool = True):
-    """A SplatSet from a splat file, or the input grid resampled (through the cache)."""
+    """A SplatSet from a splat file, or the input grid resampled (through the cache).
+
+    Returns (splats, origin) with origin "splat file", "cached splats" or "resampled".
+    """
     from .cache import cached_resample
     from .splatset import SplatSet
 
-    if is_splat_file(args.file):
-        return SplatSet.load(args.file), True
+    if (
+        args.file is not None
+        and str(args.file).lower().endswith(".npz")
+        and not _is_grid_npz(args.file)
+    ):
+        return SplatSet.load(args.file), "splat file"
     grid = pick_block(args)  # read once here: bad input fails before any sampling
     grid.scalar(args.scalar)  # an unknown field fails now, with the list of known ones
-    return cached_resample(
+    splats, hit = cached_resample(
         lambda: grid, input_files(args), args.block, args.scalar, sampling_params(args), progress
     )
+    return splats, "cached splats" if hit else "resampled"
+
+
+def _is_grid_npz(path: str) -> bool:
+    """Does this .npz hold a grid (``points``) rather than a splat set?"""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return any(n == "points.npy" or n.endswith("/points.npy") for n in names)
 
 
 def _range(a: np.ndarray) -> list[float | None]:
@@ -201,6 +208,172 @@ def cmd_samples(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_view(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("view")
+    g.add_argument("--size", type=int, help="square image size in pixels (default 512)")
+    g.add_argument("--width", type=int, help="image width in pixels")
+    g.add_argument("--height", type=int, help="image height in pixels")
+    g.add_argument("--azimuth", type=float, default=-110.0, help="degrees (default -110)")
+    g.add_argument("--elevation", type=float, default=55.0, help="degrees (default 55)")
+    g.add_argument("--roll", type=float, default=0.0, help="degrees (default 0)")
+    g.add_argument("--zoom", type=float, default=1.0, help="magnification (default 1)")
+    g.add_argument("--perspective", action="store_true", help="perspective projection")
+    g.add_argument("--view-angle", type=float, default=30.0, help="perspective view angle, degrees")
+    g.add_argument("--camera", help="camera file (JSON); sets the view and the image size")
+    g.add_argument("--save-camera", help="write the camera used to this file")
+    t = p.add_argument_group("transfer function")
+    t.add_argument("--tf", help="ParaView-style transfer function file (JSON)")
+    t.add_argument("--cmap", help="matplotlib colormap name (default: blue to red)")
+    t.add_argument(
+        "--opacity",
+        help="opacity control points as x:a,x:a,... with x a fraction of the range (default 0:0,1:0.5)",
+    )
+    t.add_argument("--unit-distance", type=float, help="opacity unit distance, world units")
+    o = p.add_argument_group("output")
+    o.add_argument("--background", default="black", help="black, white or R,G,B (default black)")
+    o.add_argument("--kernel", choices=["gaussian", "tent", "tent-table"], default="gaussian")
+    o.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's method (tent table, axis lists, no normalisation)",
+    )
+
+
+def _size(args: argparse.Namespace) -> tuple[int, int]:
+    from .errors import CameraError
+
+    if args.size is not None and (args.width is not None or args.height is not None):
+        raise CameraError("give --size or --width/--height, not both")
+    if args.width is not None or args.height is not None:
+        if args.width is None or args.height is None:
+            raise CameraError("--width and --height go together")
+        return args.width, args.height
+    return (args.size, args.size) if args.size is not None else (512, 512)
+
+
+def make_camera(args: argparse.Namespace, bounds, azimuth: float | None = None):
+    """The camera named by the view arguments (a camera file wins)."""
+    from .camera import Camera
+
+    if args.camera:
+        return Camera.load(args.camera)
+    width, height = _size(args)
+    return Camera.orbit(
+        bounds,
+        width,
+        height,
+        azimuth=args.azimuth if azimuth is None else azimuth,
+        elevation=args.elevation,
+        roll=args.roll,
+        zoom=args.zoom,
+        perspective=args.perspective,
+        view_angle=args.view_angle,
+    )
+
+
+def make_tf(args: argparse.Namespace):
+    """The transfer function named by the arguments."""
+    from dataclasses import replace
+
+    from .errors import TransferFunctionError
+    from .transfer import TransferFunction
+
+    if args.tf:
+        tf = TransferFunction.load(args.tf)
+    else:
+        opacity = None
+        if args.opacity:
+            try:
+                opacity = [
+                    tuple(float(v) for v in pair.split(":")) for pair in args.opacity.split(",")
+                ]
+            except ValueError:
+                raise TransferFunctionError(
+                    f"--opacity must be x:a,x:a,..., got {args.opacity!r}"
+                ) from None
+            if any(len(p) != 2 for p in opacity):
+                raise TransferFunctionError(f"--opacity must be x:a,x:a,..., got {args.opacity!r}")
+        tf = TransferFunction.from_colormap(args.cmap or "blue-red", opacity)
+    if args.unit_distance is not None:
+        tf = replace(tf, opacity_unit_distance=args.unit_distance)
+    return tf
+
+
+def render_options(args: argparse.Namespace):
+    from .render import RenderOptions
+
+    return RenderOptions.paper() if args.paper else RenderOptions(kernel=args.kernel)
+
+
+def _splat_bounds(splats) -> tuple:
+    c = splats.centers()
+    r = splats.bounding_radii()
+    lo, hi = (c - r[:, None]).min(axis=0), (c + r[:, None]).max(axis=0)
+    bounds = splats.meta.get("bounds")
+    if bounds is not None and len(bounds) == 6:
+        return tuple(bounds)
+    return (lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import time
+
+    from .image import parse_background, save_png, save_raw
+    from .render import SplatRenderer
+
+    t0 = time.perf_counter()
+    # every argument is checked before the (possibly long) resampling
+    background = parse_background(args.background)
+    tf = make_tf(args)
+    camera = make_camera(args, (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)) if args.camera else None
+    _size(args)
+    splats, origin = load_splats(args)
+    camera = camera or make_camera(args, _splat_bounds(splats))
+    renderer = SplatRenderer(splats, tf, render_options(args))
+    rgba = renderer.render(camera)
+    if args.raw:
+        save_raw(rgba, args.raw)
+    if args.colorbar:
+        from .legend import save_png_with_colorbar
+
+        save_png_with_colorbar(
+            rgba, args.output, renderer.tf, background, splats.meta.get("scalar", "")
+        )
+    else:
+        save_png(rgba, args.output, background)
+    if args.save_camera:
+        camera.save(args.save_camera)
+    seconds = time.perf_counter() - t0
+    print(
+        f"{args.output}: {camera.width} x {camera.height}, {splats.n_points} splats ({origin}), "
+        f"first frame {1e3 * renderer.timings.total:.0f} ms (kernels loading), {seconds:.2f} s in all"
+    )
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from .animate import write_turntable
+    from .image import parse_background
+
+    parse_background(args.background)
+    tf = make_tf(args)
+    _size(args)
+    splats, _ = load_splats(args)
+    write_turntable(
+        splats,
+        tf,
+        render_options(args),
+        args.output,
+        frames=args.frames,
+        camera_for=lambda az: make_camera(args, _splat_bounds(splats), azimuth=args.azimuth + az),
+        background=args.background,
+        fps=args.fps,
+        progress=not args.quiet,
+    )
+    print(f"{args.output}: {args.frames} frames")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(
@@ -230,6 +403,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--azimuth", type=float, default=-60.0, help="view azimuth, degrees")
     p.add_argument("--elevation", type=float, default=25.0, help="view elevation, degrees")
     p.set_defaults(func=cmd_samples)
+
+    p = sub.add_parser("render", help="render a grid or a splat set to a PNG")
+    p.add_argument("file", nargs="?", help="grid file or splat set (.npz); default: the blunt fin")
+    p.add_argument("--q", help="PLOT3D solution (Q) file for a PLOT3D grid")
+    _add_sampling(p)
+    _add_view(p)
+    p.add_argument("-o", "--output", required=True, help="PNG to write")
+    p.add_argument("--raw", help="also write the raw float32 RGBA image (.npy)")
+    p.add_argument("--colorbar", action="store_true", help="draw the transfer function's legend")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("animate", help="render a turntable to a GIF or MP4")
+    p.add_argument("file", nargs="?", help="grid file or splat set (.npz); default: the blunt fin")
+    p.add_argument("--q", help="PLOT3D solution (Q) file for a PLOT3D grid")
+    _add_sampling(p)
+    _add_view(p)
+    p.add_argument("-o", "--output", required=True, help="GIF or MP4 to write")
+    p.add_argument("--frames", type=int, default=72, help="frames in a full turn (default 72)")
+    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_animate)
     return parser
 
 

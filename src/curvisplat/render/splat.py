@@ -186,7 +186,8 @@ class SplatRenderer:
     ) -> None:
         options = options or RenderOptions()
         self.options = options
-        self.prepared = prepare(splats, tf, options)
+        self.tf = resolve_tf(splats, tf)
+        self.prepared = prepare(splats, self.tf, options)
         self.timings = Timings()
         self._table32 = tent_table().astype(np.float32)
 
@@ -275,4 +276,6 @@ def render(
     (H, W, 4) float32
         Colour premultiplied by alpha, and alpha = 1 - transmittance.
     """
-    return SplatRenderer(splats, tf or TransferFunction.default(), options or RenderOptions()).render(camera)
+    return SplatRenderer(
+        splats, tf or TransferFunction.default(), options or RenderOptions()
+    ).render(camera)

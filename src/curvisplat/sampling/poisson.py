@@ -367,6 +367,7 @@ def resample(
         "seconds": seconds,
         "grid_dims": list(grid.dims),
         "volume": float(prep.cell_volume.sum()),
+        "bounds": list(grid.bounds),
         "scalar_range": [float(values.min()), float(values.max())],
         "version": _version(),
         "generator": "curvisplat",
