@@ -61,7 +61,7 @@ def write_turntable(
                 format="GIF",
                 save_all=True,
                 append_images=pics[1:],
-                duration=int(round(1000 / fps)),
+                duration=round(1000 / fps),
                 loop=0,
             )
         else:

@@ -16,7 +16,7 @@ from .transfer import TransferFunction
 def legend_image(tf: TransferFunction, height: int, background, title: str = "") -> Image.Image:
     """A (height x 110) legend: colour bar, opacity curve, labels."""
     width = 110
-    bg = tuple(int(round(255 * c)) for c in background)
+    bg = tuple(round(255 * c) for c in background)
     fg = (0, 0, 0) if sum(bg) > 382 else (230, 230, 230)
     img = Image.new("RGB", (width, height), bg)
     draw = ImageDraw.Draw(img)
