@@ -31,7 +31,7 @@ def main() -> None:
     import numpy as np
 
     import curvisplat as cs
-    from curvisplat.render import RenderOptions, SplatRenderer
+    from curvisplat.splatting import RenderOptions, SplatRenderer
 
     grid = cs.datasets.blunt_fin()
     splats = cs.resample(grid, "density", progress=False)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import curvisplat as cs
-from curvisplat.render import RenderOptions, render_reference
-from curvisplat.render.footprint import footprint, peak
+from curvisplat.splatting import RenderOptions, render_reference
+from curvisplat.splatting.footprint import footprint, peak
 
 BOX = (-1.2, 1.2, -1.2, 1.2, -1.2, 1.2)
 
@@ -122,7 +122,7 @@ def test_early_termination_matches_reference_when_opaque():
 
 
 def test_transparent_splats_are_skipped():
-    from curvisplat.render import SplatRenderer
+    from curvisplat.splatting import SplatRenderer
 
     splats = random_splats()
     half = cs.TransferFunction(
@@ -139,14 +139,14 @@ def test_transparent_splats_are_skipped():
 
 
 def test_axis_order_uses_the_presorted_list():
-    from curvisplat.render import SplatRenderer
+    from curvisplat.splatting import SplatRenderer
 
     splats = random_splats(seed=3)
     r = SplatRenderer(splats, cs.TransferFunction.default(), RenderOptions.paper())
     cam = cs.Camera.orbit(BOX, 32, 32, azimuth=0, elevation=5)  # looking along -x
     img = r.render(cam)
     assert img[..., 3].max() > 0
-    from curvisplat.render.splat import _axis_order
+    from curvisplat.splatting.splat import _axis_order
 
     order = _axis_order(r.prepared, cam)
     x = r.prepared.centers[order, 0]

@@ -21,9 +21,9 @@ from .errors import (
 from .grid import CurvilinearGrid
 from .image import save_png, save_raw
 from .io import Plot3DFormat, from_vtk, read, read_blocks, read_plot3d, write_npz, write_plot3d
-from .render import RenderOptions, render
 from .sampling import resample
 from .splatset import SplatSet
+from .splatting import RenderOptions, render
 from .transfer import TransferFunction
 
 __all__ = [

@@ -10,8 +10,8 @@ from pathlib import Path
 from .errors import CurvisplatError
 from .image import to_rgb8
 from .io._atomic import atomic_path
-from .render import RenderOptions, SplatRenderer
 from .splatset import SplatSet
+from .splatting import RenderOptions, SplatRenderer
 from .transfer import TransferFunction
 
 

@@ -300,7 +300,7 @@ def make_tf(args: argparse.Namespace):
 
 
 def render_options(args: argparse.Namespace):
-    from .render import RenderOptions
+    from .splatting import RenderOptions
 
     return RenderOptions.paper() if args.paper else RenderOptions(kernel=args.kernel)
 
@@ -319,7 +319,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     import time
 
     from .image import parse_background, save_png, save_raw
-    from .render import SplatRenderer
+    from .splatting import SplatRenderer
 
     t0 = time.perf_counter()
     # every argument is checked before the (possibly long) resampling

@@ -25,7 +25,7 @@ class RenderOptions:
     Parameters
     ----------
     kernel : {"gaussian", "tent", "tent-table"}, default: "gaussian"
-        Reconstruction kernel (:mod:`curvisplat.render.footprint`).
+        Reconstruction kernel (:mod:`curvisplat.splatting.footprint`).
     order : {"depth", "axis"}, default: "depth"
         Exact per-view depth sort of the centres, or the paper's three presorted axis
         lists (the one closest to the view axis, walked front to back).

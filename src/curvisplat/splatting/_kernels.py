@@ -1,6 +1,6 @@
 """Numba kernels of the tiled splat rasteriser: project, sort, bin, rasterise.
 
-Plain arrays in and out; the orchestration is in :mod:`curvisplat.render.splat`.
+Plain arrays in and out; the orchestration is in :mod:`curvisplat.splatting.splat`.
 
 Per splat, projection gives its pixel-space centre, the conic ``(qa, qb, qc)`` of its
 projected ellipse (``q = qa dx^2 + 2 qb dx dy + qc dy^2``, inside for q < 1), its pixel
