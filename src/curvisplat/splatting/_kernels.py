@@ -312,32 +312,6 @@ def _tent(q: float) -> float:
     return ell - 0.5 * q * math.log((1.0 + ell) / max(1.0 - ell, 1e-300))
 
 
-LANES = 8  # pixels per block: a row span is widened to whole aligned blocks
-
-
-@njit(cache=True, inline="always", fastmath=True)
-def _blocks_gauss(tr, cr, cg, cb, b0, b1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min, small):
-    """Gaussian splat over pixels b0 .. b1 - 1 of a row, whole blocks of LANES pixels
-    (the fixed inner trip count lets LLVM emit straight vector code, no scalar tail);
-    pixels outside the ellipse get q >= 1 and are left unchanged. ``dx0`` is pixel
-    b0's x offset from the splat centre."""
-    for blk in range(b0 // LANES, b1 // LANES):
-        base = blk * LANES
-        dxb = dx0 + F32(base - b0)
-        for i in range(LANES):
-            x = np.uint64(base + i)
-            dx = dxb + F32(i)
-            q = qa * dx * dx + row_b * dx + row_c
-            t = tr[x]
-            od = a_n * _GP * exp_neg(_GK * q)
-            od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
-            d = t * (alpha_small(od) if small else alpha_of(od))
-            cr[x] += d * r_
-            cg[x] += d * g_
-            cb[x] += d * b_
-            tr[x] = t - d
-
-
 @njit(cache=True, inline="always", fastmath=True)
 def _row_gauss(tr, cr, cg, cb, x0, x1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min, small):
     """One row of a Gaussian splat: pixels x0..x1, dx0 the first pixel's x offset;
