@@ -21,6 +21,7 @@ from .errors import (
 from .grid import CurvilinearGrid
 from .image import save_png, save_raw
 from .io import Plot3DFormat, from_vtk, read, read_blocks, read_plot3d, write_npz, write_plot3d
+from .raycast import raycast
 from .sampling import resample
 from .splatset import SplatSet
 from .splatting import RenderOptions, render
@@ -46,6 +47,7 @@ __all__ = [
     "from_vtk",
     "grid_size",
     "jacobian",
+    "raycast",
     "read",
     "read_blocks",
     "read_plot3d",

@@ -351,6 +351,44 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_raycast(args: argparse.Namespace) -> int:
+    import time
+
+    from .image import parse_background, save_png, save_raw
+    from .raycast import raycast
+
+    t0 = time.perf_counter()
+    background = parse_background(args.background)
+    tf = make_tf(args)
+    _size(args)
+    grid = pick_block(args)
+    camera = make_camera(args, grid.bounds)
+    rgba = raycast(grid, args.scalar, camera, tf, step=args.step)
+    if args.raw:
+        save_raw(rgba, args.raw)
+    save_png(rgba, args.output, background)
+    if args.save_camera:
+        camera.save(args.save_camera)
+    print(
+        f"{args.output}: {camera.width} x {camera.height} ray cast in {time.perf_counter() - t0:.2f} s"
+    )
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import load_image, metrics, save_diff
+
+    a, b = load_image(args.a), load_image(args.b)
+    result = metrics(a, b)
+    if args.diff:
+        save_diff(a, b, args.diff)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"RMSE {result['rmse']:.6g}  PSNR {result['psnr']:.2f} dB  SSIM {result['ssim']:.5f}")
+    return 0
+
+
 def cmd_animate(args: argparse.Namespace) -> int:
     from .animate import write_turntable
     from .image import parse_background
@@ -413,6 +451,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--raw", help="also write the raw float32 RGBA image (.npy)")
     p.add_argument("--colorbar", action="store_true", help="draw the transfer function's legend")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("raycast", help="the exact reference: ray cast a grid to a PNG")
+    _add_input(p)
+    _add_sampling(p)
+    _add_view(p)
+    p.add_argument("--step", type=float, help="segment length along rays (default diagonal/1000)")
+    p.add_argument("-o", "--output", required=True, help="PNG to write")
+    p.add_argument("--raw", help="also write the raw float32 RGBA image (.npy)")
+    p.set_defaults(func=cmd_raycast)
+
+    p = sub.add_parser("compare", help="RMSE, PSNR and SSIM between two images (.npy or PNG)")
+    p.add_argument("a", help="first image")
+    p.add_argument("b", help="second image")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--diff", help="write a difference image (PNG)")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("animate", help="render a turntable to a GIF or MP4")
     p.add_argument("file", nargs="?", help="grid file or splat set (.npz); default: the blunt fin")

@@ -1,0 +1,124 @@
+"""The reference ray caster: the volume rendering integral of CONTRACT.md on the
+trilinear (isoparametric) interpolant of a curvilinear grid.
+
+Each pixel's ray is clipped to the grid's bounding box and cut into segments of length
+``step`` (default: a thousandth of the box diagonal); the integrand is taken at each
+segment's midpoint (midpoint rule, second order in the step), located by Newton
+inversion of the trilinear map in the previous segment's cell or a neighbour it points
+to, else through a bin grid of cell bounding boxes. Outside the grid and in blanked
+cells the extinction is 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..camera import Camera
+from ..errors import CurvisplatError
+from ..grid import CurvilinearGrid
+from ..sampling.poisson import cell_boxes
+from ..transfer import TransferFunction
+from . import _kernels as k
+
+__all__ = ["default_step", "raycast"]
+
+
+def default_step(grid: CurvilinearGrid) -> float:
+    """The default segment length: 1/1000 of the bounding-box diagonal."""
+    b = np.asarray(grid.bounds)
+    return float(np.linalg.norm(b[1::2] - b[0::2])) / 1000.0
+
+
+def _bins(grid: CurvilinearGrid, target: int = 48):
+    """A uniform bin grid over the bounding box listing the cells whose bounding boxes
+    meet each bin (CSR arrays)."""
+    boxes = cell_boxes(grid.points)
+    lo = boxes[:, :3].min(axis=0)
+    hi = boxes[:, 3:].max(axis=0)
+    span = np.maximum(hi - lo, 1e-12)
+    dims = np.maximum(1, np.round(target * span / span.max())).astype(np.int64)
+    inv = dims / span
+    i0 = np.clip(np.floor((boxes[:, :3] - lo) * inv).astype(np.int64), 0, dims - 1)
+    i1 = np.clip(np.floor((boxes[:, 3:] - lo) * inv).astype(np.int64), 0, dims - 1)
+    counts = np.prod(i1 - i0 + 1, axis=1)
+    cell_ids = np.repeat(np.arange(boxes.shape[0]), counts)
+    bins = np.empty(cell_ids.size, dtype=np.int64)
+    pos = 0
+    for c in range(boxes.shape[0]):  # small per-cell ranges; vectorised per cell
+        xs = np.arange(i0[c, 0], i1[c, 0] + 1)
+        ys = np.arange(i0[c, 1], i1[c, 1] + 1)
+        zs = np.arange(i0[c, 2], i1[c, 2] + 1)
+        ids = (
+            (xs[:, None, None] * dims[1] + ys[None, :, None]) * dims[2] + zs[None, None, :]
+        ).ravel()
+        bins[pos : pos + ids.size] = ids
+        pos += ids.size
+    order = np.argsort(bins, kind="stable")
+    start = np.zeros(int(np.prod(dims)) + 1, dtype=np.int64)
+    np.add.at(start, bins + 1, 1)
+    return lo, inv, dims, np.cumsum(start), cell_ids[order].astype(np.int64), (lo, hi)
+
+
+def raycast(
+    grid: CurvilinearGrid,
+    scalar: str | np.ndarray,
+    camera: Camera,
+    tf: TransferFunction | None = None,
+    *,
+    step: float | None = None,
+    t_min: float = 1e-6,
+) -> np.ndarray:
+    """Ray cast a grid's scalar field: (H, W, 4) float32 premultiplied RGBA.
+
+    Parameters
+    ----------
+    grid : CurvilinearGrid
+    scalar : str or (I, J, K) array
+    camera : Camera
+    tf : TransferFunction, optional
+        Default blue to red, resolved on the grid's scalar range and box.
+    step : float, optional
+        Segment length in world units (default :func:`default_step`).
+    t_min : float, default: 1e-6
+        A ray stops once its transmittance is below this.
+    """
+    values = (
+        grid.scalar(scalar) if isinstance(scalar, str) else np.asarray(scalar, dtype=np.float64)
+    )
+    if values.shape != grid.dims:
+        raise CurvisplatError(f"scalar has shape {values.shape}, the grid {grid.dims}")
+    b = np.asarray(grid.bounds)
+    diag = float(np.linalg.norm(b[1::2] - b[0::2]))
+    tf = (tf or TransferFunction.default()).resolve(float(values.min()), float(values.max()), diag)
+    step = default_step(grid) if step is None else float(step)
+    if not step > 0:
+        raise CurvisplatError(f"step must be > 0, got {step!r}")
+    lo_tf = float(min(tf.rgb_points[0, 0], tf.opacity_points[0, 0], values.min()))
+    hi_tf = float(max(tf.rgb_points[-1, 0], tf.opacity_points[-1, 0], values.max()))
+    xs = np.linspace(lo_tf, hi_tf, 8192)
+    rgb = np.ascontiguousarray(tf.colour(xs))
+    tau = np.ascontiguousarray(tf.extinction(xs))
+    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, (lo, hi) = _bins(grid)
+    origins, ends = camera.rays()
+    image = np.zeros((camera.height, camera.width, 4))
+    box = np.concatenate([lo - 1e-9 * diag, hi + 1e-9 * diag])
+    k.cast(
+        np.ascontiguousarray(grid.points),
+        np.ascontiguousarray(values),
+        grid.cell_blanked(),
+        np.ascontiguousarray(origins),
+        np.ascontiguousarray(ends),
+        box,
+        step,
+        xs,
+        rgb,
+        tau,
+        bin_lo,
+        bin_inv,
+        bin_dims,
+        bin_start,
+        bin_cells,
+        t_min,
+        image,
+    )
+    return image.astype(np.float32)

@@ -1,0 +1,237 @@
+"""Numba kernels of the reference ray caster on the trilinear (isoparametric) interpolant.
+
+Point location: a uniform bin grid lists the cells whose bounding boxes meet each bin;
+inside a cell, Newton's method inverts the trilinear map; along a ray the previous cell
+is tried first and a failed inversion walks to the neighbour its (u, v, w) points to.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+EPS = 1e-7
+
+
+@njit(cache=True, inline="always")
+def _invert(points, i, j, k, p, uvw) -> bool:
+    """Newton inversion of the trilinear map of cell (i, j, k) at world point ``p``;
+    ``uvw`` holds the start and receives the result. True when it converged."""
+    u, v, w = uvw[0], uvw[1], uvw[2]
+    for _ in range(12):
+        # position and derivatives at (u, v, w)
+        px = py = pz = 0.0
+        du0 = du1 = du2 = dv0 = dv1 = dv2 = dw0 = dw1 = dw2 = 0.0
+        for c in range(8):
+            a, b, d = c & 1, (c >> 1) & 1, (c >> 2) & 1
+            fu = u if a else 1.0 - u
+            fv = v if b else 1.0 - v
+            fw = w if d else 1.0 - w
+            su = 1.0 if a else -1.0
+            sv = 1.0 if b else -1.0
+            sw = 1.0 if d else -1.0
+            x0 = points[i + a, j + b, k + d, 0]
+            x1 = points[i + a, j + b, k + d, 1]
+            x2 = points[i + a, j + b, k + d, 2]
+            wt = fu * fv * fw
+            px += wt * x0
+            py += wt * x1
+            pz += wt * x2
+            gu = su * fv * fw
+            gv = fu * sv * fw
+            gw = fu * fv * sw
+            du0 += gu * x0
+            du1 += gu * x1
+            du2 += gu * x2
+            dv0 += gv * x0
+            dv1 += gv * x1
+            dv2 += gv * x2
+            dw0 += gw * x0
+            dw1 += gw * x1
+            dw2 += gw * x2
+        r0, r1, r2 = p[0] - px, p[1] - py, p[2] - pz
+        det = (
+            du0 * (dv1 * dw2 - dv2 * dw1)
+            - dv0 * (du1 * dw2 - du2 * dw1)
+            + dw0 * (du1 * dv2 - du2 * dv1)
+        )
+        if det == 0.0:
+            return False
+        # Cramer's rule for J [du dv dw]^T = r, J columns d/du, d/dv, d/dw
+        ddu = (
+            r0 * (dv1 * dw2 - dv2 * dw1) - dv0 * (r1 * dw2 - r2 * dw1) + dw0 * (r1 * dv2 - r2 * dv1)
+        ) / det
+        ddv = (
+            du0 * (r1 * dw2 - r2 * dw1) - r0 * (du1 * dw2 - du2 * dw1) + dw0 * (du1 * r2 - du2 * r1)
+        ) / det
+        ddw = (
+            du0 * (dv1 * r2 - dv2 * r1) - dv0 * (du1 * r2 - du2 * r1) + r0 * (du1 * dv2 - du2 * dv1)
+        ) / det
+        # damp steps far outside the cell
+        u = min(max(u + ddu, -1.0), 2.0)
+        v = min(max(v + ddv, -1.0), 2.0)
+        w = min(max(w + ddw, -1.0), 2.0)
+        if abs(ddu) + abs(ddv) + abs(ddw) < 1e-10:
+            uvw[0], uvw[1], uvw[2] = u, v, w
+            return True
+    uvw[0], uvw[1], uvw[2] = u, v, w
+    return abs(ddu) + abs(ddv) + abs(ddw) < 1e-6
+
+
+@njit(cache=True, inline="always")
+def _inside(uvw) -> bool:
+    return (
+        -EPS <= uvw[0] <= 1.0 + EPS and -EPS <= uvw[1] <= 1.0 + EPS and -EPS <= uvw[2] <= 1.0 + EPS
+    )
+
+
+@njit(cache=True)
+def locate(
+    points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, walk_steps
+) -> bool:
+    """Find the cell holding ``p``: first ``cell`` (the previous one) and a walk from it,
+    then the cells listed in p's bin. ``cell`` (3,) int64 and ``uvw`` are updated."""
+    ni, nj, nk = points.shape[0] - 1, points.shape[1] - 1, points.shape[2] - 1
+    if cell[0] >= 0:
+        for _ in range(walk_steps):
+            if _invert(points, cell[0], cell[1], cell[2], p, uvw) and _inside(uvw):
+                return True
+            moved = False
+            for a, n in ((0, ni), (1, nj), (2, nk)):
+                if uvw[a] < -EPS and cell[a] > 0:
+                    cell[a] -= 1
+                    uvw[a] += 1.0
+                    moved = True
+                elif uvw[a] > 1.0 + EPS and cell[a] < n - 1:
+                    cell[a] += 1
+                    uvw[a] -= 1.0
+                    moved = True
+            if not moved:
+                break
+            for a in range(3):
+                uvw[a] = min(max(uvw[a], 0.0), 1.0)
+    # bin lookup
+    b = 0
+    for a in range(3):
+        ia = int(math.floor((p[a] - bin_lo[a]) * bin_inv[a]))
+        if ia < 0 or ia >= bin_dims[a]:
+            cell[0] = -1
+            return False
+        b = b * bin_dims[a] + ia
+    for e in range(bin_start[b], bin_start[b + 1]):
+        c = bin_cells[e]
+        ci = c % ni
+        cj = (c // ni) % nj
+        ck = c // (ni * nj)
+        uvw[0] = uvw[1] = uvw[2] = 0.5
+        if _invert(points, ci, cj, ck, p, uvw) and _inside(uvw):
+            cell[0], cell[1], cell[2] = ci, cj, ck
+            return True
+    cell[0] = -1
+    return False
+
+
+@njit(cache=True, inline="always")
+def _sample(scalar, cell, uvw) -> float:
+    i, j, k = cell[0], cell[1], cell[2]
+    u = min(max(uvw[0], 0.0), 1.0)
+    v = min(max(uvw[1], 0.0), 1.0)
+    w = min(max(uvw[2], 0.0), 1.0)
+    s = 0.0
+    for c in range(8):
+        a, b, d = c & 1, (c >> 1) & 1, (c >> 2) & 1
+        s += (
+            (u if a else 1.0 - u)
+            * (v if b else 1.0 - v)
+            * (w if d else 1.0 - w)
+            * scalar[i + a, j + b, k + d]
+        )
+    return s
+
+
+@njit(cache=True, parallel=True)
+def cast(
+    points,
+    scalar,
+    blanked,
+    origins,
+    ends,
+    box,
+    step,
+    tf_x,
+    tf_rgb,
+    tf_tau,
+    bin_lo,
+    bin_inv,
+    bin_dims,
+    bin_start,
+    bin_cells,
+    t_min,
+    image,
+) -> None:
+    """Integrate every pixel's ray (CONTRACT.md) with the midpoint rule on segments of
+    length ``step``; segments whose midpoint is outside the grid or in a blanked cell
+    add nothing. ``tf_*`` tabulate colour and extinction at ``tf_x`` (even steps)."""
+    h, w = origins.shape[0], origins.shape[1]
+    n_tf = tf_x.size
+    x_lo, x_hi = tf_x[0], tf_x[n_tf - 1]
+    inv_dx = (n_tf - 1) / (x_hi - x_lo) if x_hi > x_lo else 0.0
+    for row in prange(h):
+        cell = np.full(3, -1, dtype=np.int64)
+        uvw = np.full(3, 0.5)
+        p = np.empty(3)
+        for col in range(w):
+            o = origins[row, col]
+            d = ends[row, col] - o
+            length = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            d = d / length
+            # clip to the grid's bounding box
+            t0, t1 = 0.0, length
+            for a in range(3):
+                if abs(d[a]) < 1e-300:
+                    if o[a] < box[a] or o[a] > box[3 + a]:
+                        t0, t1 = 1.0, 0.0
+                    continue
+                ta = (box[a] - o[a]) / d[a]
+                tb = (box[3 + a] - o[a]) / d[a]
+                if ta > tb:
+                    ta, tb = tb, ta
+                t0 = max(t0, ta)
+                t1 = min(t1, tb)
+            trans = 1.0
+            cr = cg = cb = 0.0
+            cell[0] = -1
+            if t1 > t0:
+                nseg = int(math.ceil((t1 - t0) / step))
+                seg = (t1 - t0) / nseg
+                for s_i in range(nseg):
+                    t = t0 + (s_i + 0.5) * seg
+                    for a in range(3):
+                        p[a] = o[a] + t * d[a]
+                    if not locate(
+                        points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 6
+                    ):
+                        continue
+                    if blanked[cell[0], cell[1], cell[2]]:
+                        continue
+                    s = _sample(scalar, cell, uvw)
+                    pos = min(max((s - x_lo) * inv_dx, 0.0), n_tf - 1.0)
+                    i0 = min(int(pos), n_tf - 2)
+                    fr = pos - i0
+                    tau = tf_tau[i0] * (1 - fr) + tf_tau[i0 + 1] * fr
+                    if tau <= 0.0:
+                        continue
+                    alpha = 1.0 - math.exp(-tau * seg)
+                    wgt = trans * alpha
+                    cr += wgt * (tf_rgb[i0, 0] * (1 - fr) + tf_rgb[i0 + 1, 0] * fr)
+                    cg += wgt * (tf_rgb[i0, 1] * (1 - fr) + tf_rgb[i0 + 1, 1] * fr)
+                    cb += wgt * (tf_rgb[i0, 2] * (1 - fr) + tf_rgb[i0 + 1, 2] * fr)
+                    trans *= 1.0 - alpha
+                    if trans < t_min:
+                        break
+            image[row, col, 0] = cr
+            image[row, col, 1] = cg
+            image[row, col, 2] = cb
+            image[row, col, 3] = 1.0 - trans
