@@ -115,7 +115,7 @@ def locate(
     # bin lookup
     b = 0
     for a in range(3):
-        ia = int(math.floor((p[a] - bin_lo[a]) * bin_inv[a]))
+        ia = math.floor((p[a] - bin_lo[a]) * bin_inv[a])
         if ia < 0 or ia >= bin_dims[a]:
             cell[0] = -1
             return False
@@ -151,6 +151,18 @@ def _sample(scalar, cell, uvw) -> float:
     return s
 
 
+@njit(cache=True, inline="always")
+def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins) -> bool:
+    """Is the ray point at ``t`` inside the grid and in an unblanked cell? Leaves its cell
+    and (u, v, w) in ``cell``, ``uvw``."""
+    for a in range(3):
+        p[a] = o[a] + t * d[a]
+    bin_lo, bin_inv, bin_dims, bin_start, bin_cells = bins
+    if not locate(points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 6):
+        return False
+    return not blanked[cell[0], cell[1], cell[2]]
+
+
 @njit(cache=True, parallel=True)
 def cast(
     points,
@@ -171,9 +183,12 @@ def cast(
     t_min,
     image,
 ) -> None:
-    """Integrate every pixel's ray (CONTRACT.md) with the midpoint rule on segments of
-    length ``step``; segments whose midpoint is outside the grid or in a blanked cell
-    add nothing. ``tf_*`` tabulate colour and extinction at ``tf_x`` (even steps)."""
+    """Integrate every pixel's ray (CONTRACT.md) over segments of length ``step``, the
+    integrand taken at the midpoint of each segment's part inside the grid; where the
+    ray enters or leaves the grid (or blanked cells) within a segment, the crossing is
+    bisected to 1e-12 of the segment. ``tf_*`` tabulate colour and extinction at
+    ``tf_x`` (even steps)."""
+    bins = (bin_lo, bin_inv, bin_dims, bin_start, bin_cells)
     h, w = origins.shape[0], origins.shape[1]
     n_tf = tf_x.size
     x_lo, x_hi = tf_x[0], tf_x[n_tf - 1]
@@ -204,26 +219,49 @@ def cast(
             cr = cg = cb = 0.0
             cell[0] = -1
             if t1 > t0:
-                nseg = int(math.ceil((t1 - t0) / step))
+                nseg = math.ceil((t1 - t0) / step)
                 seg = (t1 - t0) / nseg
+                prev_in = _inside_at(points, blanked, o, d, t0, p, cell, uvw, bins)
                 for s_i in range(nseg):
-                    t = t0 + (s_i + 0.5) * seg
-                    for a in range(3):
-                        p[a] = o[a] + t * d[a]
-                    if not locate(
-                        points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 6
+                    ta = t0 + s_i * seg
+                    tb = ta + seg
+                    next_in = _inside_at(points, blanked, o, d, tb, p, cell, uvw, bins)
+                    lo_t, hi_t = ta, tb
+                    if prev_in != next_in:
+                        # a boundary of the grid (or of blanked cells) inside the
+                        # segment: bisect it to 1e-12 of the segment
+                        a_t, b_t = ta, tb
+                        for _ in range(40):
+                            m_t = 0.5 * (a_t + b_t)
+                            if (
+                                _inside_at(points, blanked, o, d, m_t, p, cell, uvw, bins)
+                                == prev_in
+                            ):
+                                a_t = m_t
+                            else:
+                                b_t = m_t
+                        if prev_in:
+                            hi_t = a_t
+                        else:
+                            lo_t = b_t
+                    elif not prev_in:
+                        continue
+                    prev_in = next_in
+                    length_in = hi_t - lo_t
+                    if length_in <= 0.0:
+                        continue
+                    if not _inside_at(
+                        points, blanked, o, d, 0.5 * (lo_t + hi_t), p, cell, uvw, bins
                     ):
                         continue
-                    if blanked[cell[0], cell[1], cell[2]]:
-                        continue
-                    s = _sample(scalar, cell, uvw)
-                    pos = min(max((s - x_lo) * inv_dx, 0.0), n_tf - 1.0)
+                    sv = _sample(scalar, cell, uvw)
+                    pos = min(max((sv - x_lo) * inv_dx, 0.0), n_tf - 1.0)
                     i0 = min(int(pos), n_tf - 2)
                     fr = pos - i0
                     tau = tf_tau[i0] * (1 - fr) + tf_tau[i0 + 1] * fr
                     if tau <= 0.0:
                         continue
-                    alpha = 1.0 - math.exp(-tau * seg)
+                    alpha = 1.0 - math.exp(-tau * length_in)
                     wgt = trans * alpha
                     cr += wgt * (tf_rgb[i0, 0] * (1 - fr) + tf_rgb[i0 + 1, 0] * fr)
                     cg += wgt * (tf_rgb[i0, 1] * (1 - fr) + tf_rgb[i0 + 1, 1] * fr)
