@@ -17,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import machine, table  # noqa: E402
+from _common import machine, table
 
 VIEWS = [(-110, 55, False), (30, 20, False), (-60, 35, True), (160, -25, True)]
 
@@ -52,7 +52,9 @@ def main() -> None:
     for name, grid, scalar in data:
         splats = cs.resample(grid, scalar, progress=False)
         for az, el, persp in VIEWS:
-            cam = cs.Camera.orbit(grid.bounds, args.size, args.size, azimuth=az, elevation=el, perspective=persp)
+            cam = cs.Camera.orbit(
+                grid.bounds, args.size, args.size, azimuth=az, elevation=el, perspective=persp
+            )
             t0 = time.perf_counter()
             truth = cs.raycast(grid, scalar, cam, tf)[..., :3]
             t_ray = time.perf_counter() - t0
@@ -65,14 +67,34 @@ def main() -> None:
                 m = metrics(truth.astype(float), img.astype(float))
                 summary.setdefault((name, mode), []).append((m["psnr"], m["ssim"]))
                 view = f"az {az} el {el} {'persp' if persp else 'ortho'}"
-                rows.append([name, view, mode, f"{m['psnr']:.2f}", f"{m['ssim']:.4f}", f"{1e3 * t_splat:.1f}", f"{t_ray:.1f}"])
+                rows.append(
+                    [
+                        name,
+                        view,
+                        mode,
+                        f"{m['psnr']:.2f}",
+                        f"{m['ssim']:.4f}",
+                        f"{1e3 * t_splat:.1f}",
+                        f"{t_ray:.1f}",
+                    ]
+                )
     print(f"splat quality against the ray caster, {args.size} x {args.size}, {machine()}")
     print(table(["data set", "view", "mode", "PSNR dB", "SSIM", "splat ms", "ray cast s"], rows))
     print()
-    print(table(
-        ["data set", "mode", "mean PSNR dB", "mean SSIM"],
-        [[n, m, f"{statistics.mean(p for p, _ in v):.2f}", f"{statistics.mean(s for _, s in v):.4f}"] for (n, m), v in summary.items()],
-    ))
+    print(
+        table(
+            ["data set", "mode", "mean PSNR dB", "mean SSIM"],
+            [
+                [
+                    n,
+                    m,
+                    f"{statistics.mean(p for p, _ in v):.2f}",
+                    f"{statistics.mean(s for _, s in v):.4f}",
+                ]
+                for (n, m), v in summary.items()
+            ],
+        )
+    )
 
 
 if __name__ == "__main__":

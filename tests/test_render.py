@@ -151,3 +151,28 @@ def test_axis_order_uses_the_presorted_list():
     order = _axis_order(r.prepared, cam)
     x = r.prepared.centers[order, 0]
     assert np.all(np.diff(x) <= 0)  # the eye is at +x: front to back is decreasing x
+
+
+def test_weights_make_a_uniform_box_sum_to_its_volume():
+    from conftest import box_grid
+
+    g = box_grid((6, 6, 6), (1.0, 1.0, 1.0))
+    s = cs.resample(g, np.ones(g.dims), lam=0.9, progress=False, weights=True)
+    w = s.weights()
+    assert w is not None and np.all(w >= 0)
+    # the owned volumes tile the box (Monte Carlo: within a few percent)
+    assert w.sum() == pytest.approx(1.0, rel=0.05)
+    back = cs.SplatSet(
+        **{
+            k: getattr(s, k)
+            for k in (
+                "sphere_centers",
+                "sphere_radii",
+                "sphere_values",
+                "ellipsoid_centers",
+                "ellipsoid_axes",
+                "ellipsoid_values",
+            )
+        }
+    )
+    assert back.weights() is None

@@ -48,6 +48,11 @@ def _add_sampling(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ratio", type=float, help="sphere/ellipsoid ratio threshold C (default 10)")
     p.add_argument("--target-points", type=int, help="find lambda for this many points")
     p.add_argument("--seed", type=int, help="random seed (default 0)")
+    p.add_argument(
+        "--weights",
+        action="store_true",
+        help="compute per-point kernel weights (better images, slower resampling)",
+    )
 
 
 def sampling_params(args: argparse.Namespace) -> dict:

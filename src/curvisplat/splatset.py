@@ -235,6 +235,54 @@ class SplatSet:
         centers, minv, rb, index = self._index
         return int(k.count_violations(centers, minv, rb, index))
 
+    def with_weights(
+        self, grid: CurvilinearGrid, kernel: str = "gaussian", samples: int = 16, seed: int = 0
+    ) -> SplatSet:
+        """The set with per-point kernel weights: the volume each point owns.
+
+        ``samples`` stratified points inside each extent are shared among the kernels
+        holding them in proportion to the kernels' values (Shepard); an extent's weight
+        is its volume times its mean share, world units cubed; the part of an extent
+        outside the grid (or in blanked cells) owns nothing. Rendering with
+        ``normalisation="weights"`` scales each kernel to hold that volume, so that
+        overlapping truncated kernels sum to about one (the paper's "not summing to
+        one" problem).
+        """
+        from .sampling import _hash as k
+        from .splatting.footprint import SIGMA
+
+        rng = np.random.default_rng(seed)
+        # stratified in radius (equal-volume shells) and random in direction
+        shell = (np.arange(samples) + rng.random(samples)) / samples
+        radius = shell ** (1.0 / 3.0)
+        direction = rng.normal(size=(samples, 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        pattern = np.ascontiguousarray(radius[:, None] * direction)
+        centers, minv, rb, index = self._index
+        order = self.order()
+        axes = np.ascontiguousarray(self.axes()[order])
+        from .raycast import inside
+
+        world = centers[:, None, :] + np.einsum("sa,nab->nsb", pattern, axes)
+        start = None
+        if self.sphere_cells is not None and self.ellipsoid_cells is not None:
+            cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells])[order]
+            start = np.repeat(cells, samples, axis=0)
+        ins = inside(grid, world.reshape(-1, 3), start).reshape(world.shape[:2])
+        frac = k.owned_fractions(
+            centers, minv, axes, rb, index, pattern, ins, kernel == "gaussian", SIGMA
+        )
+        volume = 4.0 / 3.0 * np.pi * np.abs(np.linalg.det(axes))
+        owned = np.empty(self.n_points)
+        owned[order] = frac * volume
+        meta = {**self.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}
+        return replace(
+            self,
+            sphere_weights=owned[: self.n_spheres],
+            ellipsoid_weights=owned[self.n_spheres :],
+            meta=meta,
+        )
+
     # -------------------------------------------------------------- other fields
 
     def revalue(self, grid: CurvilinearGrid, scalar: str | np.ndarray) -> SplatSet:

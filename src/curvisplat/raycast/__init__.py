@@ -20,7 +20,34 @@ from ..sampling.poisson import cell_boxes
 from ..transfer import TransferFunction
 from . import _kernels as k
 
-__all__ = ["default_step", "raycast"]
+__all__ = ["default_step", "inside", "raycast"]
+
+
+def inside(
+    grid: CurvilinearGrid, queries: np.ndarray, start_cells: np.ndarray | None = None
+) -> np.ndarray:
+    """(Q,) bool: which world points (Q, 3) lie inside the grid's unblanked cells.
+
+    ``start_cells`` (Q, 3), a cell near each point, makes the search a short walk.
+    """
+    q = np.ascontiguousarray(np.asarray(queries, dtype=np.float64).reshape(-1, 3))
+    start = (
+        np.full((q.shape[0], 3), -1, dtype=np.int64)
+        if start_cells is None
+        else np.ascontiguousarray(start_cells, dtype=np.int64)
+    )
+    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, _ = _bins(grid)
+    return k.inside_grid(
+        np.ascontiguousarray(grid.points),
+        grid.cell_blanked(),
+        q,
+        start,
+        bin_lo,
+        bin_inv,
+        bin_dims,
+        bin_start,
+        bin_cells,
+    )
 
 
 def default_step(grid: CurvilinearGrid) -> float:

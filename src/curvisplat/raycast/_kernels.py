@@ -273,3 +273,20 @@ def cast(
             image[row, col, 1] = cg
             image[row, col, 2] = cb
             image[row, col, 3] = 1.0 - trans
+
+
+@njit(cache=True, parallel=True)
+def inside_grid(
+    points, blanked, queries, start, bin_lo, bin_inv, bin_dims, bin_start, bin_cells
+) -> np.ndarray:
+    """(Q,) bool: which query points (Q, 3) lie in an unblanked cell of the grid; the
+    search walks from cell ``start[q]`` (or -1: none) before using the bins."""
+    out = np.zeros(queries.shape[0], dtype=np.bool_)
+    for q in prange(queries.shape[0]):
+        cell = start[q].copy()
+        uvw = np.full(3, 0.5)
+        if locate(
+            points, queries[q], cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 8
+        ):
+            out[q] = not blanked[cell[0], cell[1], cell[2]]
+    return out

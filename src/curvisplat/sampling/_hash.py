@@ -186,3 +186,84 @@ def fill_index(centers: np.ndarray, rb: np.ndarray, index: tuple) -> None:
     """Enter every extent into an empty index."""
     for k in range(centers.shape[0]):
         index_insert(k, centers, rb, index)
+
+
+@njit(cache=True, inline="always")
+def _kernel_value(p, k, centers, minv, gaussian, sigma) -> float:
+    dx = p[0] - centers[k, 0]
+    dy = p[1] - centers[k, 1]
+    dz = p[2] - centers[k, 2]
+    r2 = 0.0
+    for a in range(3):
+        u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
+        r2 += u * u
+    if r2 >= 1.0:
+        return 0.0
+    return np.exp(-r2 / (2.0 * sigma * sigma)) if gaussian else 1.0 - np.sqrt(r2)
+
+
+@njit(cache=True, parallel=True)
+def owned_fractions(
+    centers: np.ndarray,
+    minv: np.ndarray,
+    axes: np.ndarray,
+    rb: np.ndarray,
+    index: tuple,
+    pattern: np.ndarray,
+    inside: np.ndarray,
+    gaussian: bool,
+    sigma: float,
+) -> np.ndarray:
+    """Per extent, the mean over ``pattern`` points (S, 3) in its unit ball of its
+    Shepard share h_i / sum_j h_j: the fraction of its volume it owns. Pattern points
+    with ``inside[i, s]`` False (outside the grid) own nothing."""
+    hbase, heads, ent_ext, ent_next, level_count, _ = index
+    n = centers.shape[0]
+    out = np.zeros(n)
+    for i in prange(n):
+        p = np.empty(3)
+        seen = np.empty(512, dtype=np.int64)
+        acc = 0.0
+        for s in range(pattern.shape[0]):
+            if not inside[i, s]:
+                continue
+            for a in range(3):
+                p[a] = (
+                    centers[i, a]
+                    + pattern[s, 0] * axes[i, 0, a]
+                    + pattern[s, 1] * axes[i, 1, a]
+                    + pattern[s, 2] * axes[i, 2, a]
+                )
+            own = _kernel_value(p, i, centers, minv, gaussian, sigma)
+            total = 0.0
+            m = 0
+            for lv in range(N_LEVELS):
+                if level_count[lv] == 0:
+                    continue
+                h = hbase * 2.0**lv
+                e = heads[
+                    _bucket(
+                        lv,
+                        int(np.floor(p[0] / h)),
+                        int(np.floor(p[1] / h)),
+                        int(np.floor(p[2] / h)),
+                        heads.size - 1,
+                    )
+                ]
+                while e != EMPTY:
+                    k = ent_ext[e]
+                    if _inside(p, k, centers, minv, rb, 1.0):
+                        dup = False
+                        for j in range(m):
+                            if seen[j] == k:
+                                dup = True
+                                break
+                        if not dup and m < 512:
+                            seen[m] = k
+                            m += 1
+                            total += _kernel_value(p, k, centers, minv, gaussian, sigma)
+                    e = ent_next[e]
+            if total > 0.0:
+                acc += own / total
+        out[i] = acc / pattern.shape[0]
+    return out

@@ -288,6 +288,7 @@ def resample(
     target_points: int | None = None,
     max_points: int | None = None,
     seed: int = 0,
+    weights: bool = False,
     progress: bool = True,
 ) -> SplatSet:
     """Resample a grid with Poisson sphere/ellipsoid points.
@@ -319,6 +320,9 @@ def resample(
         Stop once this many points are accepted (the paper's "expected count").
     seed : int, default: 0
         Same seed, same grid, same parameters: an identical set.
+    weights : bool, default: False
+        Also compute per-point kernel weights (:meth:`SplatSet.with_weights`), which
+        the renderer uses to make overlapping kernels sum to about one.
     progress : bool, default: True
         Show a progress bar on stderr.
 
@@ -372,7 +376,7 @@ def resample(
         "version": _version(),
         "generator": "curvisplat",
     }
-    return SplatSet(
+    splats = SplatSet(
         sphere_centers=result["centers"][sph],
         sphere_radii=result["axes"][sph][:, 0, 0],
         sphere_values=result["values"][sph],
@@ -387,6 +391,7 @@ def resample(
         ellipsoid_rank=rank[~sph],
         meta=meta,
     )
+    return splats.with_weights(grid) if weights else splats
 
 
 def _version() -> str:

@@ -29,11 +29,12 @@ class RenderOptions:
     order : {"depth", "axis"}, default: "depth"
         Exact per-view depth sort of the centres, or the paper's three presorted axis
         lists (the one closest to the view axis, walked front to back).
-    normalisation : {"mass", "paper", "weights"}, default: "mass"
-        Kernel amplitude: ``"paper"`` the footprint times the thickness (table value 1 at
-        the centre times the chord); ``"mass"`` one factor for the whole set so that its
-        kernels hold the volume they cover; ``"weights"`` the per-point weights stored
-        in the set (falls back to ``"mass"`` when it has none).
+    normalisation : {"weights", "mass", "paper"}, default: "weights"
+        Kernel amplitude: ``"weights"`` each kernel holds the volume its point owns
+        (:meth:`SplatSet.with_weights`; falls back to ``"mass"`` for a set without
+        weights); ``"mass"`` one factor for the whole set so that its kernels hold the
+        volume they cover; ``"paper"`` the footprint times the thickness (table value 1
+        at the centre times the chord).
     lowpass : float, default: 0.3
         Screen-space low-pass filter variance in pixels^2 added to every footprint
         (EWA-style antialiasing; 0 turns it off).
@@ -45,7 +46,7 @@ class RenderOptions:
 
     kernel: str = "gaussian"
     order: str = "depth"
-    normalisation: str = "mass"
+    normalisation: str = "weights"
     lowpass: float = 0.3
     t_min: float = 1e-4
     threads: int | None = None
@@ -124,13 +125,13 @@ def amplitude_weights(splats: SplatSet, options: RenderOptions) -> np.ndarray:
     if options.normalisation == "paper":
         # footprint = table value (F(0) = 1) times the thickness (the full chord)
         return np.full(n, 2.0 / peak(options.kernel))
-    if options.normalisation == "weights":
-        w = splats.weights()
-        if w is not None:
-            return w / mass(options.kernel)
-    volume = splats.meta.get("volume")
     ax = splats.axes()
     ext_volume = np.abs(np.linalg.det(ax))  # product of semi-axes
+    if options.normalisation == "weights":
+        w = splats.weights()
+        if w is not None:  # each kernel holds the volume its point owns
+            return w / (ext_volume * mass(options.kernel))
+    volume = splats.meta.get("volume")
     total = float(ext_volume.sum()) * mass(options.kernel)
     if volume is None or total <= 0:
         # without a recorded volume assume the packing of maximal sampling
