@@ -45,12 +45,19 @@ def main() -> None:
     from curvisplat.splatting import RenderOptions, SplatRenderer
 
     data = [("blunt fin", cs.datasets.blunt_fin(), "density"), ("sheared shell", shell(), "front")]
-    modes = [("paper", RenderOptions.paper()), ("default", RenderOptions())]
+    modes = [
+        ("paper", RenderOptions.paper(), False),
+        ("default", RenderOptions(), False),
+        ("default + weights", RenderOptions(), True),
+    ]
     tf = cs.TransferFunction.default()
     rows = []
     summary: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for name, grid, scalar in data:
         splats = cs.resample(grid, scalar, progress=False)
+        t0 = time.perf_counter()
+        weighted = splats.with_weights(grid)
+        print(f"{name}: weights in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         for az, el, persp in VIEWS:
             cam = cs.Camera.orbit(
                 grid.bounds, args.size, args.size, azimuth=az, elevation=el, perspective=persp
@@ -58,8 +65,8 @@ def main() -> None:
             t0 = time.perf_counter()
             truth = cs.raycast(grid, scalar, cam, tf)[..., :3]
             t_ray = time.perf_counter() - t0
-            for mode, opts in modes:
-                r = SplatRenderer(splats, tf, opts)
+            for mode, opts, use_weights in modes:
+                r = SplatRenderer(weighted if use_weights else splats, tf, opts)
                 r.render(cam)
                 t0 = time.perf_counter()
                 img = r.render(cam)[..., :3]
