@@ -238,3 +238,10 @@ def test_blunt_fin_ellipsoids_only_in_thin_cells(blunt_fin, fin_splats):
     assert np.median(at) > 10
     sph = trilinear(ratio, fin_splats.sphere_cells, fin_splats.sphere_uvw)
     assert np.median(sph) < np.median(at)
+
+
+def test_same_seed_gives_a_byte_identical_file(tmp_path):
+    g = thin_shell((8, 6, 5))
+    cs.resample(g, _const(g), lam=1.0, seed=7, progress=False).save(tmp_path / "a.npz")
+    cs.resample(g, _const(g), lam=1.0, seed=7, progress=False).save(tmp_path / "b.npz")
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()

@@ -319,7 +319,7 @@ class SplatSet:
         arrays = self._arrays()
         arrays["meta"] = np.array(json.dumps(self.meta, sort_keys=True))
         with atomic_path(path, suffix=".npz") as tmp:
-            np.savez(tmp, **arrays)
+            write_npz_reproducibly(tmp, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SplatSet:
@@ -348,6 +348,19 @@ class SplatSet:
         arrays = {k: data[k] for k in _SHAPES if k in data}
         _check(arrays, str(p))
         return cls(**arrays, meta=meta)
+
+
+def write_npz_reproducibly(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> None:
+    """Like ``numpy.savez`` but with fixed zip timestamps, so that the same arrays give
+    a byte-identical file."""
+    import io
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
+        for name, arr in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(arr), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            z.writestr(info, buf.getvalue())
 
 
 def _hbase(centers: np.ndarray, rb: np.ndarray) -> float:

@@ -19,7 +19,6 @@ node's other dimensions, so that a degenerate edge does not shrink the extents t
 
 from __future__ import annotations
 
-import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -351,14 +350,12 @@ def resample(
         scalar_name = "<array>"
     if not np.all(np.isfinite(values)):
         raise FieldError(f"scalar {scalar_name!r} has NaN or infinite values")
-    t0 = time.perf_counter()
     prep = _prepare(grid, values, nu)
     params = SamplingParameters(lam, nu, ratio_threshold, variance_mode, max_misses, fill, seed)
     if target_points is not None:
         params, result, darts = _lam_for_target(prep, int(target_points), params, progress)
     else:
         result, darts = _run(prep, params, max_points, progress)
-    seconds = time.perf_counter() - t0
     sph = result["is_sphere"]
     rank = np.arange(sph.size, dtype=np.int64)
     meta = {
@@ -368,7 +365,6 @@ def resample(
         "parameters": {**asdict(params), "target_points": target_points, "max_points": max_points},
         "seed": seed,
         "darts": darts,
-        "seconds": seconds,
         "grid_dims": list(grid.dims),
         "volume": float(prep.cell_volume.sum()),
         "bounds": list(grid.bounds),
