@@ -1,0 +1,30 @@
+"""Image quality regression: the splatter against the ray caster on the blunt fin, 64 x 64.
+
+Thresholds sit a little under what ``benchmarks/bench_quality.py`` measures (default
+about 33 dB and SSIM 0.95-0.96 here, the paper's method about 28 dB), so a regression
+fails.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import curvisplat as cs
+from curvisplat.compare import metrics
+
+
+@pytest.fixture(scope="module")
+def fin_and_splats(blunt_fin):
+    return blunt_fin, cs.resample(blunt_fin, "density", progress=False)
+
+
+@pytest.mark.parametrize("az, el, persp", [(-110, 55, False), (30, 20, True)])
+def test_splatter_against_the_ray_caster(fin_and_splats, az, el, persp):
+    grid, splats = fin_and_splats
+    cam = cs.Camera.orbit(grid.bounds, 64, 64, azimuth=az, elevation=el, perspective=persp)
+    truth = cs.raycast(grid, "density", cam)[..., :3].astype(float)
+    ours = metrics(truth, cs.render(splats, cam)[..., :3].astype(float))
+    paper = metrics(truth, cs.render(splats, cam, options=cs.RenderOptions.paper())[..., :3].astype(float))
+    assert ours["psnr"] >= 32.0 and ours["ssim"] >= 0.94
+    assert paper["psnr"] >= 26.5
+    assert ours["psnr"] >= paper["psnr"] + 3.0
