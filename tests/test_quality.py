@@ -24,7 +24,9 @@ def test_splatter_against_the_ray_caster(fin_and_splats, az, el, persp):
     cam = cs.Camera.orbit(grid.bounds, 64, 64, azimuth=az, elevation=el, perspective=persp)
     truth = cs.raycast(grid, "density", cam)[..., :3].astype(float)
     ours = metrics(truth, cs.render(splats, cam)[..., :3].astype(float))
-    paper = metrics(truth, cs.render(splats, cam, options=cs.RenderOptions.paper())[..., :3].astype(float))
+    paper = metrics(
+        truth, cs.render(splats, cam, options=cs.RenderOptions.paper())[..., :3].astype(float)
+    )
     assert ours["psnr"] >= 32.0 and ours["ssim"] >= 0.94
     assert paper["psnr"] >= 26.5
     assert ours["psnr"] >= paper["psnr"] + 3.0

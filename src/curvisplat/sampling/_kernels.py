@@ -56,7 +56,7 @@ def _cell_position(i, j, k, u, v, w, points, p) -> None:
         )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _cell_interp(
     i: int,
     j: int,
@@ -96,7 +96,7 @@ def _cell_interp(
     return val
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _rate_factor(sig: float, nubar: float, linear: bool) -> float:
     """How much a fast-varying scalar raises the sampling rate (section 2)."""
     if nubar <= 0.0 or sig <= nubar:
@@ -105,7 +105,7 @@ def _rate_factor(sig: float, nubar: float, linear: bool) -> float:
     return x if linear else np.sqrt(x)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _unit(v: np.ndarray) -> float:
     n = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
     if n > 0.0:
@@ -113,18 +113,23 @@ def _unit(v: np.ndarray) -> float:
     return n
 
 
+@njit(cache=True, inline="always")
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
 @njit(cache=True)
 def _any_perpendicular(a: np.ndarray, out: np.ndarray) -> None:
     """A unit vector perpendicular to the unit vector ``a``."""
-    if abs(a[0]) < 0.9:
-        t = np.array([1.0, 0.0, 0.0])
-    else:
-        t = np.array([0.0, 1.0, 0.0])
-    out[:] = np.cross(a, t)
+    t = np.zeros(3)
+    t[0 if abs(a[0]) < 0.9 else 1] = 1.0
+    _cross(a, t, out)
     _unit(out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def local_extent(
     jp: np.ndarray,
     sp: np.ndarray,
@@ -148,16 +153,30 @@ def local_extent(
         for d in range(3):
             axes[d, d] = rmin_
         return True
-    order = np.argsort(-big_r)
-    a1 = jp[:, order[0]].copy()
+    # the dimensions by decreasing radius (three elements: sort by hand)
+    o0, o1, o2 = 0, 1, 2
+    if big_r[o1] > big_r[o0]:
+        o0, o1 = o1, o0
+    if big_r[o2] > big_r[o1]:
+        o1, o2 = o2, o1
+        if big_r[o1] > big_r[o0]:
+            o0, o1 = o1, o0
+    order = (o0, o1, o2)
+    a1 = np.empty(3)
+    a2 = np.empty(3)
+    a3 = np.empty(3)
+    for r in range(3):
+        a1[r] = jp[r, o0]
+        a2[r] = jp[r, o1]
     if _unit(a1) == 0.0:
         a1[:] = 0.0
-        a1[order[0]] = 1.0
-    a2 = jp[:, order[1]].copy()
-    a2 -= (a2 @ a1) * a1
+        a1[o0] = 1.0
+    dot = a2[0] * a1[0] + a2[1] * a1[1] + a2[2] * a1[2]
+    for r in range(3):
+        a2[r] -= dot * a1[r]
     if _unit(a2) == 0.0:
         _any_perpendicular(a1, a2)
-    a3 = np.cross(a1, a2)
+    _cross(a1, a2, a3)
     _unit(a3)
     axes[0, :] = big_r[order[0]] * a1
     axes[1, :] = big_r[order[1]] * a2
@@ -165,7 +184,7 @@ def local_extent(
     return False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _store(
     n: int,
     p: np.ndarray,
