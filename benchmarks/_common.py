@@ -44,3 +44,17 @@ def machine() -> str:
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs, "
         f"Python {platform.python_version()}, numba {numba.__version__}"
     )
+
+
+def sheared_shell(dims: tuple[int, int, int] = (40, 40, 20)):
+    """A sheared cylindrical shell, stretched towards its outer wall, with a sharp front
+    in the field ``front`` (a tanh across theta = 0.8)."""
+    import numpy as np
+
+    import curvisplat as cs
+
+    i, j, k = np.meshgrid(*[np.linspace(0, 1, n) for n in dims], indexing="ij")
+    r = 2.0 + 0.2 * i**2
+    theta = 1.5 * j + 0.3 * k
+    pts = np.stack([r * np.cos(theta), r * np.sin(theta), 1.0 * k + 0.4 * j], axis=-1)
+    return cs.CurvilinearGrid(pts, {"front": 1.0 + np.tanh((theta - 0.8) * 25)})

@@ -17,22 +17,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import machine, table
+from _common import machine, sheared_shell, table
 
 VIEWS = [(-110, 55, False), (30, 20, False), (-60, 35, True), (160, -25, True)]
-
-
-def shell():
-    import numpy as np
-
-    import curvisplat as cs
-
-    dims = (40, 40, 20)
-    i, j, k = np.meshgrid(*[np.linspace(0, 1, n) for n in dims], indexing="ij")
-    r = 2.0 + 0.2 * i**2
-    theta = 1.5 * j + 0.3 * k
-    pts = np.stack([r * np.cos(theta), r * np.sin(theta), 1.0 * k + 0.4 * j], axis=-1)
-    return cs.CurvilinearGrid(pts, {"front": 1.0 + np.tanh((theta - 0.8) * 25)})
 
 
 def main() -> None:
@@ -44,7 +31,10 @@ def main() -> None:
     from curvisplat.compare import metrics
     from curvisplat.splatting import RenderOptions, SplatRenderer
 
-    data = [("blunt fin", cs.datasets.blunt_fin(), "density"), ("sheared shell", shell(), "front")]
+    data = [
+        ("blunt fin", cs.datasets.blunt_fin(), "density"),
+        ("sheared shell", sheared_shell(), "front"),
+    ]
     modes = [
         ("paper", RenderOptions.paper(), False),
         ("default", RenderOptions(), False),

@@ -17,21 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import machine, stats, table, timed
-
-
-def _thin_shell():
-    import numpy as np
-
-    import curvisplat as cs
-
-    dims = (40, 40, 20)
-    i, j, k = np.meshgrid(*[np.linspace(0, 1, n) for n in dims], indexing="ij")
-    r = 2.0 + 0.2 * i**2
-    theta = 1.5 * j + 0.3 * k
-    pts = np.stack([r * np.cos(theta), r * np.sin(theta), 1.0 * k + 0.4 * j], axis=-1)
-    shock = np.tanh((theta - 0.7) * 20)
-    return cs.CurvilinearGrid(pts, {"s": shock})
+from _common import machine, sheared_shell, stats, table, timed
 
 
 def main() -> None:
@@ -49,7 +35,7 @@ def main() -> None:
         ("blunt fin", fin, "density", {}),
         ("blunt fin", fin, "density", {"variance_mode": "linear", "target_points": 85_000}),
         ("blunt fin", fin, "density", {"lam": 0.5}),
-        ("sheared shell 40x40x20", _thin_shell(), "s", {}),
+        ("sheared shell 40x40x20", sheared_shell(), "front", {}),
     ]
     cs.resample(fin, "density", lam=0.3, progress=False)  # jit warm-up
     rows = []

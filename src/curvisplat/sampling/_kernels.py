@@ -21,25 +21,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._hash import _inside
+
 EMPTY = -1
 CHUNK = 16
-
-
-@njit(cache=True, inline="always")
-def _inside(
-    p: np.ndarray, k: int, centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, slack: float
-) -> bool:
-    """Is ``p`` inside extent ``k`` grown by the factor ``slack`` (1 for the extent)?"""
-    dx = p[0] - centers[k, 0]
-    dy = p[1] - centers[k, 1]
-    dz = p[2] - centers[k, 2]
-    r = rb[k] * slack
-    if dx * dx + dy * dy + dz * dz >= r * r:
-        return False
-    a = minv[k, 0, 0] * dx + minv[k, 0, 1] * dy + minv[k, 0, 2] * dz
-    b = minv[k, 1, 0] * dx + minv[k, 1, 1] * dy + minv[k, 1, 2] * dz
-    c = minv[k, 2, 0] * dx + minv[k, 2, 1] * dy + minv[k, 2, 2] * dz
-    return a * a + b * b + c * c < slack * slack
 
 
 @njit(cache=True, inline="always")
