@@ -332,7 +332,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     tf = make_tf(args)
     camera = make_camera(args, (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)) if args.camera else None
     _size(args)
-    splats, origin = load_splats(args)
+    splats, origin = load_splats(args, progress=not args.quiet)
     camera = camera or make_camera(args, _splat_bounds(splats))
     renderer = SplatRenderer(splats, tf, render_options(args))
     rgba = renderer.render(camera)
@@ -401,7 +401,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     parse_background(args.background)
     tf = make_tf(args)
     _size(args)
-    splats, _ = load_splats(args)
+    splats, _ = load_splats(args, progress=not args.quiet)
     write_turntable(
         splats,
         tf,
@@ -455,6 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="PNG to write")
     p.add_argument("--raw", help="also write the raw float32 RGBA image (.npy)")
     p.add_argument("--colorbar", action="store_true", help="draw the transfer function's legend")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("raycast", help="the exact reference: ray cast a grid to a PNG")
