@@ -23,6 +23,17 @@ VARIANTS = [
         (False, True), ("big", "little"), (False, True), (False, True), (4, 8), (False, True)
     )
     if not (fmtd and (order == "little" or markers or prec == 4))  # one formatted layout per mb/ib
+] + [
+    cs.Plot3DFormat(
+        byte_order=order,
+        record_markers=True,
+        multiblock=mb,
+        precision=8,
+        iblank=True,
+        marker_bytes=8,
+    )
+    for order in ("big", "little")
+    for mb in (False, True)
 ]
 
 
@@ -69,6 +80,7 @@ def _name(fmt: cs.Plot3DFormat) -> str:
             "multi" if fmt.multiblock else "single",
             f"f{8 * fmt.precision}",
             "iblank" if fmt.iblank else "noblank",
+            f"m{fmt.marker_bytes}",
         ]
     )
 

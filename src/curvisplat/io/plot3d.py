@@ -1,14 +1,15 @@
 """PLOT3D grid (XYZ), solution (Q) and function (F) files: read and write every variant.
 
 Variants: binary or formatted (ASCII); single or multi-block; with or without Fortran
-record markers (4-byte); big- or little-endian; float32 or float64; with or without
+record markers (4-byte, or the 8-byte ones some old compilers wrote); big- or
+little-endian; float32 or float64; with or without
 IBLANK (grid files only). Every variant is detected from the bytes, and every guess can
 be overridden by passing the corresponding keyword.
 
 Detection, in order:
 
 1. formatted: the file is nothing but ASCII digits, signs, dots, exponents and spaces.
-2. byte order and record markers: a file with markers starts with a 4-byte length whose
+2. byte order and record markers: a file with markers starts with a 4- (or 8-) byte length whose
    copy follows the record; both byte orders are tried and only plausible header
    integers (1 .. 2^28) are accepted.
 3. header: multi-block (a block count, then the dimensions) or single block; 3-D (I, J,
@@ -60,13 +61,15 @@ class Plot3DFormat:
         ASCII text instead of binary.
     byte_order : {"big", "little"}, default: "big"
     record_markers : bool, default: False
-        Fortran unformatted sequential records (4-byte length before and after each).
+        Fortran unformatted sequential records (length before and after each).
     multiblock : bool, default: False
         A block count precedes the dimensions.
     precision : {4, 8}, default: 4
         Bytes per float.
     iblank : bool, default: False
         Grid files only: an int32 IBLANK array follows the coordinates of each block.
+    marker_bytes : {4, 8}, default: 4
+        Size of a record marker when ``record_markers``.
     """
 
     formatted: bool = False
@@ -75,16 +78,23 @@ class Plot3DFormat:
     multiblock: bool = False
     precision: int = 4
     iblank: bool = False
+    marker_bytes: int = 4
 
     def __post_init__(self) -> None:
         if self.byte_order not in ("big", "little"):
             raise ValueError(f"byte_order must be 'big' or 'little', got {self.byte_order!r}")
         if self.precision not in (4, 8):
             raise ValueError(f"precision must be 4 or 8, got {self.precision!r}")
+        if self.marker_bytes not in (4, 8):
+            raise ValueError(f"marker_bytes must be 4 or 8, got {self.marker_bytes!r}")
 
     @property
     def _int(self) -> np.dtype:
         return np.dtype(">i4" if self.byte_order == "big" else "<i4")
+
+    @property
+    def _marker(self) -> np.dtype:
+        return np.dtype((">" if self.byte_order == "big" else "<") + f"i{self.marker_bytes}")
 
     @property
     def _float(self) -> np.dtype:
@@ -130,27 +140,31 @@ def _read_records(buf: bytes, fmt: Plot3DFormat) -> tuple[list[bytes], int]:
     """Split a Fortran sequential file into record payloads; returns (records, leftover)."""
     records: list[bytes] = []
     pos, n = 0, len(buf)
-    it = fmt._int
-    while pos + 8 <= n:
+    it, m = fmt._marker, fmt.marker_bytes
+    while pos + 2 * m <= n:
         length = int(np.frombuffer(buf, it, 1, pos)[0])
-        end = pos + 4 + length
-        if length < 0 or end + 4 > n:
+        end = pos + m + length
+        if length < 0 or end + m > n:
             break
         if int(np.frombuffer(buf, it, 1, end)[0]) != length:
             break
-        records.append(buf[pos + 4 : end])
-        pos = end + 4
+        records.append(buf[pos + m : end])
+        pos = end + m
     return records, n - pos
 
 
-def _has_markers(buf: bytes, byte_order: str) -> bool:
-    if len(buf) < 8:
-        return False
-    it = np.dtype(">i4" if byte_order == "big" else "<i4")
-    length = int(np.frombuffer(buf, it, 1, 0)[0])
-    if length <= 0 or length % 4 or length + 8 > len(buf):
-        return False
-    return int(np.frombuffer(buf, it, 1, 4 + length)[0]) == length
+def _marker_size(buf: bytes, byte_order: str) -> int:
+    """4 or 8 when the file starts with a Fortran record of that marker size, else 0."""
+    for m in (4, 8):
+        if len(buf) < 2 * m:
+            continue
+        it = np.dtype((">" if byte_order == "big" else "<") + f"i{m}")
+        length = int(np.frombuffer(buf, it, 1, 0)[0])
+        if length <= 0 or length % 4 or length + 2 * m > len(buf):
+            continue
+        if int(np.frombuffer(buf, it, 1, m + length)[0]) == length:
+            return m
+    return 0
 
 
 def _header_candidates(
@@ -206,13 +220,15 @@ def _parse_binary(path: Path, buf: bytes, kind: str, hints: dict) -> _Parsed:
     orders = ("big", "little") if hints.get("byte_order") is None else (hints["byte_order"],)
     options = []  # (is_2d, padding, fmt, dims, data)
     for order in orders:
-        markers_opts = (
-            (_has_markers(buf, order),)
-            if hints.get("record_markers") is None
-            else (hints["record_markers"],)
-        )
-        for markers in markers_opts:
-            base = Plot3DFormat(byte_order=order, record_markers=markers)
+        found = _marker_size(buf, order)
+        if hints.get("record_markers") is None:
+            markers_opts = ((found > 0, found or 4),)
+        elif hints["record_markers"]:
+            markers_opts = ((True, hints.get("marker_bytes") or found or 4),)
+        else:
+            markers_opts = ((False, 4),)
+        for markers, mbytes in markers_opts:
+            base = Plot3DFormat(byte_order=order, record_markers=markers, marker_bytes=mbytes)
             if markers:
                 records, _ = _read_records(buf, base)
                 if not records:
@@ -395,6 +411,7 @@ def read_plot3d(
     multiblock: bool | None = None,
     precision: int | None = None,
     iblank: bool | None = None,
+    marker_bytes: int | None = None,
 ) -> list[CurvilinearGrid]:
     """Read a PLOT3D grid file with optional solution (Q) and function (F) files.
 
@@ -413,7 +430,7 @@ def read_plot3d(
         Ratio of specific heats for derived fields.
     gas_constant : float, default: 1.0
         Gas constant R for derived fields.
-    formatted, byte_order, record_markers, multiblock, precision, iblank : optional
+    formatted, byte_order, record_markers, multiblock, precision, iblank, marker_bytes : optional
         Override the detection (for all three files; ``iblank`` for the grid only).
 
     Returns
@@ -434,6 +451,7 @@ def read_plot3d(
         "record_markers": record_markers,
         "multiblock": multiblock,
         "precision": precision,
+        "marker_bytes": marker_bytes,
     }
     xyz_path = Path(xyz)
     parsed = _parse(xyz_path, "xyz", {**hints, "iblank": iblank})
@@ -551,7 +569,7 @@ def _emit(
             payload = b"".join(
                 a.astype(fmt._int if a.dtype.kind == "i" else fmt._float).tobytes() for a in rec
             )
-            marker = np.array([len(payload)], fmt._int).tobytes()
+            marker = np.array([len(payload)], fmt._marker).tobytes()
             fh.write(marker + payload + marker if fmt.record_markers else payload)
 
 
