@@ -80,3 +80,43 @@ def test_vorticity_magnitude_is_the_length_of_vtks_vorticity(vtk_block, blunt_fi
     np.testing.assert_allclose(
         _ours(blunt_fin, "vorticity_magnitude"), np.linalg.norm(vort, axis=1), rtol=1e-5, atol=1e-3
     )
+
+
+@pytest.mark.parametrize(
+    "fmt",
+    [
+        cs.Plot3DFormat(),
+        cs.Plot3DFormat(byte_order="little", record_markers=True),
+        cs.Plot3DFormat(record_markers=True, multiblock=True, iblank=True),
+        cs.Plot3DFormat(byte_order="little", precision=8, multiblock=True),
+    ],
+    ids=["big-raw", "little-rec", "big-rec-multi-iblank", "little-f64-multi"],
+)
+def test_vtk_reads_what_we_write(tmp_path, blunt_fin, fmt):
+    """An independent reader agrees on our files: the layouts are the standard ones."""
+    sub = cs.CurvilinearGrid(
+        blunt_fin.points[::3, ::3, ::3],
+        {k: (v[::3, ::3, ::3]) for k, v in blunt_fin.fields.items()},
+        np.ones(blunt_fin.points[::3, ::3, ::3].shape[:3], int) if fmt.iblank else None,
+    )
+    blocks = [sub, sub] if fmt.multiblock else [sub]
+    cs.write_plot3d(tmp_path / "g.xyz", blocks, fmt, q=tmp_path / "g.q")
+    r = vtk.vtkMultiBlockPLOT3DReader()
+    r.SetXYZFileName(str(tmp_path / "g.xyz"))
+    r.SetQFileName(str(tmp_path / "g.q"))
+    r.AutoDetectFormatOff()
+    r.SetByteOrder(0 if fmt.byte_order == "big" else 1)
+    r.SetBinaryFile(1)
+    r.SetHasByteCount(1 if fmt.record_markers else 0)
+    r.SetMultiGrid(1 if fmt.multiblock else 0)
+    r.SetDoublePrecision(1 if fmt.precision == 8 else 0)
+    r.SetIBlanking(1 if fmt.iblank else 0)
+    r.Update()
+    out = r.GetOutput()
+    assert out.GetNumberOfBlocks() == len(blocks)
+    for b in range(len(blocks)):
+        blk = out.GetBlock(b)
+        pts = ns.vtk_to_numpy(blk.GetPoints().GetData()).astype(np.float64)
+        np.testing.assert_allclose(pts, sub.points.reshape(-1, 3, order="F"), rtol=1e-6)
+        rho = ns.vtk_to_numpy(blk.GetPointData().GetArray("Density")).astype(np.float64)
+        np.testing.assert_allclose(rho, sub.fields["density"].reshape(-1, order="F"), rtol=1e-6)
