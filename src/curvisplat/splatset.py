@@ -248,29 +248,43 @@ class SplatSet:
         overlapping truncated kernels sum to about one (the paper's "not summing to
         one" problem).
         """
-        from .sampling import _hash as k
+        from .raycast import locate_cells
+        from .sampling import _kernels as k
+        from .sampling.poisson import cell_boxes
         from .splatting.footprint import SIGMA
 
+        if self.sphere_cells is None or self.ellipsoid_cells is None:
+            raise SplatFileError("weights need the points' computational cells")
         rng = np.random.default_rng(seed)
         # stratified in radius (equal-volume shells) and random in direction
         shell = (np.arange(samples) + rng.random(samples)) / samples
         radius = shell ** (1.0 / 3.0)
         direction = rng.normal(size=(samples, 3))
         direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        pattern = np.ascontiguousarray(radius[:, None] * direction)
-        centers, minv, rb, index = self._index
-        order = self.order()
+        pattern = radius[:, None] * direction
+        order = self.order()  # acceptance order, as the lists are built
+        centers = np.ascontiguousarray(self.centers()[order])
         axes = np.ascontiguousarray(self.axes()[order])
-        from .raycast import inside
-
-        world = centers[:, None, :] + np.einsum("sa,nab->nsb", pattern, axes)
-        start = None
-        if self.sphere_cells is not None and self.ellipsoid_cells is not None:
-            cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells])[order]
-            start = np.repeat(cells, samples, axis=0)
-        ins = inside(grid, world.reshape(-1, 3), start).reshape(world.shape[:2])
+        minv = np.ascontiguousarray(axes / np.einsum("nab,nab->na", axes, axes)[:, :, None])
+        half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
+        cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)[order]
+        ni, nj = grid.dims[0] - 1, grid.dims[1] - 1
+        start = cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
+        lattice = np.array([d - 1 for d in grid.dims], dtype=np.int64)
+        boxes = cell_boxes(grid.points)
+        chunks = 4 * int(np.prod(lattice)) + 64 * centers.shape[0]
+        while True:
+            lists = k.new_lists(int(np.prod(lattice)), chunks)
+            k.build_lists(
+                centers, minv, half, start, boxes, np.ascontiguousarray(grid.points), lattice, lists
+            )
+            if not lists[5][1]:
+                break
+            chunks *= 2
+        world = np.ascontiguousarray(centers[:, None, :] + np.einsum("sa,nab->nsb", pattern, axes))
+        lid = locate_cells(grid, world.reshape(-1, 3), np.repeat(cells, samples, axis=0))
         frac = k.owned_fractions(
-            centers, minv, axes, rb, index, pattern, ins, kernel == "gaussian", SIGMA
+            centers, minv, lists, lid.reshape(-1, samples), world, kernel == "gaussian", SIGMA
         )
         volume = 4.0 / 3.0 * np.pi * np.abs(np.linalg.det(axes))
         owned = np.empty(self.n_points)

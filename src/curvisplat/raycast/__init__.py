@@ -20,13 +20,14 @@ from ..sampling.poisson import cell_boxes
 from ..transfer import TransferFunction
 from . import _kernels as k
 
-__all__ = ["default_step", "inside", "raycast"]
+__all__ = ["default_step", "locate_cells", "raycast"]
 
 
-def inside(
+def locate_cells(
     grid: CurvilinearGrid, queries: np.ndarray, start_cells: np.ndarray | None = None
 ) -> np.ndarray:
-    """(Q,) bool: which world points (Q, 3) lie inside the grid's unblanked cells.
+    """(Q,) int64: the lattice id ``i + (I-1) (j + (J-1) k)`` of the unblanked cell
+    holding each world point (Q, 3), or -1 outside the grid or in blanked cells.
 
     ``start_cells`` (Q, 3), a cell near each point, makes the search a short walk.
     """

@@ -279,14 +279,19 @@ def cast(
 def inside_grid(
     points, blanked, queries, start, bin_lo, bin_inv, bin_dims, bin_start, bin_cells
 ) -> np.ndarray:
-    """(Q,) bool: which query points (Q, 3) lie in an unblanked cell of the grid; the
-    search walks from cell ``start[q]`` (or -1: none) before using the bins."""
-    out = np.zeros(queries.shape[0], dtype=np.bool_)
+    """Per query point (Q, 3): the lattice id (i + I' (j + J' k), I', J' the cell counts)
+    of the unblanked cell holding it, or -1. The search walks from cell ``start[q]``
+    (or -1: none) before using the bins."""
+    out = np.full(queries.shape[0], -1, dtype=np.int64)
+    ni, nj = points.shape[0] - 1, points.shape[1] - 1
     for q in prange(queries.shape[0]):
         cell = start[q].copy()
         uvw = np.full(3, 0.5)
-        if locate(
-            points, queries[q], cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 8
+        if (
+            locate(
+                points, queries[q], cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 8
+            )
+            and not blanked[cell[0], cell[1], cell[2]]
         ):
-            out[q] = not blanked[cell[0], cell[1], cell[2]]
+            out[q] = cell[0] + ni * (cell[1] + nj * cell[2])
     return out

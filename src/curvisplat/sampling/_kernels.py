@@ -19,7 +19,7 @@ grid touches itself (an O-grid's cut) or across a solid body thinner than the ex
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ._hash import _inside
 
@@ -330,6 +330,59 @@ def _register(
                     if _meets(k, nb, centers, minv, half, cell_boxes, points, lattice):
                         queue[tail] = nb
                         tail += 1
+
+
+@njit(cache=True)
+def build_lists(centers, minv, half, start, cell_boxes, points, lattice, lists) -> None:
+    """Enter every extent of a finished set in the per-cell lists, as sampling does;
+    ``start[k]`` is the lattice id of the cell holding extent k's centre."""
+    n_cells = cell_boxes.shape[0]
+    stamp = np.full(n_cells, EMPTY, dtype=np.int32)
+    queue = np.empty(n_cells, dtype=np.int64)
+    for k in range(centers.shape[0]):
+        _register(
+            k, start[k], centers, minv, half, cell_boxes, points, lattice, lists, stamp, queue
+        )
+
+
+@njit(cache=True, parallel=True)
+def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, sigma) -> np.ndarray:
+    """Per extent, the mean over its pattern points (N, S, 3) of its Shepard share
+    h_i / sum_j h_j (h the kernel of unit-ball radius), the extents holding a point
+    taken from its cell's list; points with ``pattern_lid`` -1 (outside) own nothing."""
+    heads, ids, _, fill, nxt, _ = lists
+    n, ns = pattern_lid.shape[0], pattern_lid.shape[1]
+    out = np.zeros(n)
+    g = 1.0 / (2.0 * sigma * sigma)
+    for i in prange(n):
+        acc = 0.0
+        for s in range(ns):
+            lid = pattern_lid[i, s]
+            if lid < 0:
+                continue
+            total = 0.0
+            own = 0.0
+            h = heads[lid]
+            while h != EMPTY:
+                for e in range(fill[h]):
+                    k = ids[h, e]
+                    dx = pattern_pts[i, s, 0] - centers[k, 0]
+                    dy = pattern_pts[i, s, 1] - centers[k, 1]
+                    dz = pattern_pts[i, s, 2] - centers[k, 2]
+                    r2 = 0.0
+                    for a in range(3):
+                        u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
+                        r2 += u * u
+                    if r2 < 1.0:
+                        v = np.exp(-r2 * g) if gaussian else 1.0 - np.sqrt(r2)
+                        total += v
+                        if k == i:
+                            own = v
+                h = nxt[h]
+            if total > 0.0:
+                acc += own / total
+        out[i] = acc / ns
+    return out
 
 
 # ------------------------------------------------------------------ dart throwing
