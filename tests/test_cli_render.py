@@ -190,3 +190,25 @@ def test_bad_splat_file_on_the_command_line(tmp_path, capsys):
     code = main(["render", str(tmp_path / "bad.npz"), "-o", str(tmp_path / "x.png")])
     err = capsys.readouterr().err
     assert code == 2 and "bad.npz" in err and "missing" in err
+
+
+def test_resample_with_weights(tmp_path, small_grid, cache):
+    xyz, q = small_grid
+    assert (
+        main(
+            [
+                "resample",
+                str(xyz),
+                "--q",
+                str(q),
+                "-o",
+                str(tmp_path / "w.npz"),
+                "--quiet",
+                "--weights",
+            ]
+        )
+        == 0
+    )
+    splats = cs.SplatSet.load(tmp_path / "w.npz")
+    w = splats.weights()
+    assert w is not None and w.shape == (splats.n_points,) and np.all(w >= 0) and w.sum() > 0

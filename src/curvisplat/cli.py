@@ -64,7 +64,10 @@ def sampling_params(args: argparse.Namespace) -> dict:
         "target_points": "target_points",
         "seed": "seed",
     }
-    return {kw: getattr(args, a) for a, kw in names.items() if getattr(args, a, None) is not None}
+    out = {kw: getattr(args, a) for a, kw in names.items() if getattr(args, a, None) is not None}
+    if getattr(args, "weights", False):
+        out["weights"] = True
+    return out
 
 
 def input_files(args: argparse.Namespace) -> list:
