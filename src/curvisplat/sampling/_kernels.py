@@ -525,9 +525,9 @@ def dart_passes(
 
 
 @njit(cache=True)
-def _fill_counts(c, grid, params, beta, most, counts, scratch) -> None:
-    """Darts per lattice direction for cell ``c``: the cell's length along direction d
-    over the local extent's radius along it, times ``beta``, in [1, most]."""
+def _centre_extent(c, grid, params, scratch) -> None:
+    """The Jacobian (``scratch[1]``) and the local extent's axes (``scratch[4]``) at the
+    centre of cell ``c``."""
     points, jac, size, sigma, scalar, cells = grid[0], grid[1], grid[2], grid[3], grid[4], grid[5]
     lam, nubar, linear, ratio_threshold, rmin = (
         params[0],
@@ -538,23 +538,18 @@ def _fill_counts(c, grid, params, beta, most, counts, scratch) -> None:
     )
     p, jp, sp, gp, axes = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
     _cell_interp(
-        cells[c, 0],
-        cells[c, 1],
-        cells[c, 2],
-        0.5,
-        0.5,
-        0.5,
-        points,
-        jac,
-        size,
-        sigma,
-        scalar,
-        p,
-        jp,
-        sp,
-        gp,
-    )
+        cells[c, 0], cells[c, 1], cells[c, 2], 0.5, 0.5, 0.5,
+        points, jac, size, sigma, scalar, p, jp, sp, gp,
+    )  # fmt: skip
     local_extent(jp, sp, gp, lam, nubar, linear, ratio_threshold, rmin, axes)
+
+
+@njit(cache=True)
+def _fill_counts(c, grid, params, beta, most, counts, scratch) -> None:
+    """Darts per lattice direction for cell ``c``: the cell's length along direction d
+    over the local extent's radius along it, times ``beta``, in [1, most]."""
+    _centre_extent(c, grid, params, scratch)
+    jp, axes = scratch[1], scratch[4]
     for d in range(3):
         # |minv @ J_d|: the length of J_d in units of the extent's radius along it
         t = 0.0
@@ -609,47 +604,13 @@ def gap_fill(
 
 
 @njit(cache=True)
-def extent_volume_integral(
-    points: np.ndarray,
-    jac: np.ndarray,
-    size: np.ndarray,
-    sigma: np.ndarray,
-    cells: np.ndarray,
-    cell_volume: np.ndarray,
-    lam: float,
-    nubar: float,
-    linear: bool,
-    ratio_threshold: float,
-    rmin: float,
-) -> float:
+def extent_volume_integral(grid, params, cell_volume, scratch) -> float:
     """Sum over cells of (cell volume / extent volume at the cell centre): the number of
     extents that would tile the grid, to predict a point count for a given lambda."""
-    p = np.empty(3)
-    jp = np.empty((3, 3))
-    sp = np.empty(3)
-    gp = np.empty(3)
-    axes = np.empty((3, 3))
-    dummy = np.zeros((points.shape[0], points.shape[1], points.shape[2]))
+    axes = scratch[4]
     total = 0.0
-    for c in range(cells.shape[0]):
-        _cell_interp(
-            cells[c, 0],
-            cells[c, 1],
-            cells[c, 2],
-            0.5,
-            0.5,
-            0.5,
-            points,
-            jac,
-            size,
-            sigma,
-            dummy,
-            p,
-            jp,
-            sp,
-            gp,
-        )
-        local_extent(jp, sp, gp, lam, nubar, linear, ratio_threshold, rmin, axes)
+    for c in range(grid[5].shape[0]):
+        _centre_extent(c, grid, params, scratch)
         vol = 4.0 / 3.0 * np.pi
         for a in range(3):
             vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)

@@ -133,11 +133,9 @@ def _prepare(grid: CurvilinearGrid, values: np.ndarray, nu: float) -> _Prepared:
 
 
 def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float) -> float:
-    points, jac, size, sigma, _, cells = prep.grid_arrays[:6]
-    tiles = k.extent_volume_integral(
-        points, jac, size, sigma, cells, prep.cell_volume, lam, prep.nubar, linear, ratio, prep.rmin
-    )
-    return PACKING * tiles
+    kparams = (lam, prep.nubar, linear, ratio, prep.rmin, SLACK)
+    scratch = k.new_scratch(1)
+    return PACKING * k.extent_volume_integral(prep.grid_arrays, kparams, prep.cell_volume, scratch)
 
 
 def _run(
