@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CameraError, located
+from .errors import CameraError, located, read_json
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -244,11 +244,4 @@ class Camera:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Camera:
         """Read a camera file (CONTRACT.md)."""
-        p = Path(path)
-        try:
-            doc = json.loads(p.read_text())
-        except OSError as exc:
-            raise CameraError(located(p, f"cannot read: {exc.strerror or exc}")) from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise CameraError(located(p, f"not JSON ({exc})")) from None
-        return cls.from_dict(doc, str(p))
+        return cls.from_dict(read_json(path, CameraError), str(Path(path)))

@@ -40,9 +40,20 @@ def load_blocks(args: argparse.Namespace) -> list[CurvilinearGrid]:
     return read_blocks(args.file, args.q, **options)
 
 
-def _add_sampling(p: argparse.ArgumentParser) -> None:
+def _add_field(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scalar", default="density", help="field to render (default: density)")
     p.add_argument("--block", type=int, default=0, help="block of a multi-block file (default 0)")
+
+
+def _add_splat_input(p: argparse.ArgumentParser) -> None:
+    """A grid (resampled through the cache) or a saved splat set, and how to sample."""
+    p.add_argument("file", nargs="?", help="grid file or splat set (.npz); default: the blunt fin")
+    p.add_argument("--q", help="PLOT3D solution (Q) file for a PLOT3D grid")
+    _add_sampling(p)
+
+
+def _add_sampling(p: argparse.ArgumentParser) -> None:
+    _add_field(p)
     p.add_argument("--lam", type=float, help="sampling density lambda (default 0.79)")
     p.add_argument("--nu", type=float, help="variance threshold nu (default 4)")
     p.add_argument("--ratio", type=float, help="sphere/ellipsoid ratio threshold C (default 10)")
@@ -441,9 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_resample)
 
     p = sub.add_parser("samples", help="draw sphere and ellipsoid centres (paper Plates 1a, 1b)")
-    p.add_argument("file", nargs="?", help="splat set (.npz) or grid file; default: the blunt fin")
-    p.add_argument("--q", help="PLOT3D solution (Q) file for a PLOT3D grid")
-    _add_sampling(p)
+    _add_splat_input(p)
     p.add_argument("-o", "--output", required=True, help="PNG to write")
     p.add_argument("--size", type=int, default=512, help="panel size in pixels (default 512)")
     p.add_argument("--azimuth", type=float, default=-60.0, help="view azimuth, degrees")
@@ -451,9 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_samples)
 
     p = sub.add_parser("render", help="render a grid or a splat set to a PNG")
-    p.add_argument("file", nargs="?", help="grid file or splat set (.npz); default: the blunt fin")
-    p.add_argument("--q", help="PLOT3D solution (Q) file for a PLOT3D grid")
-    _add_sampling(p)
+    _add_splat_input(p)
     _add_view(p)
     p.add_argument("-o", "--output", required=True, help="PNG to write")
     p.add_argument("--raw", help="also write the raw float32 RGBA image (.npy)")
@@ -463,7 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("raycast", help="the exact reference: ray cast a grid to a PNG")
     _add_input(p)
-    _add_sampling(p)
+    _add_field(p)
     _add_view(p)
     p.add_argument("--step", type=float, help="segment length along rays (default diagonal/1000)")
     p.add_argument("-o", "--output", required=True, help="PNG to write")
@@ -478,9 +485,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("animate", help="render a turntable to a GIF or MP4")
-    p.add_argument("file", nargs="?", help="grid file or splat set (.npz); default: the blunt fin")
-    p.add_argument("--q", help="PLOT3D solution (Q) file for a PLOT3D grid")
-    _add_sampling(p)
+    _add_splat_input(p)
     _add_view(p)
     p.add_argument("-o", "--output", required=True, help="GIF or MP4 to write")
     p.add_argument("--frames", type=int, default=72, help="frames in a full turn (default 72)")

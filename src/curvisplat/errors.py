@@ -41,3 +41,18 @@ class ImageError(CurvisplatError):
 def located(path: object, message: str) -> str:
     """Return ``"path: message"``, the one-line form of every file error."""
     return f"{path}: {message}"
+
+
+def read_json(path: object, error: type[CurvisplatError]) -> object:
+    """The JSON document in file ``path``; an unreadable file or bad JSON raises
+    ``error`` with the one-line located message."""
+    import json
+    from pathlib import Path
+
+    p = Path(str(path))
+    try:
+        return json.loads(p.read_text())
+    except OSError as exc:
+        raise error(located(p, f"cannot read: {exc.strerror or exc}")) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(located(p, f"not JSON ({exc})")) from None

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import TransferFunctionError, located
+from .errors import TransferFunctionError, located, read_json
 
 MAX_OPACITY = 0.9999
 #: default opacity unit distance as a fraction of the data's bounding-box diagonal
@@ -233,11 +233,4 @@ class TransferFunction:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> TransferFunction:
         """Read a ParaView-style preset JSON file (CONTRACT.md)."""
-        p = Path(path)
-        try:
-            doc = json.loads(p.read_text())
-        except OSError as exc:
-            raise TransferFunctionError(located(p, f"cannot read: {exc.strerror or exc}")) from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise TransferFunctionError(located(p, f"not JSON ({exc})")) from None
-        return cls.from_dict(doc, str(p))
+        return cls.from_dict(read_json(path, TransferFunctionError), str(Path(path)))
