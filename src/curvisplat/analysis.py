@@ -44,12 +44,14 @@ def _neighbour_terms(a: np.ndarray, axis: int, op) -> tuple[np.ndarray, np.ndarr
     return before, after
 
 
-def grid_size(points: np.ndarray) -> np.ndarray:
+def grid_size(points: np.ndarray, skip_zero: bool = False) -> np.ndarray:
     """Per-dimension grid size S: the smaller distance to the two lattice neighbours.
 
     Parameters
     ----------
     points : (I, J, K, 3) float
+    skip_zero : bool, default: False
+        Leave zero distances (collapsed edges) out; NaN where both are zero.
 
     Returns
     -------
@@ -58,8 +60,13 @@ def grid_size(points: np.ndarray) -> np.ndarray:
     """
     pts = np.asarray(points, dtype=np.float64)
     out = np.empty((*pts.shape[:3], 3))
+
+    def dist(hi: np.ndarray, lo: np.ndarray) -> np.ndarray:
+        d = np.linalg.norm(hi - lo, axis=-1)
+        return np.where(d > 0, d, np.nan) if skip_zero else d
+
     for axis in range(3):
-        before, after = _neighbour_terms(pts, axis, lambda hi, lo: np.linalg.norm(hi - lo, axis=-1))
+        before, after = _neighbour_terms(pts, axis, dist)
         out[..., axis] = np.fmin(before, after)
     return out
 

@@ -184,11 +184,7 @@ class CurvilinearGrid:
         """Like :meth:`field` but the field must be scalar: shape (I, J, K)."""
         values = self.field(name)
         if values.ndim != 3:
-            raise FieldError(
-                f"field {name!r} is a vector; pick a scalar such as {name}_magnitude"
-                if name in ("velocity",)
-                else f"field {name!r} is a vector, not a scalar"
-            )
+            raise FieldError(f"field {name!r} is a vector; pick a scalar such as {name}_magnitude")
         return values
 
     def with_fields(self, **fields: np.ndarray) -> CurvilinearGrid:

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..analysis import jacobian, scalar_variance
+from ..analysis import grid_size, jacobian, scalar_variance
 from ..errors import CurvisplatError, FieldError
 from ..grid import CurvilinearGrid
 from ..splatset import SplatSet
@@ -55,17 +55,7 @@ def node_grid_size(points: np.ndarray) -> np.ndarray:
     S_d is the smaller non-zero distance to the two lattice neighbours along d; where
     both are zero, the smallest S of the node's other dimensions.
     """
-    pts = np.asarray(points, dtype=np.float64)
-    out = np.full((*pts.shape[:3], 3), np.nan)
-    for axis in range(3):
-        d = np.linalg.norm(np.diff(pts, axis=axis), axis=-1)
-        d = np.where(d > 0, d, np.nan)
-        pad = [(0, 0)] * 3
-        pad[axis] = (1, 0)
-        before = np.pad(d, pad, constant_values=np.nan)
-        pad[axis] = (0, 1)
-        after = np.pad(d, pad, constant_values=np.nan)
-        out[..., axis] = np.fmin(before, after)
+    out = grid_size(points, skip_zero=True)
     fallback = np.nanmin(out, axis=-1, keepdims=True) if np.isfinite(out).any() else 1.0
     out = np.where(np.isnan(out), fallback, out)
     if np.isnan(out).any():  # a node with every edge collapsed
