@@ -8,8 +8,10 @@ bounding box, its depth, and its optical-depth amplitude ``amp``; a pixel at ``q
 gains optical depth ``amp * f(q)`` with ``f`` the kernel's unit-ball footprint.
 
 Rasterising composites each 64 x 16 tile front to back with every pixel stopped once its
-transmittance drops below ``t_min``; the inner loop over a row of pixels is branch-free
-(masks, a polynomial exp) so that it vectorises.
+transmittance drops below ``t_min``. A splat's row inside its ellipse is covered by
+blocks of 8 pixels, each one fixed-length, branch-free loop (masks, polynomial exp and
+alpha) over a flat tile buffer, so that each block is a handful of 8-lane vector
+instructions; lanes past the ellipse's span add exactly nothing.
 """
 
 from __future__ import annotations
@@ -19,8 +21,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-TILE_W = 64  # wide tiles: long rows for the vectorised inner loop
+TILE_W = 64
 TILE_H = 16
+LANES = 8  # pixels per block: one AVX2 float32 vector
+ROW = TILE_W + LANES  # a tile buffer row, padded so a block may run past the tile
+PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B
 GAUSS_K = 1.0 / (2.0 * 0.4 * 0.4)  # exp(-q / (2 sigma^2)), sigma = 0.4
 GAUSS_PEAK = math.sqrt(2.0 * math.pi) * 0.4
 EXP_CLAMP = 40.0
@@ -52,6 +57,21 @@ def exp_neg(x):
     return p * p
 
 
+_GK8 = np.float32(GAUSS_K / 8.0)
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def gauss_unit(q):
+    """exp(-GAUSS_K q) for float32 0 <= q <= 1 (so the argument is at most 3.125) to
+    2e-7 relative: a degree-7 Taylor polynomial at an eighth of it, cubed by squaring."""
+    y = q * _GK8
+    c0, c1, c2, c3, c4, c5, c6, _ = _C
+    p = c0 - y * (c0 - y * (c1 - y * (c2 - y * (c3 - y * (c4 - y * (c5 - y * c6))))))
+    p = p * p
+    p = p * p
+    return p * p
+
+
 SMALL_OD = 0.25  # below this optical depth a short series for alpha is accurate to 1e-7
 _K = tuple(np.float32(1.0 / k) for k in range(2, 10))
 
@@ -76,21 +96,11 @@ def alpha_of(x):
 
 @njit(cache=True, inline="always", fastmath=True)
 def alpha_small(x):
-    """1 - exp(-x) for float32 0 <= x <= SMALL_OD: its Taylor series to x^8."""
-    k2, k3, k4, k5, k6, k7, k8, _ = _K
+    """1 - exp(-x) for float32 0 <= x <= SMALL_OD: its Taylor series to x^6 (relative
+    error below 5e-8)."""
+    k2, k3, k4, k5, k6, _, _, _ = _K
     return x * (
-        _ONE
-        - x
-        * k2
-        * (
-            _ONE
-            - x
-            * k3
-            * (
-                _ONE
-                - x * k4 * (_ONE - x * k5 * (_ONE - x * k6 * (_ONE - x * k7 * (_ONE - x * k8))))
-            )
-        )
+        _ONE - x * k2 * (_ONE - x * k3 * (_ONE - x * k4 * (_ONE - x * k5 * (_ONE - x * k6))))
     )
 
 
@@ -302,76 +312,130 @@ def bin_tiles(order: np.ndarray, box: np.ndarray, tiles_x: int, tiles_y: int):
 
 
 # ------------------------------------------------------------------ rasterising
+# Footprints of the unit ball at q = b^2, clamped to [0, 1] by the caller.
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _tent(q: float) -> float:
-    ell = math.sqrt(max(1.0 - q, 0.0))
-    if q <= 0.0:
-        return 1.0
-    return ell - 0.5 * q * math.log((1.0 + ell) / max(1.0 - ell, 1e-300))
+def fp_gauss(q):
+    return _GP * gauss_unit(q)
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _row_gauss(tr, cr, cg, cb, x0, x1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min, small):
-    """One row of a Gaussian splat: pixels x0..x1, dx0 the first pixel's x offset;
-    ``small``: the splat's peak optical depth is below SMALL_OD."""
+def fp_tent(q):
+    qd = float(q)
+    ell = math.sqrt(1.0 - qd)
+    if qd <= 0.0:
+        return _ONE
+    return F32(ell - 0.5 * qd * math.log((1.0 + ell) / max(1.0 - ell, 1e-300)))
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def fp_table(q, table):
+    nt = table.size - 1
+    pos = math.sqrt(q) * F32(nt)
+    i0 = min(int(pos), nt - 1)
+    fr = pos - F32(i0)
+    return table[i0] * (_ONE - fr) + table[i0 + 1] * fr
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table):
+    """Composite one splat over the 8 pixels of a tile row starting at buffer offset
+    ``o`` (``dx0`` the first one's x offset from the centre). Masked lanes (outside the
+    ellipse, or stopped) add exactly zero, so a block may overhang the span."""
+    r_, g_, b_ = rgb
     dx = dx0
-    for i in range(x1 - x0 + 1):
-        x = np.uint64(i) + np.uint64(x0)  # unsigned: no wraparound test, the loop vectorises
+    for i in range(LANES):
+        x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, the loop vectorises
         q = qa * dx * dx + row_b * dx + row_c
         dx += _ONE  # a float induction: no int-to-float conversion per lane
-        t = tr[x]
-        od = a_n * _GP * exp_neg(_GK * q)
+        t = buf[x]
+        qq = min(max(q, _ZERO), _ONE)
+        if kernel == 2:  # a constant at every call site (see rasterise)
+            f = fp_gauss(qq)
+        elif kernel == 1:
+            f = fp_table(qq, table)
+        else:
+            f = fp_tent(qq)
+        od = a_n * f
         od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
         d = t * (alpha_small(od) if small else alpha_of(od))
-        tn = t - d
-        cr[x] += d * r_
-        cg[x] += d * g_
-        cb[x] += d * b_
-        tr[x] = tn
+        buf[x] = t - d
+        buf[x + np.uint64(PLANE)] += d * r_
+        buf[x + np.uint64(2 * PLANE)] += d * g_
+        buf[x + np.uint64(3 * PLANE)] += d * b_
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _row_table(tr, cr, cg, cb, x0, x1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min, table):
-    """One row of a splat whose footprint comes from the table (linear interpolation)."""
-    nt = table.size - 1
-    dx = dx0
-    for i in range(x1 - x0 + 1):
-        x = np.uint64(i) + np.uint64(x0)  # unsigned: no wraparound test, the loop vectorises
-        q = qa * dx * dx + row_b * dx + row_c
-        dx += _ONE  # a float induction: no int-to-float conversion per lane
-        t = tr[x]
-        pos = math.sqrt(min(max(q, _ZERO), _ONE)) * F32(nt)
-        i0 = min(int(pos), nt - 1)
-        fr = pos - F32(i0)
-        od = a_n * (table[i0] * (_ONE - fr) + table[i0 + 1] * fr)
-        od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
-        d = t * alpha_of(od)
-        tn = t - d
-        cr[x] += d * r_
-        cg[x] += d * g_
-        cb[x] += d * b_
-        tr[x] = tn
-
-
-@njit(cache=True, inline="always", fastmath=True)
-def _row_tent(tr, cr, cg, cb, x0, x1, dx0, qa, row_b, row_c, a_n, r_, g_, b_, t_min):
-    """One row of a tent splat, closed-form footprint."""
-    dx = dx0
-    for i in range(x1 - x0 + 1):
-        x = np.uint64(i) + np.uint64(x0)  # unsigned: no wraparound test, the loop vectorises
-        q = qa * dx * dx + row_b * dx + row_c
-        dx += _ONE  # a float induction: no int-to-float conversion per lane
-        t = tr[x]
-        od = a_n * F32(_tent(min(max(float(q), 0.0), 1.0)))
-        od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
-        d = t * alpha_of(od)
-        tn = t - d
-        cr[x] += d * r_
-        cg[x] += d * g_
-        cb[x] += d * b_
-        tr[x] = tn
+def _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, kernel, peak, table):
+    """Rasterise tile ``t`` with kernel code ``kernel`` (footprint peak ``peak``) into ``image``;
+    ``splats`` is (xy, conic, box, amp, colour)."""
+    xy, conic, box, amp, colour = splats
+    px0 = (t % tiles_x) * TILE_W
+    py0 = (t // tiles_x) * TILE_H
+    tw = min(TILE_W, width - px0)
+    th = min(TILE_H, height - py0)
+    buf = np.zeros(4 * PLANE, dtype=np.float32)  # planes T, R, G, B
+    buf[:PLANE] = _ONE
+    tmin = F32(t_min)
+    for k in range(offsets[t], offsets[t + 1]):
+        n = items[k]
+        y0 = max(box[n, 2], py0) - py0
+        y1 = min(box[n, 3], py0 + th - 1) - py0
+        bx0 = max(box[n, 0], px0) - px0
+        bx1 = min(box[n, 1], px0 + tw - 1) - px0
+        cx = xy[n, 0] - px0
+        cy = xy[n, 1] - py0
+        qa, qb, qc = conic[n, 0], conic[n, 1], conic[n, 2]
+        a_n = F32(amp[n])
+        rgb = (F32(colour[n, 0]), F32(colour[n, 1]), F32(colour[n, 2]))
+        small = a_n * peak < F32(SMALL_OD)
+        inv_qa = 1.0 / qa
+        shear = qb * inv_qa
+        curv = (qc - qb * shear) * inv_qa
+        qa32 = F32(qa)
+        for y in range(y0, y1 + 1):
+            dy = y - cy
+            # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
+            disc = inv_qa - curv * dy * dy
+            if disc <= 0.0:
+                continue
+            half = math.sqrt(disc)
+            mid = cx - shear * dy
+            x0 = max(bx0, math.ceil(mid - half))
+            x1 = min(bx1, math.floor(mid + half))
+            row_b = F32(2.0 * qb * dy)
+            row_c = F32(qc * dy * dy)
+            for xs in range(x0, x1 + 1, LANES):
+                _block(
+                    buf,
+                    y * ROW + xs,
+                    F32(xs - cx),
+                    qa32,
+                    row_b,
+                    row_c,
+                    a_n,
+                    rgb,
+                    tmin,
+                    small,
+                    kernel,
+                    table,
+                )
+        if (k - offsets[t]) % 32 == 31:  # stop the tile once every pixel is opaque
+            done = True
+            for y in range(th):
+                for x in range(tw):
+                    if buf[y * ROW + x] > tmin:
+                        done = False
+            if done:
+                break
+    for y in range(th):
+        for x in range(tw):
+            o = y * ROW + x
+            image[py0 + y, px0 + x, 0] = buf[o + PLANE]
+            image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE]
+            image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE]
+            image[py0 + y, px0 + x, 3] = _ONE - buf[o]
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -392,119 +456,17 @@ def rasterise(
     image: np.ndarray,
 ) -> None:
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
-    RGBA. ``kernel``: 0 tent (closed form), 1 tent table, 2 Gaussian. Each row of a
-    splat covers only the pixels inside its ellipse."""
-    ntiles = offsets.size - 1
-    for t in prange(ntiles):
-        tx = t % tiles_x
-        ty = t // tiles_x
-        px0 = tx * TILE_W
-        py0 = ty * TILE_H
-        tw = min(TILE_W, width - px0)
-        th = min(TILE_H, height - py0)
-        trans = np.ones((TILE_H, TILE_W), dtype=np.float32)
-        cr = np.zeros((TILE_H, TILE_W), dtype=np.float32)
-        cg = np.zeros((TILE_H, TILE_W), dtype=np.float32)
-        cb = np.zeros((TILE_H, TILE_W), dtype=np.float32)
-        tmin = F32(t_min)
-        for k in range(offsets[t], offsets[t + 1]):
-            n = items[k]
-            y0 = max(box[n, 2], py0) - py0
-            y1 = min(box[n, 3], py0 + th - 1) - py0
-            cx = xy[n, 0] - px0
-            cy = xy[n, 1] - py0
-            qa, qb, qc = conic[n, 0], conic[n, 1], conic[n, 2]
-            a_n = F32(amp[n])
-            r_, g_, b_ = F32(colour[n, 0]), F32(colour[n, 1]), F32(colour[n, 2])
-            small = a_n * _GP < F32(SMALL_OD)
-            bx0 = max(box[n, 0], px0) - px0
-            bx1 = min(box[n, 1], px0 + tw - 1) - px0
-            inv_qa = 1.0 / qa
-            shear = qb * inv_qa
-            curv = (qc - qb * shear) * inv_qa
-            for y in range(y0, y1 + 1):
-                dy = y - cy
-                # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
-                disc = inv_qa - curv * dy * dy
-                if disc <= 0.0:
-                    continue
-                half = math.sqrt(disc)
-                mid = cx - shear * dy
-                x0 = max(bx0, math.ceil(mid - half))
-                x1 = min(bx1, math.floor(mid + half))
-                if x0 > x1:
-                    continue
-                row_b = F32(2.0 * qb * dy)
-                row_c = F32(qc * dy * dy)
-                dx0 = F32(x0 - cx)
-                qa32 = F32(qa)
-                if kernel == 2:
-                    _row_gauss(
-                        trans[y],
-                        cr[y],
-                        cg[y],
-                        cb[y],
-                        x0,
-                        x1,
-                        dx0,
-                        qa32,
-                        row_b,
-                        row_c,
-                        a_n,
-                        r_,
-                        g_,
-                        b_,
-                        tmin,
-                        small,
-                    )
-                elif kernel == 1:
-                    _row_table(
-                        trans[y],
-                        cr[y],
-                        cg[y],
-                        cb[y],
-                        x0,
-                        x1,
-                        dx0,
-                        qa32,
-                        row_b,
-                        row_c,
-                        a_n,
-                        r_,
-                        g_,
-                        b_,
-                        tmin,
-                        table,
-                    )
-                else:
-                    _row_tent(
-                        trans[y],
-                        cr[y],
-                        cg[y],
-                        cb[y],
-                        x0,
-                        x1,
-                        dx0,
-                        qa32,
-                        row_b,
-                        row_c,
-                        a_n,
-                        r_,
-                        g_,
-                        b_,
-                        tmin,
-                    )
-            if (k - offsets[t]) % 32 == 31:
-                done = True
-                for y in range(th):
-                    for x in range(tw):
-                        if trans[y, x] > tmin:
-                            done = False
-                if done:
-                    break
-        for y in range(th):
-            for x in range(tw):
-                image[py0 + y, px0 + x, 0] = cr[y, x]
-                image[py0 + y, px0 + x, 1] = cg[y, x]
-                image[py0 + y, px0 + x, 2] = cb[y, x]
-                image[py0 + y, px0 + x, 3] = _ONE - trans[y, x]
+    RGBA. ``kernel``: 0 tent (closed form), 1 tent table (``table``: float32 footprint at
+    evenly spaced b), 2 Gaussian."""
+    splats = (xy, conic, box, amp, colour)
+    for t in prange(offsets.size - 1):
+        # a constant kernel code per call site: once inlined, the footprint choice in the
+        # pixel loop folds away and the loop vectorises
+        if kernel == 2:
+            _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, 2, _GP, table)
+        elif kernel == 1:
+            _tile(
+                t, offsets, items, splats, width, height, tiles_x, t_min, image, 1, table[0], table
+            )
+        else:
+            _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, 0, _ONE, table)
