@@ -26,6 +26,13 @@ TILE_H = 16
 LANES = 8  # pixels per block: one AVX2 float32 vector
 ROW = TILE_W + LANES  # a tile buffer row, padded so a block may run past the tile
 PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B
+
+# a projected splat is one float32 record (one 64-byte cache line):
+# centre x, y (pixels); conic qa, qb, qc; amplitude; colour r, g, b; depth; two unused;
+# bounding box x0, x1, y0, y1 (inclusive pixels, x0 > x1 when the splat is not drawn)
+RECORD = 16
+R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH = range(10)
+R_X0, R_X1, R_Y0, R_Y1 = 12, 13, 14, 15
 GAUSS_K = 1.0 / (2.0 * 0.4 * 0.4)  # exp(-q / (2 sigma^2)), sigma = 0.4
 GAUSS_PEAK = math.sqrt(2.0 * math.pi) * 0.4
 EXP_CLAMP = 40.0
@@ -113,17 +120,15 @@ def project(
     axes: np.ndarray,
     radius: np.ndarray,
     scale: np.ndarray,
+    colour: np.ndarray,
     view: np.ndarray,
     proj: np.ndarray,
     width: int,
     height: int,
     lowpass: float,
     perspective: bool,
-    out_xy: np.ndarray,
-    out_conic: np.ndarray,
-    out_box: np.ndarray,
+    out: np.ndarray,
     out_depth: np.ndarray,
-    out_amp: np.ndarray,
 ) -> None:
     """Project ellipsoid splats to pixel space (affine approximation at each centre).
 
@@ -133,12 +138,16 @@ def project(
     axes : (N, 3, 3) orthogonal semi-axis vectors (rows), world units
     radius : (N,) sphere radius, or 0 for an ellipsoid (then ``axes`` is used)
     scale : (N,) optical depth per unit of the footprint's chord (tau times weight)
+    colour : (N, 3) RGB
     view, proj : (4, 4) camera matrices
     lowpass : float
         Screen-space low-pass filter variance added to every projected ellipse, pixels^2
         (0: none); the amplitude is scaled so the footprint's integral is kept.
-    out_* : written in place. ``out_box`` is (N, 4) int32 x0, x1, y0, y1 inclusive, with
-        x0 > x1 for a splat that misses the image or lies behind the eye.
+    out : (N, RECORD) float32
+        Written in place: each splat's record (see ``RECORD``), with x0 > x1 for a
+        splat that misses the image or lies behind the eye.
+    out_depth : (N,) float32
+        Written in place: eye-space depth, larger further from the eye.
     """
     for n in prange(centers.shape[0]):
         cx, cy, cz = centers[n, 0], centers[n, 1], centers[n, 2]
@@ -147,7 +156,8 @@ def project(
         e2 = view[2, 0] * cx + view[2, 1] * cy + view[2, 2] * cz + view[2, 3]
         w = proj[3, 0] * e0 + proj[3, 1] * e1 + proj[3, 2] * e2 + proj[3, 3]
         if w <= 1e-12:
-            out_box[n, 0], out_box[n, 1] = 1, 0
+            out[n, R_X0], out[n, R_X1] = 1, 0
+            out_depth[n] = -e2
             continue
         nx = (proj[0, 0] * e0 + proj[0, 1] * e1 + proj[0, 2] * e2 + proj[0, 3]) / w
         ny = (proj[1, 0] * e0 + proj[1, 1] * e1 + proj[1, 2] * e2 + proj[1, 3]) / w
@@ -197,16 +207,21 @@ def project(
         s11 += lowpass
         det = s00 * s11 - s01 * s01
         if det <= 1e-30 or dad <= 0.0:
-            out_box[n, 0], out_box[n, 1] = 1, 0
+            out[n, R_X0], out[n, R_X1] = 1, 0
+            out_depth[n] = -e2
             continue
         half_chord = 1.0 / math.sqrt(dad)
-        out_xy[n, 0] = sx
-        out_xy[n, 1] = sy
-        out_conic[n, 0] = s11 / det
-        out_conic[n, 1] = -s01 / det
-        out_conic[n, 2] = s00 / det
         out_depth[n] = -e2
-        out_amp[n] = scale[n] * half_chord * math.sqrt(max(det0, 0.0) / det)
+        out[n, R_X] = sx
+        out[n, R_Y] = sy
+        out[n, R_QA] = s11 / det
+        out[n, R_QB] = -s01 / det
+        out[n, R_QC] = s00 / det
+        out[n, R_AMP] = scale[n] * half_chord * math.sqrt(max(det0, 0.0) / det)
+        out[n, R_R] = colour[n, 0]
+        out[n, R_G] = colour[n, 1]
+        out[n, R_B] = colour[n, 2]
+        out[n, R_DEPTH] = -e2
         rx = math.sqrt(s00)
         ry = math.sqrt(s11)
         bx0 = max(0, math.ceil(sx - rx))
@@ -215,10 +230,10 @@ def project(
         by1 = min(height - 1, math.floor(sy + ry))
         if bx0 > bx1 or by0 > by1:
             bx0, bx1 = 1, 0
-        out_box[n, 0] = bx0
-        out_box[n, 1] = bx1
-        out_box[n, 2] = by0
-        out_box[n, 3] = by1
+        out[n, R_X0] = bx0
+        out[n, R_X1] = bx1
+        out[n, R_Y0] = by0
+        out[n, R_Y1] = by1
 
 
 # ------------------------------------------------------------------ sorting
@@ -258,16 +273,38 @@ def radix_argsort(keys: np.ndarray) -> np.ndarray:
     return order
 
 
+@njit(cache=True, parallel=True)
+def gather(order: np.ndarray, records: np.ndarray) -> np.ndarray:
+    """``records[order]``: the splats in drawing order, so that rasterising reads them
+    nearly sequentially."""
+    out = np.empty((order.size, RECORD), dtype=np.float32)
+    for i in prange(order.size):
+        n = order[i]
+        for j in range(RECORD):
+            out[i, j] = records[n, j]
+    return out
+
+
 # ------------------------------------------------------------------ binning
 
 
-@njit(cache=True, parallel=True)
-def bin_tiles(order: np.ndarray, box: np.ndarray, tiles_x: int, tiles_y: int):
-    """Per screen tile, the splats touching it in ``order`` (front to back).
+@njit(cache=True, inline="always")
+def _tile_range(rec, n):
+    """Tile columns and rows (inclusive) that splat record ``n`` touches; tx0 > tx1 when
+    it is not drawn."""
+    x0, x1 = int(rec[n, R_X0]), int(rec[n, R_X1])
+    if x0 > x1:
+        return 1, 0, 1, 0
+    return x0 // TILE_W, x1 // TILE_W, int(rec[n, R_Y0]) // TILE_H, int(rec[n, R_Y1]) // TILE_H
 
-    The order is cut into one chunk per thread; each chunk counts its tiles, a prefix
-    sum over (tile, chunk) places every chunk's run, and the chunks fill in parallel,
-    so each tile's list keeps the global order.
+
+@njit(cache=True, parallel=True)
+def bin_tiles(rec: np.ndarray, tiles_x: int, tiles_y: int):
+    """Per screen tile, the splats (rows of ``rec``, in drawing order) touching it.
+
+    The splats are cut into one chunk per thread; each chunk counts its tiles, a prefix
+    sum over (tile, chunk) places every chunk's run, and the chunks fill in parallel, so
+    each tile's list keeps the drawing order.
 
     Returns
     -------
@@ -277,15 +314,14 @@ def bin_tiles(order: np.ndarray, box: np.ndarray, tiles_x: int, tiles_y: int):
     """
     ntiles = tiles_x * tiles_y
     nchunks = 8
-    size = (order.size + nchunks - 1) // nchunks
+    nsplats = rec.shape[0]
+    size = (nsplats + nchunks - 1) // nchunks
     count = np.zeros((nchunks, ntiles), dtype=np.int64)
     for c in prange(nchunks):
-        for k in range(c * size, min(order.size, (c + 1) * size)):
-            n = order[k]
-            if box[n, 0] > box[n, 1]:
-                continue
-            for ty in range(box[n, 2] // TILE_H, box[n, 3] // TILE_H + 1):
-                for tx in range(box[n, 0] // TILE_W, box[n, 1] // TILE_W + 1):
+        for n in range(c * size, min(nsplats, (c + 1) * size)):
+            tx0, tx1, ty0, ty1 = _tile_range(rec, n)
+            for ty in range(ty0, ty1 + 1):
+                for tx in range(tx0, tx1 + 1):
                     count[c, ty * tiles_x + tx] += 1
     offsets = np.zeros(ntiles + 1, dtype=np.int64)
     start = np.empty((nchunks, ntiles), dtype=np.int64)
@@ -299,12 +335,10 @@ def bin_tiles(order: np.ndarray, box: np.ndarray, tiles_x: int, tiles_y: int):
     items = np.empty(total, dtype=np.int32)
     for c in prange(nchunks):
         cursor = start[c]
-        for k in range(c * size, min(order.size, (c + 1) * size)):
-            n = order[k]
-            if box[n, 0] > box[n, 1]:
-                continue
-            for ty in range(box[n, 2] // TILE_H, box[n, 3] // TILE_H + 1):
-                for tx in range(box[n, 0] // TILE_W, box[n, 1] // TILE_W + 1):
+        for n in range(c * size, min(nsplats, (c + 1) * size)):
+            tx0, tx1, ty0, ty1 = _tile_range(rec, n)
+            for ty in range(ty0, ty1 + 1):
+                for tx in range(tx0, tx1 + 1):
                     t = ty * tiles_x + tx
                     items[cursor[t]] = n
                     cursor[t] += 1
@@ -367,10 +401,9 @@ def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table)
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, kernel, peak, table):
+def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, peak, table):
     """Rasterise tile ``t`` with kernel code ``kernel`` (footprint peak ``peak``) into ``image``;
-    ``splats`` is (xy, conic, box, amp, colour)."""
-    xy, conic, box, amp, colour = splats
+    ``rec`` holds the splat records in drawing order."""
     px0 = (t % tiles_x) * TILE_W
     py0 = (t // tiles_x) * TILE_H
     tw = min(TILE_W, width - px0)
@@ -380,15 +413,15 @@ def _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, kerne
     tmin = F32(t_min)
     for k in range(offsets[t], offsets[t + 1]):
         n = items[k]
-        y0 = max(box[n, 2], py0) - py0
-        y1 = min(box[n, 3], py0 + th - 1) - py0
-        bx0 = max(box[n, 0], px0) - px0
-        bx1 = min(box[n, 1], px0 + tw - 1) - px0
-        cx = xy[n, 0] - px0
-        cy = xy[n, 1] - py0
-        qa, qb, qc = conic[n, 0], conic[n, 1], conic[n, 2]
-        a_n = F32(amp[n])
-        rgb = (F32(colour[n, 0]), F32(colour[n, 1]), F32(colour[n, 2]))
+        y0 = max(int(rec[n, R_Y0]), py0) - py0
+        y1 = min(int(rec[n, R_Y1]), py0 + th - 1) - py0
+        bx0 = max(int(rec[n, R_X0]), px0) - px0
+        bx1 = min(int(rec[n, R_X1]), px0 + tw - 1) - px0
+        cx = float(rec[n, R_X]) - px0
+        cy = float(rec[n, R_Y]) - py0
+        qa, qb, qc = float(rec[n, R_QA]), float(rec[n, R_QB]), float(rec[n, R_QC])
+        a_n = rec[n, R_AMP]
+        rgb = (rec[n, R_R], rec[n, R_G], rec[n, R_B])
         small = a_n * peak < F32(SMALL_OD)
         inv_qa = 1.0 / qa
         shear = qb * inv_qa
@@ -442,11 +475,7 @@ def _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, kerne
 def rasterise(
     offsets: np.ndarray,
     items: np.ndarray,
-    xy: np.ndarray,
-    conic: np.ndarray,
-    box: np.ndarray,
-    amp: np.ndarray,
-    colour: np.ndarray,
+    rec: np.ndarray,
     width: int,
     height: int,
     tiles_x: int,
@@ -458,15 +487,12 @@ def rasterise(
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
     RGBA. ``kernel``: 0 tent (closed form), 1 tent table (``table``: float32 footprint at
     evenly spaced b), 2 Gaussian."""
-    splats = (xy, conic, box, amp, colour)
     for t in prange(offsets.size - 1):
         # a constant kernel code per call site: once inlined, the footprint choice in the
         # pixel loop folds away and the loop vectorises
         if kernel == 2:
-            _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, 2, _GP, table)
+            _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 2, _GP, table)
         elif kernel == 1:
-            _tile(
-                t, offsets, items, splats, width, height, tiles_x, t_min, image, 1, table[0], table
-            )
+            _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 1, table[0], table)
         else:
-            _tile(t, offsets, items, splats, width, height, tiles_x, t_min, image, 0, _ONE, table)
+            _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 0, _ONE, table)

@@ -202,47 +202,36 @@ class SplatRenderer:
         width, height = camera.width, camera.height
         n = prep.centers.shape[0]
         t0 = time.perf_counter()
-        xy = np.empty((n, 2))
-        conic = np.empty((n, 3))
-        box = np.empty((n, 4), dtype=np.int32)
-        depth = np.empty(n)
-        amp = np.empty(n)
+        records = np.empty((n, k.RECORD), dtype=np.float32)
+        depth = np.empty(n, dtype=np.float32)
         k.project(
             prep.centers,
             prep.axes,
             prep.radius,
             prep.scale,
+            prep.colour,
             camera.view_matrix,
             camera.projection_matrix,
             width,
             height,
             opt.lowpass,
             camera.perspective,
-            xy,
-            conic,
-            box,
+            records,
             depth,
-            amp,
         )
         t1 = time.perf_counter()
-        if opt.order == "axis":
-            order = _axis_order(prep, camera)
-        else:
-            order = k.radix_argsort(depth.astype(np.float32))
+        order = _axis_order(prep, camera) if opt.order == "axis" else k.radix_argsort(depth)
         t2 = time.perf_counter()
+        records = k.gather(order, records)
         tiles_x = -(-width // k.TILE_W)
         tiles_y = -(-height // k.TILE_H)
-        offsets, items = k.bin_tiles(order, box, tiles_x, tiles_y)
+        offsets, items = k.bin_tiles(records, tiles_x, tiles_y)
         t3 = time.perf_counter()
         image = np.zeros((height, width, 4), dtype=np.float32)
         k.rasterise(
             offsets,
             items,
-            xy,
-            conic,
-            box,
-            amp,
-            prep.colour,
+            records,
             width,
             height,
             tiles_x,
