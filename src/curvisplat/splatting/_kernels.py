@@ -274,15 +274,13 @@ def radix_argsort(keys: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, parallel=True)
-def gather(order: np.ndarray, records: np.ndarray) -> np.ndarray:
-    """``records[order]``: the splats in drawing order, so that rasterising reads them
-    nearly sequentially."""
-    out = np.empty((order.size, RECORD), dtype=np.float32)
+def gather(order: np.ndarray, records: np.ndarray, out: np.ndarray) -> None:
+    """``out[:] = records[order]``: the splats in drawing order, so that rasterising
+    reads them nearly sequentially."""
     for i in prange(order.size):
         n = order[i]
         for j in range(RECORD):
             out[i, j] = records[n, j]
-    return out
 
 
 # ------------------------------------------------------------------ binning
@@ -471,7 +469,32 @@ def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, 
             image[py0 + y, px0 + x, 3] = _ONE - buf[o]
 
 
+# One compiled rasteriser per kernel, each with its kernel code a constant: once _tile is
+# inlined the footprint choice in the pixel loop folds away (the loop vectorises), and
+# only the kernels a session uses are compiled.
+
+
 @njit(cache=True, parallel=True, fastmath=True)
+def _rasterise_tent(offsets, items, rec, width, height, tiles_x, table, t_min, image):
+    for t in prange(offsets.size - 1):
+        _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 0, _ONE, table)
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def _rasterise_table(offsets, items, rec, width, height, tiles_x, table, t_min, image):
+    for t in prange(offsets.size - 1):
+        _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 1, table[0], table)
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def _rasterise_gauss(offsets, items, rec, width, height, tiles_x, table, t_min, image):
+    for t in prange(offsets.size - 1):
+        _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 2, _GP, table)
+
+
+_RASTERISERS = (_rasterise_tent, _rasterise_table, _rasterise_gauss)
+
+
 def rasterise(
     offsets: np.ndarray,
     items: np.ndarray,
@@ -485,14 +508,17 @@ def rasterise(
     image: np.ndarray,
 ) -> None:
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
-    RGBA. ``kernel``: 0 tent (closed form), 1 tent table (``table``: float32 footprint at
-    evenly spaced b), 2 Gaussian."""
-    for t in prange(offsets.size - 1):
-        # a constant kernel code per call site: once inlined, the footprint choice in the
-        # pixel loop folds away and the loop vectorises
-        if kernel == 2:
-            _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 2, _GP, table)
-        elif kernel == 1:
-            _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 1, table[0], table)
-        else:
-            _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 0, _ONE, table)
+    RGBA, in parallel over tiles.
+
+    Parameters
+    ----------
+    offsets, items : the tile lists of :func:`bin_tiles`
+    rec : (N, RECORD) float32 splat records in drawing order
+    width, height : image size, pixels
+    tiles_x : tiles per image row
+    kernel : 0 tent (closed form), 1 tent table, 2 Gaussian
+    table : (K,) float32 footprint at evenly spaced impact parameters b in [0, 1]
+    t_min : a pixel stops compositing once its transmittance is below this
+    image : (H, W, 4) float32, written in place
+    """
+    _RASTERISERS[kernel](offsets, items, rec, width, height, tiles_x, table, t_min, image)

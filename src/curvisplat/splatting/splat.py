@@ -191,6 +191,11 @@ class SplatRenderer:
         self.prepared = prepare(splats, self.tf, options)
         self.timings = Timings()
         self._table32 = tent_table().astype(np.float32)
+        n = self.prepared.centers.shape[0]
+        # per-frame work buffers, kept so that frames do not pay for fresh pages
+        self._records = np.empty((n, k.RECORD), dtype=np.float32)
+        self._sorted = np.empty((n, k.RECORD), dtype=np.float32)
+        self._depth = np.empty(n, dtype=np.float32)
 
     def render(self, camera: Camera) -> np.ndarray:
         """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md."""
@@ -202,8 +207,7 @@ class SplatRenderer:
         width, height = camera.width, camera.height
         n = prep.centers.shape[0]
         t0 = time.perf_counter()
-        records = np.empty((n, k.RECORD), dtype=np.float32)
-        depth = np.empty(n, dtype=np.float32)
+        records, depth = self._records, self._depth
         k.project(
             prep.centers,
             prep.axes,
@@ -222,7 +226,8 @@ class SplatRenderer:
         t1 = time.perf_counter()
         order = _axis_order(prep, camera) if opt.order == "axis" else k.radix_argsort(depth)
         t2 = time.perf_counter()
-        records = k.gather(order, records)
+        k.gather(order, records, self._sorted)
+        records = self._sorted
         tiles_x = -(-width // k.TILE_W)
         tiles_y = -(-height // k.TILE_H)
         offsets, items = k.bin_tiles(records, tiles_x, tiles_y)
