@@ -239,37 +239,44 @@ def project(
 # ------------------------------------------------------------------ sorting
 
 
+def sort_buffers(n: int) -> tuple:
+    """Work arrays for :func:`radix_argsort` of ``n`` keys (kept between frames)."""
+    return (
+        np.empty(n, dtype=np.uint32),
+        np.empty(n, dtype=np.int32),
+        np.empty(n, dtype=np.int32),
+        np.empty((2, 65537), dtype=np.int32),
+    )
+
+
 @njit(cache=True)
-def radix_argsort(keys: np.ndarray) -> np.ndarray:
-    """Stable argsort of float32 keys (ascending): LSD radix sort, 2 passes of 16 bits."""
+def radix_argsort(keys: np.ndarray, buffers: tuple) -> np.ndarray:
+    """Stable argsort of float32 keys (ascending), int32: LSD radix sort, 2 passes of 16
+    bits, both histograms counted in one sweep. ``buffers`` from :func:`sort_buffers`;
+    the returned order is one of them."""
+    ukey, tmp, order, count = buffers
     n = keys.size
     bits = keys.view(np.uint32)
-    ukey = np.empty(n, dtype=np.uint32)
+    count[:] = 0
     for i in range(n):
         b = bits[i]
         # flip so that the unsigned order is the float order
-        ukey[i] = (~b) if (b >> np.uint32(31)) else (b | np.uint32(0x80000000))
-    order = np.empty(n, dtype=np.int64)
-    tmp = np.empty(n, dtype=np.int64)
-    count = np.zeros(65537, dtype=np.int64)
-    for i in range(n):
-        count[(ukey[i] & np.uint32(0xFFFF)) + 1] += 1
-    for d in range(65536):
-        count[d + 1] += count[d]
+        u = (~b) if (b >> np.uint32(31)) else (b | np.uint32(0x80000000))
+        ukey[i] = u
+        count[0, (u & np.uint32(0xFFFF)) + 1] += 1
+        count[1, (u >> np.uint32(16)) + 1] += 1
+    for p in range(2):
+        for d in range(65536):
+            count[p, d + 1] += count[p, d]
     for i in range(n):
         d = ukey[i] & np.uint32(0xFFFF)
-        tmp[count[d]] = i
-        count[d] += 1
-    count[:] = 0
-    for i in range(n):
-        count[(ukey[i] >> np.uint32(16)) + 1] += 1
-    for d in range(65536):
-        count[d + 1] += count[d]
+        tmp[count[0, d]] = i
+        count[0, d] += 1
     for i in range(n):
         j = tmp[i]
         d = ukey[j] >> np.uint32(16)
-        order[count[d]] = j
-        count[d] += 1
+        order[count[1, d]] = j
+        count[1, d] += 1
     return order
 
 

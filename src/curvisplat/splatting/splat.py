@@ -97,7 +97,7 @@ class PreparedSplats:
     scale: np.ndarray  # (N,) optical depth per unit chord of the footprint
     colour: np.ndarray  # (N, 3)
     index: np.ndarray  # (N,) positions in the full set (spheres then ellipsoids)
-    axis_orders: list[np.ndarray] = field(default_factory=list)
+    axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
 
 
 def data_range(splats: SplatSet) -> tuple[float, float]:
@@ -160,7 +160,9 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
         index=keep,
     )
     if options.order == "axis":
-        prepared.axis_orders = [np.argsort(prepared.centers[:, a], kind="stable") for a in range(3)]
+        for a in range(3):  # each axis walked both ways
+            up = np.argsort(prepared.centers[:, a], kind="stable").astype(np.int32)
+            prepared.axis_orders += [up, np.ascontiguousarray(up[::-1])]
     return prepared
 
 
@@ -169,8 +171,7 @@ def _axis_order(prepared: PreparedSplats, camera: Camera) -> np.ndarray:
     direction, walked from the eye's side."""
     view_dir = -camera.view_matrix[2, :3]  # world direction the camera looks along
     a = int(np.argmax(np.abs(view_dir)))
-    order = prepared.axis_orders[a]
-    return order if view_dir[a] > 0 else order[::-1]
+    return prepared.axis_orders[2 * a + (view_dir[a] <= 0)]
 
 
 class SplatRenderer:
@@ -196,6 +197,7 @@ class SplatRenderer:
         self._records = np.empty((n, k.RECORD), dtype=np.float32)
         self._sorted = np.empty((n, k.RECORD), dtype=np.float32)
         self._depth = np.empty(n, dtype=np.float32)
+        self._sort_buffers = k.sort_buffers(n)
 
     def render(self, camera: Camera) -> np.ndarray:
         """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md."""
@@ -224,7 +226,11 @@ class SplatRenderer:
             depth,
         )
         t1 = time.perf_counter()
-        order = _axis_order(prep, camera) if opt.order == "axis" else k.radix_argsort(depth)
+        order = (
+            _axis_order(prep, camera)
+            if opt.order == "axis"
+            else k.radix_argsort(depth, self._sort_buffers)
+        )
         t2 = time.perf_counter()
         k.gather(order, records, self._sorted)
         records = self._sorted
