@@ -405,6 +405,17 @@ def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table)
         buf[x + np.uint64(3 * PLANE)] += d * b_
 
 
+@njit(cache=True, inline="always")
+def _opaque(buf, tw, th, t_min) -> bool:
+    """Whether every pixel of the tile has stopped (returns at the first one that has
+    not, so that a mostly transparent tile costs almost nothing to check)."""
+    for y in range(th):
+        for x in range(tw):
+            if buf[y * ROW + x] > t_min:
+                return False
+    return True
+
+
 @njit(cache=True, inline="always", fastmath=True)
 def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, peak, table):
     """Rasterise tile ``t`` with kernel code ``kernel`` (footprint peak ``peak``) into ``image``;
@@ -459,14 +470,8 @@ def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, 
                     kernel,
                     table,
                 )
-        if (k - offsets[t]) % 32 == 31:  # stop the tile once every pixel is opaque
-            done = True
-            for y in range(th):
-                for x in range(tw):
-                    if buf[y * ROW + x] > tmin:
-                        done = False
-            if done:
-                break
+        if (k - offsets[t]) % 32 == 31 and _opaque(buf, tw, th, tmin):
+            break  # every pixel of the tile is opaque
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
