@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import box_grid, curved_grid
 
 import curvisplat as cs
 from curvisplat.splatting import RenderOptions, render_reference
@@ -176,3 +177,89 @@ def test_weights_make_a_uniform_box_sum_to_its_volume():
         }
     )
     assert back.weights() is None
+
+
+# ------------------------------------------------------------------ clipping to the grid
+
+
+def test_boundary_surface_of_a_box_is_its_six_faces():
+    g = box_grid((4, 3, 5), (3.0, 2.0, 4.0))
+    pts, quads = g.boundary_surface()
+    assert quads.shape == (2 * (3 * 2 + 3 * 4 + 2 * 4), 4)
+    corners = pts[quads]  # (Q, 4, 3)
+    # every quad lies in a face of the box
+    on_face = np.isclose(corners, 0.0).all(axis=1) | np.isclose(corners, [3.0, 2.0, 4.0]).all(
+        axis=1
+    )
+    assert on_face.any(axis=1).all()
+    # and the quads' areas add up to the box's surface
+    area = 0.5 * np.linalg.norm(
+        np.cross(corners[:, 2] - corners[:, 0], corners[:, 3] - corners[:, 1]), axis=1
+    )
+    assert area.sum() == pytest.approx(2 * (3 * 2 + 3 * 4 + 2 * 4))
+
+
+def test_silhouette_of_a_box_seen_from_above_is_its_rectangle():
+    from curvisplat.splatting.splat import grid_mask
+
+    g = box_grid((3, 4, 2), (1.3, 0.7, 0.5), origin=(-0.6, -0.3, -0.25))
+    cam = cs.Camera.orbit(BOX, 64, 48, azimuth=0.0, elevation=90.0)
+    mask = grid_mask(g.boundary_surface(), cam).astype(bool)
+    # pixel centres inside the projected box, from the camera's own unprojection
+    origin, _ = cam.rays()
+    x, y = origin[..., 0], origin[..., 1]
+    # from above at azimuth 0 the image x axis is world y and image up is world -x
+    inside = (x > -0.6) & (x < 0.7) & (y > -0.3) & (y < 0.4)
+    assert inside.sum() > 100
+    np.testing.assert_array_equal(mask, inside)
+
+
+@pytest.mark.parametrize("perspective", [False, True])
+def test_silhouette_matches_the_numpy_reference_on_a_curved_grid(perspective):
+    from curvisplat.splatting.reference import silhouette_reference
+    from curvisplat.splatting.splat import grid_mask
+
+    g = curved_grid()
+    pts, quads = g.boundary_surface()
+    for az, el in ((30, 25), (-120, -40)):
+        cam = cs.Camera.orbit(g.bounds, 80, 60, azimuth=az, elevation=el, perspective=perspective)
+        fast = grid_mask((pts, quads.astype(np.int32)), cam).astype(bool)
+        slow = silhouette_reference(pts, quads, cam)
+        assert 0.1 < slow.mean() < 0.9
+        np.testing.assert_array_equal(fast, slow)
+
+
+def test_a_camera_inside_the_grid_does_not_clip():
+    from curvisplat.splatting.splat import grid_mask
+
+    g = box_grid((3, 3, 3), (2.0, 2.0, 2.0), origin=(-1.0, -1.0, -1.0))
+    small = (-0.05, 0.05, -0.05, 0.05, -0.05, 0.05)  # orbiting a small box inside the grid
+    cam = cs.Camera.orbit(small, 16, 16, azimuth=10, elevation=10, perspective=True)
+    eye = -cam.view_matrix[:3, :3].T @ cam.view_matrix[:3, 3]
+    assert np.all(np.abs(eye) < 1.0)  # the eye is inside the box
+    assert grid_mask(g.boundary_surface(), cam).all()
+
+
+@pytest.mark.parametrize("perspective", [False, True])
+def test_clipping_leaves_pixels_off_the_grid_empty_and_matches_reference(perspective):
+    g = curved_grid()
+    pts, quads = g.boundary_surface()
+    rng = np.random.default_rng(5)
+    n = 300
+    cells = np.stack([rng.integers(0, d - 1, n) for d in g.dims], axis=1)
+    centres = g.map(cells, rng.random((n, 3)))
+    splats = cs.SplatSet(
+        centres, rng.uniform(0.1, 0.3, n), rng.random(n), np.zeros((0, 3)), np.zeros((0, 3, 3)),
+        np.zeros(0), boundary_points=pts, boundary_quads=quads, meta={"volume": 1.0},
+    )  # fmt: skip
+    tf = cs.TransferFunction.default()
+    cam = cs.Camera.orbit(g.bounds, 64, 48, azimuth=40, elevation=30, perspective=perspective)
+    clipped = cs.render(splats, cam, tf)
+    unclipped = cs.render(splats, cam, tf, RenderOptions(clip_to_grid=False))
+    from curvisplat.splatting.reference import silhouette_reference
+
+    inside = silhouette_reference(pts, quads, cam)
+    assert np.all(clipped[~inside] == 0)
+    assert unclipped[~inside, 3].max() > 0.01  # the kernels did spill past the grid
+    np.testing.assert_array_equal(clipped[inside], unclipped[inside])
+    np.testing.assert_allclose(clipped, render_reference(splats, cam, tf), atol=1e-5)

@@ -174,6 +174,10 @@ def test_save_load_round_trip_with_exact_keys(tmp_path):
         np.testing.assert_array_equal(getattr(back, key), getattr(s, key))
     assert back.meta == s.meta
     assert back.poisson_violations() == 0
+    # the grid's boundary surface travels with the set
+    pts, quads = g.boundary_surface()
+    np.testing.assert_array_equal(back.boundary_quads, quads)
+    np.testing.assert_allclose(back.boundary_points, pts, rtol=1e-6)
 
 
 def _write(path, **arrays):
@@ -198,6 +202,14 @@ def _write(path, **arrays):
         ({"ellipsoid_axes": np.ones((1, 3), np.float32)}, "ellipsoid_axes has shape"),
         ({"sphere_centers": np.full((2, 3), np.nan, np.float32)}, "NaN or infinite"),
         ({"sphere_radii": np.array([1.0, -1.0], np.float32)}, "positive"),
+        ({"boundary_points": np.zeros((3, 3), np.float32)}, "come together"),
+        (
+            {
+                "boundary_points": np.zeros((3, 3), np.float32),
+                "boundary_quads": np.array([[0, 1, 2, 3]], np.int32),
+            },
+            r"must lie in \[0, 3\)",
+        ),
     ],
 )
 def test_bad_splat_files_are_typed(tmp_path, change, message):

@@ -220,6 +220,33 @@ class CurvilinearGrid:
         arr = self.field(values) if isinstance(values, str) else np.asarray(values)
         return trilinear(arr, cells, uvw)
 
+    def boundary_surface(self) -> tuple[np.ndarray, np.ndarray]:
+        """The grid's six boundary faces as a quad mesh.
+
+        Returns
+        -------
+        points : (B, 3) float64
+            The nodes of the faces i = 0, i = I-1, j = 0, j = J-1, k = 0, k = K-1 (nodes
+            on an edge appear once per face holding them).
+        quads : (Q, 4) int64
+            Indices into ``points`` of each boundary cell face, corners in order around
+            it. A ray that meets the grid crosses at least one of them.
+        """
+        pts, quads, base = [], [], 0
+        for axis in range(3):
+            for end in (0, -1):
+                face = np.take(self.points, [end], axis=axis).squeeze(axis)  # (m, n, 3)
+                m, n = face.shape[:2]
+                idx = base + np.arange(m * n).reshape(m, n)
+                quads.append(
+                    np.stack(
+                        [idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1
+                    ).reshape(-1, 4)
+                )
+                pts.append(face.reshape(-1, 3))
+                base += m * n
+        return np.concatenate(pts), np.concatenate(quads)
+
     def cell_blanked(self) -> np.ndarray:
         """Per-cell mask, (I-1, J-1, K-1) bool: True where any corner has IBLANK 0."""
         i, j, k = self.dims

@@ -20,7 +20,10 @@ ellipsoid_rank        (M,)        int64
 meta                  ()          JSON string: source, scalar, parameters, seed, version
 ====================  ==========  ===================================================
 
-Optional per-point kernel weights (``sphere_weights``, ``ellipsoid_weights``) may follow.
+Optional per-point kernel weights (``sphere_weights``, ``ellipsoid_weights``) may follow,
+and the grid's boundary surface (``boundary_points`` (B, 3), ``boundary_quads`` (Q, 4)
+int32 node indices), with which the renderer leaves every pixel whose ray misses the
+grid empty, as the volume rendering integral does.
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "ellipsoid_rank": ("M",),
     "sphere_weights": ("N",),
     "ellipsoid_weights": ("M",),
+    "boundary_points": ("B", "3"),
+    "boundary_quads": ("Q", "4"),
 }
 REQUIRED = (
     "sphere_centers",
@@ -62,7 +67,7 @@ REQUIRED = (
     "ellipsoid_axes",
     "ellipsoid_values",
 )
-_INT_KEYS = ("sphere_cells", "ellipsoid_cells", "sphere_rank", "ellipsoid_rank")
+_INT_KEYS = ("sphere_cells", "ellipsoid_cells", "sphere_rank", "ellipsoid_rank", "boundary_quads")
 
 
 def _check(arrays: dict[str, np.ndarray], where: str) -> None:
@@ -91,6 +96,16 @@ def _check(arrays: dict[str, np.ndarray], where: str) -> None:
     ax = arrays["ellipsoid_axes"]
     if ax.size and np.any(np.linalg.norm(ax, axis=2) <= 0):
         raise SplatFileError(located(where, "ellipsoid_axes has a zero-length axis"))
+    if ("boundary_points" in arrays) != ("boundary_quads" in arrays):
+        raise SplatFileError(located(where, "boundary_points and boundary_quads come together"))
+    if "boundary_quads" in arrays:
+        q, nb = arrays["boundary_quads"], arrays["boundary_points"].shape[0]
+        if q.size and (q.min() < 0 or q.max() >= nb):
+            raise SplatFileError(
+                located(
+                    where, f"boundary_quads indices must lie in [0, {nb}), got {q.min()}..{q.max()}"
+                )
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +130,8 @@ class SplatSet:
     ellipsoid_rank: np.ndarray | None = None
     sphere_weights: np.ndarray | None = None
     ellipsoid_weights: np.ndarray | None = None
+    boundary_points: np.ndarray | None = None
+    boundary_quads: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

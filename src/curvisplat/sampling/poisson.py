@@ -345,6 +345,7 @@ def resample(
     else:
         result, darts = _run(prep, params, max_points, progress)
     sph = result["is_sphere"]
+    boundary = grid.boundary_surface()
     rank = np.arange(sph.size, dtype=np.int64)
     meta = {
         "source": str(grid.meta.get("source", "")),
@@ -373,6 +374,8 @@ def resample(
         ellipsoid_cells=result["cells"][~sph],
         ellipsoid_uvw=result["uvw"][~sph],
         ellipsoid_rank=rank[~sph],
+        boundary_points=boundary[0],
+        boundary_quads=boundary[1],
         meta=meta,
     )
     return splats.with_weights(grid) if weights else splats

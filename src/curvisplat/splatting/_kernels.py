@@ -350,6 +350,72 @@ def bin_tiles(rec: np.ndarray, tiles_x: int, tiles_y: int):
     return offsets, items
 
 
+# ------------------------------------------------------------------ silhouette
+
+
+@njit(cache=True, parallel=True)
+def silhouette(
+    points: np.ndarray,
+    quads: np.ndarray,
+    view: np.ndarray,
+    proj: np.ndarray,
+    width: int,
+    height: int,
+    mask: np.ndarray,
+) -> bool:
+    """Mark in ``mask`` (H, W) uint8 every pixel whose centre lies in the projection of
+    a boundary quad (split into two triangles), i.e. whose ray meets the grid; pixels on
+    an edge count as inside. Returns False, with ``mask`` untouched, when a boundary
+    node is at or behind the eye (the camera is in or at the grid: no clipping then).
+
+    Parameters
+    ----------
+    points : (B, 3) boundary nodes, world units
+    quads : (Q, 4) int32 node indices
+    """
+    nb = points.shape[0]
+    px = np.empty((nb, 2))
+    behind = 0
+    for b in prange(nb):
+        x, y, z = points[b, 0], points[b, 1], points[b, 2]
+        e0 = view[0, 0] * x + view[0, 1] * y + view[0, 2] * z + view[0, 3]
+        e1 = view[1, 0] * x + view[1, 1] * y + view[1, 2] * z + view[1, 3]
+        e2 = view[2, 0] * x + view[2, 1] * y + view[2, 2] * z + view[2, 3]
+        w = proj[3, 0] * e0 + proj[3, 1] * e1 + proj[3, 2] * e2 + proj[3, 3]
+        if w <= 1e-12:
+            behind += 1
+            w = 1.0
+        nx = (proj[0, 0] * e0 + proj[0, 1] * e1 + proj[0, 2] * e2 + proj[0, 3]) / w
+        ny = (proj[1, 0] * e0 + proj[1, 1] * e1 + proj[1, 2] * e2 + proj[1, 3]) / w
+        px[b, 0] = (nx + 1.0) * 0.5 * width - 0.5
+        px[b, 1] = (1.0 - ny) * 0.5 * height - 0.5
+    if behind:
+        return False
+    for q in prange(quads.shape[0]):  # racing writes all store 1: harmless
+        for tri in range(2):
+            a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
+            ax, ay = px[a, 0], px[a, 1]
+            bx, by = px[b, 0], px[b, 1]
+            cx, cy = px[c, 0], px[c, 1]
+            area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+            if area == 0.0:
+                continue
+            sign = 1.0 if area > 0.0 else -1.0
+            tol = -1e-9 * abs(area)  # edges inclusive, with a little slack for rounding
+            x0 = max(0, math.ceil(min(ax, bx, cx)))
+            x1 = min(width - 1, math.floor(max(ax, bx, cx)))
+            y0 = max(0, math.ceil(min(ay, by, cy)))
+            y1 = min(height - 1, math.floor(max(ay, by, cy)))
+            for y in range(y0, y1 + 1):
+                for x in range(x0, x1 + 1):
+                    w0 = sign * ((bx - x) * (cy - y) - (by - y) * (cx - x))
+                    w1 = sign * ((cx - x) * (ay - y) - (cy - y) * (ax - x))
+                    w2 = sign * ((ax - x) * (by - y) - (ay - y) * (bx - x))
+                    if w0 >= tol and w1 >= tol and w2 >= tol:
+                        mask[y, x] = 1
+    return True
+
+
 # ------------------------------------------------------------------ rasterising
 # Footprints of the unit ball at q = b^2, clamped to [0, 1] by the caller.
 
@@ -417,7 +483,7 @@ def _opaque(buf, tw, th, t_min) -> bool:
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, peak, table):
+def _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, kernel, peak, table):
     """Rasterise tile ``t`` with kernel code ``kernel`` (footprint peak ``peak``) into ``image``;
     ``rec`` holds the splat records in drawing order."""
     px0 = (t % tiles_x) * TILE_W
@@ -425,7 +491,9 @@ def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, 
     tw = min(TILE_W, width - px0)
     th = min(TILE_H, height - py0)
     buf = np.zeros(4 * PLANE, dtype=np.float32)  # planes T, R, G, B
-    buf[:PLANE] = _ONE
+    for y in range(th):  # a pixel whose ray misses the grid starts (and stays) stopped
+        for x in range(tw):
+            buf[y * ROW + x] = _ONE if mask[py0 + y, px0 + x] else _ZERO
     tmin = F32(t_min)
     for k in range(offsets[t], offsets[t + 1]):
         n = items[k]
@@ -478,7 +546,7 @@ def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, 
             image[py0 + y, px0 + x, 0] = buf[o + PLANE]
             image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE]
             image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE]
-            image[py0 + y, px0 + x, 3] = _ONE - buf[o]
+            image[py0 + y, px0 + x, 3] = (_ONE - buf[o]) if mask[py0 + y, px0 + x] else _ZERO
 
 
 # One compiled rasteriser per kernel, each with its kernel code a constant: once _tile is
@@ -487,21 +555,23 @@ def _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, kernel, 
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _rasterise_tent(offsets, items, rec, width, height, tiles_x, table, t_min, image):
+def _rasterise_tent(offsets, items, rec, mask, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 0, _ONE, table)
+        _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, 0, _ONE, table)
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _rasterise_table(offsets, items, rec, width, height, tiles_x, table, t_min, image):
+def _rasterise_table(offsets, items, rec, mask, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 1, table[0], table)
+        _tile(
+            t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, 1, table[0], table
+        )
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _rasterise_gauss(offsets, items, rec, width, height, tiles_x, table, t_min, image):
+def _rasterise_gauss(offsets, items, rec, mask, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(t, offsets, items, rec, width, height, tiles_x, t_min, image, 2, _GP, table)
+        _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, 2, _GP, table)
 
 
 _RASTERISERS = (_rasterise_tent, _rasterise_table, _rasterise_gauss)
@@ -511,6 +581,7 @@ def rasterise(
     offsets: np.ndarray,
     items: np.ndarray,
     rec: np.ndarray,
+    mask: np.ndarray,
     width: int,
     height: int,
     tiles_x: int,
@@ -526,6 +597,7 @@ def rasterise(
     ----------
     offsets, items : the tile lists of :func:`bin_tiles`
     rec : (N, RECORD) float32 splat records in drawing order
+    mask : (H, W) uint8, 0 where the pixel's ray misses the grid (left empty)
     width, height : image size, pixels
     tiles_x : tiles per image row
     kernel : 0 tent (closed form), 1 tent table, 2 Gaussian
@@ -533,4 +605,4 @@ def rasterise(
     t_min : a pixel stops compositing once its transmittance is below this
     image : (H, W, 4) float32, written in place
     """
-    _RASTERISERS[kernel](offsets, items, rec, width, height, tiles_x, table, t_min, image)
+    _RASTERISERS[kernel](offsets, items, rec, mask, width, height, tiles_x, table, t_min, image)

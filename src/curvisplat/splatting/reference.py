@@ -79,4 +79,45 @@ def render_reference(
         new = tr * np.exp(-np.where(live, amp[n] * f, 0.0))
         rgb[y0 : y1 + 1, x0 : x1 + 1] += (tr - new)[..., None] * colour[n]
         trans[y0 : y1 + 1, x0 : x1 + 1] = new
-    return np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
+    out = np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
+    if options.clip_to_grid and splats.boundary_points is not None:
+        inside = silhouette_reference(splats.boundary_points, splats.boundary_quads, camera)
+        if inside is not None:
+            out *= inside[..., None]
+    return out
+
+
+def silhouette_reference(
+    points: np.ndarray, quads: np.ndarray, camera: Camera
+) -> np.ndarray | None:
+    """(H, W) bool: pixel centres inside the projection of any boundary triangle (edges
+    included); None when a node is at or behind the eye."""
+    clip = (
+        np.concatenate([points, np.ones((points.shape[0], 1))], axis=1)
+        @ (camera.projection_matrix @ camera.view_matrix).T
+    )
+    if np.any(clip[:, 3] <= 1e-12):
+        return None
+    ndc = clip[:, :2] / clip[:, 3:4]
+    px = np.stack(
+        [(ndc[:, 0] + 1) * 0.5 * camera.width - 0.5, (1 - ndc[:, 1]) * 0.5 * camera.height - 0.5],
+        axis=1,
+    )
+    inside = np.zeros((camera.height, camera.width), dtype=bool)
+    for tri in np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]):
+        v = px[tri]  # (3, 2)
+        lo = np.maximum(np.ceil(v.min(axis=0)).astype(int), 0)
+        hi = np.minimum(np.floor(v.max(axis=0)).astype(int), [camera.width - 1, camera.height - 1])
+        if np.any(lo > hi):
+            continue
+        xs, ys = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+        m = np.array(
+            [[v[1, 0] - v[0, 0], v[2, 0] - v[0, 0]], [v[1, 1] - v[0, 1], v[2, 1] - v[0, 1]]]
+        )
+        if abs(np.linalg.det(m)) < 1e-300:
+            continue
+        st = np.linalg.solve(m, np.stack([xs.ravel() - v[0, 0], ys.ravel() - v[0, 1]]))
+        eps = 1e-9
+        hit = (st[0] >= -eps) & (st[1] >= -eps) & (st[0] + st[1] <= 1 + eps)
+        inside[ys.ravel()[hit], xs.ravel()[hit]] = True
+    return inside

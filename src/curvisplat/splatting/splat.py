@@ -40,6 +40,11 @@ class RenderOptions:
         (EWA-style antialiasing; 0 turns it off).
     t_min : float, default: 1e-4
         A pixel stops compositing once its transmittance is below this.
+    clip_to_grid : bool, default: True
+        Leave empty every pixel whose ray misses the grid (optical depth is zero outside
+        it), using the boundary surface a resampled set carries; kernels near the
+        boundary otherwise spill past the grid's silhouette. No effect for a set without
+        a boundary, or when the eye is at or inside the grid.
     threads : int or None, default: None
         numba threads (None: all).
     """
@@ -49,6 +54,7 @@ class RenderOptions:
     normalisation: str = "weights"
     lowpass: float = 0.3
     t_min: float = 1e-4
+    clip_to_grid: bool = True
     threads: int | None = None
 
     def __post_init__(self) -> None:
@@ -64,8 +70,14 @@ class RenderOptions:
     @classmethod
     def paper(cls) -> RenderOptions:
         """The paper's method: tent table, thickness scaling, axis-list order, no
-        normalisation, no low-pass filter."""
-        return cls(kernel="tent-table", order="axis", normalisation="paper", lowpass=0.0)
+        normalisation, no low-pass filter, no clipping to the grid's silhouette."""
+        return cls(
+            kernel="tent-table",
+            order="axis",
+            normalisation="paper",
+            lowpass=0.0,
+            clip_to_grid=False,
+        )
 
 
 @dataclass
@@ -166,6 +178,25 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
     return prepared
 
 
+def grid_mask(boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera) -> np.ndarray:
+    """(H, W) uint8: 1 where the pixel's ray meets the grid whose boundary surface
+    (points (B, 3), quads (Q, 4)) is given; all ones without one, or with the eye at or
+    inside the grid."""
+    if boundary is None:
+        return np.ones((camera.height, camera.width), dtype=np.uint8)
+    mask = np.zeros((camera.height, camera.width), dtype=np.uint8)
+    inside = k.silhouette(
+        boundary[0],
+        boundary[1],
+        camera.view_matrix,
+        camera.projection_matrix,
+        camera.width,
+        camera.height,
+        mask,
+    )
+    return mask if inside else np.ones_like(mask)
+
+
 def _axis_order(prepared: PreparedSplats, camera: Camera) -> np.ndarray:
     """The paper's order: the presorted list along the world axis closest to the view
     direction, walked from the eye's side."""
@@ -198,6 +229,12 @@ class SplatRenderer:
         self._sorted = np.empty((n, k.RECORD), dtype=np.float32)
         self._depth = np.empty(n, dtype=np.float32)
         self._sort_buffers = k.sort_buffers(n)
+        self._boundary = None
+        if options.clip_to_grid and splats.boundary_points is not None:
+            self._boundary = (
+                np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
+                np.ascontiguousarray(splats.boundary_quads, dtype=np.int32),
+            )
 
     def render(self, camera: Camera) -> np.ndarray:
         """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md."""
@@ -243,6 +280,7 @@ class SplatRenderer:
             offsets,
             items,
             records,
+            grid_mask(self._boundary, camera),
             width,
             height,
             tiles_x,
