@@ -299,7 +299,7 @@ class SplatSet:
                 break
             chunks *= 2
         world = np.ascontiguousarray(centers[:, None, :] + np.einsum("sa,nab->nsb", pattern, axes))
-        lid = locate_cells(grid, world.reshape(-1, 3), np.repeat(cells, samples, axis=0))
+        lid = locate_cells(grid, world.reshape(-1, 3), self._predicted_cells(grid, order, world))
         frac = k.owned_fractions(
             centers, minv, lists, lid.reshape(-1, samples), world, kernel == "gaussian", SIGMA
         )
@@ -313,6 +313,28 @@ class SplatSet:
             ellipsoid_weights=owned[self.n_spheres :],
             meta=meta,
         )
+
+    def _predicted_cells(
+        self, grid: CurvilinearGrid, order: np.ndarray, world: np.ndarray
+    ) -> np.ndarray:
+        """(N * S, 3) cells to start locating each of the points ``world`` (N, S, 3)
+        near extent ``order[n]`` from: its centre's computational position moved by the
+        inverse Jacobian there, so that the search is a step or two, not a walk along a
+        thin ellipsoid."""
+        from .analysis import jacobian
+
+        cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)[order]
+        uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)[order]
+        jac = trilinear(jacobian(grid.points).reshape(*grid.dims, 9), cells, uvw).reshape(-1, 3, 3)
+        det = np.linalg.det(jac)
+        ok = np.abs(det) > 1e-12 * np.abs(jac).max(axis=(1, 2)) ** 3
+        inv = np.zeros_like(jac)
+        inv[ok] = np.linalg.inv(jac[ok])  # collapsed cells: start at the centre's cell
+        centre = grid.map(cells, uvw)
+        step = np.einsum("nab,nsb->nsa", inv, world - centre[:, None, :])
+        xi = cells[:, None, :] + uvw[:, None, :] + step
+        hi = np.array(grid.dims) - 2
+        return np.clip(np.floor(xi), 0, hi).astype(np.int64).reshape(-1, 3)
 
     # -------------------------------------------------------------- other fields
 

@@ -37,7 +37,7 @@ def locate_cells(
         if start_cells is None
         else np.ascontiguousarray(start_cells, dtype=np.int64)
     )
-    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, _ = _bins(grid)
+    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, _ = _bins(grid)
     return k.inside_grid(
         np.ascontiguousarray(grid.points),
         grid.cell_blanked(),
@@ -48,6 +48,7 @@ def locate_cells(
         bin_dims,
         bin_start,
         bin_cells,
+        bin_boxes,
     )
 
 
@@ -59,7 +60,8 @@ def default_step(grid: CurvilinearGrid) -> float:
 
 def _bins(grid: CurvilinearGrid, target: int = 48):
     """A uniform bin grid over the bounding box listing the cells whose bounding boxes
-    meet each bin (CSR arrays)."""
+    meet each bin (CSR arrays), with each listed cell's box widened by 1e-6 of its size
+    (beyond the point location's tolerance)."""
     boxes = cell_boxes(grid.points)
     lo = boxes[:, :3].min(axis=0)
     hi = boxes[:, 3:].max(axis=0)
@@ -84,7 +86,10 @@ def _bins(grid: CurvilinearGrid, target: int = 48):
     order = np.argsort(bins, kind="stable")
     start = np.zeros(int(np.prod(dims)) + 1, dtype=np.int64)
     np.add.at(start, bins + 1, 1)
-    return lo, inv, dims, np.cumsum(start), cell_ids[order].astype(np.int64), (lo, hi)
+    listed = cell_ids[order].astype(np.int64)
+    pad = 1e-6 * (boxes[:, 3:] - boxes[:, :3]).max(axis=1, keepdims=True) + 1e-300
+    wide = np.concatenate([boxes[:, :3] - pad, boxes[:, 3:] + pad], axis=1)
+    return lo, inv, dims, np.cumsum(start), listed, np.ascontiguousarray(wide[listed]), (lo, hi)
 
 
 def raycast(
@@ -126,7 +131,7 @@ def raycast(
     xs = np.linspace(lo_tf, hi_tf, 8192)
     rgb = np.ascontiguousarray(tf.colour(xs))
     tau = np.ascontiguousarray(tf.extinction(xs))
-    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, (lo, hi) = _bins(grid)
+    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, (lo, hi) = _bins(grid)
     origins, ends = camera.rays()
     image = np.zeros((camera.height, camera.width, 4))
     box = np.concatenate([lo - 1e-9 * diag, hi + 1e-9 * diag])
@@ -146,6 +151,7 @@ def raycast(
         bin_dims,
         bin_start,
         bin_cells,
+        bin_boxes,
         t_min,
         image,
     )

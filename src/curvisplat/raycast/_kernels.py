@@ -89,10 +89,11 @@ def _inside(uvw) -> bool:
 
 @njit(cache=True)
 def locate(
-    points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, walk_steps
+    points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, walk_steps
 ) -> bool:
     """Find the cell holding ``p``: first ``cell`` (the previous one) and a walk from it,
-    then the cells listed in p's bin. ``cell`` (3,) int64 and ``uvw`` are updated."""
+    then the cells listed in p's bin whose (slightly widened) bounding box holds it.
+    ``cell`` (3,) int64 and ``uvw`` are updated."""
     ni, nj, nk = points.shape[0] - 1, points.shape[1] - 1, points.shape[2] - 1
     if cell[0] >= 0:
         for _ in range(walk_steps):
@@ -121,6 +122,12 @@ def locate(
             return False
         b = b * bin_dims[a] + ia
     for e in range(bin_start[b], bin_start[b + 1]):
+        if not (
+            bin_boxes[e, 0] <= p[0] <= bin_boxes[e, 3]
+            and bin_boxes[e, 1] <= p[1] <= bin_boxes[e, 4]
+            and bin_boxes[e, 2] <= p[2] <= bin_boxes[e, 5]
+        ):
+            continue  # a cell lies in its nodes' box: no Newton solve needed to rule it out
         c = bin_cells[e]
         ci = c % ni
         cj = (c // ni) % nj
@@ -157,8 +164,10 @@ def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins) -> bool:
     and (u, v, w) in ``cell``, ``uvw``."""
     for a in range(3):
         p[a] = o[a] + t * d[a]
-    bin_lo, bin_inv, bin_dims, bin_start, bin_cells = bins
-    if not locate(points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 6):
+    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes = bins
+    if not locate(
+        points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, 6
+    ):
         return False
     return not blanked[cell[0], cell[1], cell[2]]
 
@@ -180,6 +189,7 @@ def cast(
     bin_dims,
     bin_start,
     bin_cells,
+    bin_boxes,
     t_min,
     image,
 ) -> None:
@@ -188,7 +198,7 @@ def cast(
     ray enters or leaves the grid (or blanked cells) within a segment, the crossing is
     bisected to 1e-12 of the segment. ``tf_*`` tabulate colour and extinction at
     ``tf_x`` (even steps)."""
-    bins = (bin_lo, bin_inv, bin_dims, bin_start, bin_cells)
+    bins = (bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes)
     h, w = origins.shape[0], origins.shape[1]
     n_tf = tf_x.size
     x_lo, x_hi = tf_x[0], tf_x[n_tf - 1]
@@ -277,7 +287,7 @@ def cast(
 
 @njit(cache=True, parallel=True)
 def inside_grid(
-    points, blanked, queries, start, bin_lo, bin_inv, bin_dims, bin_start, bin_cells
+    points, blanked, queries, start, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes
 ) -> np.ndarray:
     """Per query point (Q, 3): the lattice id (i + I' (j + J' k), I', J' the cell counts)
     of the unblanked cell holding it, or -1. The search walks from cell ``start[q]``
@@ -289,7 +299,17 @@ def inside_grid(
         uvw = np.full(3, 0.5)
         if (
             locate(
-                points, queries[q], cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, 8
+                points,
+                queries[q],
+                cell,
+                uvw,
+                bin_lo,
+                bin_inv,
+                bin_dims,
+                bin_start,
+                bin_cells,
+                bin_boxes,
+                8,
             )
             and not blanked[cell[0], cell[1], cell[2]]
         ):
