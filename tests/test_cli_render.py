@@ -212,3 +212,8 @@ def test_resample_with_weights(tmp_path, small_grid, cache):
     splats = cs.SplatSet.load(tmp_path / "w.npz")
     w = splats.weights()
     assert w is not None and w.shape == (splats.n_points,) and np.all(w >= 0) and w.sum() > 0
+    out = tmp_path / "nw.npz"
+    assert (
+        main(["resample", str(xyz), "--q", str(q), "-o", str(out), "--quiet", "--no-weights"]) == 0
+    )
+    assert cs.SplatSet.load(out).weights() is None

@@ -61,8 +61,10 @@ def _add_sampling(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, help="random seed (default 0)")
     p.add_argument(
         "--weights",
-        action="store_true",
-        help="compute per-point kernel weights (better images, slower resampling)",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="per-point kernel weights (default: on; --no-weights resamples faster and "
+        "renders less exactly)",
     )
 
 
@@ -76,8 +78,8 @@ def sampling_params(args: argparse.Namespace) -> dict:
         "seed": "seed",
     }
     out = {kw: getattr(args, a) for a, kw in names.items() if getattr(args, a, None) is not None}
-    if getattr(args, "weights", False):
-        out["weights"] = True
+    if getattr(args, "weights", None) is not None:
+        out["weights"] = args.weights
     return out
 
 

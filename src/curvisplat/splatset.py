@@ -265,6 +265,18 @@ class SplatSet:
         overlapping truncated kernels sum to about one (the paper's "not summing to
         one" problem).
         """
+        return self._weighted(grid, kernel, samples, seed)
+
+    def _weighted(
+        self,
+        grid: CurvilinearGrid,
+        kernel: str = "gaussian",
+        samples: int = 16,
+        seed: int = 0,
+        lists: tuple | None = None,
+    ) -> SplatSet:
+        """:meth:`with_weights`, optionally with the per-cell extent lists the sampler
+        built (extents numbered in acceptance order) instead of building them again."""
         from .raycast import locate_cells
         from .sampling import _kernels as k
         from .sampling.poisson import cell_boxes
@@ -289,17 +301,17 @@ class SplatSet:
         start = cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
         lattice = np.array([d - 1 for d in grid.dims], dtype=np.int64)
         boxes = cell_boxes(grid.points)
-        chunks = 4 * int(np.prod(lattice)) + 64 * centers.shape[0]
-        while True:
+        chunks = 2 * int(np.prod(lattice)) + 2 * centers.shape[0]  # doubled if it overflows
+        while lists is None:
             lists = k.new_lists(int(np.prod(lattice)), chunks)
             k.build_lists(
                 centers, minv, half, start, boxes, np.ascontiguousarray(grid.points), lattice, lists
             )
-            if not lists[5][1]:
-                break
-            chunks *= 2
+            if lists[5][1]:  # overflowed: again with more room
+                lists = None
+                chunks *= 2
         world = np.ascontiguousarray(centers[:, None, :] + np.einsum("sa,nab->nsb", pattern, axes))
-        lid = locate_cells(grid, world.reshape(-1, 3), self._predicted_cells(grid, order, world))
+        lid = locate_cells(grid, world.reshape(-1, 3), np.repeat(cells, samples, axis=0))
         frac = k.owned_fractions(
             centers, minv, lists, lid.reshape(-1, samples), world, kernel == "gaussian", SIGMA
         )
@@ -313,28 +325,6 @@ class SplatSet:
             ellipsoid_weights=owned[self.n_spheres :],
             meta=meta,
         )
-
-    def _predicted_cells(
-        self, grid: CurvilinearGrid, order: np.ndarray, world: np.ndarray
-    ) -> np.ndarray:
-        """(N * S, 3) cells to start locating each of the points ``world`` (N, S, 3)
-        near extent ``order[n]`` from: its centre's computational position moved by the
-        inverse Jacobian there, so that the search is a step or two, not a walk along a
-        thin ellipsoid."""
-        from .analysis import jacobian
-
-        cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)[order]
-        uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)[order]
-        jac = trilinear(jacobian(grid.points).reshape(*grid.dims, 9), cells, uvw).reshape(-1, 3, 3)
-        det = np.linalg.det(jac)
-        ok = np.abs(det) > 1e-12 * np.abs(jac).max(axis=(1, 2)) ** 3
-        inv = np.zeros_like(jac)
-        inv[ok] = np.linalg.inv(jac[ok])  # collapsed cells: start at the centre's cell
-        centre = grid.map(cells, uvw)
-        step = np.einsum("nab,nsb->nsa", inv, world - centre[:, None, :])
-        xi = cells[:, None, :] + uvw[:, None, :] + step
-        hi = np.array(grid.dims) - 2
-        return np.clip(np.floor(xi), 0, hi).astype(np.int64).reshape(-1, 3)
 
     # -------------------------------------------------------------- other fields
 

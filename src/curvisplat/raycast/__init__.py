@@ -70,19 +70,17 @@ def _bins(grid: CurvilinearGrid, target: int = 48):
     inv = dims / span
     i0 = np.clip(np.floor((boxes[:, :3] - lo) * inv).astype(np.int64), 0, dims - 1)
     i1 = np.clip(np.floor((boxes[:, 3:] - lo) * inv).astype(np.int64), 0, dims - 1)
-    counts = np.prod(i1 - i0 + 1, axis=1)
+    span_bins = i1 - i0 + 1  # (cells, 3) bins per axis
+    counts = np.prod(span_bins, axis=1)
     cell_ids = np.repeat(np.arange(boxes.shape[0]), counts)
-    bins = np.empty(cell_ids.size, dtype=np.int64)
-    pos = 0
-    for c in range(boxes.shape[0]):  # small per-cell ranges; vectorised per cell
-        xs = np.arange(i0[c, 0], i1[c, 0] + 1)
-        ys = np.arange(i0[c, 1], i1[c, 1] + 1)
-        zs = np.arange(i0[c, 2], i1[c, 2] + 1)
-        ids = (
-            (xs[:, None, None] * dims[1] + ys[None, :, None]) * dims[2] + zs[None, None, :]
-        ).ravel()
-        bins[pos : pos + ids.size] = ids
-        pos += ids.size
+    # each cell's block of bins, enumerated z fastest
+    first = np.repeat(np.cumsum(counts) - counts, counts)
+    r = np.arange(cell_ids.size) - first
+    ny, nz = span_bins[cell_ids, 1], span_bins[cell_ids, 2]
+    bx = i0[cell_ids, 0] + r // (ny * nz)
+    by = i0[cell_ids, 1] + (r // nz) % ny
+    bz = i0[cell_ids, 2] + r % nz
+    bins = (bx * dims[1] + by) * dims[2] + bz
     order = np.argsort(bins, kind="stable")
     start = np.zeros(int(np.prod(dims)) + 1, dtype=np.int64)
     np.add.at(start, bins + 1, 1)

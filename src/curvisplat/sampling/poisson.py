@@ -211,7 +211,7 @@ def _run(
         else:
             break
     names = ("centers", "minv", "rb", "axes", "is_sphere", "values", "cells", "uvw", "half")
-    return {name: a[:n] for name, a in zip(names, out, strict=True)}, int(state[1])
+    return {name: a[:n] for name, a in zip(names, out, strict=True)}, int(state[1]), lists
 
 
 class _NoBar:
@@ -247,10 +247,10 @@ def _lam_for_target(
     history: list[tuple[float, int]] = []
     for _ in range(12):
         params = SamplingParameters(**{**asdict(base), "lam": float(lam)})
-        result, darts = _run(prep, params, None, progress)
+        result, darts, lists = _run(prep, params, None, progress)
         n = result["rb"].shape[0]
         if abs(n - target) <= 0.05 * target:
-            return params, result, darts
+            return params, result, darts, lists
         history.append((np.log(lam), np.log(max(n, 1))))
         if len(history) >= 2 and history[-1][1] != history[-2][1]:
             (x0, y0), (x1, y1) = history[-2], history[-1]
@@ -275,7 +275,7 @@ def resample(
     target_points: int | None = None,
     max_points: int | None = None,
     seed: int = 0,
-    weights: bool = False,
+    weights: bool = True,
     progress: bool = True,
 ) -> SplatSet:
     """Resample a grid with Poisson sphere/ellipsoid points.
@@ -307,9 +307,11 @@ def resample(
         Stop once this many points are accepted (the paper's "expected count").
     seed : int, default: 0
         Same seed, same grid, same parameters: an identical set.
-    weights : bool, default: False
-        Also compute per-point kernel weights (:meth:`SplatSet.with_weights`), which
-        the renderer uses to make overlapping kernels sum to about one.
+    weights : bool, default: True
+        Also compute per-point kernel weights (:meth:`SplatSet.with_weights`, from the
+        sampler's own extent lists), which the renderer uses to make overlapping
+        kernels sum to about one: about 3 dB closer to the exact image for about 1 s
+        more on the blunt fin.
     progress : bool, default: True
         Show a progress bar on stderr.
 
@@ -341,9 +343,9 @@ def resample(
     prep = _prepare(grid, values, nu)
     params = SamplingParameters(lam, nu, ratio_threshold, variance_mode, max_misses, fill, seed)
     if target_points is not None:
-        params, result, darts = _lam_for_target(prep, int(target_points), params, progress)
+        params, result, darts, lists = _lam_for_target(prep, int(target_points), params, progress)
     else:
-        result, darts = _run(prep, params, max_points, progress)
+        result, darts, lists = _run(prep, params, max_points, progress)
     sph = result["is_sphere"]
     boundary = grid.boundary_surface()
     rank = np.arange(sph.size, dtype=np.int64)
@@ -378,7 +380,8 @@ def resample(
         boundary_quads=boundary[1],
         meta=meta,
     )
-    return splats.with_weights(grid) if weights else splats
+    # the sampler's per-cell extent lists serve the weights too (no second build)
+    return splats._weighted(grid, lists=lists) if weights else splats
 
 
 def _version() -> str:

@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .footprint import SIGMA
+
 TILE_W = 64
 TILE_H = 16
 LANES = 8  # pixels per block: one AVX2 float32 vector
@@ -33,8 +35,8 @@ PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B
 RECORD = 16
 R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH = range(10)
 R_X0, R_X1, R_Y0, R_Y1 = 12, 13, 14, 15
-GAUSS_K = 1.0 / (2.0 * 0.4 * 0.4)  # exp(-q / (2 sigma^2)), sigma = 0.4
-GAUSS_PEAK = math.sqrt(2.0 * math.pi) * 0.4
+GAUSS_K = 1.0 / (2.0 * SIGMA * SIGMA)  # exp(-q / (2 sigma^2))
+GAUSS_PEAK = math.sqrt(2.0 * math.pi) * SIGMA
 EXP_CLAMP = 40.0
 
 
@@ -69,8 +71,9 @@ _GK8 = np.float32(GAUSS_K / 8.0)
 
 @njit(cache=True, inline="always", fastmath=True)
 def gauss_unit(q):
-    """exp(-GAUSS_K q) for float32 0 <= q <= 1 (so the argument is at most 3.125) to
-    2e-7 relative: a degree-7 Taylor polynomial at an eighth of it, cubed by squaring."""
+    """exp(-GAUSS_K q) for float32 0 <= q <= 1 (the argument at most 2 for sigma 0.5;
+    accurate to 2e-7 relative up to 3.1): a degree-7 Taylor polynomial at an eighth of
+    it, raised to the 8th power by squaring."""
     y = q * _GK8
     c0, c1, c2, c3, c4, c5, c6, _ = _C
     p = c0 - y * (c0 - y * (c1 - y * (c2 - y * (c3 - y * (c4 - y * (c5 - y * c6))))))

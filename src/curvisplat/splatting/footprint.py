@@ -7,8 +7,10 @@ through the ball at impact parameter b (``q = b^2``):
   ``F(b) = L - b^2 atanh(L)``, ``L = sqrt(1 - b^2)``, ``F(0) = 1``.
 - ``"tent-table"``: the same through the paper's generic table (100 entries, linear
   interpolation), for the paper mode.
-- ``"gaussian"``: ``h = exp(-r^2 / (2 sigma^2))`` with ``sigma = 0.4`` (2.5 sigma at the
-  boundary), footprint ``sqrt(2 pi) sigma exp(-q / (2 sigma^2))``, cut at q = 1.
+- ``"gaussian"``: ``h = exp(-r^2 / (2 sigma^2))`` with ``sigma = 0.5`` (2 sigma at the
+  boundary), footprint ``sqrt(2 pi) sigma exp(-q / (2 sigma^2))``, cut at q = 1. The
+  width was chosen against the ray caster: on the blunt fin (4 views, 128 x 128, with
+  weights) sigma 0.33 / 0.4 / 0.5 / 0.6 / 0.7 gave 36.8 / 38.7 / 39.5 / 39.3 / 39.0 dB.
 
 The volume integral of each kernel over the unit ball (``mass``) lets a splat set be
 normalised so that its kernels hold as much as the volume they cover.
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-SIGMA = 0.4
+SIGMA = 0.5
 TABLE_SIZE = 100
 KERNELS = ("tent", "tent-table", "gaussian")
 KERNEL_CODES = {"tent": 0, "tent-table": 1, "gaussian": 2}
