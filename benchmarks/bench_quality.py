@@ -2,7 +2,10 @@
 
 The blunt fin (density) and a synthetic sheared shell with a sharp front, 256 x 256,
 four views (two orthographic, two perspective); PSNR and SSIM against the ray caster
-and the time of each, for the paper's method and for our default.
+and the time of each, for the paper's method, for our default, and for the steps in
+between (what each improvement buys): the Gaussian kernel with exact depth order and a
+low-pass filter (one normalisation for the whole set), then clipping to the grid's
+silhouette, then per-point weights (the default).
 
     python benchmarks/bench_quality.py [--size 256]
 """
@@ -36,18 +39,16 @@ def main() -> None:
         ("sheared shell", sheared_shell(), "front"),
     ]
     modes = [
-        ("paper", RenderOptions.paper(), False),
-        ("default", RenderOptions(), False),
-        ("default + weights", RenderOptions(), True),
+        ("paper", RenderOptions.paper()),
+        ("gaussian, depth order", RenderOptions(normalisation="mass", clip_to_grid=False)),
+        ("+ clip to grid", RenderOptions(normalisation="mass")),
+        ("+ weights (default)", RenderOptions()),
     ]
     tf = cs.TransferFunction.default()
     rows = []
-    summary: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    summary: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
     for name, grid, scalar in data:
-        splats = cs.resample(grid, scalar, progress=False)
-        t0 = time.perf_counter()
-        weighted = splats.with_weights(grid)
-        print(f"{name}: weights in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        splats = cs.resample(grid, scalar, progress=False)  # with weights
         for az, el, persp in VIEWS:
             cam = cs.Camera.orbit(
                 grid.bounds, args.size, args.size, azimuth=az, elevation=el, perspective=persp
@@ -55,14 +56,17 @@ def main() -> None:
             t0 = time.perf_counter()
             truth = cs.raycast(grid, scalar, cam, tf)[..., :3]
             t_ray = time.perf_counter() - t0
-            for mode, opts, use_weights in modes:
-                r = SplatRenderer(weighted if use_weights else splats, tf, opts)
+            for mode, opts in modes:
+                r = SplatRenderer(splats, tf, opts)
                 r.render(cam)
-                t0 = time.perf_counter()
-                img = r.render(cam)[..., :3]
-                t_splat = time.perf_counter() - t0
+                times = []
+                for _ in range(5):
+                    t0 = time.perf_counter()
+                    img = r.render(cam)[..., :3]
+                    times.append(time.perf_counter() - t0)
+                t_splat = statistics.median(times)
                 m = metrics(truth.astype(float), img.astype(float))
-                summary.setdefault((name, mode), []).append((m["psnr"], m["ssim"]))
+                summary.setdefault((name, mode), []).append((m["psnr"], m["ssim"], 1e3 * t_splat))
                 view = f"az {az} el {el} {'persp' if persp else 'ortho'}"
                 rows.append(
                     [
@@ -75,18 +79,22 @@ def main() -> None:
                         f"{t_ray:.1f}",
                     ]
                 )
-    print(f"splat quality against the ray caster, {args.size} x {args.size}, {machine()}")
+    print(
+        f"splat quality against the ray caster, {args.size} x {args.size}, {machine()}; "
+        "splat ms: median of 5 frames at all threads"
+    )
     print(table(["data set", "view", "mode", "PSNR dB", "SSIM", "splat ms", "ray cast s"], rows))
     print()
     print(
         table(
-            ["data set", "mode", "mean PSNR dB", "mean SSIM"],
+            ["data set", "mode", "mean PSNR dB", "mean SSIM", "mean splat ms"],
             [
                 [
                     n,
                     m,
-                    f"{statistics.mean(p for p, _ in v):.2f}",
-                    f"{statistics.mean(s for _, s in v):.4f}",
+                    f"{statistics.mean(x[0] for x in v):.2f}",
+                    f"{statistics.mean(x[1] for x in v):.4f}",
+                    f"{statistics.mean(x[2] for x in v):.1f}",
                 ]
                 for (n, m), v in summary.items()
             ],

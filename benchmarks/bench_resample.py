@@ -1,8 +1,9 @@
 """Benchmark of Poisson sphere/ellipsoid resampling.
 
-Prints a table of data set, parameters, spheres, ellipsoids, seconds (median, min and
-max of the repeats after a jit warm-up), coverage (100,000 uniform points) and bytes per
-point of the saved file.
+Prints a table of data set, parameters, spheres, ellipsoids, seconds of the sampling
+alone (``weights=False``) and with the per-point weights (the default), each the median,
+min and max of the repeats after a jit warm-up, coverage (100,000 uniform points) and
+bytes per point of the saved file (with weights and the boundary surface).
 
     python benchmarks/bench_resample.py [--repeats 3] [--threads 1 2]
 """
@@ -37,24 +38,24 @@ def main() -> None:
         ("blunt fin", fin, "density", {"lam": 0.5}),
         ("sheared shell 40x40x20", sheared_shell(), "front", {}),
     ]
-    cs.resample(fin, "density", lam=0.3, progress=False)  # jit warm-up
+    cs.resample(fin, "density", lam=0.3, progress=False)  # jit warm-up (weights too)
     rows = []
     for threads in args.threads:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
         for name, grid, scalar, params in cases:
             result = {}
 
-            def run(grid=grid, scalar=scalar, params=params, result=result):
-                result["s"] = cs.resample(grid, scalar, progress=False, **params)
+            def run(weights, grid=grid, scalar=scalar, params=params, result=result):
+                result["s"] = cs.resample(grid, scalar, progress=False, weights=weights, **params)
 
-            secs = timed(run, args.repeats)
+            plain = stats(timed(lambda: run(False), args.repeats))
+            weighted = stats(timed(lambda: run(True), args.repeats))
             s = result["s"]
             cov = s.coverage(grid, n=100_000)
             with tempfile.TemporaryDirectory() as d:
                 path = os.path.join(d, "s.npz")
                 s.save(path)
                 size = os.path.getsize(path)
-            med, lo, hi = stats(secs)
             p = s.meta["parameters"]
             shown = (
                 f"lam={p['lam']:.3g} nu={p['nu']:g} C={p['ratio_threshold']:g} {p['variance_mode']}"
@@ -68,7 +69,8 @@ def main() -> None:
                     threads,
                     s.n_spheres,
                     s.n_ellipsoids,
-                    f"{med:.2f} ({lo:.2f}-{hi:.2f})",
+                    "{:.2f} ({:.2f}-{:.2f})".format(*plain),
+                    "{:.2f} ({:.2f}-{:.2f})".format(*weighted),
                     f"{100 * cov:.2f} %",
                     f"{size / s.n_points:.0f}",
                 ]
@@ -82,7 +84,8 @@ def main() -> None:
                 "threads",
                 "spheres",
                 "ellipsoids",
-                "seconds",
+                "sampling s",
+                "with weights s",
                 "coverage",
                 "bytes/point",
             ],

@@ -1,8 +1,8 @@
 """Image quality regression: the splatter against the ray caster on the blunt fin, 64 x 64.
 
-Thresholds sit a little under what ``benchmarks/bench_quality.py`` measures (default
-about 33 dB and SSIM 0.95-0.96 here, the paper's method about 28 dB), so a regression
-fails.
+Thresholds sit a little under what is measured here (default 38.5 dB and SSIM
+0.984-0.990; without weights and silhouette clipping 33-34 dB; the paper's method
+27.6-28.7 dB), so a regression fails.
 """
 
 from __future__ import annotations
@@ -27,6 +27,9 @@ def test_splatter_against_the_ray_caster(fin_and_splats, az, el, persp):
     paper = metrics(
         truth, cs.render(splats, cam, options=cs.RenderOptions.paper())[..., :3].astype(float)
     )
-    assert ours["psnr"] >= 32.0 and ours["ssim"] >= 0.94
+    plain = cs.RenderOptions(normalisation="mass", clip_to_grid=False)
+    unweighted = metrics(truth, cs.render(splats, cam, options=plain)[..., :3].astype(float))
+    assert ours["psnr"] >= 37.5 and ours["ssim"] >= 0.98
     assert paper["psnr"] >= 26.5
-    assert ours["psnr"] >= paper["psnr"] + 3.0
+    assert ours["psnr"] >= unweighted["psnr"] + 4.0  # weights and clipping both pay
+    assert ours["psnr"] >= paper["psnr"] + 9.0
