@@ -192,6 +192,10 @@ def test_boundary_surface_of_a_box_is_its_six_faces():
         axis=1
     )
     assert on_face.any(axis=1).all()
+    # consistently oriented: every normal points out of the box
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    outward = corners.mean(axis=1) - np.array([1.5, 1.0, 2.0])
+    assert np.all(np.einsum("qa,qa->q", normal, outward) > 0)
     # and the quads' areas add up to the box's surface
     area = 0.5 * np.linalg.norm(
         np.cross(corners[:, 2] - corners[:, 0], corners[:, 3] - corners[:, 1]), axis=1

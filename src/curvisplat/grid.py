@@ -221,7 +221,7 @@ class CurvilinearGrid:
         return trilinear(arr, cells, uvw)
 
     def boundary_surface(self) -> tuple[np.ndarray, np.ndarray]:
-        """The grid's six boundary faces as a quad mesh.
+        """The grid's six boundary faces as a closed quad mesh, consistently oriented.
 
         Returns
         -------
@@ -230,7 +230,9 @@ class CurvilinearGrid:
             on an edge appear once per face holding them).
         quads : (Q, 4) int64
             Indices into ``points`` of each boundary cell face, corners in order around
-            it. A ray that meets the grid crosses at least one of them.
+            it, counter-clockwise seen from outside for a right-handed grid (clockwise
+            for a left-handed one): the faces turned towards a viewer cover exactly
+            what the whole surface covers, so a renderer may draw those alone.
         """
         pts, quads, base = [], [], 0
         for axis in range(3):
@@ -238,14 +240,17 @@ class CurvilinearGrid:
                 face = np.take(self.points, [end], axis=axis).squeeze(axis)  # (m, n, 3)
                 m, n = face.shape[:2]
                 idx = base + np.arange(m * n).reshape(m, n)
-                quads.append(
-                    np.stack(
-                        [idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1
-                    ).reshape(-1, 4)
-                )
+                quad = np.stack(
+                    [idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1
+                ).reshape(-1, 4)
+                # (m, n) corner order turns about +e_i, -e_j, +e_k for axis 0, 1, 2:
+                # reversed where that points into the grid
+                if (end == 0) == (axis != 1):
+                    quad = quad[:, ::-1]
+                quads.append(quad)
                 pts.append(face.reshape(-1, 3))
                 base += m * n
-        return np.concatenate(pts), np.concatenate(quads)
+        return np.concatenate(pts), np.ascontiguousarray(np.concatenate(quads))
 
     def cell_blanked(self) -> np.ndarray:
         """Per-cell mask, (I-1, J-1, K-1) bool: True where any corner has IBLANK 0."""

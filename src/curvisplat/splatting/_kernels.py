@@ -368,8 +368,10 @@ def silhouette(
 ) -> bool:
     """Mark in ``mask`` (H, W) uint8 every pixel whose centre lies in the projection of
     a boundary quad (split into two triangles), i.e. whose ray meets the grid; pixels on
-    an edge count as inside. Returns False, with ``mask`` untouched, when a boundary
-    node is at or behind the eye (the camera is in or at the grid: no clipping then).
+    an edge count as inside. The quads are consistently oriented and close the grid, so
+    the triangles of one facing cover the same pixels as all of them: only those are
+    drawn. Returns False, with ``mask`` untouched, when a boundary node is at or behind
+    the eye (the camera is in or at the grid: no clipping then).
 
     Parameters
     ----------
@@ -401,9 +403,9 @@ def silhouette(
             bx, by = px[b, 0], px[b, 1]
             cx, cy = px[c, 0], px[c, 1]
             area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-            if area == 0.0:
+            if area >= 0.0:  # facing away (or edge on)
                 continue
-            sign = 1.0 if area > 0.0 else -1.0
+            sign = -1.0
             tol = -1e-9 * abs(area)  # edges inclusive, with a little slack for rounding
             x0 = max(0, math.ceil(min(ax, bx, cx)))
             x1 = min(width - 1, math.floor(max(ax, bx, cx)))
