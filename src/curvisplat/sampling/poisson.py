@@ -310,7 +310,7 @@ def resample(
     weights : bool, default: True
         Also compute per-point kernel weights (:meth:`SplatSet.with_weights`, from the
         sampler's own extent lists), which the renderer uses to make overlapping
-        kernels sum to about one: about 3 dB closer to the exact image for about 1 s
+        kernels sum to about one: about 3 dB closer to the exact image for 1 to 1.5 s
         more on the blunt fin.
     progress : bool, default: True
         Show a progress bar on stderr.
