@@ -283,16 +283,6 @@ def radix_argsort(keys: np.ndarray, buffers: tuple) -> np.ndarray:
     return order
 
 
-@njit(cache=True, parallel=True)
-def gather(order: np.ndarray, records: np.ndarray, out: np.ndarray) -> None:
-    """``out[:] = records[order]``: the splats in drawing order, so that rasterising
-    reads them nearly sequentially."""
-    for i in prange(order.size):
-        n = order[i]
-        for j in range(RECORD):
-            out[i, j] = records[n, j]
-
-
 # ------------------------------------------------------------------ binning
 
 
@@ -307,12 +297,14 @@ def _tile_range(rec, n):
 
 
 @njit(cache=True, parallel=True)
-def bin_tiles(rec: np.ndarray, tiles_x: int, tiles_y: int):
-    """Per screen tile, the splats (rows of ``rec``, in drawing order) touching it.
+def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int, tiles_y: int):
+    """Gather the splat records into drawing order (``out[i] = rec[order[i]]``, so that
+    rasterising reads them almost sequentially) and list per screen tile the splats
+    (rows of ``out``) touching it.
 
-    The splats are cut into one chunk per thread; each chunk counts its tiles, a prefix
-    sum over (tile, chunk) places every chunk's run, and the chunks fill in parallel, so
-    each tile's list keeps the drawing order.
+    The splats are cut into one chunk per thread; each chunk gathers its records and
+    counts its tiles, a prefix sum over (tile, chunk) places every chunk's run, and the
+    chunks fill in parallel, so each tile's list keeps the drawing order.
 
     Returns
     -------
@@ -322,12 +314,15 @@ def bin_tiles(rec: np.ndarray, tiles_x: int, tiles_y: int):
     """
     ntiles = tiles_x * tiles_y
     nchunks = 8
-    nsplats = rec.shape[0]
+    nsplats = order.size
     size = (nsplats + nchunks - 1) // nchunks
     count = np.zeros((nchunks, ntiles), dtype=np.int64)
     for c in prange(nchunks):
         for n in range(c * size, min(nsplats, (c + 1) * size)):
-            tx0, tx1, ty0, ty1 = _tile_range(rec, n)
+            src = order[n]
+            for j in range(RECORD):
+                out[n, j] = rec[src, j]
+            tx0, tx1, ty0, ty1 = _tile_range(out, n)
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
                     count[c, ty * tiles_x + tx] += 1
@@ -344,7 +339,7 @@ def bin_tiles(rec: np.ndarray, tiles_x: int, tiles_y: int):
     for c in prange(nchunks):
         cursor = start[c]
         for n in range(c * size, min(nsplats, (c + 1) * size)):
-            tx0, tx1, ty0, ty1 = _tile_range(rec, n)
+            tx0, tx1, ty0, ty1 = _tile_range(out, n)
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
                     t = ty * tiles_x + tx

@@ -269,11 +269,10 @@ class SplatRenderer:
             else k.radix_argsort(depth, self._sort_buffers)
         )
         t2 = time.perf_counter()
-        k.gather(order, records, self._sorted)
-        records = self._sorted
         tiles_x = -(-width // k.TILE_W)
         tiles_y = -(-height // k.TILE_H)
-        offsets, items = k.bin_tiles(records, tiles_x, tiles_y)
+        offsets, items = k.bin_tiles(order, records, self._sorted, tiles_x, tiles_y)
+        records = self._sorted
         t3 = time.perf_counter()
         image = np.zeros((height, width, 4), dtype=np.float32)
         k.rasterise(
