@@ -37,19 +37,8 @@ def locate_cells(
         if start_cells is None
         else np.ascontiguousarray(start_cells, dtype=np.int64)
     )
-    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, _ = _bins(grid)
-    return k.inside_grid(
-        np.ascontiguousarray(grid.points),
-        grid.cell_blanked(),
-        q,
-        start,
-        bin_lo,
-        bin_inv,
-        bin_dims,
-        bin_start,
-        bin_cells,
-        bin_boxes,
-    )
+    bins, _ = _bins(grid)
+    return k.inside_grid(np.ascontiguousarray(grid.points), grid.cell_blanked(), q, start, bins)
 
 
 def default_step(grid: CurvilinearGrid) -> float:
@@ -87,7 +76,8 @@ def _bins(grid: CurvilinearGrid, target: int = 48):
     listed = cell_ids[order].astype(np.int64)
     pad = 1e-6 * (boxes[:, 3:] - boxes[:, :3]).max(axis=1, keepdims=True) + 1e-300
     wide = np.concatenate([boxes[:, :3] - pad, boxes[:, 3:] + pad], axis=1)
-    return lo, inv, dims, np.cumsum(start), listed, np.ascontiguousarray(wide[listed]), (lo, hi)
+    bins = (lo, inv, dims, np.cumsum(start), listed, np.ascontiguousarray(wide[listed]))
+    return bins, (lo, hi)
 
 
 def raycast(
@@ -129,7 +119,7 @@ def raycast(
     xs = np.linspace(lo_tf, hi_tf, 8192)
     rgb = np.ascontiguousarray(tf.colour(xs))
     tau = np.ascontiguousarray(tf.extinction(xs))
-    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, (lo, hi) = _bins(grid)
+    bins, (lo, hi) = _bins(grid)
     origins, ends = camera.rays()
     image = np.zeros((camera.height, camera.width, 4))
     box = np.concatenate([lo - 1e-9 * diag, hi + 1e-9 * diag])
@@ -144,12 +134,7 @@ def raycast(
         xs,
         rgb,
         tau,
-        bin_lo,
-        bin_inv,
-        bin_dims,
-        bin_start,
-        bin_cells,
-        bin_boxes,
+        bins,
         t_min,
         image,
     )

@@ -88,12 +88,12 @@ def _inside(uvw) -> bool:
 
 
 @njit(cache=True)
-def locate(
-    points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, walk_steps
-) -> bool:
+def locate(points, p, cell, uvw, bins, walk_steps) -> bool:
     """Find the cell holding ``p``: first ``cell`` (the previous one) and a walk from it,
     then the cells listed in p's bin whose (slightly widened) bounding box holds it.
-    ``cell`` (3,) int64 and ``uvw`` are updated."""
+    ``cell`` (3,) int64 and ``uvw`` are updated; ``bins`` as made by
+    :func:`curvisplat.raycast._bins` (lo, inv, dims, start, cells, boxes)."""
+    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes = bins
     ni, nj, nk = points.shape[0] - 1, points.shape[1] - 1, points.shape[2] - 1
     if cell[0] >= 0:
         for _ in range(walk_steps):
@@ -164,10 +164,7 @@ def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins) -> bool:
     and (u, v, w) in ``cell``, ``uvw``."""
     for a in range(3):
         p[a] = o[a] + t * d[a]
-    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes = bins
-    if not locate(
-        points, p, cell, uvw, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes, 6
-    ):
+    if not locate(points, p, cell, uvw, bins, 6):
         return False
     return not blanked[cell[0], cell[1], cell[2]]
 
@@ -184,12 +181,7 @@ def cast(
     tf_x,
     tf_rgb,
     tf_tau,
-    bin_lo,
-    bin_inv,
-    bin_dims,
-    bin_start,
-    bin_cells,
-    bin_boxes,
+    bins,
     t_min,
     image,
 ) -> None:
@@ -198,7 +190,6 @@ def cast(
     ray enters or leaves the grid (or blanked cells) within a segment, the crossing is
     bisected to 1e-12 of the segment. ``tf_*`` tabulate colour and extinction at
     ``tf_x`` (even steps)."""
-    bins = (bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes)
     h, w = origins.shape[0], origins.shape[1]
     n_tf = tf_x.size
     x_lo, x_hi = tf_x[0], tf_x[n_tf - 1]
@@ -286,9 +277,7 @@ def cast(
 
 
 @njit(cache=True, parallel=True)
-def inside_grid(
-    points, blanked, queries, start, bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes
-) -> np.ndarray:
+def inside_grid(points, blanked, queries, start, bins) -> np.ndarray:
     """Per query point (Q, 3): the lattice id (i + I' (j + J' k), I', J' the cell counts)
     of the unblanked cell holding it, or -1. The search walks from cell ``start[q]``
     (or -1: none) before using the bins."""
@@ -298,19 +287,7 @@ def inside_grid(
         cell = start[q].copy()
         uvw = np.full(3, 0.5)
         if (
-            locate(
-                points,
-                queries[q],
-                cell,
-                uvw,
-                bin_lo,
-                bin_inv,
-                bin_dims,
-                bin_start,
-                bin_cells,
-                bin_boxes,
-                8,
-            )
+            locate(points, queries[q], cell, uvw, bins, 8)
             and not blanked[cell[0], cell[1], cell[2]]
         ):
             out[q] = cell[0] + ni * (cell[1] + nj * cell[2])

@@ -117,6 +117,24 @@ def alpha_small(x):
 # ------------------------------------------------------------------ projection
 
 
+@njit(cache=True, inline="always")
+def _eye_clip(view, proj, x, y, z):
+    """A world point's eye coordinates and clip-space w."""
+    e0 = view[0, 0] * x + view[0, 1] * y + view[0, 2] * z + view[0, 3]
+    e1 = view[1, 0] * x + view[1, 1] * y + view[1, 2] * z + view[1, 3]
+    e2 = view[2, 0] * x + view[2, 1] * y + view[2, 2] * z + view[2, 3]
+    w = proj[3, 0] * e0 + proj[3, 1] * e1 + proj[3, 2] * e2 + proj[3, 3]
+    return e0, e1, e2, w
+
+
+@njit(cache=True, inline="always")
+def _pixel(proj, e0, e1, e2, w, width, height):
+    """Normalised device x, y and pixel position (CONTRACT.md) of an eye point."""
+    nx = (proj[0, 0] * e0 + proj[0, 1] * e1 + proj[0, 2] * e2 + proj[0, 3]) / w
+    ny = (proj[1, 0] * e0 + proj[1, 1] * e1 + proj[1, 2] * e2 + proj[1, 3]) / w
+    return nx, ny, (nx + 1.0) * 0.5 * width - 0.5, (1.0 - ny) * 0.5 * height - 0.5
+
+
 @njit(cache=True, parallel=True)
 def project(
     centers: np.ndarray,
@@ -153,19 +171,12 @@ def project(
         Written in place: eye-space depth, larger further from the eye.
     """
     for n in prange(centers.shape[0]):
-        cx, cy, cz = centers[n, 0], centers[n, 1], centers[n, 2]
-        e0 = view[0, 0] * cx + view[0, 1] * cy + view[0, 2] * cz + view[0, 3]
-        e1 = view[1, 0] * cx + view[1, 1] * cy + view[1, 2] * cz + view[1, 3]
-        e2 = view[2, 0] * cx + view[2, 1] * cy + view[2, 2] * cz + view[2, 3]
-        w = proj[3, 0] * e0 + proj[3, 1] * e1 + proj[3, 2] * e2 + proj[3, 3]
+        e0, e1, e2, w = _eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
         if w <= 1e-12:
             out[n, R_X0], out[n, R_X1] = 1, 0
             out_depth[n] = -e2
             continue
-        nx = (proj[0, 0] * e0 + proj[0, 1] * e1 + proj[0, 2] * e2 + proj[0, 3]) / w
-        ny = (proj[1, 0] * e0 + proj[1, 1] * e1 + proj[1, 2] * e2 + proj[1, 3]) / w
-        sx = (nx + 1.0) * 0.5 * width - 0.5
-        sy = (1.0 - ny) * 0.5 * height - 0.5
+        nx, ny, sx, sy = _pixel(proj, e0, e1, e2, w, width, height)
         # Jacobian of pixel position by eye position, rows j0 and j1
         hw, hh = 0.5 * width / w, -0.5 * height / w
         j00 = hw * (proj[0, 0] - nx * proj[3, 0])
@@ -377,18 +388,11 @@ def silhouette(
     px = np.empty((nb, 2))
     behind = 0
     for b in prange(nb):
-        x, y, z = points[b, 0], points[b, 1], points[b, 2]
-        e0 = view[0, 0] * x + view[0, 1] * y + view[0, 2] * z + view[0, 3]
-        e1 = view[1, 0] * x + view[1, 1] * y + view[1, 2] * z + view[1, 3]
-        e2 = view[2, 0] * x + view[2, 1] * y + view[2, 2] * z + view[2, 3]
-        w = proj[3, 0] * e0 + proj[3, 1] * e1 + proj[3, 2] * e2 + proj[3, 3]
+        e0, e1, e2, w = _eye_clip(view, proj, points[b, 0], points[b, 1], points[b, 2])
         if w <= 1e-12:
             behind += 1
             w = 1.0
-        nx = (proj[0, 0] * e0 + proj[0, 1] * e1 + proj[0, 2] * e2 + proj[0, 3]) / w
-        ny = (proj[1, 0] * e0 + proj[1, 1] * e1 + proj[1, 2] * e2 + proj[1, 3]) / w
-        px[b, 0] = (nx + 1.0) * 0.5 * width - 0.5
-        px[b, 1] = (1.0 - ny) * 0.5 * height - 0.5
+        _, _, px[b, 0], px[b, 1] = _pixel(proj, e0, e1, e2, w, width, height)
     if behind:
         return False
     for q in prange(quads.shape[0]):  # racing writes all store 1: harmless
