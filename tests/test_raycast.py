@@ -154,3 +154,24 @@ def test_compare_command(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "a.npy"), str(tmp_path / "bad.npy")]) == 2
     np.save(tmp_path / "c.npy", np.zeros((8, 8, 4), np.float32))
     assert main(["compare", str(tmp_path / "a.npy"), str(tmp_path / "c.npy")]) == 2
+
+
+def test_a_narrow_transfer_function_spike_between_samples_is_integrated():
+    # s = x on a unit box; the opacity is a spike 0.01 wide at s = 0.5, where two
+    # segments of length 0.1 meet, so no segment's midpoint sees it
+    g = box_grid((3, 3, 3), (1.0, 1.0, 1.0), (0.0, -0.5, -0.5))
+    s = g.points[..., 0]
+    tf = cs.TransferFunction(
+        np.array([[0.0, 0.2, 0.4, 1.0], [1.0, 0.2, 0.4, 1.0]]),
+        np.array([[0.0, 0.0], [0.495, 0.0], [0.5, 0.6], [0.505, 0.0], [1.0, 0.0]]),
+        opacity_unit_distance=0.01,
+    )
+    cam = cs.Camera.orbit((0.0, 1.0, -0.5, 0.5, -0.5, 0.5), 9, 9, azimuth=0.0, elevation=0.0)
+    img = cs.raycast(g, s, cam, tf, step=0.1)
+    # rays run along x through the whole box: optical depth = integral of tau over s
+    x = np.linspace(0.0, 1.0, 2_000_001)
+    od = np.trapezoid(tf.extinction(x), x)
+    assert od > 0.3
+    centre = img[4, 4]
+    assert centre[3] == pytest.approx(1 - np.exp(-od), rel=2e-3)
+    np.testing.assert_allclose(centre[:3], centre[3] * np.array([0.2, 0.4, 1.0]), rtol=1e-6)

@@ -120,6 +120,18 @@ def raycast(
     rgb = np.ascontiguousarray(tf.colour(xs))
     tau = np.ascontiguousarray(tf.extinction(xs))
     bins, (lo, hi) = _bins(grid)
+    # integrals of tau and of colour times tau from xs[0] to each node, exact for the
+    # linear interpolants: per interval dx (c0 t0 + (c0 dt + t0 dc) / 2 + dc dt / 3)
+    dx = xs[1] - xs[0]
+    t0, dt = tau[:-1], np.diff(tau)
+    c0, dc = rgb[:-1], np.diff(rgb, axis=0)
+    per = np.empty((xs.size - 1, 4))
+    per[:, 0] = dx * (t0 + 0.5 * dt)
+    per[:, 1:] = dx * (
+        c0 * t0[:, None] + 0.5 * (c0 * dt[:, None] + t0[:, None] * dc) + dc * dt[:, None] / 3.0
+    )
+    tf_int = np.zeros((xs.size, 4))
+    tf_int[1:] = np.cumsum(per, axis=0)
     origins, ends = camera.rays()
     image = np.zeros((camera.height, camera.width, 4))
     box = np.concatenate([lo - 1e-9 * diag, hi + 1e-9 * diag])
@@ -135,6 +147,7 @@ def raycast(
         rgb,
         tau,
         bins,
+        tf_int,
         t_min,
         image,
     )

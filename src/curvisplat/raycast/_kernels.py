@@ -169,6 +169,43 @@ def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins) -> bool:
     return not blanked[cell[0], cell[1], cell[2]]
 
 
+@njit(cache=True, inline="always")
+def _tf_at(sv, tf):
+    """Extinction and colour (linear in the table) at scalar ``sv``."""
+    x_lo, inv_dx, _, rgb, tau, _ = tf
+    n = tau.size
+    pos = min(max((sv - x_lo) * inv_dx, 0.0), n - 1.0)
+    i0 = min(int(pos), n - 2)
+    f = pos - i0
+    return (
+        tau[i0] * (1 - f) + tau[i0 + 1] * f,
+        rgb[i0, 0] * (1 - f) + rgb[i0 + 1, 0] * f,
+        rgb[i0, 1] * (1 - f) + rgb[i0 + 1, 1] * f,
+        rgb[i0, 2] * (1 - f) + rgb[i0 + 1, 2] * f,
+    )
+
+
+@njit(cache=True, inline="always")
+def _tf_integrals(sv, tf, out) -> None:
+    """``out`` = the integrals from the table's start to ``sv`` of tau and of r, g, b
+    times tau, exact for the table's linear interpolants (values beyond the table
+    count as its ends)."""
+    x_lo, inv_dx, dx, rgb, tau, cum = tf
+    n = tau.size
+    pos = min(max((sv - x_lo) * inv_dx, 0.0), n - 1.0)
+    i0 = min(int(pos), n - 2)
+    f = pos - i0
+    t0 = tau[i0]
+    dt = tau[i0 + 1] - t0
+    out[0] = cum[i0, 0] + dx * f * (t0 + 0.5 * dt * f)
+    for ch in range(3):
+        c0 = rgb[i0, ch]
+        dc = rgb[i0 + 1, ch] - c0
+        out[1 + ch] = cum[i0, 1 + ch] + dx * f * (
+            c0 * t0 + 0.5 * f * (c0 * dt + t0 * dc) + f * f * dc * dt / 3.0
+        )
+
+
 @njit(cache=True, parallel=True)
 def cast(
     points,
@@ -182,22 +219,30 @@ def cast(
     tf_rgb,
     tf_tau,
     bins,
+    tf_int,
     t_min,
     image,
 ) -> None:
-    """Integrate every pixel's ray (CONTRACT.md) over segments of length ``step``, the
-    integrand taken at the midpoint of each segment's part inside the grid; where the
-    ray enters or leaves the grid (or blanked cells) within a segment, the crossing is
-    bisected to 1e-12 of the segment. ``tf_*`` tabulate colour and extinction at
-    ``tf_x`` (even steps)."""
+    """Integrate every pixel's ray (CONTRACT.md) over segments of length ``step``; where
+    the ray enters or leaves the grid (or blanked cells) within a segment, the crossing
+    is bisected to 1e-12 of the segment. Over each segment's part inside the grid the
+    scalar is taken linear between its values at the two ends, and the transfer function
+    integrated exactly over that range (pre-integration: optical depth ``L * mean tau``,
+    colour the tau-weighted mean colour), so narrow features of the transfer function
+    between samples are not missed. ``tf_*`` tabulate colour and extinction at ``tf_x``
+    (even steps), ``tf_int`` (n, 4) the integrals of tau and of r, g, b times tau from
+    ``tf_x[0]`` to each node."""
     h, w = origins.shape[0], origins.shape[1]
     n_tf = tf_x.size
     x_lo, x_hi = tf_x[0], tf_x[n_tf - 1]
     inv_dx = (n_tf - 1) / (x_hi - x_lo) if x_hi > x_lo else 0.0
+    tf = (x_lo, inv_dx, (x_hi - x_lo) / (n_tf - 1), tf_rgb, tf_tau, tf_int)
     for row in prange(h):
         cell = np.full(3, -1, dtype=np.int64)
         uvw = np.full(3, 0.5)
         p = np.empty(3)
+        ia = np.empty(4)
+        ib = np.empty(4)
         for col in range(w):
             o = origins[row, col]
             d = ends[row, col] - o
@@ -251,22 +296,32 @@ def cast(
                     length_in = hi_t - lo_t
                     if length_in <= 0.0:
                         continue
-                    if not _inside_at(
-                        points, blanked, o, d, 0.5 * (lo_t + hi_t), p, cell, uvw, bins
-                    ):
+                    # the scalar just inside both ends of the part (the ends may lie on
+                    # the grid's boundary)
+                    nudge = 1e-7 * length_in
+                    if not _inside_at(points, blanked, o, d, lo_t + nudge, p, cell, uvw, bins):
                         continue
-                    sv = _sample(scalar, cell, uvw)
-                    pos = min(max((sv - x_lo) * inv_dx, 0.0), n_tf - 1.0)
-                    i0 = min(int(pos), n_tf - 2)
-                    fr = pos - i0
-                    tau = tf_tau[i0] * (1 - fr) + tf_tau[i0 + 1] * fr
+                    s_a = _sample(scalar, cell, uvw)
+                    if not _inside_at(points, blanked, o, d, hi_t - nudge, p, cell, uvw, bins):
+                        continue
+                    s_b = _sample(scalar, cell, uvw)
+                    _tf_integrals(s_a, tf, ia)
+                    _tf_integrals(s_b, tf, ib)
+                    dtau = ib[0] - ia[0]
+                    if abs(s_b - s_a) * tf[1] > 1e-9 and dtau != 0.0:
+                        tau = dtau / (s_b - s_a)  # mean extinction over [s_a, s_b]
+                        col_r = (ib[1] - ia[1]) / dtau
+                        col_g = (ib[2] - ia[2]) / dtau
+                        col_b = (ib[3] - ia[3]) / dtau
+                    else:  # (nearly) constant scalar: the transfer function at it
+                        tau, col_r, col_g, col_b = _tf_at(0.5 * (s_a + s_b), tf)
                     if tau <= 0.0:
                         continue
                     alpha = 1.0 - math.exp(-tau * length_in)
                     wgt = trans * alpha
-                    cr += wgt * (tf_rgb[i0, 0] * (1 - fr) + tf_rgb[i0 + 1, 0] * fr)
-                    cg += wgt * (tf_rgb[i0, 1] * (1 - fr) + tf_rgb[i0 + 1, 1] * fr)
-                    cb += wgt * (tf_rgb[i0, 2] * (1 - fr) + tf_rgb[i0 + 1, 2] * fr)
+                    cr += wgt * col_r
+                    cg += wgt * col_g
+                    cb += wgt * col_b
                     trans *= 1.0 - alpha
                     if trans < t_min:
                         break
