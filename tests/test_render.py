@@ -163,6 +163,13 @@ def test_weights_make_a_uniform_box_sum_to_its_volume():
     assert w is not None and np.all(w >= 0)
     # the owned volumes tile the box (Monte Carlo: within a few percent)
     assert w.sum() == pytest.approx(1.0, rel=0.05)
+    # the share of each kernel inside the box: all of it away from the faces
+    inside = s.inside_fractions()
+    c, r = s.centers(), s.bounding_radii()
+    gap = np.minimum(c, 1.0 - c).min(axis=1)  # distance to the nearest face
+    assert inside.shape == (s.n_points,) and np.all((inside >= 0) & (inside <= 1))
+    assert np.all(inside[gap >= r] == 1.0)
+    assert inside[gap < 0.5 * r].mean() < 0.95
     back = cs.SplatSet(
         **{
             k: getattr(s, k)
@@ -249,12 +256,14 @@ def test_clipping_leaves_pixels_off_the_grid_empty_and_matches_reference(perspec
     g = curved_grid()
     pts, quads = g.boundary_surface()
     rng = np.random.default_rng(5)
-    n = 300
-    cells = np.stack([rng.integers(0, d - 1, n) for d in g.dims], axis=1)
-    centres = g.map(cells, rng.random((n, 3)))
+    n, m = 300, 60
+    cells = np.stack([rng.integers(0, d - 1, n + m) for d in g.dims], axis=1)
+    centres = g.map(cells, rng.random((n + m, 3)))
+    rot = np.linalg.qr(rng.normal(size=(m, 3, 3)))[0]  # random orthonormal axes
+    ell_axes = rot * rng.uniform(0.05, 0.4, (m, 3, 1))
     splats = cs.SplatSet(
-        centres, rng.uniform(0.1, 0.3, n), rng.random(n), np.zeros((0, 3)), np.zeros((0, 3, 3)),
-        np.zeros(0), boundary_points=pts, boundary_quads=quads, meta={"volume": 1.0},
+        centres[:n], rng.uniform(0.1, 0.3, n), rng.random(n), centres[n:], ell_axes,
+        rng.random(m), boundary_points=pts, boundary_quads=quads, meta={"volume": 1.0},
     )  # fmt: skip
     tf = cs.TransferFunction.default()
     cam = cs.Camera.orbit(g.bounds, 64, 48, azimuth=40, elevation=30, perspective=perspective)
@@ -265,5 +274,28 @@ def test_clipping_leaves_pixels_off_the_grid_empty_and_matches_reference(perspec
     inside = silhouette_reference(pts, quads, cam)
     assert np.all(clipped[~inside] == 0)
     assert unclipped[~inside, 3].max() > 0.01  # the kernels did spill past the grid
-    np.testing.assert_array_equal(clipped[inside], unclipped[inside])
+    # cutting kernels at the boundary only removes optical depth (up to where a pixel
+    # stops, transmittance t_min = 1e-4), and does remove some
+    assert np.all(clipped[..., 3] <= unclipped[..., 3] + 1e-4)
+    assert (unclipped[..., 3] - clipped[..., 3])[inside].max() > 0.01
     np.testing.assert_allclose(clipped, render_reference(splats, cam, tf), atol=1e-5)
+
+
+def test_a_kernel_on_the_grid_face_keeps_the_half_inside():
+    # a sphere splat centred on the top face of a box, seen from above: every ray
+    # enters the grid at the kernel's centre depth, so half of each chord's Gaussian is
+    # inside and the optical depth is half the uncut one (the box is deep enough that
+    # its bottom cuts nothing: 12 sigma below the centre)
+    g = box_grid((3, 3, 3), (2.0, 2.0, 3.0), origin=(-1.0, -1.0, -3.0))
+    pts, quads = g.boundary_surface()
+    splats = cs.SplatSet(
+        np.zeros((1, 3)), np.array([0.5]), np.ones(1), np.zeros((0, 3)), np.zeros((0, 3, 3)),
+        np.zeros(0), boundary_points=pts, boundary_quads=quads,
+    )  # fmt: skip
+    cam = cs.Camera.orbit((-1.2, 1.2, -1.2, 1.2, -3.0, 0.0), 48, 48, azimuth=0.0, elevation=90.0)
+    opts = RenderOptions(lowpass=0.0)
+    cut = cs.render(splats, cam, CONST_TF, opts)[..., 3].astype(float)
+    full = cs.render(splats, cam, CONST_TF, RenderOptions(lowpass=0.0, clip_to_grid=False))
+    od_full = -np.log1p(-full[..., 3].astype(float))
+    assert od_full.max() > 0.1
+    np.testing.assert_allclose(cut, 1 - np.exp(-0.5 * od_full), atol=2e-6)

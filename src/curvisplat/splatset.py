@@ -21,7 +21,8 @@ meta                  ()          JSON string: source, scalar, parameters, seed,
 ====================  ==========  ===================================================
 
 Optional per-point kernel weights (``sphere_weights``, ``ellipsoid_weights``) may follow,
-and the grid's boundary surface (``boundary_points`` (B, 3), ``boundary_quads`` (Q, 4)
+with the fraction of each kernel's mass inside the grid (``sphere_inside``,
+``ellipsoid_inside``), and the grid's boundary surface (``boundary_points`` (B, 3), ``boundary_quads`` (Q, 4)
 int32 node indices), with which the renderer leaves every pixel whose ray misses the
 grid empty, as the volume rendering integral does.
 """
@@ -56,6 +57,8 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "ellipsoid_rank": ("M",),
     "sphere_weights": ("N",),
     "ellipsoid_weights": ("M",),
+    "sphere_inside": ("N",),
+    "ellipsoid_inside": ("M",),
     "boundary_points": ("B", "3"),
     "boundary_quads": ("Q", "4"),
 }
@@ -96,6 +99,9 @@ def _check(arrays: dict[str, np.ndarray], where: str) -> None:
     ax = arrays["ellipsoid_axes"]
     if ax.size and np.any(np.linalg.norm(ax, axis=2) <= 0):
         raise SplatFileError(located(where, "ellipsoid_axes has a zero-length axis"))
+    for key in ("sphere_inside", "ellipsoid_inside"):
+        if key in arrays and np.any((arrays[key] < 0) | (arrays[key] > 1)):
+            raise SplatFileError(located(where, f"{key} must lie in [0, 1]"))
     if ("boundary_points" in arrays) != ("boundary_quads" in arrays):
         raise SplatFileError(located(where, "boundary_points and boundary_quads come together"))
     if "boundary_quads" in arrays:
@@ -130,6 +136,8 @@ class SplatSet:
     ellipsoid_rank: np.ndarray | None = None
     sphere_weights: np.ndarray | None = None
     ellipsoid_weights: np.ndarray | None = None
+    sphere_inside: np.ndarray | None = None
+    ellipsoid_inside: np.ndarray | None = None
     boundary_points: np.ndarray | None = None
     boundary_quads: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
@@ -200,6 +208,13 @@ class SplatSet:
             return None
         return np.concatenate([self.sphere_weights, self.ellipsoid_weights]).astype(np.float64)
 
+    def inside_fractions(self) -> np.ndarray | None:
+        """(N + M,) fraction of each kernel's mass inside the grid, or None when not
+        computed (:meth:`with_weights` computes it)."""
+        if self.sphere_inside is None or self.ellipsoid_inside is None:
+            return None
+        return np.concatenate([self.sphere_inside, self.ellipsoid_inside]).astype(np.float64)
+
     def axes(self) -> np.ndarray:
         """(N + M, 3, 3) float64 semi-axis vectors (rows), spheres as r times identity."""
         sph = self.sphere_radii.astype(np.float64)[:, None, None] * np.eye(3)
@@ -263,7 +278,8 @@ class SplatSet:
         outside the grid (or in blanked cells) owns nothing. Rendering with
         ``normalisation="weights"`` scales each kernel to hold that volume, so that
         overlapping truncated kernels sum to about one (the paper's "not summing to
-        one" problem).
+        one" problem). The same points give the fraction of each kernel's mass inside
+        the grid, which a renderer that cuts kernels at the grid's boundary divides by.
         """
         return self._weighted(grid, kernel, samples, seed)
 
@@ -318,11 +334,17 @@ class SplatSet:
         volume = 4.0 / 3.0 * np.pi * np.abs(np.linalg.det(axes))
         owned = np.empty(self.n_points)
         owned[order] = frac * volume
+        # the kernel's mass inside the grid: its values at the pattern points inside
+        h = np.exp(-(radius**2) / (2 * SIGMA**2)) if kernel == "gaussian" else 1.0 - radius
+        inside = np.empty(self.n_points)
+        inside[order] = ((lid.reshape(-1, samples) >= 0) * h).sum(axis=1) / h.sum()
         meta = {**self.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}
         return replace(
             self,
             sphere_weights=owned[: self.n_spheres],
             ellipsoid_weights=owned[self.n_spheres :],
+            sphere_inside=inside[: self.n_spheres],
+            ellipsoid_inside=inside[self.n_spheres :],
             meta=meta,
         )
 

@@ -27,14 +27,17 @@ TILE_W = 64
 TILE_H = 16
 LANES = 8  # pixels per block: one AVX2 float32 vector
 ROW = TILE_W + LANES  # a tile buffer row, padded so a block may run past the tile
-PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B
+PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, and the hull's near, far depth
 
-# a projected splat is one float32 record (one 64-byte cache line):
-# centre x, y (pixels); conic qa, qb, qc; amplitude; colour r, g, b; depth; two unused;
-# bounding box x0, x1, y0, y1 (inclusive pixels, x0 > x1 when the splat is not drawn)
-RECORD = 16
-R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH = range(10)
-R_X0, R_X1, R_Y0, R_Y1 = 12, 13, 14, 15
+# a projected splat is one float32 record: centre x, y (pixels); conic qa, qb, qc;
+# amplitude; colour r, g, b; depth of the kernel's centre along the ray through the
+# centre, its change per pixel in x and y, and 1 / (sqrt(2) sigma_z) for its spread
+# along the ray (eye depth units); one unused; bounding box x0, x1, y0, y1 (inclusive
+# pixels, x0 > x1 when the splat is not drawn)
+RECORD = 20
+R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH, R_DGX, R_DGY, R_DSI = range(13)
+R_X0, R_X1, R_Y0, R_Y1 = 16, 17, 18, 19
+FAR = np.float32(1e30)  # hull depth of a pixel whose ray misses the grid
 GAUSS_K = 1.0 / (2.0 * SIGMA * SIGMA)  # exp(-q / (2 sigma^2))
 GAUSS_PEAK = math.sqrt(2.0 * math.pi) * SIGMA
 EXP_CLAMP = 40.0
@@ -189,13 +192,16 @@ def project(
             norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
             d0, d1, d2 = e0 / norm, e1 / norm, e2 / norm
         else:
-            d0, d1, d2 = 0.0, 0.0, 1.0
+            d0, d1, d2 = 0.0, 0.0, -1.0
         # projected covariance-like S = sum over semi-axes (J a)(J a)^T; and d^T A d with
         # A = (sum a a^T)^-1, which for orthogonal semi-axes is sum (a . d)^2 / |a|^4
         s00 = 0.0
         s01 = 0.0
         s11 = 0.0
         dad = 0.0
+        ad0 = 0.0  # A d, A the unit-ball metric (zero for a sphere once d is removed)
+        ad1 = 0.0
+        ad2 = 0.0
         rad = radius[n]
         if rad > 0.0:  # a sphere: rotation-invariant, S = r^2 J J^T, chord 2 r
             r2 = rad * rad
@@ -216,6 +222,9 @@ def project(
             l2 = a0 * a0 + a1 * a1 + a2 * a2
             proj_d = (a0 * d0 + a1 * d1 + a2 * d2) / l2
             dad += proj_d * proj_d
+            ad0 += proj_d * a0 / l2
+            ad1 += proj_d * a1 / l2
+            ad2 += proj_d * a2 / l2
         det0 = s00 * s11 - s01 * s01
         s00 += lowpass
         s11 += lowpass
@@ -225,6 +234,30 @@ def project(
             out_depth[n] = -e2
             continue
         half_chord = 1.0 / math.sqrt(dad)
+        # along a ray near the centre (parallel to d) the kernel peaks where
+        # s = -(A d . delta) / (d A d), delta the ray's offset across d; delta from a pixel
+        # offset through the 2 x 2 map of the plane across d (basis b, c) to pixels
+        if perspective:
+            bn = math.sqrt(d0 * d0 + d2 * d2)
+            b0, b1, b2 = d2 / bn, 0.0, -d0 / bn  # across d, in the eye's x-z plane
+            c0, c1, c2 = d1 * b2 - d2 * b1, d2 * b0 - d0 * b2, d0 * b1 - d1 * b0
+        else:
+            b0, b1, b2, c0, c1, c2 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0
+        m00 = j00 * b0 + j01 * b1 + j02 * b2
+        m01 = j00 * c0 + j01 * c1 + j02 * c2
+        m10 = j10 * b0 + j11 * b1 + j12 * b2
+        m11 = j10 * c0 + j11 * c1 + j12 * c2
+        mdet = m00 * m11 - m01 * m10
+        adb = -(ad0 * b0 + ad1 * b1 + ad2 * b2) / dad
+        adc = -(ad0 * c0 + ad1 * c1 + ad2 * c2) / dad
+        cz = -d2  # eye depth per unit along d
+        if mdet != 0.0:
+            out[n, R_DGX] = cz * (adb * m11 - adc * m10) / mdet
+            out[n, R_DGY] = cz * (adc * m00 - adb * m01) / mdet
+        else:
+            out[n, R_DGX] = 0.0
+            out[n, R_DGY] = 0.0
+        out[n, R_DSI] = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
         out_depth[n] = -e2
         out[n, R_X] = sx
         out[n, R_Y] = sy
@@ -363,21 +396,24 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
 
 
 @njit(cache=True, parallel=True)
-def silhouette(
+def hull_depth(
     points: np.ndarray,
     quads: np.ndarray,
     view: np.ndarray,
     proj: np.ndarray,
     width: int,
     height: int,
-    mask: np.ndarray,
+    perspective: bool,
+    near: np.ndarray,
+    far: np.ndarray,
 ) -> bool:
-    """Mark in ``mask`` (H, W) uint8 every pixel whose centre lies in the projection of
-    a boundary quad (split into two triangles), i.e. whose ray meets the grid; pixels on
-    an edge count as inside. The quads are consistently oriented and close the grid, so
-    the triangles of one facing cover the same pixels as all of them: only those are
-    drawn. Returns False, with ``mask`` untouched, when a boundary node is at or behind
-    the eye (the camera is in or at the grid: no clipping then).
+    """Per pixel, the eye depths at which its ray first enters and last leaves the grid:
+    the least and greatest depth of the boundary triangles (quads split in two) whose
+    projection holds the pixel centre (edges included; depth interpolated linearly in
+    the image, in 1 / depth under perspective). ``near`` and ``far`` (H, W) float32
+    must come filled with FAR and -FAR, which pixels whose ray misses the grid keep.
+    Returns False, with them untouched, when a boundary node is at or behind the eye
+    (the camera is in or at the grid: no clipping then).
 
     Parameters
     ----------
@@ -385,38 +421,50 @@ def silhouette(
     quads : (Q, 4) int32 node indices
     """
     nb = points.shape[0]
-    px = np.empty((nb, 2))
+    px = np.empty((nb, 3))  # pixel x, y and the interpolated depth quantity
     behind = 0
     for b in prange(nb):
         e0, e1, e2, w = _eye_clip(view, proj, points[b, 0], points[b, 1], points[b, 2])
-        if w <= 1e-12:
+        if w <= 1e-12 or e2 >= 0.0:
             behind += 1
             w = 1.0
         _, _, px[b, 0], px[b, 1] = _pixel(proj, e0, e1, e2, w, width, height)
+        px[b, 2] = -1.0 / e2 if perspective else -e2
     if behind:
         return False
-    for q in prange(quads.shape[0]):  # racing writes all store 1: harmless
-        for tri in range(2):
-            a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
-            ax, ay = px[a, 0], px[a, 1]
-            bx, by = px[b, 0], px[b, 1]
-            cx, cy = px[c, 0], px[c, 1]
-            area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-            if area >= 0.0:  # facing away (or edge on)
-                continue
-            sign = -1.0
-            tol = -1e-9 * abs(area)  # edges inclusive, with a little slack for rounding
-            x0 = max(0, math.ceil(min(ax, bx, cx)))
-            x1 = min(width - 1, math.floor(max(ax, bx, cx)))
-            y0 = max(0, math.ceil(min(ay, by, cy)))
-            y1 = min(height - 1, math.floor(max(ay, by, cy)))
-            for y in range(y0, y1 + 1):
-                for x in range(x0, x1 + 1):
-                    w0 = sign * ((bx - x) * (cy - y) - (by - y) * (cx - x))
-                    w1 = sign * ((cx - x) * (ay - y) - (cy - y) * (ax - x))
-                    w2 = sign * ((ax - x) * (by - y) - (ay - y) * (bx - x))
-                    if w0 >= tol and w1 >= tol and w2 >= tol:
-                        mask[y, x] = 1
+    bands = 16  # image rows split among threads: no two write the same pixel
+    rows = (height + bands - 1) // bands
+    for band in prange(bands):
+        r0 = band * rows
+        r1 = min(height, r0 + rows) - 1
+        for q in range(quads.shape[0]):
+            for tri in range(2):
+                a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
+                ax, ay, az = px[a, 0], px[a, 1], px[a, 2]
+                bx, by, bz = px[b, 0], px[b, 1], px[b, 2]
+                cx, cy, cz = px[c, 0], px[c, 1], px[c, 2]
+                y0 = max(r0, math.ceil(min(ay, by, cy)))
+                y1 = min(r1, math.floor(max(ay, by, cy)))
+                if y0 > y1:
+                    continue
+                area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+                if area == 0.0:
+                    continue
+                inv = 1.0 / area
+                tol = -1e-9  # edges inclusive, with a little slack for rounding
+                x0 = max(0, math.ceil(min(ax, bx, cx)))
+                x1 = min(width - 1, math.floor(max(ax, bx, cx)))
+                for y in range(y0, y1 + 1):
+                    for x in range(x0, x1 + 1):
+                        w0 = ((bx - x) * (cy - y) - (by - y) * (cx - x)) * inv
+                        w1 = ((cx - x) * (ay - y) - (cy - y) * (ax - x)) * inv
+                        w2 = 1.0 - w0 - w1
+                        if w0 >= tol and w1 >= tol and w2 >= tol:
+                            z = w0 * az + w1 * bz + w2 * cz
+                            if perspective:
+                                z = 1.0 / z
+                            near[y, x] = min(near[y, x], z)
+                            far[y, x] = max(far[y, x], z)
     return True
 
 
@@ -447,8 +495,32 @@ def fp_table(q, table):
     return table[i0] * (_ONE - fr) + table[i0 + 1] * fr
 
 
+_ERF = tuple(
+    np.float32(c)
+    for c in (0.3275911, 0.254829592, -0.284496736, 1.421413741, -1.453152027, 1.061405429)
+)
+
+
 @njit(cache=True, inline="always", fastmath=True)
-def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table):
+def erf32(x):
+    """erf(x) for float32 to 1.5e-7 (Abramowitz and Stegun 7.1.26), branch-free."""
+    p, a1, a2, a3, a4, a5 = _ERF
+    ax = abs(x)
+    t = _ONE / (_ONE + p * ax)
+    y = _ONE - t * (a1 + t * (a2 + t * (a3 + t * (a4 + t * a5)))) * exp_neg(ax * ax)
+    return y if x >= _ZERO else -y
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table, clip, z0, gx, si):
+    """Composite one splat over the 8 pixels of a tile row starting at buffer offset
+    ``o`` (``dx0`` the first one's x offset from the centre). Masked lanes (outside the
+    ellipse, or stopped) add exactly zero, so a block may overhang the span.
+
+    With ``clip`` (a constant at each call site) each pixel keeps only the part of the
+    kernel's Gaussian along its ray between the hull's near and far depth (planes 4 and
+    5 of ``buf``): the kernel's depth on the ray is ``z0 + gx dx``, its spread
+    ``1 / (sqrt(2) si)``."""
     """Composite one splat over the 8 pixels of a tile row starting at buffer offset
     ``o`` (``dx0`` the first one's x offset from the centre). Masked lanes (outside the
     ellipse, or stopped) add exactly zero, so a block may overhang the span."""
@@ -457,7 +529,6 @@ def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table)
     for i in range(LANES):
         x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, the loop vectorises
         q = qa * dx * dx + row_b * dx + row_c
-        dx += _ONE  # a float induction: no int-to-float conversion per lane
         t = buf[x]
         qq = min(max(q, _ZERO), _ONE)
         if kernel == 2:  # a constant at every call site (see rasterise)
@@ -467,12 +538,18 @@ def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table)
         else:
             f = fp_tent(qq)
         od = a_n * f
+        if clip:
+            zc = z0 + gx * dx
+            lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+            hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+            od = od * max(F32(0.5) * (erf32(hi) - erf32(lo)), _ZERO)
         od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
         d = t * (alpha_small(od) if small else alpha_of(od))
         buf[x] = t - d
         buf[x + np.uint64(PLANE)] += d * r_
         buf[x + np.uint64(2 * PLANE)] += d * g_
         buf[x + np.uint64(3 * PLANE)] += d * b_
+        dx += _ONE  # a float induction: no int-to-float conversion per lane
 
 
 @njit(cache=True, inline="always")
@@ -487,17 +564,28 @@ def _opaque(buf, tw, th, t_min) -> bool:
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, kernel, peak, table):
-    """Rasterise tile ``t`` with kernel code ``kernel`` (footprint peak ``peak``) into ``image``;
-    ``rec`` holds the splat records in drawing order."""
+def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, kernel, peak, table):
+    """Rasterise tile ``t`` with kernel code ``kernel`` (footprint peak ``peak``) into
+    ``image``; ``rec`` holds the splat records in drawing order, ``hull`` the (near,
+    far) depth images of :func:`hull_depth`."""
+    near, far = hull
     px0 = (t % tiles_x) * TILE_W
     py0 = (t // tiles_x) * TILE_H
     tw = min(TILE_W, width - px0)
     th = min(TILE_H, height - py0)
-    buf = np.zeros(4 * PLANE, dtype=np.float32)  # planes T, R, G, B
-    for y in range(th):  # a pixel whose ray misses the grid starts (and stays) stopped
+    buf = np.zeros(6 * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far
+    near_max, far_min = -FAR, FAR  # over the tile's pixels whose ray meets the grid
+    for y in range(th):
         for x in range(tw):
-            buf[y * ROW + x] = _ONE if mask[py0 + y, px0 + x] else _ZERO
+            o = y * ROW + x
+            zn, zf = near[py0 + y, px0 + x], far[py0 + y, px0 + x]
+            live = zn <= zf  # a pixel whose ray misses the grid starts (and stays) stopped
+            buf[o] = _ONE if live else _ZERO
+            buf[o + 4 * PLANE] = zn
+            buf[o + 5 * PLANE] = zf
+            if live:
+                near_max = max(near_max, zn)
+                far_min = min(far_min, zf)
     tmin = F32(t_min)
     for k in range(offsets[t], offsets[t + 1]):
         n = items[k]
@@ -511,6 +599,10 @@ def _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, ke
         a_n = rec[n, R_AMP]
         rgb = (rec[n, R_R], rec[n, R_G], rec[n, R_B])
         small = a_n * peak < F32(SMALL_OD)
+        # does the kernel reach past the hull's near or far depth anywhere in the tile?
+        zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
+        reach = abs(gx) * (bx1 - bx0 + 2) + abs(gy) * (y1 - y0 + 2) + F32(4.3) / si
+        clip = zc - reach < near_max or zc + reach > far_min
         inv_qa = 1.0 / qa
         shear = qb * inv_qa
         curv = (qc - qb * shear) * inv_qa
@@ -527,30 +619,58 @@ def _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, ke
             x1 = min(bx1, math.floor(mid + half))
             row_b = F32(2.0 * qb * dy)
             row_c = F32(qc * dy * dy)
+            z0 = zc + gy * F32(dy)
             for xs in range(x0, x1 + 1, LANES):
-                _block(
-                    buf,
-                    y * ROW + xs,
-                    F32(xs - cx),
-                    qa32,
-                    row_b,
-                    row_c,
-                    a_n,
-                    rgb,
-                    tmin,
-                    small,
-                    kernel,
-                    table,
-                )
+                o = y * ROW + xs
+                dx0 = F32(xs - cx)
+                if clip:
+                    _block(
+                        buf,
+                        o,
+                        dx0,
+                        qa32,
+                        row_b,
+                        row_c,
+                        a_n,
+                        rgb,
+                        tmin,
+                        small,
+                        kernel,
+                        table,
+                        True,
+                        z0,
+                        gx,
+                        si,
+                    )
+                else:
+                    _block(
+                        buf,
+                        o,
+                        dx0,
+                        qa32,
+                        row_b,
+                        row_c,
+                        a_n,
+                        rgb,
+                        tmin,
+                        small,
+                        kernel,
+                        table,
+                        False,
+                        z0,
+                        gx,
+                        si,
+                    )
         if (k - offsets[t]) % 32 == 31 and _opaque(buf, tw, th, tmin):
             break  # every pixel of the tile is opaque
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
+            live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
             image[py0 + y, px0 + x, 0] = buf[o + PLANE]
             image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE]
             image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE]
-            image[py0 + y, px0 + x, 3] = (_ONE - buf[o]) if mask[py0 + y, px0 + x] else _ZERO
+            image[py0 + y, px0 + x, 3] = (_ONE - buf[o]) if live else _ZERO
 
 
 # One compiled rasteriser per kernel, each with its kernel code a constant: once _tile is
@@ -559,23 +679,23 @@ def _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, ke
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _rasterise_tent(offsets, items, rec, mask, width, height, tiles_x, table, t_min, image):
+def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, 0, _ONE, table)
+        _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, 0, _ONE, table)
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _rasterise_table(offsets, items, rec, mask, width, height, tiles_x, table, t_min, image):
+def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
         _tile(
-            t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, 1, table[0], table
+            t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, 1, table[0], table
         )
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _rasterise_gauss(offsets, items, rec, mask, width, height, tiles_x, table, t_min, image):
+def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(t, offsets, items, rec, mask, width, height, tiles_x, t_min, image, 2, _GP, table)
+        _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, 2, _GP, table)
 
 
 _RASTERISERS = (_rasterise_tent, _rasterise_table, _rasterise_gauss)
@@ -585,7 +705,7 @@ def rasterise(
     offsets: np.ndarray,
     items: np.ndarray,
     rec: np.ndarray,
-    mask: np.ndarray,
+    hull: tuple,
     width: int,
     height: int,
     tiles_x: int,
@@ -601,7 +721,9 @@ def rasterise(
     ----------
     offsets, items : the tile lists of :func:`bin_tiles`
     rec : (N, RECORD) float32 splat records in drawing order
-    mask : (H, W) uint8, 0 where the pixel's ray misses the grid (left empty)
+    hull : (near, far), (H, W) float32 eye depths where each pixel's ray enters and
+        leaves the grid (near > far where it misses it: left empty), see
+        :func:`hull_depth`
     width, height : image size, pixels
     tiles_x : tiles per image row
     kernel : 0 tent (closed form), 1 tent table, 2 Gaussian
@@ -609,4 +731,4 @@ def rasterise(
     t_min : a pixel stops compositing once its transmittance is below this
     image : (H, W, 4) float32, written in place
     """
-    _RASTERISERS[kernel](offsets, items, rec, mask, width, height, tiles_x, table, t_min, image)
+    _RASTERISERS[kernel](offsets, items, rec, hull, width, height, tiles_x, table, t_min, image)

@@ -1,16 +1,19 @@
 """A plain, serial numpy splatter: the reference the tiled numba renderer is tested
 against. Same splats, same maths, none of the speed: projection by matrix algebra
 (general inverses, no orthogonality shortcut), numpy's sort and exp, one splat at a time
-over its whole bounding box."""
+over its whole bounding box. Cutting kernels at the grid's boundary uses the same
+formulas as the renderer, reached another way (3 x 3 solves instead of a basis)."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from ..camera import Camera
 from ..splatset import SplatSet
 from ..transfer import TransferFunction
-from .footprint import footprint
+from .footprint import SIGMA, footprint
 from .splat import RenderOptions, amplitude_weights, resolve_tf
 
 
@@ -56,9 +59,23 @@ def render_reference(
     else:
         d = np.broadcast_to([0.0, 0.0, 1.0], eye.shape)
     a_eye = np.linalg.inv(sigma_eye)
-    half_chord = 1.0 / np.sqrt(np.einsum("ni,nij,nj->n", d, a_eye, d))
+    dad = np.einsum("ni,nij,nj->n", d, a_eye, d)
+    half_chord = 1.0 / np.sqrt(dad)
     amp = scale * half_chord * np.sqrt(np.maximum(det0, 0) / det)
     depth = -eye[:, 2]
+    hull = None
+    if options.clip_to_grid and splats.boundary_points is not None:
+        hull = hull_reference(splats.boundary_points, splats.boundary_quads, camera)
+    if hull is not None:
+        # the kernel's depth on the ray through a pixel offset: the eye offset across the
+        # ray direction u that maps to it (3 x 3 solve), then the kernel's peak along u
+        u = d if camera.perspective else np.broadcast_to([0.0, 0.0, -1.0], eye.shape)
+        cz = -u[:, 2]
+        system = np.concatenate([jac, u[:, None, :]], axis=1)  # (N, 3, 3)
+        offsets = np.linalg.solve(system, np.broadcast_to(np.eye(3)[:, :2], (len(u), 3, 2)))
+        grad = -np.einsum("ni,nij,njk->nk", u, a_eye, offsets) / dad[:, None] * cz[:, None]
+        spread = SIGMA * half_chord * cz  # sigma of the kernel along the ray, in depth
+        erf = np.vectorize(math.erf, otypes=[float])
 
     trans = np.ones((height, width))
     rgb = np.zeros((height, width, 3))
@@ -76,15 +93,64 @@ def render_reference(
         tr = trans[y0 : y1 + 1, x0 : x1 + 1]
         live = (q < 1.0) & (tr > options.t_min)
         f = footprint(options.kernel, np.sqrt(np.clip(q, 0.0, 1.0)))
+        if hull is not None:
+            zc = depth[n] + grad[n, 0] * xs + grad[n, 1] * ys
+            near = hull[0][y0 : y1 + 1, x0 : x1 + 1]
+            far = hull[1][y0 : y1 + 1, x0 : x1 + 1]
+            scale_z = 1.0 / (np.sqrt(2.0) * spread[n])
+            lo = np.clip((near - zc) * scale_z, -30, 30)
+            hi = np.clip((far - zc) * scale_z, -30, 30)
+            f = f * np.maximum(0.5 * (erf(hi) - erf(lo)), 0.0)
         new = tr * np.exp(-np.where(live, amp[n] * f, 0.0))
         rgb[y0 : y1 + 1, x0 : x1 + 1] += (tr - new)[..., None] * colour[n]
         trans[y0 : y1 + 1, x0 : x1 + 1] = new
     out = np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
-    if options.clip_to_grid and splats.boundary_points is not None:
-        inside = silhouette_reference(splats.boundary_points, splats.boundary_quads, camera)
-        if inside is not None:
-            out *= inside[..., None]
+    if hull is not None:
+        out *= (hull[0] <= hull[1])[..., None]
     return out
+
+
+def hull_reference(
+    points: np.ndarray, quads: np.ndarray, camera: Camera
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """(near, far), (H, W): the least and greatest eye depth of the boundary triangles
+    holding each pixel centre (edges included; interpolated in 1 / depth under
+    perspective), inf and -inf where none does; None when a node is at or behind the
+    eye."""
+    hom = np.concatenate([points, np.ones((points.shape[0], 1))], axis=1)
+    eye = hom @ camera.view_matrix.T
+    clip = hom @ (camera.projection_matrix @ camera.view_matrix).T
+    if np.any(clip[:, 3] <= 1e-12) or np.any(eye[:, 2] >= 0):
+        return None
+    ndc = clip[:, :2] / clip[:, 3:4]
+    px = np.stack(
+        [(ndc[:, 0] + 1) * 0.5 * camera.width - 0.5, (1 - ndc[:, 1]) * 0.5 * camera.height - 0.5],
+        axis=1,
+    )
+    zq = 1.0 / -eye[:, 2] if camera.perspective else -eye[:, 2]
+    near = np.full((camera.height, camera.width), np.inf)
+    far = np.full((camera.height, camera.width), -np.inf)
+    for tri in np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]):
+        v = px[tri]  # (3, 2)
+        lo = np.maximum(np.ceil(v.min(axis=0)).astype(int), 0)
+        hi = np.minimum(np.floor(v.max(axis=0)).astype(int), [camera.width - 1, camera.height - 1])
+        if np.any(lo > hi):
+            continue
+        m = np.array(
+            [[v[1, 0] - v[0, 0], v[2, 0] - v[0, 0]], [v[1, 1] - v[0, 1], v[2, 1] - v[0, 1]]]
+        )
+        if abs(np.linalg.det(m)) < 1e-300:
+            continue
+        xs, ys = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+        st = np.linalg.solve(m, np.stack([xs.ravel() - v[0, 0], ys.ravel() - v[0, 1]]))
+        eps = 1e-9
+        hit = (st[0] >= -eps) & (st[1] >= -eps) & (st[0] + st[1] <= 1 + eps)
+        z = zq[tri[0]] * (1 - st[0] - st[1]) + zq[tri[1]] * st[0] + zq[tri[2]] * st[1]
+        z = 1.0 / z[hit] if camera.perspective else z[hit]
+        where = (ys.ravel()[hit], xs.ravel()[hit])
+        np.minimum.at(near, where, z)
+        np.maximum.at(far, where, z)
+    return near, far
 
 
 def silhouette_reference(
@@ -92,32 +158,5 @@ def silhouette_reference(
 ) -> np.ndarray | None:
     """(H, W) bool: pixel centres inside the projection of any boundary triangle (edges
     included); None when a node is at or behind the eye."""
-    clip = (
-        np.concatenate([points, np.ones((points.shape[0], 1))], axis=1)
-        @ (camera.projection_matrix @ camera.view_matrix).T
-    )
-    if np.any(clip[:, 3] <= 1e-12):
-        return None
-    ndc = clip[:, :2] / clip[:, 3:4]
-    px = np.stack(
-        [(ndc[:, 0] + 1) * 0.5 * camera.width - 0.5, (1 - ndc[:, 1]) * 0.5 * camera.height - 0.5],
-        axis=1,
-    )
-    inside = np.zeros((camera.height, camera.width), dtype=bool)
-    for tri in np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]):
-        v = px[tri]  # (3, 2)
-        lo = np.maximum(np.ceil(v.min(axis=0)).astype(int), 0)
-        hi = np.minimum(np.floor(v.max(axis=0)).astype(int), [camera.width - 1, camera.height - 1])
-        if np.any(lo > hi):
-            continue
-        xs, ys = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-        m = np.array(
-            [[v[1, 0] - v[0, 0], v[2, 0] - v[0, 0]], [v[1, 1] - v[0, 1], v[2, 1] - v[0, 1]]]
-        )
-        if abs(np.linalg.det(m)) < 1e-300:
-            continue
-        st = np.linalg.solve(m, np.stack([xs.ravel() - v[0, 0], ys.ravel() - v[0, 1]]))
-        eps = 1e-9
-        hit = (st[0] >= -eps) & (st[1] >= -eps) & (st[0] + st[1] <= 1 + eps)
-        inside[ys.ravel()[hit], xs.ravel()[hit]] = True
-    return inside
+    hull = hull_reference(points, quads, camera)
+    return None if hull is None else hull[0] <= hull[1]

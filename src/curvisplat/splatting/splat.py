@@ -15,6 +15,7 @@ from . import _kernels as k
 from .footprint import KERNEL_CODES, KERNELS, mass, peak, tent_table
 
 ORDERS = ("depth", "axis")
+MIN_INSIDE = 0.05  # a kernel cut at the boundary is scaled up at most 20-fold
 NORMALISATIONS = ("mass", "paper", "weights")
 
 
@@ -41,10 +42,13 @@ class RenderOptions:
     t_min : float, default: 1e-4
         A pixel stops compositing once its transmittance is below this.
     clip_to_grid : bool, default: True
-        Leave empty every pixel whose ray misses the grid (optical depth is zero outside
-        it), using the boundary surface a resampled set carries; kernels near the
-        boundary otherwise spill past the grid's silhouette. No effect for a set without
-        a boundary, or when the eye is at or inside the grid.
+        Optical depth is zero outside the grid: with the boundary surface a resampled
+        set carries, leave empty every pixel whose ray misses the grid, and keep of each
+        kernel only the part of its Gaussian along the pixel's ray between the depths
+        where the ray enters and last leaves the grid (kernels near the boundary
+        otherwise spill past it), the kernel scaled by the fraction of its mass inside
+        the grid (:meth:`SplatSet.with_weights`). No effect for a set without a
+        boundary, or when the eye is at or inside the grid.
     threads : int or None, default: None
         numba threads (None: all).
     """
@@ -139,6 +143,10 @@ def amplitude_weights(splats: SplatSet, options: RenderOptions) -> np.ndarray:
         return np.full(n, 2.0 / peak(options.kernel))
     ax = splats.axes()
     ext_volume = np.abs(np.linalg.det(ax))  # product of semi-axes
+    inside = splats.inside_fractions()
+    if options.clip_to_grid and splats.boundary_points is not None and inside is not None:
+        # kernels are cut at the grid's boundary: what is left must hold the volume
+        ext_volume = ext_volume * np.maximum(inside, MIN_INSIDE)
     if options.normalisation == "weights":
         w = splats.weights()
         if w is not None:  # each kernel holds the volume its point owns
@@ -178,23 +186,36 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
     return prepared
 
 
+def grid_hull(
+    boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera
+) -> tuple[np.ndarray, np.ndarray]:
+    """(near, far): per pixel, (H, W) float32 eye depths where its ray first enters and
+    last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is given;
+    near > far where the ray misses it. Without a boundary, or with the eye at or inside
+    the grid, every ray counts as inside everywhere (no clipping)."""
+    shape = (camera.height, camera.width)
+    if boundary is not None:
+        near = np.full(shape, k.FAR, dtype=np.float32)
+        far = np.full(shape, -k.FAR, dtype=np.float32)
+        if k.hull_depth(
+            boundary[0],
+            boundary[1],
+            camera.view_matrix,
+            camera.projection_matrix,
+            camera.width,
+            camera.height,
+            camera.perspective,
+            near,
+            far,
+        ):
+            return near, far
+    return np.full(shape, -k.FAR, dtype=np.float32), np.full(shape, k.FAR, dtype=np.float32)
+
+
 def grid_mask(boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera) -> np.ndarray:
-    """(H, W) uint8: 1 where the pixel's ray meets the grid whose boundary surface
-    (points (B, 3), quads (Q, 4)) is given; all ones without one, or with the eye at or
-    inside the grid."""
-    if boundary is None:
-        return np.ones((camera.height, camera.width), dtype=np.uint8)
-    mask = np.zeros((camera.height, camera.width), dtype=np.uint8)
-    inside = k.silhouette(
-        boundary[0],
-        boundary[1],
-        camera.view_matrix,
-        camera.projection_matrix,
-        camera.width,
-        camera.height,
-        mask,
-    )
-    return mask if inside else np.ones_like(mask)
+    """(H, W) uint8: 1 where the pixel's ray meets the grid (see :func:`grid_hull`)."""
+    near, far = grid_hull(boundary, camera)
+    return (near <= far).astype(np.uint8)
 
 
 def _axis_order(prepared: PreparedSplats, camera: Camera) -> np.ndarray:
@@ -279,7 +300,7 @@ class SplatRenderer:
             offsets,
             items,
             records,
-            grid_mask(self._boundary, camera),
+            grid_hull(self._boundary, camera),
             width,
             height,
             tiles_x,
