@@ -1,7 +1,7 @@
 """Image quality regression: the splatter against the ray caster on the blunt fin, 64 x 64.
 
-Thresholds sit a little under what is measured here (default 38.5 dB and SSIM
-0.984-0.990; without weights and silhouette clipping 33-34 dB; the paper's method
+Thresholds sit a little under what is measured here (default 43.5 and 47.7 dB, SSIM
+0.994 and 0.998; without weights and clipping at the grid 33-34 dB; the paper's method
 27.6-28.7 dB), so a regression fails.
 """
 
@@ -29,7 +29,7 @@ def test_splatter_against_the_ray_caster(fin_and_splats, az, el, persp):
     )
     plain = cs.RenderOptions(normalisation="mass", clip_to_grid=False)
     unweighted = metrics(truth, cs.render(splats, cam, options=plain)[..., :3].astype(float))
-    assert ours["psnr"] >= 37.5 and ours["ssim"] >= 0.98
+    assert ours["psnr"] >= 42.5 and ours["ssim"] >= 0.992
     assert paper["psnr"] >= 26.5
-    assert ours["psnr"] >= unweighted["psnr"] + 4.0  # weights and clipping both pay
-    assert ours["psnr"] >= paper["psnr"] + 9.0
+    assert ours["psnr"] >= unweighted["psnr"] + 9.0  # weights and clipping pay
+    assert ours["psnr"] >= paper["psnr"] + 14.0
