@@ -432,39 +432,66 @@ def hull_depth(
         px[b, 2] = -1.0 / e2 if perspective else -e2
     if behind:
         return False
-    bands = 16  # image rows split among threads: no two write the same pixel
+    # each triangle's rows, so that every band below skips the others at once
+    ntri = 2 * quads.shape[0]
+    rows_lo = np.empty(ntri, dtype=np.int64)
+    rows_hi = np.empty(ntri, dtype=np.int64)
+    for tq in prange(ntri):
+        q, tri = tq // 2, tq % 2
+        a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
+        rows_lo[tq] = max(0, math.ceil(min(px[a, 1], px[b, 1], px[c, 1])))
+        rows_hi[tq] = min(height - 1, math.floor(max(px[a, 1], px[b, 1], px[c, 1])))
+    bands = 8  # image rows split among threads: no two write the same pixel
     rows = (height + bands - 1) // bands
     for band in prange(bands):
         r0 = band * rows
         r1 = min(height, r0 + rows) - 1
-        for q in range(quads.shape[0]):
-            for tri in range(2):
-                a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
-                ax, ay, az = px[a, 0], px[a, 1], px[a, 2]
-                bx, by, bz = px[b, 0], px[b, 1], px[b, 2]
-                cx, cy, cz = px[c, 0], px[c, 1], px[c, 2]
-                y0 = max(r0, math.ceil(min(ay, by, cy)))
-                y1 = min(r1, math.floor(max(ay, by, cy)))
-                if y0 > y1:
-                    continue
-                area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-                if area == 0.0:
-                    continue
-                inv = 1.0 / area
-                tol = -1e-9  # edges inclusive, with a little slack for rounding
-                x0 = max(0, math.ceil(min(ax, bx, cx)))
-                x1 = min(width - 1, math.floor(max(ax, bx, cx)))
-                for y in range(y0, y1 + 1):
-                    for x in range(x0, x1 + 1):
-                        w0 = ((bx - x) * (cy - y) - (by - y) * (cx - x)) * inv
-                        w1 = ((cx - x) * (ay - y) - (cy - y) * (ax - x)) * inv
-                        w2 = 1.0 - w0 - w1
-                        if w0 >= tol and w1 >= tol and w2 >= tol:
-                            z = w0 * az + w1 * bz + w2 * cz
-                            if perspective:
-                                z = 1.0 / z
-                            near[y, x] = min(near[y, x], z)
-                            far[y, x] = max(far[y, x], z)
+        for tq in range(ntri):
+            y0 = max(r0, rows_lo[tq])
+            y1 = min(r1, rows_hi[tq])
+            if y0 > y1:
+                continue
+            q, tri = tq // 2, tq % 2
+            a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
+            ax, ay, az = px[a, 0], px[a, 1], px[a, 2]
+            bx, by, bz = px[b, 0], px[b, 1], px[b, 2]
+            cx, cy, cz = px[c, 0], px[c, 1], px[c, 2]
+            area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+            if area == 0.0:
+                continue
+            inv = 1.0 / area
+            tol = -1e-9  # edges inclusive, with a little slack for rounding
+            bx0 = max(0, math.ceil(min(ax, bx, cx)))
+            bx1 = min(width - 1, math.floor(max(ax, bx, cx)))
+            # barycentric weights are linear: w0 = u0 x + v0 y + c0, w1 likewise
+            u0, v0 = (by - cy) * inv, (cx - bx) * inv
+            c0 = (bx * cy - by * cx) * inv
+            u1, v1 = (cy - ay) * inv, (ax - cx) * inv
+            c1 = (cx * ay - cy * ax) * inv
+            for y in range(y0, y1 + 1):
+                # the row's pixels with w0, w1, w2 = 1 - w0 - w1 all >= tol
+                lo, hi = float(bx0), float(bx1)
+                for uu, cc in (
+                    (u0, v0 * y + c0),
+                    (u1, v1 * y + c1),
+                    (-u0 - u1, 1.0 - (v0 + v1) * y - c0 - c1),
+                ):
+                    if uu > 0.0:
+                        lo = max(lo, (tol - cc) / uu)
+                    elif uu < 0.0:
+                        hi = min(hi, (tol - cc) / uu)
+                    elif cc < tol:
+                        hi = -1.0
+                for x in range(math.ceil(lo - 1e-9), math.floor(hi + 1e-9) + 1):
+                    w0 = u0 * x + v0 * y + c0
+                    w1 = u1 * x + v1 * y + c1
+                    w2 = 1.0 - w0 - w1
+                    if w0 >= tol and w1 >= tol and w2 >= tol:
+                        z = w0 * az + w1 * bz + w2 * cz
+                        if perspective:
+                            z = 1.0 / z
+                        near[y, x] = min(near[y, x], z)
+                        far[y, x] = max(far[y, x], z)
     return True
 
 
@@ -574,7 +601,11 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
     tw = min(TILE_W, width - px0)
     th = min(TILE_H, height - py0)
     buf = np.zeros(6 * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far
-    near_max, far_min = -FAR, FAR  # over the tile's pixels whose ray meets the grid
+    # per row and aligned 8-pixel block: the deepest entry and the shallowest exit of
+    # the pixels whose ray meets the grid (a kernel between them needs no cutting)
+    nblocks = ROW // LANES
+    block_near = np.full((TILE_H, nblocks), -FAR, dtype=np.float32)
+    block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
@@ -584,8 +615,9 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
             buf[o + 4 * PLANE] = zn
             buf[o + 5 * PLANE] = zf
             if live:
-                near_max = max(near_max, zn)
-                far_min = min(far_min, zf)
+                b = x // LANES
+                block_near[y, b] = max(block_near[y, b], zn)
+                block_far[y, b] = min(block_far[y, b], zf)
     tmin = F32(t_min)
     for k in range(offsets[t], offsets[t + 1]):
         n = items[k]
@@ -599,10 +631,9 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
         a_n = rec[n, R_AMP]
         rgb = (rec[n, R_R], rec[n, R_G], rec[n, R_B])
         small = a_n * peak < F32(SMALL_OD)
-        # does the kernel reach past the hull's near or far depth anywhere in the tile?
         zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
-        reach = abs(gx) * (bx1 - bx0 + 2) + abs(gy) * (y1 - y0 + 2) + F32(4.3) / si
-        clip = zc - reach < near_max or zc + reach > far_min
+        spread = F32(4.3) / si  # 6 sigma along the ray
+        step = F32(LANES - 1) * gx
         inv_qa = 1.0 / qa
         shear = qb * inv_qa
         curv = (qc - qb * shear) * inv_qa
@@ -623,6 +654,13 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
             for xs in range(x0, x1 + 1, LANES):
                 o = y * ROW + xs
                 dx0 = F32(xs - cx)
+                # does the kernel reach past the hull's near or far depth in this block?
+                b = xs // LANES
+                z_lo = z0 + gx * dx0 + min(step, _ZERO) - spread
+                z_hi = z0 + gx * dx0 + max(step, _ZERO) + spread
+                clip = z_lo < max(block_near[y, b], block_near[y, b + 1]) or z_hi > min(
+                    block_far[y, b], block_far[y, b + 1]
+                )
                 if clip:
                     _block(
                         buf,
