@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+# SIGMA is frozen into the compiled kernels: after changing it, clear this package's
+# numba cache (__pycache__), which only watches this file
 from .footprint import SIGMA
 
 TILE_W = 64
