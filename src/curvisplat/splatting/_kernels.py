@@ -412,10 +412,10 @@ def hull_depth(
     """Per pixel, the eye depths at which its ray first enters and last leaves the grid:
     the least and greatest depth of the boundary triangles (quads split in two) whose
     projection holds the pixel centre (edges included; depth interpolated linearly in
-    the image, in 1 / depth under perspective). ``near`` and ``far`` (H, W) float32
-    must come filled with FAR and -FAR, which pixels whose ray misses the grid keep.
-    Returns False, with them untouched, when a boundary node is at or behind the eye
-    (the camera is in or at the grid: no clipping then).
+    the image, in 1 / depth under perspective), written into ``near`` and ``far`` (H, W)
+    float32; pixels whose ray misses the grid get FAR and -FAR. Returns False, with
+    them untouched, when a boundary node is at or behind the eye (the camera is in or
+    at the grid: no clipping then).
 
     Parameters
     ----------
@@ -434,6 +434,10 @@ def hull_depth(
         px[b, 2] = -1.0 / e2 if perspective else -e2
     if behind:
         return False
+    for y in prange(height):
+        for x in range(width):
+            near[y, x] = FAR
+            far[y, x] = -FAR
     # each triangle's rows, so that every band below skips the others at once
     ntri = 2 * quads.shape[0]
     rows_lo = np.empty(ntri, dtype=np.int64)

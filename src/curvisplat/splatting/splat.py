@@ -187,16 +187,20 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
 
 
 def grid_hull(
-    boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera
+    boundary: tuple[np.ndarray, np.ndarray] | None,
+    camera: Camera,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(near, far): per pixel, (H, W) float32 eye depths where its ray first enters and
     last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is given;
     near > far where the ray misses it. Without a boundary, or with the eye at or inside
-    the grid, every ray counts as inside everywhere (no clipping)."""
+    the grid, every ray counts as inside everywhere (no clipping). ``out``: arrays of
+    that shape to write into."""
     shape = (camera.height, camera.width)
     if boundary is not None:
-        near = np.full(shape, k.FAR, dtype=np.float32)
-        far = np.full(shape, -k.FAR, dtype=np.float32)
+        if out is None or out[0].shape != shape:
+            out = (np.empty(shape, dtype=np.float32), np.empty(shape, dtype=np.float32))
+        near, far = out
         if k.hull_depth(
             boundary[0],
             boundary[1],
@@ -251,6 +255,7 @@ class SplatRenderer:
         self._depth = np.empty(n, dtype=np.float32)
         self._sort_buffers = k.sort_buffers(n)
         self._boundary = None
+        self._hull = None  # the last frame's hull depth images, reused
         if options.clip_to_grid and splats.boundary_points is not None:
             self._boundary = (
                 np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
@@ -296,11 +301,12 @@ class SplatRenderer:
         records = self._sorted
         t3 = time.perf_counter()
         image = np.zeros((height, width, 4), dtype=np.float32)
+        self._hull = grid_hull(self._boundary, camera, self._hull)
         k.rasterise(
             offsets,
             items,
             records,
-            grid_hull(self._boundary, camera),
+            self._hull,
             width,
             height,
             tiles_x,
