@@ -612,6 +612,7 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
     nblocks = ROW // LANES
     block_near = np.full((TILE_H, nblocks), -FAR, dtype=np.float32)
     block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
+    tile_near, tile_far = -FAR, FAR  # the same over the whole tile
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
@@ -624,6 +625,8 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
                 b = x // LANES
                 block_near[y, b] = max(block_near[y, b], zn)
                 block_far[y, b] = min(block_far[y, b], zf)
+                tile_near = max(tile_near, zn)
+                tile_far = min(tile_far, zf)
     tmin = F32(t_min)
     for k in range(offsets[t], offsets[t + 1]):
         n = items[k]
@@ -640,6 +643,11 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
         zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
         spread = F32(4.3) / si  # 6 sigma along the ray
         step = F32(LANES - 1) * gx
+        # most kernels lie between the hull's depths all over the tile: no block checks
+        dx_far = max(abs(bx0 - cx), abs(bx1 + LANES - 1 - cx))  # the farthest lane
+        dy_far = max(abs(y0 - cy), abs(y1 - cy))
+        reach = abs(gx) * F32(dx_far) + abs(gy) * F32(dy_far) + spread
+        inner = zc - reach >= tile_near and zc + reach <= tile_far
         inv_qa = 1.0 / qa
         shear = qb * inv_qa
         curv = (qc - qb * shear) * inv_qa
@@ -664,8 +672,9 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
                 b = xs // LANES
                 z_lo = z0 + gx * dx0 + min(step, _ZERO) - spread
                 z_hi = z0 + gx * dx0 + max(step, _ZERO) + spread
-                clip = z_lo < max(block_near[y, b], block_near[y, b + 1]) or z_hi > min(
-                    block_far[y, b], block_far[y, b + 1]
+                clip = not inner and (
+                    z_lo < max(block_near[y, b], block_near[y, b + 1])
+                    or z_hi > min(block_far[y, b], block_far[y, b + 1])
                 )
                 if clip:
                     _block(
