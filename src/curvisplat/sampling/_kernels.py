@@ -163,9 +163,10 @@ def local_extent(
         _any_perpendicular(a1, a2)
     _cross(a1, a2, a3)
     _unit(a3)
-    axes[0, :] = big_r[order[0]] * a1
-    axes[1, :] = big_r[order[1]] * a2
-    axes[2, :] = big_r[order[2]] * a3
+    for c in range(3):  # loops, not array expressions: much quicker to compile
+        axes[0, c] = big_r[order[0]] * a1[c]
+        axes[1, c] = big_r[order[1]] * a2[c]
+        axes[2, c] = big_r[order[2]] * a3[c]
     return False
 
 
@@ -184,8 +185,10 @@ def _store(
 ) -> None:
     """Store extent ``n``: centre, axes, unit-ball map, bounding radius, and the half
     widths of its axis-aligned bounding box."""
-    centers[n] = p
-    all_axes[n] = axes
+    for a in range(3):
+        centers[n, a] = p[a]
+        for b in range(3):
+            all_axes[n, a, b] = axes[a, b]
     is_sphere[n] = sphere
     big = 0.0
     for a in range(3):
