@@ -243,12 +243,19 @@ def test_silhouette_matches_the_numpy_reference_on_a_curved_grid(perspective):
 def test_a_camera_inside_the_grid_does_not_clip():
     from curvisplat.splatting.splat import grid_mask
 
-    g = box_grid((3, 3, 3), (2.0, 2.0, 2.0), origin=(-1.0, -1.0, -1.0))
+    g = box_grid((5, 5, 5), (2.0, 2.0, 2.0), origin=(-1.0, -1.0, -1.0))
     small = (-0.05, 0.05, -0.05, 0.05, -0.05, 0.05)  # orbiting a small box inside the grid
     cam = cs.Camera.orbit(small, 16, 16, azimuth=10, elevation=10, perspective=True)
     eye = -cam.view_matrix[:3, :3].T @ cam.view_matrix[:3, 3]
     assert np.all(np.abs(eye) < 1.0)  # the eye is inside the box
     assert grid_mask(g.boundary_surface(), cam).all()
+    # nor scale the kernels by their share inside the grid: the frame is rendered uncut
+    s = cs.resample(g, np.ones(g.dims), lam=0.6, progress=False)
+    assert s.inside_fractions().min() < 1
+    inside_view = cs.render(s, cam)
+    np.testing.assert_array_equal(
+        inside_view, cs.render(s, cam, options=RenderOptions(clip_to_grid=False))
+    )
 
 
 @pytest.mark.parametrize("perspective", [False, True])

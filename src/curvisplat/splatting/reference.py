@@ -28,7 +28,10 @@ def render_reference(
     tf = resolve_tf(splats, tf or TransferFunction.default())
     values = splats.values()
     tau = tf.extinction(values)
-    weight = amplitude_weights(splats, options)
+    hull = None
+    if options.clip_to_grid and splats.boundary_points is not None:
+        hull = hull_reference(splats.boundary_points, splats.boundary_quads, camera)
+    weight = amplitude_weights(splats, options, cut=hull is not None)
     keep = tau > 0
     centers = splats.centers()[keep]
     axes = splats.axes()[keep]
@@ -63,9 +66,6 @@ def render_reference(
     half_chord = 1.0 / np.sqrt(dad)
     amp = scale * half_chord * np.sqrt(np.maximum(det0, 0) / det)
     depth = -eye[:, 2]
-    hull = None
-    if options.clip_to_grid and splats.boundary_points is not None:
-        hull = hull_reference(splats.boundary_points, splats.boundary_quads, camera)
     if hull is not None:
         # the kernel's depth on the ray through a pixel offset: the eye offset across the
         # ray direction u that maps to it (3 x 3 solve), then the kernel's peak along u

@@ -86,7 +86,8 @@ class RenderOptions:
 
 @dataclass
 class Timings:
-    """Seconds spent in each stage of the last frame."""
+    """Seconds spent in each stage of the last frame (``project`` includes the grid's
+    hull depths)."""
 
     project: float = 0.0
     sort: float = 0.0
@@ -113,6 +114,7 @@ class PreparedSplats:
     scale: np.ndarray  # (N,) optical depth per unit chord of the footprint
     colour: np.ndarray  # (N, 3)
     index: np.ndarray  # (N,) positions in the full set (spheres then ellipsoids)
+    scale_uncut: np.ndarray | None = None  # ``scale`` for frames without boundary cutting
     axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
 
 
@@ -134,9 +136,13 @@ def resolve_tf(splats: SplatSet, tf: TransferFunction) -> TransferFunction:
     return tf.resolve(lo, hi, diag)
 
 
-def amplitude_weights(splats: SplatSet, options: RenderOptions) -> np.ndarray:
+def amplitude_weights(
+    splats: SplatSet, options: RenderOptions, cut: bool | None = None
+) -> np.ndarray:
     """Per-splat kernel amplitude (N + M,), footprint units: optical depth of a chord
-    through the centre is ``tau * weight * half_chord * F(0)``."""
+    through the centre is ``tau * weight * half_chord * F(0)``. ``cut``: the kernels
+    are cut at the grid's boundary this frame (default: whenever the options and the
+    set allow it), so each is scaled by the share of its mass inside the grid."""
     n = splats.n_points
     if options.normalisation == "paper":
         # footprint = table value (F(0) = 1) times the thickness (the full chord)
@@ -144,7 +150,9 @@ def amplitude_weights(splats: SplatSet, options: RenderOptions) -> np.ndarray:
     ax = splats.axes()
     ext_volume = np.abs(np.linalg.det(ax))  # product of semi-axes
     inside = splats.inside_fractions()
-    if options.clip_to_grid and splats.boundary_points is not None and inside is not None:
+    if cut is None:
+        cut = options.clip_to_grid and splats.boundary_points is not None
+    if cut and inside is not None:
         # kernels are cut at the grid's boundary: what is left must hold the volume
         ext_volume = ext_volume * np.maximum(inside, MIN_INSIDE)
     if options.normalisation == "weights":
@@ -168,6 +176,7 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
     tau = tf.extinction(values)
     keep = np.nonzero(tau > 0)[0]
     weight = amplitude_weights(splats, options)
+    uncut = amplitude_weights(splats, options, cut=False)
     prepared = PreparedSplats(
         centers=np.ascontiguousarray(splats.centers()[keep]),
         axes=np.ascontiguousarray(splats.axes()[keep]),
@@ -178,6 +187,9 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
         scale=np.ascontiguousarray((tau * weight)[keep]),
         colour=np.ascontiguousarray(tf.colour(values[keep])),
         index=keep,
+        scale_uncut=None
+        if np.array_equal(uncut, weight)
+        else np.ascontiguousarray((tau * uncut)[keep]),
     )
     if options.order == "axis":
         for a in range(3):  # each axis walked both ways
@@ -190,12 +202,14 @@ def grid_hull(
     boundary: tuple[np.ndarray, np.ndarray] | None,
     camera: Camera,
     out: tuple[np.ndarray, np.ndarray] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+    with_status: bool = False,
+):
     """(near, far): per pixel, (H, W) float32 eye depths where its ray first enters and
     last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is given;
     near > far where the ray misses it. Without a boundary, or with the eye at or inside
     the grid, every ray counts as inside everywhere (no clipping). ``out``: arrays of
-    that shape to write into."""
+    that shape to write into. With ``with_status``: ((near, far), whether the kernels
+    are cut)."""
     shape = (camera.height, camera.width)
     if boundary is not None:
         if out is None or out[0].shape != shape:
@@ -212,8 +226,9 @@ def grid_hull(
             near,
             far,
         ):
-            return near, far
-    return np.full(shape, -k.FAR, dtype=np.float32), np.full(shape, k.FAR, dtype=np.float32)
+            return ((near, far), True) if with_status else (near, far)
+    hull = np.full(shape, -k.FAR, dtype=np.float32), np.full(shape, k.FAR, dtype=np.float32)
+    return (hull, False) if with_status else hull
 
 
 def grid_mask(boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera) -> np.ndarray:
@@ -272,12 +287,14 @@ class SplatRenderer:
         width, height = camera.width, camera.height
         n = prep.centers.shape[0]
         t0 = time.perf_counter()
+        self._hull, cut = grid_hull(self._boundary, camera, self._hull, with_status=True)
+        scale = prep.scale if cut or prep.scale_uncut is None else prep.scale_uncut
         records, depth = self._records, self._depth
         k.project(
             prep.centers,
             prep.axes,
             prep.radius,
-            prep.scale,
+            scale,
             prep.colour,
             camera.view_matrix,
             camera.projection_matrix,
@@ -301,7 +318,6 @@ class SplatRenderer:
         records = self._sorted
         t3 = time.perf_counter()
         image = np.zeros((height, width, 4), dtype=np.float32)
-        self._hull = grid_hull(self._boundary, camera, self._hull)
         k.rasterise(
             offsets,
             items,
