@@ -167,8 +167,9 @@ def project(
     colour : (N, 3) RGB
     view, proj : (4, 4) camera matrices
     lowpass : float
-        Screen-space low-pass filter variance added to every projected ellipse, pixels^2
-        (0: none); the amplitude is scaled so the footprint's integral is kept.
+        Pixels^2 added to the projected extent's squared semi-axes (a screen-space
+        low-pass filter; 0: none); the amplitude is scaled so the footprint's integral
+        is kept.
     out : (N, RECORD) float32
         Written in place: each splat's record (see ``RECORD``), with x0 > x1 for a
         splat that misses the image or lies behind the eye.

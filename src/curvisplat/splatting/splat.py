@@ -36,9 +36,13 @@ class RenderOptions:
         weights); ``"mass"`` one factor for the whole set so that its kernels hold the
         volume they cover; ``"paper"`` the footprint times the thickness (table value 1
         at the centre times the chord).
-    lowpass : float, default: 0.3
-        Screen-space low-pass filter variance in pixels^2 added to every footprint
-        (EWA-style antialiasing; 0 turns it off).
+    lowpass : float, default: 1.0
+        Screen-space low-pass filter (EWA-style antialiasing; 0 turns it off): pixels^2
+        added to every projected extent's squared semi-axes, which for the Gaussian
+        kernel (sigma 0.5 of the extent) adds a Gaussian of variance lowpass / 4 px^2.
+        4.0 is EWA's unit-variance filter: on the blunt fin at 256 x 256 it gives every
+        benchmark view SSIM >= 0.99 (45.6 dB mean, against 45.2 at 1.0) but makes frames
+        25-30 % longer at 300-512 px, as the many sub-pixel splats grow.
     t_min : float, default: 1e-4
         A pixel stops compositing once its transmittance is below this.
     clip_to_grid : bool, default: True
@@ -56,7 +60,7 @@ class RenderOptions:
     kernel: str = "gaussian"
     order: str = "depth"
     normalisation: str = "weights"
-    lowpass: float = 0.3
+    lowpass: float = 1.0
     t_min: float = 1e-4
     clip_to_grid: bool = True
     threads: int | None = None
