@@ -395,7 +395,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
     return offsets, items
 
 
-# ------------------------------------------------------------------ silhouette
+# ------------------------------------------------------------------ the grid's hull
 
 
 @njit(cache=True, parallel=True)

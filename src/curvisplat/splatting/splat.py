@@ -78,7 +78,7 @@ class RenderOptions:
     @classmethod
     def paper(cls) -> RenderOptions:
         """The paper's method: tent table, thickness scaling, axis-list order, no
-        normalisation, no low-pass filter, no clipping to the grid's silhouette."""
+        normalisation, no low-pass filter, no cutting at the grid's boundary."""
         return cls(
             kernel="tent-table",
             order="axis",
