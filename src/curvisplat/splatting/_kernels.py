@@ -1,4 +1,5 @@
-"""Numba kernels of the tiled splat rasteriser: project, sort, bin, rasterise.
+"""Numba kernels of the tiled splat rasteriser: project, sort, bin, the grid's hull,
+rasterise.
 
 Plain arrays in and out; the orchestration is in :mod:`curvisplat.splatting.splat`.
 
@@ -12,6 +13,11 @@ transmittance drops below ``t_min``. A splat's row inside its ellipse is covered
 blocks of 8 pixels, each one fixed-length, branch-free loop (masks, polynomial exp and
 alpha) over a flat tile buffer, so that each block is a handful of 8-lane vector
 instructions; lanes past the ellipse's span add exactly nothing.
+
+The grid's hull (its boundary triangles rasterised with depth) gives each pixel the
+depths where its ray enters and last leaves the grid; a pixel whose ray misses it stays
+empty, and where a kernel's Gaussian along the ray reaches past those depths the block
+keeps only the part between them (``0.5 (erf(b) - erf(a))``).
 """
 
 from __future__ import annotations
