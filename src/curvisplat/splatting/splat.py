@@ -206,38 +206,36 @@ def grid_hull(
     boundary: tuple[np.ndarray, np.ndarray] | None,
     camera: Camera,
     out: tuple[np.ndarray, np.ndarray] | None = None,
-    with_status: bool = False,
-):
-    """(near, far): per pixel, (H, W) float32 eye depths where its ray first enters and
-    last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is given;
-    near > far where the ray misses it. Without a boundary, or with the eye at or inside
-    the grid, every ray counts as inside everywhere (no clipping). ``out``: arrays of
-    that shape to write into. With ``with_status``: ((near, far), whether the kernels
-    are cut)."""
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(near, far, cut): per pixel, (H, W) float32 eye depths where its ray first enters
+    and last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is
+    given, near > far where the ray misses it, and True. Without a boundary, or with the
+    eye at or inside the grid, every ray counts as inside everywhere and ``cut`` is
+    False (nothing is cut). ``out``: (near, far) arrays of the image's shape to reuse."""
     shape = (camera.height, camera.width)
-    if boundary is not None:
-        if out is None or out[0].shape != shape:
-            out = (np.empty(shape, dtype=np.float32), np.empty(shape, dtype=np.float32))
-        near, far = out
-        if k.hull_depth(
-            boundary[0],
-            boundary[1],
-            camera.view_matrix,
-            camera.projection_matrix,
-            camera.width,
-            camera.height,
-            camera.perspective,
-            near,
-            far,
-        ):
-            return ((near, far), True) if with_status else (near, far)
-    hull = np.full(shape, -k.FAR, dtype=np.float32), np.full(shape, k.FAR, dtype=np.float32)
-    return (hull, False) if with_status else hull
+    if out is None or out[0].shape != shape:
+        out = (np.empty(shape, dtype=np.float32), np.empty(shape, dtype=np.float32))
+    near, far = out
+    if boundary is not None and k.hull_depth(
+        boundary[0],
+        boundary[1],
+        camera.view_matrix,
+        camera.projection_matrix,
+        camera.width,
+        camera.height,
+        camera.perspective,
+        near,
+        far,
+    ):
+        return near, far, True
+    near.fill(-k.FAR)
+    far.fill(k.FAR)
+    return near, far, False
 
 
 def grid_mask(boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera) -> np.ndarray:
     """(H, W) uint8: 1 where the pixel's ray meets the grid (see :func:`grid_hull`)."""
-    near, far = grid_hull(boundary, camera)
+    near, far, _ = grid_hull(boundary, camera)
     return (near <= far).astype(np.uint8)
 
 
@@ -291,7 +289,8 @@ class SplatRenderer:
         width, height = camera.width, camera.height
         n = prep.centers.shape[0]
         t0 = time.perf_counter()
-        self._hull, cut = grid_hull(self._boundary, camera, self._hull, with_status=True)
+        near, far, cut = grid_hull(self._boundary, camera, self._hull)
+        self._hull = (near, far)
         scale = prep.scale if cut or prep.scale_uncut is None else prep.scale_uncut
         records, depth = self._records, self._depth
         k.project(
