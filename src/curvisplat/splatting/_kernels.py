@@ -40,7 +40,7 @@ PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, and the hull's near,
 # a projected splat is one float32 record: centre x, y (pixels); conic qa, qb, qc;
 # amplitude; colour r, g, b; depth of the kernel's centre along the ray through the
 # centre, its change per pixel in x and y, and 1 / (sqrt(2) sigma_z) for its spread
-# along the ray (eye depth units); one unused; bounding box x0, x1, y0, y1 (inclusive
+# along the ray (eye depth units); three unused; bounding box x0, x1, y0, y1 (inclusive
 # pixels, x0 > x1 when the splat is not drawn)
 RECORD = 20
 R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH, R_DGX, R_DGY, R_DSI = range(13)
@@ -552,19 +552,19 @@ def erf32(x):
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _block(buf, o, dx0, qa, row_b, row_c, a_n, rgb, t_min, small, kernel, table, clip, z0, gx, si):
+def _block(buf, o, dx0, row, splat, kernel, table, clip):
     """Composite one splat over the 8 pixels of a tile row starting at buffer offset
     ``o`` (``dx0`` the first one's x offset from the centre). Masked lanes (outside the
     ellipse, or stopped) add exactly zero, so a block may overhang the span.
 
-    With ``clip`` (a constant at each call site) each pixel keeps only the part of the
-    kernel's Gaussian along its ray between the hull's near and far depth (planes 4 and
-    5 of ``buf``): the kernel's depth on the ray is ``z0 + gx dx``, its spread
-    ``1 / (sqrt(2) si)``."""
-    """Composite one splat over the 8 pixels of a tile row starting at buffer offset
-    ``o`` (``dx0`` the first one's x offset from the centre). Masked lanes (outside the
-    ellipse, or stopped) add exactly zero, so a block may overhang the span."""
-    r_, g_, b_ = rgb
+    ``row`` = (row_b, row_c, z0): the conic's terms on this row, ``q = qa dx^2 + row_b
+    dx + row_c``, and the kernel's depth at dx = 0; ``splat`` = (qa, a_n, r, g, b,
+    t_min, small, gx, si). With ``clip`` (a constant at each call site, so that the compiler
+    folds it) each pixel keeps only the part of the kernel's Gaussian along its ray
+    between the hull's near and far depth (planes 4 and 5 of ``buf``): the kernel's
+    depth on the ray is ``z0 + gx dx``, its spread ``1 / (sqrt(2) si)``."""
+    row_b, row_c, z0 = row
+    qa, a_n, r_, g_, b_, t_min, small, gx, si = splat
     dx = dx0
     for i in range(LANES):
         x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, the loop vectorises
@@ -645,7 +645,6 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
         cy = float(rec[n, R_Y]) - py0
         qa, qb, qc = float(rec[n, R_QA]), float(rec[n, R_QB]), float(rec[n, R_QC])
         a_n = rec[n, R_AMP]
-        rgb = (rec[n, R_R], rec[n, R_G], rec[n, R_B])
         small = a_n * peak < F32(SMALL_OD)
         zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
         spread = F32(4.3) / si  # 6 sigma along the ray
@@ -659,6 +658,7 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
         shear = qb * inv_qa
         curv = (qc - qb * shear) * inv_qa
         qa32 = F32(qa)
+        splat = (qa32, a_n, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, small, gx, si)
         for y in range(y0, y1 + 1):
             dy = y - cy
             # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
@@ -672,8 +672,8 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
             row_b = F32(2.0 * qb * dy)
             row_c = F32(qc * dy * dy)
             z0 = zc + gy * F32(dy)
+            row = (row_b, row_c, z0)
             for xs in range(x0, x1 + 1, LANES):
-                o = y * ROW + xs
                 dx0 = F32(xs - cx)
                 # does the kernel reach past the hull's near or far depth in this block?
                 b = xs // LANES
@@ -684,43 +684,9 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
                     or z_hi > min(block_far[y, b], block_far[y, b + 1])
                 )
                 if clip:
-                    _block(
-                        buf,
-                        o,
-                        dx0,
-                        qa32,
-                        row_b,
-                        row_c,
-                        a_n,
-                        rgb,
-                        tmin,
-                        small,
-                        kernel,
-                        table,
-                        True,
-                        z0,
-                        gx,
-                        si,
-                    )
+                    _block(buf, y * ROW + xs, dx0, row, splat, kernel, table, True)
                 else:
-                    _block(
-                        buf,
-                        o,
-                        dx0,
-                        qa32,
-                        row_b,
-                        row_c,
-                        a_n,
-                        rgb,
-                        tmin,
-                        small,
-                        kernel,
-                        table,
-                        False,
-                        z0,
-                        gx,
-                        si,
-                    )
+                    _block(buf, y * ROW + xs, dx0, row, splat, kernel, table, False)
         if (k - offsets[t]) % 32 == 31 and _opaque(buf, tw, th, tmin):
             break  # every pixel of the tile is opaque
     for y in range(th):
