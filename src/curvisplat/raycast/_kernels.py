@@ -170,13 +170,21 @@ def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins) -> bool:
 
 
 @njit(cache=True, inline="always")
-def _tf_at(sv, tf):
-    """Extinction and colour (linear in the table) at scalar ``sv``."""
-    x_lo, inv_dx, _, rgb, tau, _ = tf
+def _tf_cell(sv, tf):
+    """The table interval holding scalar ``sv`` (clamped to the table) and the fraction
+    of the way through it."""
+    x_lo, inv_dx, _, _, tau, _ = tf
     n = tau.size
     pos = min(max((sv - x_lo) * inv_dx, 0.0), n - 1.0)
     i0 = min(int(pos), n - 2)
-    f = pos - i0
+    return i0, pos - i0
+
+
+@njit(cache=True, inline="always")
+def _tf_at(sv, tf):
+    """Extinction and colour (linear in the table) at scalar ``sv``."""
+    rgb, tau = tf[3], tf[4]
+    i0, f = _tf_cell(sv, tf)
     return (
         tau[i0] * (1 - f) + tau[i0 + 1] * f,
         rgb[i0, 0] * (1 - f) + rgb[i0 + 1, 0] * f,
@@ -190,11 +198,8 @@ def _tf_integrals(sv, tf, out) -> None:
     """``out`` = the integrals from the table's start to ``sv`` of tau and of r, g, b
     times tau, exact for the table's linear interpolants (values beyond the table
     count as its ends)."""
-    x_lo, inv_dx, dx, rgb, tau, cum = tf
-    n = tau.size
-    pos = min(max((sv - x_lo) * inv_dx, 0.0), n - 1.0)
-    i0 = min(int(pos), n - 2)
-    f = pos - i0
+    dx, rgb, tau, cum = tf[2], tf[3], tf[4], tf[5]
+    i0, f = _tf_cell(sv, tf)
     t0 = tau[i0]
     dt = tau[i0 + 1] - t0
     out[0] = cum[i0, 0] + dx * f * (t0 + 0.5 * dt * f)
