@@ -41,6 +41,7 @@ import numpy as np
 
 from .errors import SplatFileError, located
 from .grid import CurvilinearGrid, trilinear
+from .io.npz import load_arrays
 
 _SHAPES: dict[str, tuple[str, ...]] = {
     "sphere_centers": ("N", "3"),
@@ -396,11 +397,7 @@ class SplatSet:
             When the file is unreadable, lacks a key, or holds bad arrays.
         """
         p = Path(path)
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise SplatFileError(located(p, f"not a readable splat .npz file ({exc})")) from None
+        data = load_arrays(p, SplatFileError, "splat .npz file")
         missing = [k for k in REQUIRED if k not in data]
         if missing:
             raise SplatFileError(located(p, f"not a splat file: missing {', '.join(missing)}"))

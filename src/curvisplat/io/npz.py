@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, GridError, located
+from ..errors import CurvisplatError, FileFormatError, GridError, located
 from ..grid import CurvilinearGrid
 from ._atomic import atomic_path
 
@@ -58,6 +58,24 @@ def write_npz(
         np.savez(tmp, **arrays)
 
 
+def load_arrays(
+    path: str | os.PathLike[str], error: type[CurvisplatError], what: str
+) -> dict[str, np.ndarray]:
+    """Every array of an .npz file (no pickles), read at once.
+
+    Raises
+    ------
+    error
+        "<path>: not a readable <what> (<why>)" when the file cannot be read as .npz.
+    """
+    p = Path(path)
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise error(located(p, f"not a readable {what} ({exc})")) from None
+
+
 def read_npz(path: str | os.PathLike[str]) -> list[CurvilinearGrid]:
     """Read a grid .npz file; returns one grid per block.
 
@@ -69,11 +87,7 @@ def read_npz(path: str | os.PathLike[str]) -> list[CurvilinearGrid]:
         When the arrays do not form a valid grid.
     """
     p = Path(path)
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise FileFormatError(located(p, f"not a readable .npz file ({exc})")) from None
+    data = load_arrays(p, FileFormatError, ".npz file")
     groups: dict[int, dict[str, np.ndarray]] = {}
     for key, arr in data.items():
         m = _BLOCK.match(key)
