@@ -170,19 +170,9 @@ def test_weights_make_a_uniform_box_sum_to_its_volume():
     assert inside.shape == (s.n_points,) and np.all((inside >= 0) & (inside <= 1))
     assert np.all(inside[gap >= r] == 1.0)
     assert inside[gap < 0.5 * r].mean() < 0.95
-    back = cs.SplatSet(
-        **{
-            k: getattr(s, k)
-            for k in (
-                "sphere_centers",
-                "sphere_radii",
-                "sphere_values",
-                "ellipsoid_centers",
-                "ellipsoid_axes",
-                "ellipsoid_values",
-            )
-        }
-    )
+    from curvisplat.splatset import REQUIRED
+
+    back = cs.SplatSet(**{k: getattr(s, k) for k in REQUIRED})
     assert back.weights() is None
 
 
