@@ -118,7 +118,7 @@ class PreparedSplats:
     scale: np.ndarray  # (N,) optical depth per unit chord of the footprint
     colour: np.ndarray  # (N, 3)
     index: np.ndarray  # (N,) positions in the full set (spheres then ellipsoids)
-    scale_uncut: np.ndarray | None = None  # ``scale`` for frames without boundary cutting
+    scale_uncut: np.ndarray  # (N,) ``scale`` for frames that cut nothing at the boundary
     axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
 
 
@@ -191,9 +191,7 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
         scale=np.ascontiguousarray((tau * weight)[keep]),
         colour=np.ascontiguousarray(tf.colour(values[keep])),
         index=keep,
-        scale_uncut=None
-        if np.array_equal(uncut, weight)
-        else np.ascontiguousarray((tau * uncut)[keep]),
+        scale_uncut=np.ascontiguousarray((tau * uncut)[keep]),
     )
     if options.order == "axis":
         for a in range(3):  # each axis walked both ways
@@ -291,7 +289,7 @@ class SplatRenderer:
         t0 = time.perf_counter()
         near, far, cut = grid_hull(self._boundary, camera, self._hull)
         self._hull = (near, far)
-        scale = prep.scale if cut or prep.scale_uncut is None else prep.scale_uncut
+        scale = prep.scale if cut else prep.scale_uncut
         records, depth = self._records, self._depth
         k.project(
             prep.centers,
