@@ -22,9 +22,10 @@ meta                  ()          JSON string: source, scalar, parameters, seed,
 
 Optional per-point kernel weights (``sphere_weights``, ``ellipsoid_weights``) may follow,
 with the fraction of each kernel's mass inside the grid (``sphere_inside``,
-``ellipsoid_inside``), and the grid's boundary surface (``boundary_points`` (B, 3), ``boundary_quads`` (Q, 4)
-int32 node indices), with which the renderer leaves every pixel whose ray misses the
-grid empty, as the volume rendering integral does.
+``ellipsoid_inside``), and the grid's boundary surface (``boundary_points`` (B, 3),
+``boundary_quads`` (Q, 4) int32 node indices), with which the renderer leaves every
+pixel whose ray misses the grid empty and cuts kernels where rays leave it, as the
+volume rendering integral has no optical depth outside the grid.
 """
 
 from __future__ import annotations
@@ -113,6 +114,13 @@ def _check(arrays: dict[str, np.ndarray], where: str) -> None:
                     where, f"boundary_quads indices must lie in [0, {nb}), got {q.min()}..{q.max()}"
                 )
             )
+
+
+def _joined(spheres: np.ndarray | None, ellipsoids: np.ndarray | None) -> np.ndarray | None:
+    """An optional per-point array, spheres then ellipsoids, float64; None if either is."""
+    if spheres is None or ellipsoids is None:
+        return None
+    return np.concatenate([spheres, ellipsoids]).astype(np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,16 +213,12 @@ class SplatSet:
 
     def weights(self) -> np.ndarray | None:
         """(N + M,) per-point kernel weights (volume units) or None when not computed."""
-        if self.sphere_weights is None or self.ellipsoid_weights is None:
-            return None
-        return np.concatenate([self.sphere_weights, self.ellipsoid_weights]).astype(np.float64)
+        return _joined(self.sphere_weights, self.ellipsoid_weights)
 
     def inside_fractions(self) -> np.ndarray | None:
         """(N + M,) fraction of each kernel's mass inside the grid, or None when not
         computed (:meth:`with_weights` computes it)."""
-        if self.sphere_inside is None or self.ellipsoid_inside is None:
-            return None
-        return np.concatenate([self.sphere_inside, self.ellipsoid_inside]).astype(np.float64)
+        return _joined(self.sphere_inside, self.ellipsoid_inside)
 
     def axes(self) -> np.ndarray:
         """(N + M, 3, 3) float64 semi-axis vectors (rows), spheres as r times identity."""
