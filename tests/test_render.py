@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import hypothesis.extra.numpy as hnp
+import hypothesis.strategies as st
 import numpy as np
 import pytest
 from conftest import box_grid, curved_grid
+from hypothesis import given, settings
 
 import curvisplat as cs
 from curvisplat.splatting import RenderOptions, render_reference
@@ -296,3 +299,28 @@ def test_a_kernel_on_the_grid_face_keeps_the_half_inside():
     od_full = -np.log1p(-full[..., 3].astype(float))
     assert od_full.max() > 0.1
     np.testing.assert_allclose(cut, 1 - np.exp(-0.5 * od_full), atol=2e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    hnp.arrays(
+        np.float32,
+        st.integers(1, 3000),
+        elements=st.floats(-1e4, 1e4, width=32, allow_nan=False),
+    )
+)
+def test_depth_sort_is_a_stable_order_of_the_depths(depths):
+    """The radix sort quantises depths to 2^-24 of their range: its order is a
+    permutation, non-decreasing to that resolution, the exact stable order when the
+    depths are that far apart, and stable among equal depths."""
+    from curvisplat.splatting import _kernels as k
+
+    order = k.radix_argsort(depths, k.sort_buffers(depths.size)).copy()
+    assert np.array_equal(np.sort(order), np.arange(depths.size))
+    d = depths.astype(np.float64)[order]
+    resolution = (d.max() - d.min()) * 2.0**-24
+    assert np.all(np.diff(d) >= -resolution)
+    exact = np.argsort(depths, kind="stable")
+    gaps = np.diff(np.sort(depths.astype(np.float64)))
+    if gaps.size == 0 or np.all((gaps == 0) | (gaps > 2 * resolution)):
+        assert np.array_equal(order, exact)

@@ -295,42 +295,49 @@ def project(
 # ------------------------------------------------------------------ sorting
 
 
+KEY_BITS = 12  # radix digit; two passes sort 24-bit keys
+_DIGIT = np.uint32((1 << KEY_BITS) - 1)
+
+
 def sort_buffers(n: int) -> tuple:
     """Work arrays for :func:`radix_argsort` of ``n`` keys (kept between frames)."""
     return (
         np.empty(n, dtype=np.uint32),
         np.empty(n, dtype=np.int32),
         np.empty(n, dtype=np.int32),
-        np.empty((2, 65537), dtype=np.int32),
+        np.empty((2, (1 << KEY_BITS) + 1), dtype=np.int32),
     )
 
 
 @njit(cache=True)
 def radix_argsort(keys: np.ndarray, buffers: tuple) -> np.ndarray:
-    """Stable argsort of float32 keys (ascending), int32: LSD radix sort, 2 passes of 16
-    bits, both histograms counted in one sweep. ``buffers`` from :func:`sort_buffers`;
-    the returned order is one of them."""
+    """Stable argsort of float keys (ascending), int32, by their place in the keys'
+    range quantised to 24 bits (2^-24 of the range: the resolution of a float32 depth),
+    two LSD radix passes of 12 bits whose histograms fit the L1 cache. ``buffers`` from
+    :func:`sort_buffers`; the returned order is one of them."""
     ukey, tmp, order, count = buffers
     n = keys.size
-    bits = keys.view(np.uint32)
+    lo, hi = np.inf, -np.inf
+    for i in range(n):
+        lo = min(lo, keys[i])
+        hi = max(hi, keys[i])
+    scale = (float(1 << (2 * KEY_BITS)) - 1.0) / (hi - lo) if hi > lo else 0.0
     count[:] = 0
     for i in range(n):
-        b = bits[i]
-        # flip so that the unsigned order is the float order
-        u = (~b) if (b >> np.uint32(31)) else (b | np.uint32(0x80000000))
+        u = np.uint32((keys[i] - lo) * scale)  # truncation keeps the order
         ukey[i] = u
-        count[0, (u & np.uint32(0xFFFF)) + 1] += 1
-        count[1, (u >> np.uint32(16)) + 1] += 1
+        count[0, (u & _DIGIT) + 1] += 1
+        count[1, (u >> np.uint32(KEY_BITS)) + 1] += 1
     for p in range(2):
-        for d in range(65536):
+        for d in range(1 << KEY_BITS):
             count[p, d + 1] += count[p, d]
     for i in range(n):
-        d = ukey[i] & np.uint32(0xFFFF)
+        d = ukey[i] & _DIGIT
         tmp[count[0, d]] = i
         count[0, d] += 1
     for i in range(n):
         j = tmp[i]
-        d = ukey[j] >> np.uint32(16)
+        d = ukey[j] >> np.uint32(KEY_BITS)
         order[count[1, d]] = j
         count[1, d] += 1
     return order
