@@ -146,7 +146,7 @@ def _pixel(proj, e0, e1, e2, w, width, height):
     return nx, ny, (nx + 1.0) * 0.5 * width - 0.5, (1.0 - ny) * 0.5 * height - 0.5
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=True)
 def project(
     centers: np.ndarray,
     axes: np.ndarray,
@@ -411,7 +411,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
 # ------------------------------------------------------------------ the grid's hull
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=True)
 def hull_depth(
     points: np.ndarray,
     quads: np.ndarray,
@@ -666,16 +666,22 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
         curv = (qc - qb * shear) * inv_qa
         qa32 = F32(qa)
         splat = (qa32, a_n, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, small, gx, si)
+        # a box at most one block wide: each row is one block from the box's left (the
+        # mask leaves out what is outside the ellipse), no span to compute
+        narrow = bx1 - bx0 < LANES
         for y in range(y0, y1 + 1):
             dy = y - cy
-            # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
-            disc = inv_qa - curv * dy * dy
-            if disc <= 0.0:
-                continue
-            half = math.sqrt(disc)
-            mid = cx - shear * dy
-            x0 = max(bx0, math.ceil(mid - half))
-            x1 = min(bx1, math.floor(mid + half))
+            if narrow:
+                x0, x1 = bx0, bx0
+            else:
+                # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
+                disc = inv_qa - curv * dy * dy
+                if disc <= 0.0:
+                    continue
+                half = math.sqrt(disc)
+                mid = cx - shear * dy
+                x0 = max(bx0, math.ceil(mid - half))
+                x1 = min(bx1, math.floor(mid + half))
             row_b = F32(2.0 * qb * dy)
             row_c = F32(qc * dy * dy)
             z0 = zc + gy * F32(dy)
