@@ -4,8 +4,9 @@ The blunt fin (density) and a synthetic sheared shell with a sharp front, 256 x 
 four views (two orthographic, two perspective); PSNR and SSIM against the ray caster
 and the time of each, for the paper's method, for our default, and for the steps in
 between (what each improvement buys): the Gaussian kernel with exact depth order and a
-low-pass filter (one normalisation for the whole set), then clipping to the grid's
-silhouette, then per-point weights (the default).
+low-pass filter (one normalisation for the whole set), then kernels cut at the grid's
+boundary, then per-point weights, then the image filter over the grid's pixels (the
+default).
 
     python benchmarks/bench_quality.py [--size 256]
 """
@@ -40,9 +41,13 @@ def main() -> None:
     ]
     modes = [
         ("paper", RenderOptions.paper()),
-        ("gaussian, depth order", RenderOptions(normalisation="mass", clip_to_grid=False)),
-        ("+ clip to grid", RenderOptions(normalisation="mass")),
-        ("+ weights (default)", RenderOptions()),
+        (
+            "gaussian, depth order",
+            RenderOptions(normalisation="mass", clip_to_grid=False, postfilter=0.0),
+        ),
+        ("+ clip to grid", RenderOptions(normalisation="mass", postfilter=0.0)),
+        ("+ weights", RenderOptions(postfilter=0.0)),
+        ("+ image filter (default)", RenderOptions()),
     ]
     tf = cs.TransferFunction.default()
     rows = []

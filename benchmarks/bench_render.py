@@ -2,7 +2,7 @@
 
 For each case: 30 frames (after a warm-up frame) with the camera turning 5 degrees a
 frame about the blunt fin, orthographic; prints median, min and max milliseconds per
-frame and the median split into project, sort, bin and rasterise.
+frame and the median split into project, sort, bin, rasterise and the image filter.
 
     python benchmarks/bench_render.py [--frames 30] [--threads 1 2] [--sizes 300 512 1024]
 """
@@ -60,9 +60,15 @@ def main() -> None:
                     total.append(1e3 * (time.perf_counter() - t0))
                     tm = renderer.timings
                     stages.append(
-                        [1e3 * tm.project, 1e3 * tm.sort, 1e3 * tm.bin, 1e3 * tm.rasterise]
+                        [
+                            1e3 * tm.project,
+                            1e3 * tm.sort,
+                            1e3 * tm.bin,
+                            1e3 * tm.rasterise,
+                            1e3 * tm.filter,
+                        ]
                     )
-                split = [statistics.median(s[i] for s in stages) for i in range(4)]
+                split = [statistics.median(s[i] for s in stages) for i in range(5)]
                 rows.append(
                     [
                         "blunt fin",
@@ -88,7 +94,7 @@ def main() -> None:
                 "median ms",
                 "min ms",
                 "max ms",
-                "project / sort / bin / rasterise ms",
+                "project / sort / bin / rasterise / filter ms",
             ],
             rows,
         )

@@ -171,6 +171,7 @@ def test_samples_and_animate(tmp_path, small_grid, cache):
         (["--opacity", "0-1"], "--opacity"),
         (["--size", "64", "--width", "10", "--height", "10"], "not both"),
         (["--cmap", "not-a-map"], "unknown colormap"),
+        (["--postfilter", "-1"], "postfilter"),
     ],
 )
 def test_render_bad_input_is_one_line_exit_2_and_no_output(

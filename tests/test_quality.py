@@ -33,3 +33,16 @@ def test_splatter_against_the_ray_caster(fin_and_splats, az, el, persp):
     assert paper["psnr"] >= 26.5
     assert ours["psnr"] >= unweighted["psnr"] + 9.0  # weights and clipping pay
     assert ours["psnr"] >= paper["psnr"] + 14.0
+
+
+def test_the_image_filter_brings_a_larger_image_closer(fin_and_splats):
+    # at 128 x 128 the grid spans enough pixels for the filter to act (at 64 x 64 it is
+    # all but off); measured: 44.01 -> 44.10 dB, SSIM 0.9909 -> 0.9913
+    grid, splats = fin_and_splats
+    cam = cs.Camera.orbit(grid.bounds, 128, 128, azimuth=-110, elevation=55)
+    truth = cs.raycast(grid, "density", cam)[..., :3].astype(float)
+    off = cs.render(splats, cam, options=cs.RenderOptions(postfilter=0.0))
+    on = metrics(truth, cs.render(splats, cam)[..., :3].astype(float))
+    off = metrics(truth, off[..., :3].astype(float))
+    assert on["psnr"] > off["psnr"] + 0.03 and on["ssim"] > off["ssim"]
+    assert on["psnr"] >= 43.5 and on["ssim"] >= 0.99

@@ -42,7 +42,9 @@ def _top_camera(size=48):
 @pytest.mark.parametrize("kernel", ["tent", "tent-table", "gaussian"])
 def test_single_sphere_gives_the_analytic_alpha_profile(kernel):
     cam = _top_camera()
-    opts = RenderOptions(kernel=kernel, normalisation="paper", lowpass=0.0, t_min=0.0)
+    opts = RenderOptions(
+        kernel=kernel, normalisation="paper", lowpass=0.0, postfilter=0.0, t_min=0.0
+    )
     img = cs.render(one_splat(radius=0.9), cam, CONST_TF, opts)
     origins, _ = cam.rays()
     b = np.hypot(origins[..., 0], origins[..., 1]) / 0.9
@@ -64,7 +66,9 @@ def test_single_ellipsoid_gives_the_analytic_alpha_profile(kernel):
     rot = _rotation(5)
     axes = np.array([1.0, 0.6, 0.3])[:, None] * rot  # rows: orthogonal semi-axes
     cam = _top_camera(64)
-    opts = RenderOptions(kernel=kernel, normalisation="paper", lowpass=0.0, t_min=0.0)
+    opts = RenderOptions(
+        kernel=kernel, normalisation="paper", lowpass=0.0, postfilter=0.0, t_min=0.0
+    )
     img = cs.render(one_splat(axes), cam, CONST_TF, opts)
     origins, _ = cam.rays()
     # the vertical line through (x, y) in unit-ball coordinates u = minv @ p
@@ -267,8 +271,8 @@ def test_clipping_leaves_pixels_off_the_grid_empty_and_matches_reference(perspec
     )  # fmt: skip
     tf = cs.TransferFunction.default()
     cam = cs.Camera.orbit(g.bounds, 64, 48, azimuth=40, elevation=30, perspective=perspective)
-    clipped = cs.render(splats, cam, tf)
-    unclipped = cs.render(splats, cam, tf, RenderOptions(clip_to_grid=False))
+    clipped = cs.render(splats, cam, tf, RenderOptions(postfilter=0.0))
+    unclipped = cs.render(splats, cam, tf, RenderOptions(postfilter=0.0, clip_to_grid=False))
     from curvisplat.splatting.reference import silhouette_reference
 
     inside = silhouette_reference(pts, quads, cam)
@@ -278,7 +282,13 @@ def test_clipping_leaves_pixels_off_the_grid_empty_and_matches_reference(perspec
     # stops, transmittance t_min = 1e-4), and does remove some
     assert np.all(clipped[..., 3] <= unclipped[..., 3] + 1e-4)
     assert (unclipped[..., 3] - clipped[..., 3])[inside].max() > 0.01
-    np.testing.assert_allclose(clipped, render_reference(splats, cam, tf), atol=1e-5)
+    # and with the default image filter, over the pixels inside only
+    filtered = cs.render(splats, cam, tf)
+    assert np.all(filtered[~inside] == 0)
+    np.testing.assert_allclose(filtered, render_reference(splats, cam, tf), atol=1e-5)
+    np.testing.assert_allclose(
+        clipped, render_reference(splats, cam, tf, RenderOptions(postfilter=0.0)), atol=1e-5
+    )
 
 
 def test_a_kernel_on_the_grid_face_keeps_the_half_inside():
@@ -293,9 +303,10 @@ def test_a_kernel_on_the_grid_face_keeps_the_half_inside():
         np.zeros(0), boundary_points=pts, boundary_quads=quads,
     )  # fmt: skip
     cam = cs.Camera.orbit((-1.2, 1.2, -1.2, 1.2, -3.0, 0.0), 48, 48, azimuth=0.0, elevation=90.0)
-    opts = RenderOptions(lowpass=0.0)
+    opts = RenderOptions(lowpass=0.0, postfilter=0.0)
     cut = cs.render(splats, cam, CONST_TF, opts)[..., 3].astype(float)
-    full = cs.render(splats, cam, CONST_TF, RenderOptions(lowpass=0.0, clip_to_grid=False))
+    uncut = RenderOptions(lowpass=0.0, postfilter=0.0, clip_to_grid=False)
+    full = cs.render(splats, cam, CONST_TF, uncut)
     od_full = -np.log1p(-full[..., 3].astype(float))
     assert od_full.max() > 0.1
     np.testing.assert_allclose(cut, 1 - np.exp(-0.5 * od_full), atol=2e-6)
@@ -324,3 +335,39 @@ def test_depth_sort_is_a_stable_order_of_the_depths(depths):
     gaps = np.diff(np.sort(depths.astype(np.float64)))
     if gaps.size == 0 or np.all((gaps == 0) | (gaps > 2 * resolution)):
         assert np.array_equal(order, exact)
+
+
+@pytest.mark.parametrize("sigma", [0.6, 1.7])
+def test_image_filter_matches_the_direct_2d_filter(sigma):
+    from curvisplat.splatting.reference import post_filter_reference
+    from curvisplat.splatting.splat import post_filter
+
+    rng = np.random.default_rng(3)
+    image = rng.random((37, 70, 4)).astype(np.float32)
+    near = rng.random((37, 70)).astype(np.float32)
+    far = np.where(rng.random((37, 70)) < 0.7, 2.0, -2.0).astype(np.float32)  # 70 % live
+    live = near <= far
+    fast = post_filter(image, (near, far), sigma)
+    np.testing.assert_allclose(fast, post_filter_reference(image, live, sigma), atol=1e-5)
+    assert np.all(fast[~live] == 0)
+
+
+def test_image_filter_keeps_a_constant_and_spreads_a_point_as_its_gaussian():
+    from curvisplat.splatting.splat import post_filter
+
+    sigma = 0.6
+    live = np.zeros((20, 30), dtype=bool)
+    live[3:17, 4:25] = True
+    near = np.where(live, 0.0, 1.0).astype(np.float32)
+    far = np.zeros_like(near)
+    const = np.where(live[..., None], np.float32(0.3), np.float32(0.9)) * np.ones(4, np.float32)
+    out = post_filter(const.astype(np.float32), (near, far), sigma)
+    np.testing.assert_allclose(out[live], 0.3, atol=1e-6)  # no bleeding in from outside
+    assert np.all(out[~live] == 0)
+    point = np.zeros((20, 30, 4), np.float32)
+    point[10, 14] = 1.0
+    out = post_filter(point, (near, far), sigma)[..., 3]
+    g = np.exp(-0.5 * (np.arange(-2, 3) / sigma) ** 2)
+    expected = np.outer(g, g) / g.sum() ** 2  # every neighbour's window is all live
+    np.testing.assert_allclose(out[8:13, 12:17], expected, rtol=1e-5)
+    assert out.sum() == pytest.approx(1.0, abs=1e-5)

@@ -254,6 +254,12 @@ def _add_view(p: argparse.ArgumentParser) -> None:
     o.add_argument("--background", default="black", help="black, white or R,G,B (default black)")
     o.add_argument("--kernel", choices=["gaussian", "tent", "tent-table"], default="gaussian")
     o.add_argument(
+        "--postfilter",
+        type=float,
+        default=0.6,
+        help="image filter over the grid's pixels, standard deviation in pixels (default 0.6, 0 off)",
+    )
+    o.add_argument(
         "--paper",
         action="store_true",
         help="the paper's method (tent table, axis lists, no normalisation)",
@@ -323,7 +329,9 @@ def make_tf(args: argparse.Namespace):
 def render_options(args: argparse.Namespace):
     from .splatting import RenderOptions
 
-    return RenderOptions.paper() if args.paper else RenderOptions(kernel=args.kernel)
+    if args.paper:
+        return RenderOptions.paper()
+    return RenderOptions(kernel=args.kernel, postfilter=args.postfilter)
 
 
 def _splat_bounds(splats) -> tuple:
@@ -348,9 +356,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     tf = make_tf(args)
     camera = make_camera(args, (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)) if args.camera else None
     _size(args)
+    options = render_options(args)
     splats, origin = load_splats(args, progress=not args.quiet)
     camera = camera or make_camera(args, _splat_bounds(splats))
-    renderer = SplatRenderer(splats, tf, render_options(args))
+    renderer = SplatRenderer(splats, tf, options)
     rgba = renderer.render(camera)
     if args.raw:
         save_raw(rgba, args.raw)
@@ -417,11 +426,12 @@ def cmd_animate(args: argparse.Namespace) -> int:
     parse_background(args.background)
     tf = make_tf(args)
     _size(args)
+    options = render_options(args)
     splats, _ = load_splats(args, progress=not args.quiet)
     write_turntable(
         splats,
         tf,
-        render_options(args),
+        options,
         args.output,
         frames=args.frames,
         camera_for=lambda az: make_camera(args, _splat_bounds(splats), azimuth=args.azimuth + az),

@@ -771,3 +771,104 @@ def rasterise(
     image : (H, W, 4) float32, written in place
     """
     _RASTERISERS[kernel](offsets, items, rec, hull, width, height, tiles_x, table, t_min, image)
+
+
+# ------------------------------------------------------------------ the image filter
+
+
+def filter_weights(sigma: float) -> np.ndarray:
+    """(2 R + 1,) float32 taps of a Gaussian of ``sigma`` pixels, R = ceil(3 sigma)."""
+    radius = max(1, math.ceil(3.0 * sigma))
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    return np.exp(-0.5 * (x / sigma) ** 2).astype(np.float32)
+
+
+@njit(cache=True, parallel=True)
+def live_pixels(near, far) -> int:
+    """How many pixels' rays meet the grid (``near <= far``)."""
+    count = 0
+    for y in prange(near.shape[0]):
+        for x in range(near.shape[1]):
+            count += near[y, x] <= far[y, x]
+    return count
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _filter_row(image, near, far, y, taps, line, dst, o):
+    """The horizontal pass of :func:`post_filter` on image row ``y``: planes R, G, B, A
+    of the masked row and the mask itself, written to ``dst[o:o + 5 W]``; ``line``
+    (5 (W + 2 r),) is scratch. Flat arrays, unsigned offsets: the loops vectorise."""
+    width = near.shape[1]
+    r = (taps.size - 1) // 2
+    lw = width + 2 * r
+    for x in range(width):
+        m = _ONE if near[y, x] <= far[y, x] else _ZERO
+        p = np.uint64((y * width + x) * 4)
+        for c in range(4):
+            line[np.uint64(c * lw + r + x)] = m * image[p + np.uint64(c)]
+        line[np.uint64(4 * lw + r + x)] = m
+    for c in range(5):
+        od = np.uint64(o + c * width)
+        for x in range(width):
+            dst[od + np.uint64(x)] = _ZERO
+        for k in range(2 * r + 1):
+            wk = taps[k]
+            ol = np.uint64(c * lw + k)
+            for x in range(width):
+                ux = np.uint64(x)
+                dst[od + ux] += wk * line[ol + ux]
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def post_filter(image, near, far, taps):
+    """Gaussian filter, in place, of a premultiplied RGBA image (H, W, 4), given as its
+    flat (H W 4,) view, over the pixels whose ray meets the grid (``near <= far``),
+    normalised by the weight of those pixels (normalised convolution): an image constant
+    on those pixels stays so, the others are left empty and lend nothing. Separable: both
+    passes filter the masked image and the mask itself (five planes), whose ratio is the
+    2-D result. ``taps`` from :func:`filter_weights`.
+
+    The image is cut into bands of rows, filtered in parallel, each in a buffer of its
+    own rows' horizontal pass and the r rows either side; those halo rows belong to the
+    neighbouring bands, so they are all computed first, before any band is written."""
+    height, width = near.shape
+    r = (taps.size - 1) // 2
+    plane = 5 * width  # one row's horizontal pass
+    rows = max(16, r)
+    bands = (height + rows - 1) // rows
+    # band b's halo: the horizontal pass of rows start_b - r .. start_b + r - 1 (zero
+    # outside the image)
+    halo = np.zeros((bands + 1) * 2 * r * plane, dtype=np.float32)
+    for hb in prange(bands * 2 * r):
+        y = (hb // (2 * r)) * rows - r + hb % (2 * r)
+        if 0 <= y < height:
+            line = np.zeros(5 * (width + 2 * r), dtype=np.float32)
+            _filter_row(image, near, far, y, taps, line, halo, hb * plane)
+    for b in prange(bands):
+        y0 = b * rows
+        n = min(height, y0 + rows) - y0
+        buf = np.zeros((n + 2 * r) * plane, dtype=np.float32)  # rows y0 - r .. y0 + n + r - 1
+        line = np.zeros(5 * (width + 2 * r), dtype=np.float32)
+        buf[: r * plane] = halo[b * 2 * r * plane : (b * 2 * r + r) * plane]
+        for j in range(n):
+            _filter_row(image, near, far, y0 + j, taps, line, buf, (r + j) * plane)
+        if b + 1 < bands:
+            lo = ((b + 1) * 2 * r + r) * plane
+            buf[(n + r) * plane :] = halo[lo : lo + r * plane]
+        acc = np.empty(plane, dtype=np.float32)
+        for j in range(n):
+            for i in range(plane):
+                acc[np.uint64(i)] = _ZERO
+            for k in range(2 * r + 1):
+                wk = taps[k]
+                ob = np.uint64((j + k) * plane)
+                for i in range(plane):
+                    ui = np.uint64(i)
+                    acc[ui] += wk * buf[ob + ui]
+            y = y0 + j
+            for x in range(width):
+                live = near[y, x] <= far[y, x]
+                inv = _ONE / acc[np.uint64(4 * width + x)] if live else _ZERO  # own tap > 0
+                p = np.uint64((y * width + x) * 4)
+                for c in range(4):
+                    image[p + np.uint64(c)] = acc[np.uint64(c * width + x)] * inv

@@ -14,7 +14,7 @@ from ..camera import Camera
 from ..splatset import SplatSet
 from ..transfer import TransferFunction
 from .footprint import SIGMA, footprint
-from .splat import RenderOptions, amplitude_weights, resolve_tf
+from .splat import RenderOptions, amplitude_weights, filter_sigma, resolve_tf
 
 
 def render_reference(
@@ -105,9 +105,32 @@ def render_reference(
         rgb[y0 : y1 + 1, x0 : x1 + 1] += (tr - new)[..., None] * colour[n]
         trans[y0 : y1 + 1, x0 : x1 + 1] = new
     out = np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
-    if hull is not None:
-        out *= (hull[0] <= hull[1])[..., None]
+    live = np.ones((height, width), dtype=bool) if hull is None else hull[0] <= hull[1]
+    out *= live[..., None]
+    sigma = filter_sigma(options.postfilter, int(live.sum()))
+    if sigma > 0:
+        out = post_filter_reference(out, live, sigma)
     return out
+
+
+def post_filter_reference(image: np.ndarray, live: np.ndarray, sigma: float) -> np.ndarray:
+    """The renderer's image filter done directly in 2-D: each live pixel becomes the
+    Gaussian-weighted mean (``sigma`` pixels, radius ceil(3 sigma)) of the live pixels
+    around it; the others are zero. (H, W, C) and (H, W) bool in, (H, W, C) float64 out."""
+    radius = max(1, math.ceil(3.0 * sigma))
+    h, w = live.shape
+    m = live.astype(np.float64)
+    pad_img = np.pad(image * m[..., None], ((radius, radius), (radius, radius), (0, 0)))
+    pad_m = np.pad(m, radius)
+    num = np.zeros(image.shape)
+    den = np.zeros((h, w))
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            wk = math.exp(-0.5 * (dx * dx + dy * dy) / sigma**2)
+            ys, xs = slice(radius + dy, radius + dy + h), slice(radius + dx, radius + dx + w)
+            num += wk * pad_img[ys, xs]
+            den += wk * pad_m[ys, xs]
+    return np.where(live[..., None], num / np.where(live, den, 1.0)[..., None], 0.0)
 
 
 def hull_reference(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -43,6 +44,16 @@ class RenderOptions:
         4.0 is EWA's unit-variance filter: on the blunt fin at 256 x 256 it gives every
         benchmark view SSIM >= 0.99 (45.6 dB mean, against 45.2 at 1.0) but makes frames
         25-30 % longer at 300-512 px, as the many sub-pixel splats grow.
+    postfilter : float, default: 0.6
+        Standard deviation, in pixels, of a Gaussian filter applied to the image over
+        the pixels whose ray meets the grid (normalised there, so the silhouette stays
+        sharp and nothing bleeds outside; 0 turns it off). It suppresses the finest part
+        of the splats' reconstruction ripple. At full strength once the grid covers
+        ``FILTER_SPAN`` x ``FILTER_SPAN`` pixels, proportionally weaker below (in so small
+        an image the data has detail at the pixel scale, which the filter would blur).
+        On the blunt fin at 256 x 256 it lifts the benchmark views from 45.2 to 45.7 dB
+        and the worst view's SSIM from 0.9886 to 0.9908, for about 0.3 ms at 300 x 300; a
+        sharp front loses about 1 dB (the sheared shell: 51.3 -> 50.3).
     t_min : float, default: 1e-4
         A pixel stops compositing once its transmittance is below this.
     clip_to_grid : bool, default: True
@@ -61,6 +72,7 @@ class RenderOptions:
     order: str = "depth"
     normalisation: str = "weights"
     lowpass: float = 1.0
+    postfilter: float = 0.6
     t_min: float = 1e-4
     clip_to_grid: bool = True
     threads: int | None = None
@@ -74,16 +86,19 @@ class RenderOptions:
             raise CurvisplatError(f"normalisation must be one of {NORMALISATIONS}")
         if not self.lowpass >= 0 or not 0 <= self.t_min < 1:
             raise CurvisplatError("lowpass must be >= 0 and t_min in [0, 1)")
+        if not 0 <= self.postfilter <= 8:
+            raise CurvisplatError(f"postfilter must be in 0 .. 8 pixels, got {self.postfilter!r}")
 
     @classmethod
     def paper(cls) -> RenderOptions:
         """The paper's method: tent table, thickness scaling, axis-list order, no
-        normalisation, no low-pass filter, no cutting at the grid's boundary."""
+        normalisation, no low-pass or image filter, no cutting at the grid's boundary."""
         return cls(
             kernel="tent-table",
             order="axis",
             normalisation="paper",
             lowpass=0.0,
+            postfilter=0.0,
             clip_to_grid=False,
         )
 
@@ -99,10 +114,11 @@ class Timings:
     rasterise: float = 0.0
     pairs: int = 0
     visible: int = 0
+    filter: float = 0.0
 
     @property
     def total(self) -> float:
-        return self.project + self.sort + self.bin + self.rasterise
+        return self.project + self.sort + self.bin + self.rasterise + self.filter
 
 
 @dataclass
@@ -231,6 +247,27 @@ def grid_hull(
     return near, far, False
 
 
+FILTER_SPAN = 128  # pixels across the grid (square root of its area) for the full filter
+
+
+def filter_sigma(postfilter: float, live_pixels: int) -> float:
+    """The image filter's standard deviation, pixels, for :attr:`RenderOptions.postfilter`
+    when the grid covers ``live_pixels`` pixels: postfilter times min(1, span /
+    FILTER_SPAN), the span the square root of that area; 0 where that is below 0.05 px
+    (the filter's neighbour taps would be under 1e-40: nothing to do)."""
+    sigma = postfilter * min(1.0, math.sqrt(live_pixels) / FILTER_SPAN)
+    return sigma if sigma >= 0.05 else 0.0
+
+
+def post_filter(image: np.ndarray, hull: tuple[np.ndarray, np.ndarray], sigma: float) -> np.ndarray:
+    """``image`` (H, W, 4) float32 filtered by a Gaussian of ``sigma`` pixels over the
+    pixels whose ray meets the grid (``hull`` = (near, far) of :func:`grid_hull`), see
+    :attr:`RenderOptions.postfilter`: a new array."""
+    out = np.array(image, dtype=np.float32, order="C")
+    k.post_filter(out.reshape(-1), hull[0], hull[1], k.filter_weights(sigma))
+    return out
+
+
 def grid_mask(boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera) -> np.ndarray:
     """(H, W) uint8: 1 where the pixel's ray meets the grid (see :func:`grid_hull`)."""
     near, far, _ = grid_hull(boundary, camera)
@@ -333,7 +370,12 @@ class SplatRenderer:
             image,
         )
         t4 = time.perf_counter()
-        self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n)
+        if opt.postfilter > 0:
+            sigma = filter_sigma(opt.postfilter, k.live_pixels(near, far))
+            if sigma > 0:
+                k.post_filter(image.reshape(-1), near, far, k.filter_weights(sigma))
+        t5 = time.perf_counter()
+        self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
         return image
 
 
