@@ -355,7 +355,7 @@ class SplatRenderer:
         offsets, items = k.bin_tiles(order, records, self._sorted, tiles_x, tiles_y)
         records = self._sorted
         t3 = time.perf_counter()
-        image = np.zeros((height, width, 4), dtype=np.float32)
+        image = np.empty((height, width, 4), dtype=np.float32)  # every tile writes all its pixels
         k.rasterise(
             offsets,
             items,
