@@ -793,7 +793,7 @@ def live_pixels(near, far) -> int:
     return count
 
 
-@njit(cache=True, inline="always", fastmath=True)
+@njit(cache=True, fastmath=True)  # called, not inlined: compiles once
 def _filter_row(image, near, far, y, taps, line, dst, o):
     """The horizontal pass of :func:`post_filter` on image row ``y``: planes R, G, B, A
     of the masked row and the mask itself, written to ``dst[o:o + 5 W]``; ``line``
@@ -820,41 +820,30 @@ def _filter_row(image, near, far, y, taps, line, dst, o):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def post_filter(image, near, far, taps):
-    """Gaussian filter, in place, of a premultiplied RGBA image (H, W, 4), given as its
-    flat (H W 4,) view, over the pixels whose ray meets the grid (``near <= far``),
+def post_filter(image, near, far, taps, out):
+    """Gaussian filter of a premultiplied RGBA image (H, W, 4), given as its flat
+    (H W 4,) view, over the pixels whose ray meets the grid (``near <= far``),
     normalised by the weight of those pixels (normalised convolution): an image constant
     on those pixels stays so, the others are left empty and lend nothing. Separable: both
     passes filter the masked image and the mask itself (five planes), whose ratio is the
-    2-D result. ``taps`` from :func:`filter_weights`.
+    2-D result. ``taps`` from :func:`filter_weights`; written into ``out`` (flat, like
+    ``image``, not the same array).
 
-    The image is cut into bands of rows, filtered in parallel, each in a buffer of its
-    own rows' horizontal pass and the r rows either side; those halo rows belong to the
-    neighbouring bands, so they are all computed first, before any band is written."""
+    Bands of rows are filtered in parallel, each from the horizontal pass of its own
+    rows and of the r rows either side."""
     height, width = near.shape
     r = (taps.size - 1) // 2
     plane = 5 * width  # one row's horizontal pass
-    rows = max(16, r)
-    bands = (height + rows - 1) // rows
-    # band b's halo: the horizontal pass of rows start_b - r .. start_b + r - 1 (zero
-    # outside the image)
-    halo = np.zeros((bands + 1) * 2 * r * plane, dtype=np.float32)
-    for hb in prange(bands * 2 * r):
-        y = (hb // (2 * r)) * rows - r + hb % (2 * r)
-        if 0 <= y < height:
-            line = np.zeros(5 * (width + 2 * r), dtype=np.float32)
-            _filter_row(image, near, far, y, taps, line, halo, hb * plane)
-    for b in prange(bands):
+    rows = 32
+    for b in prange((height + rows - 1) // rows):
         y0 = b * rows
         n = min(height, y0 + rows) - y0
         buf = np.zeros((n + 2 * r) * plane, dtype=np.float32)  # rows y0 - r .. y0 + n + r - 1
         line = np.zeros(5 * (width + 2 * r), dtype=np.float32)
-        buf[: r * plane] = halo[b * 2 * r * plane : (b * 2 * r + r) * plane]
-        for j in range(n):
-            _filter_row(image, near, far, y0 + j, taps, line, buf, (r + j) * plane)
-        if b + 1 < bands:
-            lo = ((b + 1) * 2 * r + r) * plane
-            buf[(n + r) * plane :] = halo[lo : lo + r * plane]
+        for j in range(n + 2 * r):
+            y = y0 - r + j
+            if 0 <= y < height:  # rows outside the image lend nothing
+                _filter_row(image, near, far, y, taps, line, buf, j * plane)
         acc = np.empty(plane, dtype=np.float32)
         for j in range(n):
             for i in range(plane):
@@ -871,4 +860,4 @@ def post_filter(image, near, far, taps):
                 inv = _ONE / acc[np.uint64(4 * width + x)] if live else _ZERO  # own tap > 0
                 p = np.uint64((y * width + x) * 4)
                 for c in range(4):
-                    image[p + np.uint64(c)] = acc[np.uint64(c * width + x)] * inv
+                    out[p + np.uint64(c)] = acc[np.uint64(c * width + x)] * inv

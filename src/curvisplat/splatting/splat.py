@@ -263,8 +263,9 @@ def post_filter(image: np.ndarray, hull: tuple[np.ndarray, np.ndarray], sigma: f
     """``image`` (H, W, 4) float32 filtered by a Gaussian of ``sigma`` pixels over the
     pixels whose ray meets the grid (``hull`` = (near, far) of :func:`grid_hull`), see
     :attr:`RenderOptions.postfilter`: a new array."""
-    out = np.array(image, dtype=np.float32, order="C")
-    k.post_filter(out.reshape(-1), hull[0], hull[1], k.filter_weights(sigma))
+    src = np.ascontiguousarray(image, dtype=np.float32)
+    out = np.empty_like(src)
+    k.post_filter(src.reshape(-1), hull[0], hull[1], k.filter_weights(sigma), out.reshape(-1))
     return out
 
 
@@ -308,6 +309,7 @@ class SplatRenderer:
         self._sort_buffers = k.sort_buffers(n)
         self._boundary = None
         self._hull = None  # the last frame's hull depth images, reused
+        self._raster = None  # the last frame's image before the image filter, reused
         if options.clip_to_grid and splats.boundary_points is not None:
             self._boundary = (
                 np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
@@ -355,7 +357,17 @@ class SplatRenderer:
         offsets, items = k.bin_tiles(order, records, self._sorted, tiles_x, tiles_y)
         records = self._sorted
         t3 = time.perf_counter()
-        image = np.empty((height, width, 4), dtype=np.float32)  # every tile writes all its pixels
+        # the image filter reads the rasterised frame from a buffer kept between frames
+        # and writes the returned image; every tile writes all its pixels
+        sigma = 0.0
+        if opt.postfilter > 0:
+            sigma = filter_sigma(opt.postfilter, k.live_pixels(near, far))
+        image = np.empty((height, width, 4), dtype=np.float32)
+        target = image
+        if sigma > 0:
+            if self._raster is None or self._raster.shape != image.shape:
+                self._raster = np.empty_like(image)
+            target = self._raster
         k.rasterise(
             offsets,
             items,
@@ -367,13 +379,12 @@ class SplatRenderer:
             KERNEL_CODES[opt.kernel],
             self._table32,
             opt.t_min,
-            image,
+            target,
         )
         t4 = time.perf_counter()
-        if opt.postfilter > 0:
-            sigma = filter_sigma(opt.postfilter, k.live_pixels(near, far))
-            if sigma > 0:
-                k.post_filter(image.reshape(-1), near, far, k.filter_weights(sigma))
+        if sigma > 0:
+            taps = k.filter_weights(sigma)
+            k.post_filter(target.reshape(-1), near, far, taps, image.reshape(-1))
         t5 = time.perf_counter()
         self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
         return image
