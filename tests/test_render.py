@@ -371,3 +371,25 @@ def test_image_filter_keeps_a_constant_and_spreads_a_point_as_its_gaussian():
     expected = np.outer(g, g) / g.sum() ** 2  # every neighbour's window is all live
     np.testing.assert_allclose(out[8:13, 12:17], expected, rtol=1e-5)
     assert out.sum() == pytest.approx(1.0, abs=1e-5)
+
+
+def test_warm_up_compiles_what_a_real_frame_uses():
+    """The warm-up process (run here in-process) must compile each renderer kernel with
+    the argument types of a real resampled set's frame, or the first real frame would
+    compile them again."""
+    from curvisplat.splatting import _kernels as k
+    from curvisplat.splatting.warmup import warm_up
+
+    kernels = [
+        k.project, k.radix_argsort, k.bin_tiles, k.hull_depth, k._rasterise_gauss,
+        k.live_pixels, k.post_filter,
+    ]  # fmt: skip
+    warm_up()
+    before = [set(f.signatures) for f in kernels]
+    assert all(before)
+    g = curved_grid()
+    x = g.points[..., 0]
+    splats = cs.resample(g, (x - x.min()) / np.ptp(x), lam=0.6, progress=False)
+    cam = cs.Camera.orbit(g.bounds, 200, 150, azimuth=30, elevation=20)
+    assert np.any(cs.render(splats, cam)[..., 3] > 0)
+    assert [set(f.signatures) for f in kernels] == before

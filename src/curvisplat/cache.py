@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,7 @@ def cached_resample(
     scalar: str,
     params: dict[str, Any],
     progress: bool = True,
+    on_miss: Callable[[], None] | None = None,
 ) -> tuple[SplatSet, bool]:
     """The splat set of a grid file, from the cache or freshly resampled (then cached).
 
@@ -69,6 +71,8 @@ def cached_resample(
         The files the grid is read from (grid, Q, F).
     block, scalar, params
         What else decides the sampling (``params`` as keywords of :func:`resample`).
+    on_miss : callable, optional
+        Called (no arguments) just before resampling, on a cache miss.
 
     Returns
     -------
@@ -84,6 +88,8 @@ def cached_resample(
             return SplatSet.load(path), True
         except SplatFileError:
             path.unlink(missing_ok=True)  # a damaged entry: resample
+    if on_miss is not None:
+        on_miss()
     splats = resample(grid_loader(), scalar, progress=progress, **params)
     if use:
         try:

@@ -103,13 +103,17 @@ def pick_block(args: argparse.Namespace) -> CurvilinearGrid:
     return blocks[args.block]
 
 
-def load_splats(args: argparse.Namespace, progress: bool = True):
+def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: bool = False):
     """A SplatSet from a splat file, or the input grid resampled (through the cache).
 
-    Returns (splats, origin) with origin "splat file", "cached splats" or "resampled".
+    ``warm_renderer``: when a grid must be resampled, compile the renderer's kernels in a
+    second process meanwhile (:mod:`curvisplat.splatting.warmup`) and wait for it before
+    returning. Returns (splats, origin) with origin "splat file", "cached splats" or
+    "resampled".
     """
     from .cache import cached_resample
     from .splatset import SplatSet
+    from .splatting import warmup
 
     if (
         args.file is not None
@@ -119,9 +123,28 @@ def load_splats(args: argparse.Namespace, progress: bool = True):
         return SplatSet.load(args.file), "splat file"
     grid = pick_block(args)  # read once here: bad input fails before any sampling
     grid.scalar(args.scalar)  # an unknown field fails now, with the list of known ones
-    splats, hit = cached_resample(
-        lambda: grid, input_files(args), args.block, args.scalar, sampling_params(args), progress
-    )
+    helper = []
+
+    def on_miss() -> None:
+        if warm_renderer:
+            helper.append(warmup.start())
+
+    try:
+        splats, hit = cached_resample(
+            lambda: grid,
+            input_files(args),
+            args.block,
+            args.scalar,
+            sampling_params(args),
+            progress,
+            on_miss,
+        )
+    except BaseException:
+        for process in helper:
+            warmup.finish(process, timeout=0.0)  # stopped at once
+        raise
+    for process in helper:
+        warmup.finish(process)
     return splats, "cached splats" if hit else "resampled"
 
 
@@ -357,7 +380,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     camera = make_camera(args, (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)) if args.camera else None
     _size(args)
     options = render_options(args)
-    splats, origin = load_splats(args, progress=not args.quiet)
+    splats, origin = load_splats(args, progress=not args.quiet, warm_renderer=True)
     camera = camera or make_camera(args, _splat_bounds(splats))
     renderer = SplatRenderer(splats, tf, options)
     rgba = renderer.render(camera)
@@ -427,7 +450,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     tf = make_tf(args)
     _size(args)
     options = render_options(args)
-    splats, _ = load_splats(args, progress=not args.quiet)
+    splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
     write_turntable(
         splats,
         tf,

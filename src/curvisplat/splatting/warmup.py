@@ -1,0 +1,79 @@
+"""Compile the renderer's numba kernels ahead of the first frame, in a process of their
+own.
+
+numba compiles each kernel on its first call and caches the machine code on disk. Right
+after installing, the first ``curvisplat render`` of a grid would compile the sampling
+kernels, resample, then compile the renderer's kernels, all on one core. The command line
+instead starts ``python -m curvisplat.splatting.warmup`` when it has to resample: that
+process renders a tiny splat set, so the renderer's kernels compile on the other core
+while the main process compiles and runs the sampling, and the first frame then loads
+them from numba's cache. With the cache already warm it only loads them (about a second
+of the other core). Any failure here only costs the main process its own compilation.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+
+
+def warm_up() -> None:
+    """Render a 160 x 160 image of a few splats in a unit box with the default options,
+    so that every kernel of the default frame (and its image filter) is compiled with
+    the argument types a real splat set gives them."""
+    from ..camera import Camera
+    from ..grid import CurvilinearGrid
+    from ..splatset import SplatSet
+    from ..transfer import TransferFunction
+    from .splat import render
+
+    axis = np.linspace(0.0, 1.0, 3)
+    points = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
+    grid = CurvilinearGrid(points, {"density": points[..., 0]})
+    boundary_points, boundary_quads = grid.boundary_surface()
+    splats = SplatSet(
+        np.array([[0.3, 0.5, 0.5], [0.7, 0.5, 0.5]]),
+        np.array([0.3, 0.3]),
+        np.array([0.2, 0.8]),
+        np.array([[0.5, 0.5, 0.5]]),
+        np.diag([0.4, 0.2, 0.1])[None],
+        np.array([0.5]),
+        boundary_points=boundary_points,
+        boundary_quads=boundary_quads,
+        meta={"volume": 1.0},
+    )
+    render(splats, Camera.orbit(grid.bounds, 160, 160), TransferFunction.default())
+
+
+def start() -> subprocess.Popen | None:
+    """Start :func:`warm_up` in a background process (None if that fails)."""
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-m", "curvisplat.splatting.warmup"],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    except OSError:
+        return None
+
+
+def finish(process: subprocess.Popen | None, timeout: float = 120.0) -> None:
+    """Wait for a process from :func:`start` (compiling the same kernels twice at once
+    gains nothing); stop it after ``timeout`` seconds."""
+    if process is None:
+        return
+    if timeout > 0:
+        try:
+            process.wait(timeout=timeout)
+            return
+        except subprocess.TimeoutExpired:
+            pass
+    process.kill()
+    process.wait()
+
+
+if __name__ == "__main__":
+    warm_up()
