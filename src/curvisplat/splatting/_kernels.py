@@ -25,7 +25,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 # SIGMA is frozen into the compiled kernels: after changing it, clear this package's
 # numba cache (__pycache__), which only watches this file
@@ -356,6 +359,36 @@ def _tile_range(rec, n):
     return x0 // TILE_W, x1 // TILE_W, int(rec[n, R_Y0]) // TILE_H, int(rec[n, R_Y1]) // TILE_H
 
 
+@intrinsic
+def _prefetch_row(typingctx, array, row):
+    """Ask the CPU to fetch the first 128 bytes of ``array[row]`` (a 2-D C-contiguous
+    array) into its caches (``llvm.prefetch``: read, keep): issued some iterations ahead
+    of a random gather, so that many cache misses are in flight at once."""
+
+    def codegen(context, builder, signature, args):
+        aryty, rowty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        index = [
+            context.cast(builder, args[1], rowty, types.intp),
+            context.get_constant(types.intp, 0),
+        ]
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, index)
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, i32, i32, i32])
+        fn = builder.module.declare_intrinsic("llvm.prefetch", [cgutils.voidptr_t], fnty)
+        base = builder.bitcast(ptr, cgutils.voidptr_t)
+        for offset in (0, 64):  # a record spans two cache lines
+            line = builder.gep(base, [ir.Constant(ir.IntType(64), offset)])
+            builder.call(fn, [line, i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
+
+    return types.void(array, row), codegen
+
+
+PREFETCH = 16  # records ahead in the gather (a random read is ~100 ns; the copy ~5)
+RASTER_PREFETCH = 4  # splats ahead in a tile's list
+
+
 @njit(cache=True, parallel=True)
 def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int, tiles_y: int):
     """Gather the splat records into drawing order (``out[i] = rec[order[i]]``, so that
@@ -378,7 +411,10 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
     size = (nsplats + nchunks - 1) // nchunks
     count = np.zeros((nchunks, ntiles), dtype=np.int64)
     for c in prange(nchunks):
-        for n in range(c * size, min(nsplats, (c + 1) * size)):
+        end = min(nsplats, (c + 1) * size)
+        for n in range(c * size, end):
+            if n + PREFETCH < end:
+                _prefetch_row(rec, order[n + PREFETCH])
             src = order[n]
             for j in range(RECORD):
                 out[n, j] = rec[src, j]
@@ -642,7 +678,10 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
                 tile_near = max(tile_near, zn)
                 tile_far = min(tile_far, zf)
     tmin = F32(t_min)
-    for k in range(offsets[t], offsets[t + 1]):
+    last = offsets[t + 1]
+    for k in range(offsets[t], last):
+        if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
+            _prefetch_row(rec, items[k + RASTER_PREFETCH])
         n = items[k]
         y0 = max(int(rec[n, R_Y0]), py0) - py0
         y1 = min(int(rec[n, R_Y1]), py0 + th - 1) - py0
