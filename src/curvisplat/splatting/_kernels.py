@@ -185,6 +185,15 @@ def project(
     out_depth : (N,) float32
         Written in place: eye-space depth, larger further from the eye.
     """
+    # an orthographic camera (no perspective row) has one Jacobian for every splat:
+    # spheres then need only their radius (most splats are spheres)
+    ortho = proj[3, 0] == 0.0 and proj[3, 1] == 0.0 and proj[3, 2] == 0.0
+    w_o = proj[3, 3] if ortho else 1.0
+    o00, o01, o02 = _jacobian_row(proj, 0, 0.0, 0.5 * width / w_o)
+    o10, o11, o12 = _jacobian_row(proj, 1, 0.0, -0.5 * height / w_o)
+    jj00 = o00 * o00 + o01 * o01 + o02 * o02
+    jj01 = o00 * o10 + o01 * o11 + o02 * o12
+    jj11 = o10 * o10 + o11 * o11 + o12 * o12
     for n in prange(centers.shape[0]):
         e0, e1, e2, w = _eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
         if w <= 1e-12:
@@ -192,83 +201,30 @@ def project(
             out_depth[n] = -e2
             continue
         nx, ny, sx, sy = _pixel(proj, e0, e1, e2, w, width, height)
-        # Jacobian of pixel position by eye position, rows j0 and j1
-        hw, hh = 0.5 * width / w, -0.5 * height / w
-        j00 = hw * (proj[0, 0] - nx * proj[3, 0])
-        j01 = hw * (proj[0, 1] - nx * proj[3, 1])
-        j02 = hw * (proj[0, 2] - nx * proj[3, 2])
-        j10 = hh * (proj[1, 0] - ny * proj[3, 0])
-        j11 = hh * (proj[1, 1] - ny * proj[3, 1])
-        j12 = hh * (proj[1, 2] - ny * proj[3, 2])
-        if perspective:
-            norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-            d0, d1, d2 = e0 / norm, e1 / norm, e2 / norm
-        else:
-            d0, d1, d2 = 0.0, 0.0, -1.0
-        # projected covariance-like S = sum over semi-axes (J a)(J a)^T; and d^T A d with
-        # A = (sum a a^T)^-1, which for orthogonal semi-axes is sum (a . d)^2 / |a|^4
-        s00 = 0.0
-        s01 = 0.0
-        s11 = 0.0
-        dad = 0.0
-        ad0 = 0.0  # A d, A the unit-ball metric (zero for a sphere once d is removed)
-        ad1 = 0.0
-        ad2 = 0.0
         rad = radius[n]
-        if rad > 0.0:  # a sphere: rotation-invariant, S = r^2 J J^T, chord 2 r
+        if ortho and rad > 0.0:
+            # a sphere: S = r^2 J J^T, chord 2 r, its peak depth the same on every ray
             r2 = rad * rad
-            s00 = r2 * (j00 * j00 + j01 * j01 + j02 * j02)
-            s01 = r2 * (j00 * j10 + j01 * j11 + j02 * j12)
-            s11 = r2 * (j10 * j10 + j11 * j11 + j12 * j12)
-            dad = 1.0 / r2
-        for a in range(3 if rad <= 0.0 else 0):
-            wx, wy, wz = axes[n, a, 0], axes[n, a, 1], axes[n, a, 2]
-            a0 = view[0, 0] * wx + view[0, 1] * wy + view[0, 2] * wz
-            a1 = view[1, 0] * wx + view[1, 1] * wy + view[1, 2] * wz
-            a2 = view[2, 0] * wx + view[2, 1] * wy + view[2, 2] * wz
-            p0 = j00 * a0 + j01 * a1 + j02 * a2
-            p1 = j10 * a0 + j11 * a1 + j12 * a2
-            s00 += p0 * p0
-            s01 += p0 * p1
-            s11 += p1 * p1
-            l2 = a0 * a0 + a1 * a1 + a2 * a2
-            proj_d = (a0 * d0 + a1 * d1 + a2 * d2) / l2
-            dad += proj_d * proj_d
-            ad0 += proj_d * a0 / l2
-            ad1 += proj_d * a1 / l2
-            ad2 += proj_d * a2 / l2
+            s00, s01, s11 = r2 * jj00, r2 * jj01, r2 * jj11
+            half_chord, dgx, dgy, cz = rad, 0.0, 0.0, 1.0
+        else:
+            s00, s01, s11, half_chord, dgx, dgy, cz = _project_general(
+                axes, n, rad, view, proj, width, height, perspective, e0, e1, e2, w, nx, ny
+            )
+            if half_chord <= 0.0:
+                out[n, R_X0], out[n, R_X1] = 1, 0
+                out_depth[n] = -e2
+                continue
         det0 = s00 * s11 - s01 * s01
         s00 += lowpass
         s11 += lowpass
         det = s00 * s11 - s01 * s01
-        if det <= 1e-30 or dad <= 0.0:
+        if det <= 1e-30:
             out[n, R_X0], out[n, R_X1] = 1, 0
             out_depth[n] = -e2
             continue
-        half_chord = 1.0 / math.sqrt(dad)
-        # along a ray near the centre (parallel to d) the kernel peaks where
-        # s = -(A d . delta) / (d A d), delta the ray's offset across d; delta from a pixel
-        # offset through the 2 x 2 map of the plane across d (basis b, c) to pixels
-        if perspective:
-            bn = math.sqrt(d0 * d0 + d2 * d2)
-            b0, b1, b2 = d2 / bn, 0.0, -d0 / bn  # across d, in the eye's x-z plane
-            c0, c1, c2 = d1 * b2 - d2 * b1, d2 * b0 - d0 * b2, d0 * b1 - d1 * b0
-        else:
-            b0, b1, b2, c0, c1, c2 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0
-        m00 = j00 * b0 + j01 * b1 + j02 * b2
-        m01 = j00 * c0 + j01 * c1 + j02 * c2
-        m10 = j10 * b0 + j11 * b1 + j12 * b2
-        m11 = j10 * c0 + j11 * c1 + j12 * c2
-        mdet = m00 * m11 - m01 * m10
-        adb = -(ad0 * b0 + ad1 * b1 + ad2 * b2) / dad
-        adc = -(ad0 * c0 + ad1 * c1 + ad2 * c2) / dad
-        cz = -d2  # eye depth per unit along d
-        if mdet != 0.0:
-            out[n, R_DGX] = cz * (adb * m11 - adc * m10) / mdet
-            out[n, R_DGY] = cz * (adc * m00 - adb * m01) / mdet
-        else:
-            out[n, R_DGX] = 0.0
-            out[n, R_DGY] = 0.0
+        out[n, R_DGX] = dgx
+        out[n, R_DGY] = dgy
         out[n, R_DSI] = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
         out_depth[n] = -e2
         out[n, R_X] = sx
@@ -293,6 +249,89 @@ def project(
         out[n, R_X1] = bx1
         out[n, R_Y0] = by0
         out[n, R_Y1] = by1
+
+
+@njit(cache=True, inline="always")
+def _jacobian_row(proj, i, ndc, scale):
+    """Row ``i`` of the Jacobian of pixel position by eye position at normalised device
+    coordinate ``ndc`` along that axis, times ``scale`` (half the image size over w)."""
+    return (
+        scale * (proj[i, 0] - ndc * proj[3, 0]),
+        scale * (proj[i, 1] - ndc * proj[3, 1]),
+        scale * (proj[i, 2] - ndc * proj[3, 2]),
+    )
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _project_general(axes, n, rad, view, proj, width, height, perspective, e0, e1, e2, w, nx, ny):
+    """Projection of splat ``n`` by the Jacobian at its centre (any camera, sphere or
+    ellipsoid): the projected extent's second moments s00, s01, s11 (pixels^2), half the
+    chord through the centre along the ray, the change of the kernel's peak depth per
+    pixel in x and y, and the eye depth per unit along the ray; half_chord 0 when the
+    extent is degenerate."""
+    j00, j01, j02 = _jacobian_row(proj, 0, nx, 0.5 * width / w)
+    j10, j11, j12 = _jacobian_row(proj, 1, ny, -0.5 * height / w)
+    if perspective:
+        norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        d0, d1, d2 = e0 / norm, e1 / norm, e2 / norm
+    else:
+        d0, d1, d2 = 0.0, 0.0, -1.0
+    # projected covariance-like S = sum over semi-axes (J a)(J a)^T; and d^T A d with
+    # A = (sum a a^T)^-1, which for orthogonal semi-axes is sum (a . d)^2 / |a|^4
+    s00 = 0.0
+    s01 = 0.0
+    s11 = 0.0
+    dad = 0.0
+    ad0 = 0.0  # A d, A the unit-ball metric (zero for a sphere once d is removed)
+    ad1 = 0.0
+    ad2 = 0.0
+    if rad > 0.0:  # a sphere: rotation-invariant, S = r^2 J J^T, chord 2 r
+        r2 = rad * rad
+        s00 = r2 * (j00 * j00 + j01 * j01 + j02 * j02)
+        s01 = r2 * (j00 * j10 + j01 * j11 + j02 * j12)
+        s11 = r2 * (j10 * j10 + j11 * j11 + j12 * j12)
+        dad = 1.0 / r2
+    for a in range(3 if rad <= 0.0 else 0):
+        wx, wy, wz = axes[n, a, 0], axes[n, a, 1], axes[n, a, 2]
+        a0 = view[0, 0] * wx + view[0, 1] * wy + view[0, 2] * wz
+        a1 = view[1, 0] * wx + view[1, 1] * wy + view[1, 2] * wz
+        a2 = view[2, 0] * wx + view[2, 1] * wy + view[2, 2] * wz
+        p0 = j00 * a0 + j01 * a1 + j02 * a2
+        p1 = j10 * a0 + j11 * a1 + j12 * a2
+        s00 += p0 * p0
+        s01 += p0 * p1
+        s11 += p1 * p1
+        l2 = a0 * a0 + a1 * a1 + a2 * a2
+        proj_d = (a0 * d0 + a1 * d1 + a2 * d2) / l2
+        dad += proj_d * proj_d
+        ad0 += proj_d * a0 / l2
+        ad1 += proj_d * a1 / l2
+        ad2 += proj_d * a2 / l2
+    if dad <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0
+    half_chord = 1.0 / math.sqrt(dad)
+    # along a ray near the centre (parallel to d) the kernel peaks where
+    # s = -(A d . delta) / (d A d), delta the ray's offset across d; delta from a pixel
+    # offset through the 2 x 2 map of the plane across d (basis b, c) to pixels
+    if perspective:
+        bn = math.sqrt(d0 * d0 + d2 * d2)
+        b0, b1, b2 = d2 / bn, 0.0, -d0 / bn  # across d, in the eye's x-z plane
+        c0, c1, c2 = d1 * b2 - d2 * b1, d2 * b0 - d0 * b2, d0 * b1 - d1 * b0
+    else:
+        b0, b1, b2, c0, c1, c2 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0
+    m00 = j00 * b0 + j01 * b1 + j02 * b2
+    m01 = j00 * c0 + j01 * c1 + j02 * c2
+    m10 = j10 * b0 + j11 * b1 + j12 * b2
+    m11 = j10 * c0 + j11 * c1 + j12 * c2
+    mdet = m00 * m11 - m01 * m10
+    adb = -(ad0 * b0 + ad1 * b1 + ad2 * b2) / dad
+    adc = -(ad0 * c0 + ad1 * c1 + ad2 * c2) / dad
+    cz = -d2  # eye depth per unit along d
+    dgx, dgy = 0.0, 0.0
+    if mdet != 0.0:
+        dgx = cz * (adb * m11 - adc * m10) / mdet
+        dgy = cz * (adc * m00 - adb * m01) / mdet
+    return s00, s01, s11, half_chord, dgx, dgy, cz
 
 
 # ------------------------------------------------------------------ sorting
