@@ -633,6 +633,9 @@ def erf32(x):
     return y if x >= _ZERO else -y
 
 
+CUT_NEAR, CUT_FAR, CUT_BOTH = 1, 2, 3  # which of the hull's depths a block cuts at
+
+
 @njit(cache=True, inline="always", fastmath=True)
 def _block(buf, o, dx0, row, splat, kernel, table, clip):
     """Composite one splat over the 8 pixels of a tile row starting at buffer offset
@@ -641,10 +644,12 @@ def _block(buf, o, dx0, row, splat, kernel, table, clip):
 
     ``row`` = (row_b, row_c, z0): the conic's terms on this row, ``q = qa dx^2 + row_b
     dx + row_c``, and the kernel's depth at dx = 0; ``splat`` = (qa, a_n, r, g, b,
-    t_min, small, gx, si). With ``clip`` (a constant at each call site, so that the compiler
-    folds it) each pixel keeps only the part of the kernel's Gaussian along its ray
-    between the hull's near and far depth (planes 4 and 5 of ``buf``): the kernel's
-    depth on the ray is ``z0 + gx dx``, its spread ``1 / (sqrt(2) si)``."""
+    t_min, small, gx, si). With ``clip`` (0 or CUT_NEAR, CUT_FAR, CUT_BOTH, a constant at
+    each call site, so that the compiler folds it) each pixel keeps only the part of the
+    kernel's Gaussian along its ray between the hull's near and far depth (planes 4 and 5
+    of ``buf``), or only beyond the near one or before the far one where the other is more
+    than 6 sigma away (its erf is 1 to float32 precision): the kernel's depth on the ray
+    is ``z0 + gx dx``, its spread ``1 / (sqrt(2) si)``."""
     row_b, row_c, z0 = row
     qa, a_n, r_, g_, b_, t_min, small, gx, si = splat
     dx = dx0
@@ -660,11 +665,18 @@ def _block(buf, o, dx0, row, splat, kernel, table, clip):
         else:
             f = fp_tent(qq)
         od = a_n * f
-        if clip:
+        if clip:  # the share of the kernel's Gaussian along the ray between the depths
             zc = z0 + gx * dx
-            lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
-            hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
-            od = od * max(F32(0.5) * (erf32(hi) - erf32(lo)), _ZERO)
+            if clip == CUT_NEAR:  # the far depth is more than 6 sigma away: erf(hi) = 1
+                lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+                od = od * (F32(0.5) - F32(0.5) * erf32(lo))
+            elif clip == CUT_FAR:
+                hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+                od = od * (F32(0.5) + F32(0.5) * erf32(hi))
+            else:
+                lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+                hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+                od = od * max(F32(0.5) * (erf32(hi) - erf32(lo)), _ZERO)
         od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
         d = t * (alpha_small(od) if small else alpha_of(od))
         buf[x] = t - d
@@ -770,14 +782,17 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
                 b = xs // LANES
                 z_lo = z0 + gx * dx0 + min(step, _ZERO) - spread
                 z_hi = z0 + gx * dx0 + max(step, _ZERO) + spread
-                clip = not inner and (
-                    z_lo < max(block_near[y, b], block_near[y, b + 1])
-                    or z_hi > min(block_far[y, b], block_far[y, b + 1])
-                )
-                if clip:
-                    _block(buf, y * ROW + xs, dx0, row, splat, kernel, table, True)
+                near_cut = not inner and z_lo < max(block_near[y, b], block_near[y, b + 1])
+                far_cut = not inner and z_hi > min(block_far[y, b], block_far[y, b + 1])
+                o = y * ROW + xs
+                if near_cut and far_cut:
+                    _block(buf, o, dx0, row, splat, kernel, table, CUT_BOTH)
+                elif near_cut:
+                    _block(buf, o, dx0, row, splat, kernel, table, CUT_NEAR)
+                elif far_cut:
+                    _block(buf, o, dx0, row, splat, kernel, table, CUT_FAR)
                 else:
-                    _block(buf, y * ROW + xs, dx0, row, splat, kernel, table, False)
+                    _block(buf, o, dx0, row, splat, kernel, table, 0)
         if (k - offsets[t]) % 32 == 31 and _opaque(buf, tw, th, tmin):
             break  # every pixel of the tile is opaque
     for y in range(th):
