@@ -393,3 +393,17 @@ def test_warm_up_compiles_what_a_real_frame_uses():
     cam = cs.Camera.orbit(g.bounds, 200, 150, azimuth=30, elevation=20)
     assert np.any(cs.render(splats, cam)[..., 3] > 0)
     assert [set(f.signatures) for f in kernels] == before
+
+
+def test_the_rasterisers_erf_is_within_2e6_of_math_erf():
+    import math
+
+    from numba import vectorize
+
+    from curvisplat.splatting._kernels import erf32
+
+    f = vectorize(["float32(float32)"])(erf32.py_func)
+    x = np.linspace(-9.0, 9.0, 36001, dtype=np.float32)
+    exact = np.array([math.erf(float(v)) for v in x])
+    assert np.abs(f(x) - exact).max() < 2e-6
+    assert f(np.float32(0.0)) == 0.0 and f(np.float32(9.0)) == 1.0

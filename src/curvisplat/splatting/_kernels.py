@@ -619,17 +619,24 @@ def fp_table(q, table):
 
 _ERF = tuple(
     np.float32(c)
-    for c in (0.3275911, 0.254829592, -0.284496736, 1.421413741, -1.453152027, 1.061405429)
+    for c in (0.0705230784, 0.0422820123, 0.0092705272, 0.0001520143, 0.0002765672, 0.0000430638)
 )
+_ERF_CLAMP = np.float32(6.0)
 
 
 @njit(cache=True, inline="always", fastmath=True)
 def erf32(x):
-    """erf(x) for float32 to 1.5e-7 (Abramowitz and Stegun 7.1.26), branch-free."""
-    p, a1, a2, a3, a4, a5 = _ERF
-    ax = abs(x)
-    t = _ONE / (_ONE + p * ax)
-    y = _ONE - t * (a1 + t * (a2 + t * (a3 + t * (a4 + t * a5)))) * exp_neg(ax * ax)
+    """erf(x) for float32 to 2e-6 (Abramowitz and Stegun 7.1.28, 1 - p(|x|)^-16 with p a
+    degree-6 polynomial; |x| clamped at 6, where erf is 1 to float32), branch-free and
+    without an exp."""
+    a1, a2, a3, a4, a5, a6 = _ERF
+    ax = min(abs(x), _ERF_CLAMP)
+    p = _ONE + ax * (a1 + ax * (a2 + ax * (a3 + ax * (a4 + ax * (a5 + ax * a6)))))
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    y = _ONE - _ONE / p
     return y if x >= _ZERO else -y
 
 
