@@ -331,7 +331,7 @@ class SplatSet:
             if lists[5][1]:  # overflowed: again with more room
                 lists = None
                 chunks *= 2
-        world = np.ascontiguousarray(centers[:, None, :] + np.einsum("sa,nab->nsb", pattern, axes))
+        world = np.ascontiguousarray(centers[:, None, :] + pattern @ axes)  # (N, S, 3)
         lid = locate_cells(grid, world.reshape(-1, 3), np.repeat(cells, samples, axis=0))
         frac = k.owned_fractions(
             centers, minv, lists, lid.reshape(-1, samples), world, kernel == "gaussian", SIGMA

@@ -341,14 +341,21 @@ def inside_grid(points, blanked, queries, start, bins) -> np.ndarray:
     """Per query point (Q, 3): the lattice id (i + I' (j + J' k), I', J' the cell counts)
     of the unblanked cell holding it, or -1. The search walks from cell ``start[q]``
     (or -1: none) before using the bins."""
-    out = np.full(queries.shape[0], -1, dtype=np.int64)
+    nq = queries.shape[0]
+    out = np.full(nq, -1, dtype=np.int64)
     ni, nj = points.shape[0] - 1, points.shape[1] - 1
-    for q in prange(queries.shape[0]):
-        cell = start[q].copy()
-        uvw = np.full(3, 0.5)
-        if (
-            locate(points, queries[q], cell, uvw, bins, 8)
-            and not blanked[cell[0], cell[1], cell[2]]
-        ):
-            out[q] = cell[0] + ni * (cell[1] + nj * cell[2])
+    chunks = 64  # the walk's scratch arrays are made once per chunk, not per point
+    size = (nq + chunks - 1) // chunks
+    for c in prange(chunks):
+        cell = np.empty(3, dtype=np.int64)
+        uvw = np.empty(3)
+        for q in range(c * size, min(nq, (c + 1) * size)):
+            for a in range(3):
+                cell[a] = start[q, a]
+                uvw[a] = 0.5
+            if (
+                locate(points, queries[q], cell, uvw, bins, 8)
+                and not blanked[cell[0], cell[1], cell[2]]
+            ):
+                out[q] = cell[0] + ni * (cell[1] + nj * cell[2])
     return out
