@@ -641,6 +641,10 @@ def erf32(x):
 
 
 CUT_NEAR, CUT_FAR, CUT_BOTH = 1, 2, 3  # which of the hull's depths a block cuts at
+# a kernel is cut at a hull depth only where that depth is within CUT_REACH / si (about
+# 5 sigma) of its centre along the ray: beyond, erf is 1 - 7e-7, and the 4e-7 of the
+# kernel past the depth that is kept is below float32 precision of the result
+CUT_REACH = 3.5
 
 
 @njit(cache=True, inline="always", fastmath=True)
@@ -654,9 +658,9 @@ def _block(buf, o, dx0, row, splat, kernel, table, clip):
     t_min, small, gx, si). With ``clip`` (0 or CUT_NEAR, CUT_FAR, CUT_BOTH, a constant at
     each call site, so that the compiler folds it) each pixel keeps only the part of the
     kernel's Gaussian along its ray between the hull's near and far depth (planes 4 and 5
-    of ``buf``), or only beyond the near one or before the far one where the other is more
-    than 6 sigma away (its erf is 1 to float32 precision): the kernel's depth on the ray
-    is ``z0 + gx dx``, its spread ``1 / (sqrt(2) si)``."""
+    of ``buf``), or only beyond the near one or before the far one where the other is
+    further than CUT_REACH / si (its erf taken as 1): the kernel's depth on the ray is
+    ``z0 + gx dx``, its spread ``1 / (sqrt(2) si)``."""
     row_b, row_c, z0 = row
     qa, a_n, r_, g_, b_, t_min, small, gx, si = splat
     dx = dx0
@@ -674,7 +678,7 @@ def _block(buf, o, dx0, row, splat, kernel, table, clip):
         od = a_n * f
         if clip:  # the share of the kernel's Gaussian along the ray between the depths
             zc = z0 + gx * dx
-            if clip == CUT_NEAR:  # the far depth is more than 6 sigma away: erf(hi) = 1
+            if clip == CUT_NEAR:  # the far depth is beyond CUT_REACH: erf(hi) = 1
                 lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
                 od = od * (F32(0.5) - F32(0.5) * erf32(lo))
             elif clip == CUT_FAR:
@@ -751,7 +755,7 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
         a_n = rec[n, R_AMP]
         small = a_n * peak < F32(SMALL_OD)
         zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
-        spread = F32(4.3) / si  # 6 sigma along the ray
+        spread = F32(CUT_REACH) / si  # see CUT_REACH
         step = F32(LANES - 1) * gx
         # most kernels lie between the hull's depths all over the tile: no block checks
         dx_far = max(abs(bx0 - cx), abs(bx1 + LANES - 1 - cx))  # the farthest lane
