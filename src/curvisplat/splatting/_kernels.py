@@ -725,6 +725,7 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
     block_near = np.full((TILE_H, nblocks), -FAR, dtype=np.float32)
     block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
     tile_near, tile_far = -FAR, FAR  # the same over the whole tile
+    any_live = False
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
@@ -734,6 +735,7 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
             buf[o + 4 * PLANE] = zn
             buf[o + 5 * PLANE] = zf
             if live:
+                any_live = True
                 b = x // LANES
                 block_near[y, b] = max(block_near[y, b], zn)
                 block_far[y, b] = min(block_far[y, b], zf)
@@ -741,7 +743,8 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
                 tile_far = min(tile_far, zf)
     tmin = F32(t_min)
     last = offsets[t + 1]
-    for k in range(offsets[t], last):
+    first = offsets[t] if any_live else last  # a tile off the grid draws nothing
+    for k in range(first, last):
         if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
             _prefetch_row(rec, items[k + RASTER_PREFETCH])
         n = items[k]
@@ -804,7 +807,7 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
                     _block(buf, o, dx0, row, splat, kernel, table, CUT_FAR)
                 else:
                     _block(buf, o, dx0, row, splat, kernel, table, 0)
-        if (k - offsets[t]) % 32 == 31 and _opaque(buf, tw, th, tmin):
+        if (k - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
             break  # every pixel of the tile is opaque
     for y in range(th):
         for x in range(tw):
@@ -898,14 +901,15 @@ def live_pixels(near, far) -> int:
 
 
 @njit(cache=True, fastmath=True)  # called, not inlined: compiles once
-def _filter_row(image, near, far, y, taps, line, dst, o):
-    """The horizontal pass of :func:`post_filter` on image row ``y``: planes R, G, B, A
-    of the masked row and the mask itself, written to ``dst[o:o + 5 W]``; ``line``
-    (5 (W + 2 r),) is scratch. Flat arrays, unsigned offsets: the loops vectorise."""
+def _filter_row(image, near, far, y, taps, x0, x1, line, dst, o):
+    """The horizontal pass of :func:`post_filter` on image row ``y``, columns x0 .. x1 - 1
+    (those outside are empty and stay zero in ``line``): planes R, G, B, A of the masked
+    row and the mask itself, written to ``dst[o:o + 5 W]``; ``line`` (5 (W + 2 r),) is
+    scratch. Flat arrays, unsigned offsets: the loops vectorise."""
     width = near.shape[1]
     r = (taps.size - 1) // 2
     lw = width + 2 * r
-    for x in range(width):
+    for x in range(x0, x1):
         m = _ONE if near[y, x] <= far[y, x] else _ZERO
         p = np.uint64((y * width + x) * 4)
         for c in range(4):
@@ -913,12 +917,12 @@ def _filter_row(image, near, far, y, taps, line, dst, o):
         line[np.uint64(4 * lw + r + x)] = m
     for c in range(5):
         od = np.uint64(o + c * width)
-        for x in range(width):
+        for x in range(x0, x1):
             dst[od + np.uint64(x)] = _ZERO
         for k in range(2 * r + 1):
             wk = taps[k]
             ol = np.uint64(c * lw + k)
-            for x in range(width):
+            for x in range(x0, x1):
                 ux = np.uint64(x)
                 dst[od + ux] += wk * line[ol + ux]
 
@@ -934,7 +938,8 @@ def post_filter(image, near, far, taps, out):
     ``image``, not the same array).
 
     Bands of rows are filtered in parallel, each from the horizontal pass of its own
-    rows and of the r rows either side."""
+    rows and of the r rows either side, over the columns where those rows have pixels
+    that meet the grid (the others are empty)."""
     height, width = near.shape
     r = (taps.size - 1) // 2
     plane = 5 * width  # one row's horizontal pass
@@ -942,24 +947,37 @@ def post_filter(image, near, far, taps, out):
     for b in prange((height + rows - 1) // rows):
         y0 = b * rows
         n = min(height, y0 + rows) - y0
+        x0, x1 = width, 0  # the columns holding a live pixel in rows y0 - r .. y0 + n + r - 1
+        for y in range(max(0, y0 - r), min(height, y0 + n + r)):
+            for x in range(width):
+                if near[y, x] <= far[y, x]:
+                    x0 = min(x0, x)
+                    x1 = max(x1, x + 1)
+        for i in range(y0 * width * 4, (y0 + n) * width * 4):
+            out[np.uint64(i)] = _ZERO
+        if x0 >= x1:
+            continue
         buf = np.zeros((n + 2 * r) * plane, dtype=np.float32)  # rows y0 - r .. y0 + n + r - 1
         line = np.zeros(5 * (width + 2 * r), dtype=np.float32)
         for j in range(n + 2 * r):
             y = y0 - r + j
             if 0 <= y < height:  # rows outside the image lend nothing
-                _filter_row(image, near, far, y, taps, line, buf, j * plane)
+                _filter_row(image, near, far, y, taps, x0, x1, line, buf, j * plane)
         acc = np.empty(plane, dtype=np.float32)
         for j in range(n):
-            for i in range(plane):
-                acc[np.uint64(i)] = _ZERO
+            for c in range(5):
+                for x in range(x0, x1):
+                    acc[np.uint64(c * width + x)] = _ZERO
             for k in range(2 * r + 1):
                 wk = taps[k]
-                ob = np.uint64((j + k) * plane)
-                for i in range(plane):
-                    ui = np.uint64(i)
-                    acc[ui] += wk * buf[ob + ui]
+                for c in range(5):
+                    ob = np.uint64((j + k) * plane + c * width)
+                    oa = np.uint64(c * width)
+                    for x in range(x0, x1):
+                        ux = np.uint64(x)
+                        acc[oa + ux] += wk * buf[ob + ux]
             y = y0 + j
-            for x in range(width):
+            for x in range(x0, x1):
                 live = near[y, x] <= far[y, x]
                 inv = _ONE / acc[np.uint64(4 * width + x)] if live else _ZERO  # own tap > 0
                 p = np.uint64((y * width + x) * 4)
