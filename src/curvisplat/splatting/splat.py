@@ -128,8 +128,8 @@ class PreparedSplats:
     Only splats with non-zero extinction are kept (transparent ones cost nothing).
     """
 
-    centers: np.ndarray  # (N, 3) float64
-    axes: np.ndarray  # (N, 3, 3) float64
+    centers: np.ndarray  # (N, 3) float32, like every array here but ``index``
+    axes: np.ndarray  # (N, 3, 3)
     radius: np.ndarray  # (N,) sphere radius, 0 for ellipsoids
     scale: np.ndarray  # (N,) optical depth per unit chord of the footprint
     colour: np.ndarray  # (N, 3)
@@ -197,17 +197,17 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
     keep = np.nonzero(tau > 0)[0]
     weight = amplitude_weights(splats, options)
     uncut = amplitude_weights(splats, options, cut=False)
+    f32 = np.float32  # the set's own precision, and what the projection reads fastest
     prepared = PreparedSplats(
-        centers=np.ascontiguousarray(splats.centers()[keep]),
-        axes=np.ascontiguousarray(splats.axes()[keep]),
+        centers=np.ascontiguousarray(splats.centers()[keep], dtype=f32),
+        axes=np.ascontiguousarray(splats.axes()[keep], dtype=f32),
         radius=np.ascontiguousarray(
-            np.concatenate([splats.sphere_radii, np.zeros(splats.n_ellipsoids)])[keep],
-            dtype=np.float64,
+            np.concatenate([splats.sphere_radii, np.zeros(splats.n_ellipsoids)])[keep], dtype=f32
         ),
-        scale=np.ascontiguousarray((tau * weight)[keep]),
-        colour=np.ascontiguousarray(tf.colour(values[keep])),
+        scale=np.ascontiguousarray((tau * weight)[keep], dtype=f32),
+        colour=np.ascontiguousarray(tf.colour(values[keep]), dtype=f32),
         index=keep,
-        scale_uncut=np.ascontiguousarray((tau * uncut)[keep]),
+        scale_uncut=np.ascontiguousarray((tau * uncut)[keep], dtype=f32),
     )
     if options.order == "axis":
         for a in range(3):  # each axis walked both ways
