@@ -449,6 +449,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
     nsplats = order.size
     size = (nsplats + nchunks - 1) // nchunks
     count = np.zeros((nchunks, ntiles), dtype=np.int64)
+    ranges = np.empty((nsplats, 4), dtype=np.int32)  # each splat's tiles, for the 2nd pass
     for c in prange(nchunks):
         end = min(nsplats, (c + 1) * size)
         for n in range(c * size, end):
@@ -458,6 +459,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
             for j in range(RECORD):
                 out[n, j] = rec[src, j]
             tx0, tx1, ty0, ty1 = _tile_range(out, n)
+            ranges[n, 0], ranges[n, 1], ranges[n, 2], ranges[n, 3] = tx0, tx1, ty0, ty1
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
                     count[c, ty * tiles_x + tx] += 1
@@ -474,7 +476,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
     for c in prange(nchunks):
         cursor = start[c]
         for n in range(c * size, min(nsplats, (c + 1) * size)):
-            tx0, tx1, ty0, ty1 = _tile_range(out, n)
+            tx0, tx1, ty0, ty1 = ranges[n, 0], ranges[n, 1], ranges[n, 2], ranges[n, 3]
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
                     t = ty * tiles_x + tx
