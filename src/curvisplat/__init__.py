@@ -3,7 +3,7 @@ sphere/ellipsoid splatting (after Mao, Hong and Kaufman, IEEE Visualization 1995
 
 from __future__ import annotations
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 from . import datasets
 from .analysis import cell_quality, grid_size, jacobian, scalar_variance
