@@ -52,8 +52,8 @@ class RenderOptions:
         ``FILTER_SPAN`` x ``FILTER_SPAN`` pixels, proportionally weaker below (in so small
         an image the data has detail at the pixel scale, which the filter would blur).
         On the blunt fin at 256 x 256 it lifts the benchmark views from 45.2 to 45.7 dB
-        and the worst view's SSIM from 0.9886 to 0.9908, for about 0.3 ms at 300 x 300; a
-        sharp front loses about 1 dB (the sheared shell: 51.3 -> 50.3).
+        and the worst view's SSIM from 0.9886 to 0.9908, for 0.2-0.4 ms at 300 x 300; the
+        sheared shell with its sharp front gains too (51.33 -> 51.45 dB).
     t_min : float, default: 1e-4
         A pixel stops compositing once its transmittance is below this.
     clip_to_grid : bool, default: True
