@@ -48,7 +48,12 @@ def warm_up() -> None:
 
 
 def start() -> subprocess.Popen | None:
-    """Start :func:`warm_up` in a background process (None if that fails)."""
+    """Start :func:`warm_up` in a background process (None if that fails, or when numba
+    is not compiling at all)."""
+    import numba
+
+    if numba.config.DISABLE_JIT:
+        return None
     try:
         return subprocess.Popen(
             [sys.executable, "-m", "curvisplat.splatting.warmup"],
