@@ -340,7 +340,7 @@ class SplatSet:
         owned = np.empty(self.n_points)
         owned[order] = frac * volume
         # the kernel's mass inside the grid: its values at the pattern points inside
-        h = np.exp(-(radius**2) / (2 * SIGMA**2)) if kernel == "gaussian" else 1.0 - radius
+        h = np.array([k.kernel_profile(r * r, kernel == "gaussian", SIGMA) for r in radius])
         inside = np.empty(self.n_points)
         inside[order] = ((lid.reshape(-1, samples) >= 0) * h).sum(axis=1) / h.sum()
         meta = {**self.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}

@@ -348,6 +348,13 @@ def build_lists(centers, minv, half, start, cell_boxes, points, lattice, lists) 
         )
 
 
+@njit(cache=True, inline="always")
+def kernel_profile(r2, gaussian, sigma):
+    """The reconstruction kernel at squared unit-ball radius ``r2`` < 1 (its value at the
+    centre 1): the Gaussian of ``sigma`` (unit-ball radii) or the tent 1 - r."""
+    return np.exp(-r2 / (2.0 * sigma * sigma)) if gaussian else 1.0 - np.sqrt(r2)
+
+
 @njit(cache=True, parallel=True)
 def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, sigma) -> np.ndarray:
     """Per extent, the mean over its pattern points (N, S, 3) of its Shepard share
@@ -356,7 +363,6 @@ def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, si
     heads, ids, _, fill, nxt, _ = lists
     n, ns = pattern_lid.shape[0], pattern_lid.shape[1]
     out = np.zeros(n)
-    g = 1.0 / (2.0 * sigma * sigma)
     for i in prange(n):
         acc = 0.0
         for s in range(ns):
@@ -377,7 +383,7 @@ def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, si
                         u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
                         r2 += u * u
                     if r2 < 1.0:
-                        v = np.exp(-r2 * g) if gaussian else 1.0 - np.sqrt(r2)
+                        v = kernel_profile(r2, gaussian, sigma)
                         total += v
                         if k == i:
                             own = v
