@@ -196,9 +196,9 @@ def project(
     jj11 = o10 * o10 + o11 * o11 + o12 * o12
     for n in prange(centers.shape[0]):
         e0, e1, e2, w = _eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
+        out_depth[n] = -e2
+        out[n, R_X0], out[n, R_X1] = 1, 0  # not drawn, unless its box is written below
         if w <= 1e-12:
-            out[n, R_X0], out[n, R_X1] = 1, 0
-            out_depth[n] = -e2
             continue
         nx, ny, sx, sy = _pixel(proj, e0, e1, e2, w, width, height)
         rad = radius[n]
@@ -212,21 +212,16 @@ def project(
                 axes, n, rad, view, proj, width, height, perspective, e0, e1, e2, w, nx, ny
             )
             if half_chord <= 0.0:
-                out[n, R_X0], out[n, R_X1] = 1, 0
-                out_depth[n] = -e2
                 continue
         det0 = s00 * s11 - s01 * s01
         s00 += lowpass
         s11 += lowpass
         det = s00 * s11 - s01 * s01
         if det <= 1e-30:
-            out[n, R_X0], out[n, R_X1] = 1, 0
-            out_depth[n] = -e2
             continue
         out[n, R_DGX] = dgx
         out[n, R_DGY] = dgy
         out[n, R_DSI] = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
-        out_depth[n] = -e2
         out[n, R_X] = sx
         out[n, R_Y] = sy
         out[n, R_QA] = s11 / det

@@ -259,12 +259,19 @@ def filter_sigma(postfilter: float, live_pixels: int) -> float:
     return sigma if sigma >= 0.05 else 0.0
 
 
-def post_filter(image: np.ndarray, hull: tuple[np.ndarray, np.ndarray], sigma: float) -> np.ndarray:
+def post_filter(
+    image: np.ndarray,
+    hull: tuple[np.ndarray, np.ndarray],
+    sigma: float,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
     """``image`` (H, W, 4) float32 filtered by a Gaussian of ``sigma`` pixels over the
     pixels whose ray meets the grid (``hull`` = (near, far) of :func:`grid_hull`), see
-    :attr:`RenderOptions.postfilter`: a new array."""
+    :attr:`RenderOptions.postfilter`: written into ``out`` (H, W, 4) float32, another
+    array than ``image``, or a new one, and returned."""
     src = np.ascontiguousarray(image, dtype=np.float32)
-    out = np.empty_like(src)
+    if out is None:
+        out = np.empty_like(src)
     k.post_filter(src.reshape(-1), hull[0], hull[1], k.filter_weights(sigma), out.reshape(-1))
     return out
 
@@ -383,8 +390,7 @@ class SplatRenderer:
         )
         t4 = time.perf_counter()
         if sigma > 0:
-            taps = k.filter_weights(sigma)
-            k.post_filter(target.reshape(-1), near, far, taps, image.reshape(-1))
+            post_filter(target, self._hull, sigma, out=image)
         t5 = time.perf_counter()
         self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
         return image
