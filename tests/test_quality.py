@@ -1,8 +1,8 @@
 """Image quality regression: the splatter against the ray caster on the blunt fin, 64 x 64.
 
-Thresholds sit a little under what is measured here (default 43.5 and 47.7 dB, SSIM
-0.994 and 0.998; without weights and clipping at the grid 33-34 dB; the paper's method
-27.6-28.7 dB), so a regression fails.
+Thresholds sit a little under what is measured here (default 42.7 and 47.9 dB, SSIM
+0.994 and 0.998; without weights and clipping at the grid 33.0-33.7 dB; the paper's
+method 27.6-28.7 dB), so a regression fails.
 """
 
 from __future__ import annotations
