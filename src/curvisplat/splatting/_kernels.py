@@ -644,54 +644,92 @@ CUT_NEAR, CUT_FAR, CUT_BOTH = 1, 2, 3  # which of the hull's depths a block cuts
 CUT_REACH = 3.5
 
 
-@njit(cache=True, inline="always", fastmath=True)
-def _block(buf, o, dx0, row, splat, kernel, table, clip):
-    """Composite one splat over the 8 pixels of a tile row starting at buffer offset
-    ``o`` (``dx0`` the first one's x offset from the centre). Masked lanes (outside the
-    ellipse, or stopped) add exactly zero, so a block may overhang the span.
+# The pixel loop is specialised, in Python, per footprint kernel, per cut at the hull
+# (none, near, far, both) and per alpha series (short for small optical depths): each
+# variant inlines only its own helpers, so that numba's inlining copies no dead code
+# (compile time) and no lane computes a branch it does not take (frame time).
 
-    ``row`` = (row_b, row_c, z0): the conic's terms on this row, ``q = qa dx^2 + row_b
-    dx + row_c``, and the kernel's depth at dx = 0; ``splat`` = (qa, a_n, r, g, b,
-    t_min, small, gx, si). With ``clip`` (0 or CUT_NEAR, CUT_FAR, CUT_BOTH, a constant at
-    each call site, so that the compiler folds it) each pixel keeps only the part of the
-    kernel's Gaussian along its ray between the hull's near and far depth (planes 4 and 5
-    of ``buf``), or only beyond the near one or before the far one where the other is
-    further than CUT_REACH / si (its erf taken as 1): the kernel's depth on the ray is
-    ``z0 + gx dx``, its spread ``1 / (sqrt(2) si)``."""
-    row_b, row_c, z0 = row
-    qa, a_n, r_, g_, b_, t_min, small, gx, si = splat
-    dx = dx0
-    for i in range(LANES):
-        x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, the loop vectorises
-        q = qa * dx * dx + row_b * dx + row_c
-        t = buf[x]
-        qq = min(max(q, _ZERO), _ONE)
-        if kernel == 2:  # a constant at every call site (see rasterise)
-            f = fp_gauss(qq)
-        elif kernel == 1:
-            f = fp_table(qq, table)
-        else:
-            f = fp_tent(qq)
-        od = a_n * f
-        if clip:  # the share of the kernel's Gaussian along the ray between the depths
-            zc = z0 + gx * dx
-            if clip == CUT_NEAR:  # the far depth is beyond CUT_REACH: erf(hi) = 1
-                lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
-                od = od * (F32(0.5) - F32(0.5) * erf32(lo))
-            elif clip == CUT_FAR:
-                hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
-                od = od * (F32(0.5) + F32(0.5) * erf32(hi))
-            else:
-                lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
-                hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
-                od = od * max(F32(0.5) * (erf32(hi) - erf32(lo)), _ZERO)
-        od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
-        d = t * (alpha_small(od) if small else alpha_of(od))
-        buf[x] = t - d
-        buf[x + np.uint64(PLANE)] += d * r_
-        buf[x + np.uint64(2 * PLANE)] += d * g_
-        buf[x + np.uint64(3 * PLANE)] += d * b_
-        dx += _ONE  # a float induction: no int-to-float conversion per lane
+
+@njit(inline="always", fastmath=True)
+def _fp_gauss_t(q, table):
+    return fp_gauss(q)
+
+
+@njit(inline="always", fastmath=True)
+def _fp_tent_t(q, table):
+    return fp_tent(q)
+
+
+# A kernel keeps the share of its Gaussian along the ray (eye depth ``zc`` of its peak,
+# ``si`` = 1 / (sqrt(2) sigma)) between the hull's near and far depth (planes 4 and 5 of
+# the tile buffer), or only beyond the near one or before the far one where the other
+# is further than CUT_REACH / si (its erf taken as 1).
+
+
+@njit(inline="always", fastmath=True)
+def _cut_none(od, buf, x, zc, si):
+    return od
+
+
+@njit(inline="always", fastmath=True)
+def _cut_near(od, buf, x, zc, si):
+    lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+    return od * (F32(0.5) - F32(0.5) * erf32(lo))
+
+
+@njit(inline="always", fastmath=True)
+def _cut_far(od, buf, x, zc, si):
+    hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+    return od * (F32(0.5) + F32(0.5) * erf32(hi))
+
+
+@njit(inline="always", fastmath=True)
+def _cut_both(od, buf, x, zc, si):
+    lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+    hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+    return od * max(F32(0.5) * (erf32(hi) - erf32(lo)), _ZERO)
+
+
+_FOOTPRINTS = (_fp_tent_t, fp_table, _fp_gauss_t)  # by kernel code
+_CUTS = {0: _cut_none, CUT_NEAR: _cut_near, CUT_FAR: _cut_far, CUT_BOTH: _cut_both}
+
+
+def _make_block(kernel: int, clip: int, small: bool):
+    """The block function for footprint ``kernel``, cut ``clip`` (0 or CUT_NEAR,
+    CUT_FAR, CUT_BOTH) and, with ``small``, the short alpha series (every optical depth
+    of the splat below SMALL_OD).
+
+    ``block(buf, o, dx0, row, splat, table)`` composites one splat over the 8 pixels of
+    a tile row starting at buffer offset ``o`` (``dx0`` the first one's x offset from
+    the centre). Masked lanes (outside the ellipse, or stopped) add exactly zero, so a
+    block may overhang the span. ``row`` = (row_b, row_c, z0): the conic's terms on this
+    row, ``q = qa dx^2 + row_b dx + row_c``, and the kernel's depth at dx = 0; ``splat``
+    = (qa, a_n, r, g, b, t_min, gx, si): the kernel's depth on the ray is ``z0 + gx
+    dx``, its spread ``1 / (sqrt(2) si)``.
+    """
+    footprint = _FOOTPRINTS[kernel]
+    cut = _CUTS[clip]
+    alpha = alpha_small if small else alpha_of
+
+    @njit(inline="always", fastmath=True)
+    def block(buf, o, dx0, row, splat, table):
+        row_b, row_c, z0 = row
+        qa, a_n, r_, g_, b_, t_min, gx, si = splat
+        dx = dx0
+        for i in range(LANES):
+            x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, it vectorises
+            q = qa * dx * dx + row_b * dx + row_c
+            t = buf[x]
+            od = cut(a_n * footprint(min(max(q, _ZERO), _ONE), table), buf, x, z0 + gx * dx, si)
+            od = od * F32((q < _ONE) * (t > t_min))  # branch-free mask
+            d = t * alpha(od)
+            buf[x] = t - d
+            buf[x + np.uint64(PLANE)] += d * r_
+            buf[x + np.uint64(2 * PLANE)] += d * g_
+            buf[x + np.uint64(3 * PLANE)] += d * b_
+            dx += _ONE  # a float induction: no int-to-float conversion per lane
+
+    return block
 
 
 @njit(cache=True, inline="always")
@@ -705,115 +743,139 @@ def _opaque(buf, tw, th, t_min) -> bool:
     return True
 
 
-@njit(cache=True, inline="always", fastmath=True)
-def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, kernel, peak, table):
-    """Rasterise tile ``t`` with kernel code ``kernel`` (footprint peak ``peak``) into
-    ``image``; ``rec`` holds the splat records in drawing order, ``hull`` the (near,
-    far) depth images of :func:`hull_depth`."""
-    near, far = hull
-    px0 = (t % tiles_x) * TILE_W
-    py0 = (t // tiles_x) * TILE_H
-    tw = min(TILE_W, width - px0)
-    th = min(TILE_H, height - py0)
-    buf = np.zeros(6 * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far
-    # per row and aligned 8-pixel block: the deepest entry and the shallowest exit of
-    # the pixels whose ray meets the grid (a kernel between them needs no cutting)
-    nblocks = ROW // LANES
-    block_near = np.full((TILE_H, nblocks), -FAR, dtype=np.float32)
-    block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
-    tile_near, tile_far = -FAR, FAR  # the same over the whole tile
-    any_live = False
-    for y in range(th):
-        for x in range(tw):
-            o = y * ROW + x
-            zn, zf = near[py0 + y, px0 + x], far[py0 + y, px0 + x]
-            live = zn <= zf  # a pixel whose ray misses the grid starts (and stays) stopped
-            buf[o] = _ONE if live else _ZERO
-            buf[o + 4 * PLANE] = zn
-            buf[o + 5 * PLANE] = zf
-            if live:
-                any_live = True
-                b = x // LANES
-                block_near[y, b] = max(block_near[y, b], zn)
-                block_far[y, b] = min(block_far[y, b], zf)
-                tile_near = max(tile_near, zn)
-                tile_far = min(tile_far, zf)
-    tmin = F32(t_min)
-    last = offsets[t + 1]
-    first = offsets[t] if any_live else last  # a tile off the grid draws nothing
-    for k in range(first, last):
-        if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
-            _prefetch_row(rec, items[k + RASTER_PREFETCH])
-        n = items[k]
-        y0 = max(int(rec[n, R_Y0]), py0) - py0
-        y1 = min(int(rec[n, R_Y1]), py0 + th - 1) - py0
-        bx0 = max(int(rec[n, R_X0]), px0) - px0
-        bx1 = min(int(rec[n, R_X1]), px0 + tw - 1) - px0
-        cx = float(rec[n, R_X]) - px0
-        cy = float(rec[n, R_Y]) - py0
-        qa, qb, qc = float(rec[n, R_QA]), float(rec[n, R_QB]), float(rec[n, R_QC])
-        a_n = rec[n, R_AMP]
-        small = a_n * peak < F32(SMALL_OD)
-        zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
-        spread = F32(CUT_REACH) / si  # see CUT_REACH
-        step = F32(LANES - 1) * gx
-        # most kernels lie between the hull's depths all over the tile: no block checks
-        dx_far = max(abs(bx0 - cx), abs(bx1 + LANES - 1 - cx))  # the farthest lane
-        dy_far = max(abs(y0 - cy), abs(y1 - cy))
-        reach = abs(gx) * F32(dx_far) + abs(gy) * F32(dy_far) + spread
-        inner = zc - reach >= tile_near and zc + reach <= tile_far
-        inv_qa = 1.0 / qa
-        shear = qb * inv_qa
-        curv = (qc - qb * shear) * inv_qa
-        qa32 = F32(qa)
-        splat = (qa32, a_n, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, small, gx, si)
-        # a box at most one block wide: each row is one block from the box's left (the
-        # mask leaves out what is outside the ellipse), no span to compute
-        narrow = bx1 - bx0 < LANES
-        for y in range(y0, y1 + 1):
-            dy = y - cy
-            if narrow:
-                x0, x1 = bx0, bx0
-            else:
-                # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
-                disc = inv_qa - curv * dy * dy
-                if disc <= 0.0:
-                    continue
-                half = math.sqrt(disc)
-                mid = cx - shear * dy
-                x0 = max(bx0, math.ceil(mid - half))
-                x1 = min(bx1, math.floor(mid + half))
-            row_b = F32(2.0 * qb * dy)
-            row_c = F32(qc * dy * dy)
-            z0 = zc + gy * F32(dy)
-            row = (row_b, row_c, z0)
-            for xs in range(x0, x1 + 1, LANES):
-                dx0 = F32(xs - cx)
-                # does the kernel reach past the hull's near or far depth in this block?
-                b = xs // LANES
-                z_lo = z0 + gx * dx0 + min(step, _ZERO) - spread
-                z_hi = z0 + gx * dx0 + max(step, _ZERO) + spread
-                near_cut = not inner and z_lo < max(block_near[y, b], block_near[y, b + 1])
-                far_cut = not inner and z_hi > min(block_far[y, b], block_far[y, b + 1])
-                o = y * ROW + xs
-                if near_cut and far_cut:
-                    _block(buf, o, dx0, row, splat, kernel, table, CUT_BOTH)
-                elif near_cut:
-                    _block(buf, o, dx0, row, splat, kernel, table, CUT_NEAR)
-                elif far_cut:
-                    _block(buf, o, dx0, row, splat, kernel, table, CUT_FAR)
+def _make_tile(kernel: int):
+    """The tile function for footprint ``kernel`` (see :func:`_make_block`)."""
+    small_both, small_near, small_far, small_none = (
+        _make_block(kernel, clip, True) for clip in (CUT_BOTH, CUT_NEAR, CUT_FAR, 0)
+    )
+    big_both, big_near, big_far, big_none = (
+        _make_block(kernel, clip, False) for clip in (CUT_BOTH, CUT_NEAR, CUT_FAR, 0)
+    )
+
+    @njit(inline="always", fastmath=True)
+    def tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, peak, table):
+        """Rasterise tile ``t`` (footprint peak ``peak``) into ``image``; ``rec`` holds
+        the splat records in drawing order, ``hull`` the (near, far) depth images of
+        :func:`hull_depth`."""
+        near, far = hull
+        px0 = (t % tiles_x) * TILE_W
+        py0 = (t // tiles_x) * TILE_H
+        tw = min(TILE_W, width - px0)
+        th = min(TILE_H, height - py0)
+        buf = np.zeros(6 * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far
+        # per row and aligned 8-pixel block: the deepest entry and the shallowest exit of
+        # the pixels whose ray meets the grid (a kernel between them needs no cutting)
+        nblocks = ROW // LANES
+        block_near = np.full((TILE_H, nblocks), -FAR, dtype=np.float32)
+        block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
+        tile_near, tile_far = -FAR, FAR  # the same over the whole tile
+        any_live = False
+        for y in range(th):
+            for x in range(tw):
+                o = y * ROW + x
+                zn, zf = near[py0 + y, px0 + x], far[py0 + y, px0 + x]
+                live = zn <= zf  # a pixel whose ray misses the grid starts (and stays) stopped
+                buf[o] = _ONE if live else _ZERO
+                buf[o + 4 * PLANE] = zn
+                buf[o + 5 * PLANE] = zf
+                if live:
+                    any_live = True
+                    b = x // LANES
+                    block_near[y, b] = max(block_near[y, b], zn)
+                    block_far[y, b] = min(block_far[y, b], zf)
+                    tile_near = max(tile_near, zn)
+                    tile_far = min(tile_far, zf)
+        tmin = F32(t_min)
+        last = offsets[t + 1]
+        first = offsets[t] if any_live else last  # a tile off the grid draws nothing
+        for k in range(first, last):
+            if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
+                _prefetch_row(rec, items[k + RASTER_PREFETCH])
+            n = items[k]
+            y0 = max(int(rec[n, R_Y0]), py0) - py0
+            y1 = min(int(rec[n, R_Y1]), py0 + th - 1) - py0
+            bx0 = max(int(rec[n, R_X0]), px0) - px0
+            bx1 = min(int(rec[n, R_X1]), px0 + tw - 1) - px0
+            cx = float(rec[n, R_X]) - px0
+            cy = float(rec[n, R_Y]) - py0
+            qa, qb, qc = float(rec[n, R_QA]), float(rec[n, R_QB]), float(rec[n, R_QC])
+            a_n = rec[n, R_AMP]
+            small = a_n * peak < F32(SMALL_OD)
+            zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
+            spread = F32(CUT_REACH) / si  # see CUT_REACH
+            step = F32(LANES - 1) * gx
+            # most kernels lie between the hull's depths all over the tile: no block checks
+            dx_far = max(abs(bx0 - cx), abs(bx1 + LANES - 1 - cx))  # the farthest lane
+            dy_far = max(abs(y0 - cy), abs(y1 - cy))
+            reach = abs(gx) * F32(dx_far) + abs(gy) * F32(dy_far) + spread
+            inner = zc - reach >= tile_near and zc + reach <= tile_far
+            inv_qa = 1.0 / qa
+            shear = qb * inv_qa
+            curv = (qc - qb * shear) * inv_qa
+            qa32 = F32(qa)
+            splat = (qa32, a_n, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, gx, si)
+            # a box at most one block wide: each row is one block from the box's left (the
+            # mask leaves out what is outside the ellipse), no span to compute
+            narrow = bx1 - bx0 < LANES
+            for y in range(y0, y1 + 1):
+                dy = y - cy
+                if narrow:
+                    x0, x1 = bx0, bx0
                 else:
-                    _block(buf, o, dx0, row, splat, kernel, table, 0)
-        if (k - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
-            break  # every pixel of the tile is opaque
-    for y in range(th):
-        for x in range(tw):
-            o = y * ROW + x
-            live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
-            image[py0 + y, px0 + x, 0] = buf[o + PLANE]
-            image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE]
-            image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE]
-            image[py0 + y, px0 + x, 3] = (_ONE - buf[o]) if live else _ZERO
+                    # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
+                    disc = inv_qa - curv * dy * dy
+                    if disc <= 0.0:
+                        continue
+                    half = math.sqrt(disc)
+                    mid = cx - shear * dy
+                    x0 = max(bx0, math.ceil(mid - half))
+                    x1 = min(bx1, math.floor(mid + half))
+                row_b = F32(2.0 * qb * dy)
+                row_c = F32(qc * dy * dy)
+                z0 = zc + gy * F32(dy)
+                row = (row_b, row_c, z0)
+                for xs in range(x0, x1 + 1, LANES):
+                    dx0 = F32(xs - cx)
+                    # does the kernel reach past the hull's near or far depth in this block?
+                    b = xs // LANES
+                    z_lo = z0 + gx * dx0 + min(step, _ZERO) - spread
+                    z_hi = z0 + gx * dx0 + max(step, _ZERO) + spread
+                    near_cut = not inner and z_lo < max(block_near[y, b], block_near[y, b + 1])
+                    far_cut = not inner and z_hi > min(block_far[y, b], block_far[y, b + 1])
+                    o = y * ROW + xs
+                    if small:
+                        if near_cut and far_cut:
+                            small_both(buf, o, dx0, row, splat, table)
+                        elif near_cut:
+                            small_near(buf, o, dx0, row, splat, table)
+                        elif far_cut:
+                            small_far(buf, o, dx0, row, splat, table)
+                        else:
+                            small_none(buf, o, dx0, row, splat, table)
+                    elif near_cut and far_cut:
+                        big_both(buf, o, dx0, row, splat, table)
+                    elif near_cut:
+                        big_near(buf, o, dx0, row, splat, table)
+                    elif far_cut:
+                        big_far(buf, o, dx0, row, splat, table)
+                    else:
+                        big_none(buf, o, dx0, row, splat, table)
+            if (k - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
+                break  # every pixel of the tile is opaque
+        for y in range(th):
+            for x in range(tw):
+                o = y * ROW + x
+                live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
+                image[py0 + y, px0 + x, 0] = buf[o + PLANE]
+                image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE]
+                image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE]
+                image[py0 + y, px0 + x, 3] = (_ONE - buf[o]) if live else _ZERO
+
+    return tile
+
+
+_TILES = tuple(_make_tile(kernel) for kernel in range(3))
+_tile_tent, _tile_table, _tile_gauss = _TILES
 
 
 # One compiled rasteriser per kernel, each with its kernel code a constant: once _tile is
@@ -824,21 +886,21 @@ def _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ke
 @njit(cache=True, parallel=True, fastmath=True)
 def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, 0, _ONE, table)
+        _tile_tent(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, _ONE, table)
 
 
 @njit(cache=True, parallel=True, fastmath=True)
 def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(
-            t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, 1, table[0], table
+        _tile_table(
+            t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, table[0], table
         )
 
 
 @njit(cache=True, parallel=True, fastmath=True)
 def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, 2, _GP, table)
+        _tile_gauss(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, _GP, table)
 
 
 _RASTERISERS = (_rasterise_tent, _rasterise_table, _rasterise_gauss)
