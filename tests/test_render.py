@@ -144,6 +144,12 @@ def test_transparent_splats_are_skipped():
     lo, hi = values.min(), values.max()
     assert np.all(values[kept] > lo + 0.5 * (hi - lo))
     assert kept.size < splats.n_points
+    ellipsoids = kept >= splats.n_spheres  # some of each kind kept and some dropped
+    assert 0 < ellipsoids.sum() < splats.n_ellipsoids and 0 < (~ellipsoids).sum()
+    cam = cs.Camera.orbit(BOX, 48, 40, azimuth=30, elevation=20, perspective=True)
+    fast = r.render(cam)
+    assert fast[..., 3].max() > 0.1
+    np.testing.assert_allclose(fast, render_reference(splats, cam, half), atol=1e-5)
 
 
 def test_axis_order_uses_the_presorted_list():
@@ -381,8 +387,8 @@ def test_warm_up_compiles_what_a_real_frame_uses():
     from curvisplat.splatting.warmup import warm_up
 
     kernels = [
-        k.project, k.radix_argsort, k.bin_tiles, k.hull_depth, k._rasterise_gauss,
-        k.live_pixels, k.post_filter,
+        k.sort_and_hull, k.project, k.radix_argsort, k.bin_tiles, k.hull_depth,
+        k._rasterise_gauss, k.live_pixels, k.post_filter,
     ]  # fmt: skip
     warm_up()
     before = [set(f.signatures) for f in kernels]
