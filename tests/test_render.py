@@ -387,8 +387,8 @@ def test_warm_up_compiles_what_a_real_frame_uses():
     from curvisplat.splatting.warmup import warm_up
 
     kernels = [
-        k.sort_and_hull, k.project, k.radix_argsort, k.bin_tiles, k.hull_depth,
-        k._rasterise_gauss, k.live_pixels, k.post_filter,
+        k.project, k.radix_argsort, k.bin_tiles, k.hull_depth, k._rasterise_gauss,
+        k.live_pixels, k.post_filter,
     ]  # fmt: skip
     warm_up()
     before = [set(f.signatures) for f in kernels]

@@ -149,77 +149,101 @@ def _pixel(proj, e0, e1, e2, w, width, height):
     return nx, ny, (nx + 1.0) * 0.5 * width - 0.5, (1.0 - ny) * 0.5 * height - 0.5
 
 
-# a splat's fixed data, one float32 row each: centre, sphere radius (0 for an ellipsoid),
-# colour, optical depth per unit of the footprint's chord (tau times weight)
-SPLAT = 8
-S_X, S_Y, S_Z, S_RAD, S_R, S_G, S_B, S_SCALE = range(SPLAT)
+@njit(cache=True, parallel=True, fastmath=True)
+def project(
+    centers: np.ndarray,
+    axes: np.ndarray,
+    radius: np.ndarray,
+    scale: np.ndarray,
+    colour: np.ndarray,
+    view: np.ndarray,
+    proj: np.ndarray,
+    width: int,
+    height: int,
+    lowpass: float,
+    perspective: bool,
+    out: np.ndarray,
+    out_depth: np.ndarray,
+) -> None:
+    """Project ellipsoid splats to pixel space (affine approximation at each centre).
 
-
-def ortho_terms(proj: np.ndarray, width: int, height: int) -> tuple:
-    """(ortho, jj00, jj01, jj11): whether the camera is orthographic (no perspective
-    row), and then the pixel Jacobian's J J^T, which every sphere shares."""
+    Parameters
+    ----------
+    centers : (N, 3) world centres
+    axes : (N, 3, 3) orthogonal semi-axis vectors (rows), world units
+    radius : (N,) sphere radius, or 0 for an ellipsoid (then ``axes`` is used)
+    scale : (N,) optical depth per unit of the footprint's chord (tau times weight)
+    colour : (N, 3) RGB
+    view, proj : (4, 4) camera matrices
+    lowpass : float
+        Pixels^2 added to the projected extent's squared semi-axes (a screen-space
+        low-pass filter; 0: none); the amplitude is scaled so the footprint's integral
+        is kept.
+    out : (N, RECORD) float32
+        Written in place: each splat's record (see ``RECORD``), with x0 > x1 for a
+        splat that misses the image or lies behind the eye.
+    out_depth : (N,) float32
+        Written in place: eye-space depth, larger further from the eye.
+    """
+    # an orthographic camera (no perspective row) has one Jacobian for every splat:
+    # spheres then need only their radius (most splats are spheres)
     ortho = proj[3, 0] == 0.0 and proj[3, 1] == 0.0 and proj[3, 2] == 0.0
     w_o = proj[3, 3] if ortho else 1.0
-    o0 = 0.5 * width / w_o * proj[0, :3]
-    o1 = -0.5 * height / w_o * proj[1, :3]
-    return bool(ortho), float(o0 @ o0), float(o0 @ o1), float(o1 @ o1)
-
-
-@njit(cache=True, inline="always", fastmath=True)
-def _project_one(n, i, splats, axes, n_spheres, view, proj, width, height, lowpass, persp, jj, out):
-    """Project splat ``n`` (a row of ``splats``, see ``SPLAT``; ellipsoid ``n -
-    n_spheres`` of ``axes`` when its radius is 0) into record ``out[i]`` (see
-    ``RECORD``), by the affine approximation at its centre; x0 > x1 there when it misses
-    the image or lies behind the eye. ``jj``: :func:`ortho_terms`."""
-    ortho, jj00, jj01, jj11 = jj
-    e0, e1, e2, w = _eye_clip(view, proj, splats[n, S_X], splats[n, S_Y], splats[n, S_Z])
-    out[i, R_X0], out[i, R_X1] = 1, 0  # not drawn, unless its box is written below
-    out[i, R_DEPTH] = -e2
-    if w <= 1e-12:
-        return
-    nx, ny, sx, sy = _pixel(proj, e0, e1, e2, w, width, height)
-    rad = splats[n, S_RAD]
-    if ortho and rad > 0.0:
-        # a sphere: S = r^2 J J^T, chord 2 r, its peak depth the same on every ray
-        r2 = rad * rad
-        s00, s01, s11 = r2 * jj00, r2 * jj01, r2 * jj11
-        half_chord, dgx, dgy, cz = rad, 0.0, 0.0, 1.0
-    else:
-        s00, s01, s11, half_chord, dgx, dgy, cz = _project_general(
-            axes, n - n_spheres, rad, view, proj, width, height, persp, e0, e1, e2, w, nx, ny
-        )
-        if half_chord <= 0.0:
-            return
-    det0 = s00 * s11 - s01 * s01
-    s00 += lowpass
-    s11 += lowpass
-    det = s00 * s11 - s01 * s01
-    if det <= 1e-30:
-        return
-    out[i, R_DGX] = dgx
-    out[i, R_DGY] = dgy
-    out[i, R_DSI] = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
-    out[i, R_X] = sx
-    out[i, R_Y] = sy
-    out[i, R_QA] = s11 / det
-    out[i, R_QB] = -s01 / det
-    out[i, R_QC] = s00 / det
-    out[i, R_AMP] = splats[n, S_SCALE] * half_chord * math.sqrt(max(det0, 0.0) / det)
-    out[i, R_R] = splats[n, S_R]
-    out[i, R_G] = splats[n, S_G]
-    out[i, R_B] = splats[n, S_B]
-    rx = math.sqrt(s00)
-    ry = math.sqrt(s11)
-    bx0 = max(0, math.ceil(sx - rx))
-    bx1 = min(width - 1, math.floor(sx + rx))
-    by0 = max(0, math.ceil(sy - ry))
-    by1 = min(height - 1, math.floor(sy + ry))
-    if bx0 > bx1 or by0 > by1:
-        bx0, bx1 = 1, 0
-    out[i, R_X0] = bx0
-    out[i, R_X1] = bx1
-    out[i, R_Y0] = by0
-    out[i, R_Y1] = by1
+    o00, o01, o02 = _jacobian_row(proj, 0, 0.0, 0.5 * width / w_o)
+    o10, o11, o12 = _jacobian_row(proj, 1, 0.0, -0.5 * height / w_o)
+    jj00 = o00 * o00 + o01 * o01 + o02 * o02
+    jj01 = o00 * o10 + o01 * o11 + o02 * o12
+    jj11 = o10 * o10 + o11 * o11 + o12 * o12
+    for n in prange(centers.shape[0]):
+        e0, e1, e2, w = _eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
+        out_depth[n] = -e2
+        out[n, R_X0], out[n, R_X1] = 1, 0  # not drawn, unless its box is written below
+        if w <= 1e-12:
+            continue
+        nx, ny, sx, sy = _pixel(proj, e0, e1, e2, w, width, height)
+        rad = radius[n]
+        if ortho and rad > 0.0:
+            # a sphere: S = r^2 J J^T, chord 2 r, its peak depth the same on every ray
+            r2 = rad * rad
+            s00, s01, s11 = r2 * jj00, r2 * jj01, r2 * jj11
+            half_chord, dgx, dgy, cz = rad, 0.0, 0.0, 1.0
+        else:
+            s00, s01, s11, half_chord, dgx, dgy, cz = _project_general(
+                axes, n, rad, view, proj, width, height, perspective, e0, e1, e2, w, nx, ny
+            )
+            if half_chord <= 0.0:
+                continue
+        det0 = s00 * s11 - s01 * s01
+        s00 += lowpass
+        s11 += lowpass
+        det = s00 * s11 - s01 * s01
+        if det <= 1e-30:
+            continue
+        out[n, R_DGX] = dgx
+        out[n, R_DGY] = dgy
+        out[n, R_DSI] = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
+        out[n, R_X] = sx
+        out[n, R_Y] = sy
+        out[n, R_QA] = s11 / det
+        out[n, R_QB] = -s01 / det
+        out[n, R_QC] = s00 / det
+        out[n, R_AMP] = scale[n] * half_chord * math.sqrt(max(det0, 0.0) / det)
+        out[n, R_R] = colour[n, 0]
+        out[n, R_G] = colour[n, 1]
+        out[n, R_B] = colour[n, 2]
+        out[n, R_DEPTH] = -e2
+        rx = math.sqrt(s00)
+        ry = math.sqrt(s11)
+        bx0 = max(0, math.ceil(sx - rx))
+        bx1 = min(width - 1, math.floor(sx + rx))
+        by0 = max(0, math.ceil(sy - ry))
+        by1 = min(height - 1, math.floor(sy + ry))
+        if bx0 > bx1 or by0 > by1:
+            bx0, bx1 = 1, 0
+        out[n, R_X0] = bx0
+        out[n, R_X1] = bx1
+        out[n, R_Y0] = by0
+        out[n, R_Y1] = by1
 
 
 @njit(cache=True, inline="always")
@@ -399,82 +423,41 @@ PREFETCH = 16  # records ahead in the gather (a random read is ~100 ns; the copy
 RASTER_PREFETCH = 4  # splats ahead in a tile's list
 
 
-BIN_CHUNKS = 8  # the drawing order is projected and binned in this many runs
-
-
-@njit(cache=True, parallel=True, fastmath=True)
-def project(
-    order: np.ndarray,
-    splats: np.ndarray,
-    axes: np.ndarray,
-    n_spheres: int,
-    view: np.ndarray,
-    proj: np.ndarray,
-    width: int,
-    height: int,
-    lowpass: float,
-    perspective: bool,
-    jj: tuple,
-    tiles_x: int,
-    out: np.ndarray,
-    ranges: np.ndarray,
-    count: np.ndarray,
-) -> None:
-    """Project the splats in drawing order, ``out[i]`` the record of splat ``order[i]``
-    (so that rasterising reads them almost sequentially), and count the screen tiles
-    they touch, in BIN_CHUNKS runs of the order in parallel (the splats read through
-    software prefetch, as they lie far apart in ``splats``).
-
-    Parameters
-    ----------
-    order : (N,) int32 drawing order
-    splats : (N, SPLAT) float32, see ``SPLAT``
-    axes : (M, 3, 3) float32 semi-axis vectors (rows, world units) of the ellipsoids,
-        splats ``n_spheres`` to ``n_spheres + M - 1``
-    view, proj : (4, 4) camera matrices
-    lowpass : float
-        Pixels^2 added to the projected extent's squared semi-axes (a screen-space
-        low-pass filter; 0: none); the amplitude is scaled so the footprint's integral
-        is kept.
-    jj : :func:`ortho_terms` of the camera
-    tiles_x : tiles per image row
-    out : (N, RECORD) float32, written: the records
-    ranges : (N, 4) int32, written: each record's tile columns and rows (inclusive)
-    count : (BIN_CHUNKS, tiles) int64 zeros, written: each run's splats per tile
-    """
-    nsplats = order.size
-    size = (nsplats + BIN_CHUNKS - 1) // BIN_CHUNKS
-    for c in prange(BIN_CHUNKS):
-        end = min(nsplats, (c + 1) * size)
-        for i in range(c * size, end):
-            if i + PREFETCH < end:
-                _prefetch_row(splats, order[i + PREFETCH])
-            _project_one(
-                order[i], i, splats, axes, n_spheres, view, proj, width, height, lowpass,
-                perspective, jj, out,
-            )  # fmt: skip
-            tx0, tx1, ty0, ty1 = _tile_range(out, i)
-            ranges[i, 0], ranges[i, 1], ranges[i, 2], ranges[i, 3] = tx0, tx1, ty0, ty1
-            for ty in range(ty0, ty1 + 1):
-                for tx in range(tx0, tx1 + 1):
-                    count[c, ty * tiles_x + tx] += 1
-
-
 @njit(cache=True, parallel=True)
-def bin_tiles(ranges: np.ndarray, count: np.ndarray, tiles_x: int):
-    """List per screen tile the records touching it, from :func:`project`'s ``ranges``
-    and ``count``: a prefix sum over (tile, run) places every run's part, and the runs
-    fill in parallel, so each tile's list keeps the drawing order.
+def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int, tiles_y: int):
+    """Gather the splat records into drawing order (``out[i] = rec[order[i]]``, so that
+    rasterising reads them almost sequentially) and list per screen tile the splats
+    (rows of ``out``) touching it.
+
+    The splats are cut into one chunk per thread; each chunk gathers its records and
+    counts its tiles, a prefix sum over (tile, chunk) places every chunk's run, and the
+    chunks fill in parallel, so each tile's list keeps the drawing order.
 
     Returns
     -------
     offsets : (tiles + 1,) int64
-        Tile t's records are ``items[offsets[t]:offsets[t + 1]]``.
+        Tile t's splats are ``items[offsets[t]:offsets[t + 1]]``.
     items : (pairs,) int32
     """
-    nchunks, ntiles = count.shape
-    nsplats = ranges.shape[0]
+    ntiles = tiles_x * tiles_y
+    nchunks = 8
+    nsplats = order.size
     size = (nsplats + nchunks - 1) // nchunks
+    count = np.zeros((nchunks, ntiles), dtype=np.int64)
+    ranges = np.empty((nsplats, 4), dtype=np.int32)  # each splat's tiles, for the 2nd pass
+    for c in prange(nchunks):
+        end = min(nsplats, (c + 1) * size)
+        for n in range(c * size, end):
+            if n + PREFETCH < end:
+                _prefetch_row(rec, order[n + PREFETCH])
+            src = order[n]
+            for j in range(RECORD):
+                out[n, j] = rec[src, j]
+            tx0, tx1, ty0, ty1 = _tile_range(out, n)
+            ranges[n, 0], ranges[n, 1], ranges[n, 2], ranges[n, 3] = tx0, tx1, ty0, ty1
+            for ty in range(ty0, ty1 + 1):
+                for tx in range(tx0, tx1 + 1):
+                    count[c, ty * tiles_x + tx] += 1
     offsets = np.zeros(ntiles + 1, dtype=np.int64)
     start = np.empty((nchunks, ntiles), dtype=np.int64)
     total = 0
@@ -497,33 +480,10 @@ def bin_tiles(ranges: np.ndarray, count: np.ndarray, tiles_x: int):
     return offsets, items
 
 
-@njit(cache=True, parallel=True)
-def sort_and_hull(
-    splats, view, sort, keys, buffers, points, quads, proj, width, height, perspective, near, far
-):
-    """The depth order of the splats (see :func:`radix_argsort`; by the eye depth of
-    their centres, written into ``keys`` (N,) float32, nearest first; only with
-    ``sort``) and the grid's hull depths (see :func:`hull_depth`), one on each of two
-    threads, as the sort is serial. Returns (order, cut): ``order`` one of ``buffers``
-    (undefined without ``sort``), ``cut`` the hull's result."""
-    order = buffers[2]
-    flag = np.zeros(1, dtype=np.bool_)
-    for task in prange(2):
-        if task == 0:
-            if sort:
-                for n in range(splats.shape[0]):
-                    x, y, z = splats[n, S_X], splats[n, S_Y], splats[n, S_Z]
-                    keys[n] = -(view[2, 0] * x + view[2, 1] * y + view[2, 2] * z + view[2, 3])
-                radix_argsort(keys, buffers)
-        else:
-            flag[0] = hull_depth(points, quads, view, proj, width, height, perspective, near, far)
-    return order, flag[0]
-
-
 # ------------------------------------------------------------------ the grid's hull
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=True)
 def hull_depth(
     points: np.ndarray,
     quads: np.ndarray,
@@ -551,7 +511,7 @@ def hull_depth(
     nb = points.shape[0]
     px = np.empty((nb, 3))  # pixel x, y and the interpolated depth quantity
     behind = 0
-    for b in range(nb):
+    for b in prange(nb):
         e0, e1, e2, w = _eye_clip(view, proj, points[b, 0], points[b, 1], points[b, 2])
         if w <= 1e-12 or e2 >= 0.0:
             behind += 1
@@ -560,56 +520,70 @@ def hull_depth(
         px[b, 2] = -1.0 / e2 if perspective else -e2
     if behind:
         return False
-    for y in range(height):
+    for y in prange(height):
         for x in range(width):
             near[y, x] = FAR
             far[y, x] = -FAR
-    for tq in range(2 * quads.shape[0]):
+    # each triangle's rows, so that every band below skips the others at once
+    ntri = 2 * quads.shape[0]
+    rows_lo = np.empty(ntri, dtype=np.int64)
+    rows_hi = np.empty(ntri, dtype=np.int64)
+    for tq in prange(ntri):
         q, tri = tq // 2, tq % 2
         a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
-        ax, ay, az = px[a, 0], px[a, 1], px[a, 2]
-        bx, by, bz = px[b, 0], px[b, 1], px[b, 2]
-        cx, cy, cz = px[c, 0], px[c, 1], px[c, 2]
-        y0 = max(0, math.ceil(min(ay, by, cy)))
-        y1 = min(height - 1, math.floor(max(ay, by, cy)))
-        if y0 > y1:
-            continue
-        area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-        if area == 0.0:
-            continue
-        inv = 1.0 / area
-        tol = -1e-9  # edges inclusive, with a little slack for rounding
-        bx0 = max(0, math.ceil(min(ax, bx, cx)))
-        bx1 = min(width - 1, math.floor(max(ax, bx, cx)))
-        # barycentric weights are linear: w0 = u0 x + v0 y + c0, w1 likewise
-        u0, v0 = (by - cy) * inv, (cx - bx) * inv
-        c0 = (bx * cy - by * cx) * inv
-        u1, v1 = (cy - ay) * inv, (ax - cx) * inv
-        c1 = (cx * ay - cy * ax) * inv
-        for y in range(y0, y1 + 1):
-            # the row's pixels with w0, w1, w2 = 1 - w0 - w1 all >= tol
-            lo, hi = float(bx0), float(bx1)
-            for uu, cc in (
-                (u0, v0 * y + c0),
-                (u1, v1 * y + c1),
-                (-u0 - u1, 1.0 - (v0 + v1) * y - c0 - c1),
-            ):
-                if uu > 0.0:
-                    lo = max(lo, (tol - cc) / uu)
-                elif uu < 0.0:
-                    hi = min(hi, (tol - cc) / uu)
-                elif cc < tol:
-                    hi = -1.0
-            for x in range(math.ceil(lo - 1e-9), math.floor(hi + 1e-9) + 1):
-                w0 = u0 * x + v0 * y + c0
-                w1 = u1 * x + v1 * y + c1
-                w2 = 1.0 - w0 - w1
-                if w0 >= tol and w1 >= tol and w2 >= tol:
-                    z = w0 * az + w1 * bz + w2 * cz
-                    if perspective:
-                        z = 1.0 / z
-                    near[y, x] = min(near[y, x], z)
-                    far[y, x] = max(far[y, x], z)
+        rows_lo[tq] = max(0, math.ceil(min(px[a, 1], px[b, 1], px[c, 1])))
+        rows_hi[tq] = min(height - 1, math.floor(max(px[a, 1], px[b, 1], px[c, 1])))
+    bands = 8  # image rows split among threads: no two write the same pixel
+    rows = (height + bands - 1) // bands
+    for band in prange(bands):
+        r0 = band * rows
+        r1 = min(height, r0 + rows) - 1
+        for tq in range(ntri):
+            y0 = max(r0, rows_lo[tq])
+            y1 = min(r1, rows_hi[tq])
+            if y0 > y1:
+                continue
+            q, tri = tq // 2, tq % 2
+            a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
+            ax, ay, az = px[a, 0], px[a, 1], px[a, 2]
+            bx, by, bz = px[b, 0], px[b, 1], px[b, 2]
+            cx, cy, cz = px[c, 0], px[c, 1], px[c, 2]
+            area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+            if area == 0.0:
+                continue
+            inv = 1.0 / area
+            tol = -1e-9  # edges inclusive, with a little slack for rounding
+            bx0 = max(0, math.ceil(min(ax, bx, cx)))
+            bx1 = min(width - 1, math.floor(max(ax, bx, cx)))
+            # barycentric weights are linear: w0 = u0 x + v0 y + c0, w1 likewise
+            u0, v0 = (by - cy) * inv, (cx - bx) * inv
+            c0 = (bx * cy - by * cx) * inv
+            u1, v1 = (cy - ay) * inv, (ax - cx) * inv
+            c1 = (cx * ay - cy * ax) * inv
+            for y in range(y0, y1 + 1):
+                # the row's pixels with w0, w1, w2 = 1 - w0 - w1 all >= tol
+                lo, hi = float(bx0), float(bx1)
+                for uu, cc in (
+                    (u0, v0 * y + c0),
+                    (u1, v1 * y + c1),
+                    (-u0 - u1, 1.0 - (v0 + v1) * y - c0 - c1),
+                ):
+                    if uu > 0.0:
+                        lo = max(lo, (tol - cc) / uu)
+                    elif uu < 0.0:
+                        hi = min(hi, (tol - cc) / uu)
+                    elif cc < tol:
+                        hi = -1.0
+                for x in range(math.ceil(lo - 1e-9), math.floor(hi + 1e-9) + 1):
+                    w0 = u0 * x + v0 * y + c0
+                    w1 = u1 * x + v1 * y + c1
+                    w2 = 1.0 - w0 - w1
+                    if w0 >= tol and w1 >= tol and w2 >= tol:
+                        z = w0 * az + w1 * bz + w2 * cz
+                        if perspective:
+                            z = 1.0 / z
+                        near[y, x] = min(near[y, x], z)
+                        far[y, x] = max(far[y, x], z)
     return True
 
 

@@ -105,8 +105,8 @@ class RenderOptions:
 
 @dataclass
 class Timings:
-    """Seconds spent in each stage of the last frame (``sort`` includes the grid's hull
-    depths, computed beside it)."""
+    """Seconds spent in each stage of the last frame (``project`` includes the grid's
+    hull depths)."""
 
     project: float = 0.0
     sort: float = 0.0
@@ -125,21 +125,17 @@ class Timings:
 class PreparedSplats:
     """A splat set's arrays in the renderer's layout, for one transfer function.
 
-    Only splats with non-zero extinction are kept (transparent ones cost nothing),
-    spheres first, then ellipsoids.
+    Only splats with non-zero extinction are kept (transparent ones cost nothing).
     """
 
-    splats: np.ndarray  # (N, SPLAT) float32: centre, radius (0: ellipsoid), colour, scale
-    splats_uncut: np.ndarray  # the same with the scale of frames that cut nothing
-    axes: np.ndarray  # (M, 3, 3) float32 semi-axis vectors of the ellipsoids, splats n_spheres..
-    n_spheres: int
+    centers: np.ndarray  # (N, 3) float32, like every array here but ``index``
+    axes: np.ndarray  # (N, 3, 3)
+    radius: np.ndarray  # (N,) sphere radius, 0 for ellipsoids
+    scale: np.ndarray  # (N,) optical depth per unit chord of the footprint
+    colour: np.ndarray  # (N, 3)
     index: np.ndarray  # (N,) positions in the full set (spheres then ellipsoids)
+    scale_uncut: np.ndarray  # (N,) ``scale`` for frames that cut nothing at the boundary
     axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
-
-    @property
-    def centers(self) -> np.ndarray:
-        """(N, 3) float32 world centres."""
-        return self.splats[:, k.S_X : k.S_Z + 1]
 
 
 def data_range(splats: SplatSet) -> tuple[float, float]:
@@ -199,24 +195,19 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
     values = splats.values()
     tau = tf.extinction(values)
     keep = np.nonzero(tau > 0)[0]
-    weight = amplitude_weights(splats, options)[keep]
-    uncut = amplitude_weights(splats, options, cut=False)[keep]
-    packed = np.empty((keep.size, k.SPLAT), dtype=np.float32)  # the set's own precision
-    packed[:, k.S_X : k.S_Z + 1] = splats.centers()[keep]
-    packed[:, k.S_RAD] = np.concatenate([splats.sphere_radii, np.zeros(splats.n_ellipsoids)])[keep]
-    packed[:, k.S_R : k.S_B + 1] = tf.colour(values[keep])
-    packed[:, k.S_SCALE] = tau[keep] * weight
-    packed_uncut = packed.copy()
-    packed_uncut[:, k.S_SCALE] = tau[keep] * uncut
-    n_spheres = int(np.count_nonzero(keep < splats.n_spheres))
+    weight = amplitude_weights(splats, options)
+    uncut = amplitude_weights(splats, options, cut=False)
+    f32 = np.float32  # the set's own precision, and what the projection reads fastest
     prepared = PreparedSplats(
-        splats=packed,
-        splats_uncut=packed_uncut,
-        axes=np.ascontiguousarray(
-            splats.ellipsoid_axes[keep[n_spheres:] - splats.n_spheres], dtype=np.float32
+        centers=np.ascontiguousarray(splats.centers()[keep], dtype=f32),
+        axes=np.ascontiguousarray(splats.axes()[keep], dtype=f32),
+        radius=np.ascontiguousarray(
+            np.concatenate([splats.sphere_radii, np.zeros(splats.n_ellipsoids)])[keep], dtype=f32
         ),
-        n_spheres=n_spheres,
+        scale=np.ascontiguousarray((tau * weight)[keep], dtype=f32),
+        colour=np.ascontiguousarray(tf.colour(values[keep]), dtype=f32),
         index=keep,
+        scale_uncut=np.ascontiguousarray((tau * uncut)[keep], dtype=f32),
     )
     if options.order == "axis":
         for a in range(3):  # each axis walked both ways
@@ -317,11 +308,11 @@ class SplatRenderer:
         self.prepared = prepare(splats, self.tf, options)
         self.timings = Timings()
         self._table32 = tent_table().astype(np.float32)
-        n = self.prepared.splats.shape[0]
+        n = self.prepared.centers.shape[0]
         # per-frame work buffers, kept so that frames do not pay for fresh pages
         self._records = np.empty((n, k.RECORD), dtype=np.float32)
+        self._sorted = np.empty((n, k.RECORD), dtype=np.float32)
         self._depth = np.empty(n, dtype=np.float32)
-        self._ranges = np.empty((n, 4), dtype=np.int32)
         self._sort_buffers = k.sort_buffers(n)
         self._boundary = None
         self._hull = None  # the last frame's hull depth images, reused
@@ -342,59 +333,36 @@ class SplatRenderer:
         width, height = camera.width, camera.height
         n = prep.centers.shape[0]
         t0 = time.perf_counter()
-        # the depth sort (serial) and the grid's hull depths run side by side
-        shape = (height, width)
-        if self._hull is None or self._hull[0].shape != shape:
-            self._hull = (np.empty(shape, np.float32), np.empty(shape, np.float32))
-        near, far = self._hull
-        boundary = self._boundary
-        if boundary is None:  # nothing to cut at: the hull's part is left out
-            boundary = (np.zeros((1, 3)), np.zeros((0, 4), dtype=np.int32))
-        order, cut = k.sort_and_hull(
-            prep.splats,
-            camera.view_matrix,
-            opt.order != "axis",
-            self._depth,
-            self._sort_buffers,
-            boundary[0],
-            boundary[1],
-            camera.projection_matrix,
-            width,
-            height,
-            camera.perspective,
-            near,
-            far,
-        )
-        if self._boundary is None or not cut:
-            near.fill(-k.FAR)
-            far.fill(k.FAR)
-            cut = False
-        if opt.order == "axis":
-            order = _axis_order(prep, camera)
-        t1 = time.perf_counter()
-        tiles_x = -(-width // k.TILE_W)
-        tiles_y = -(-height // k.TILE_H)
-        count = np.zeros((k.BIN_CHUNKS, tiles_x * tiles_y), dtype=np.int64)
+        near, far, cut = grid_hull(self._boundary, camera, self._hull)
+        self._hull = (near, far)
+        scale = prep.scale if cut else prep.scale_uncut
+        records, depth = self._records, self._depth
         k.project(
-            order,
-            prep.splats if cut else prep.splats_uncut,
+            prep.centers,
             prep.axes,
-            prep.n_spheres,
+            prep.radius,
+            scale,
+            prep.colour,
             camera.view_matrix,
             camera.projection_matrix,
             width,
             height,
             opt.lowpass,
             camera.perspective,
-            k.ortho_terms(camera.projection_matrix, width, height),
-            tiles_x,
-            self._records,
-            self._ranges,
-            count,
+            records,
+            depth,
+        )
+        t1 = time.perf_counter()
+        order = (
+            _axis_order(prep, camera)
+            if opt.order == "axis"
+            else k.radix_argsort(depth, self._sort_buffers)
         )
         t2 = time.perf_counter()
-        offsets, items = k.bin_tiles(self._ranges, count, tiles_x)
-        records = self._records
+        tiles_x = -(-width // k.TILE_W)
+        tiles_y = -(-height // k.TILE_H)
+        offsets, items = k.bin_tiles(order, records, self._sorted, tiles_x, tiles_y)
+        records = self._sorted
         t3 = time.perf_counter()
         # the image filter reads the rasterised frame from a buffer kept between frames
         # and writes the returned image; every tile writes all its pixels
@@ -424,7 +392,7 @@ class SplatRenderer:
         if sigma > 0:
             post_filter(target, self._hull, sigma, out=image)
         t5 = time.perf_counter()
-        self.timings = Timings(t2 - t1, t1 - t0, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
+        self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
         return image
 
 
