@@ -413,3 +413,30 @@ def test_the_rasterisers_erf_is_within_2e6_of_math_erf():
     exact = np.array([math.erf(float(v)) for v in x])
     assert np.abs(f(x) - exact).max() < 2e-6
     assert f(np.float32(0.0)) == 0.0 and f(np.float32(9.0)) == 1.0
+
+
+def test_the_rasterisers_alpha_series_are_within_4e7_of_expm1():
+    from numba import vectorize
+
+    from curvisplat.splatting._kernels import SMALL_OD, alpha_of, alpha_small
+
+    def worst(fn, x):
+        f = vectorize(["float32(float32)"])(fn.py_func)
+        exact = -np.expm1(-x.astype(np.float64))
+        return float(np.max(np.abs(f(x) - exact) / exact))
+
+    small = np.concatenate([np.geomspace(1e-12, SMALL_OD, 5000), np.linspace(1e-3, SMALL_OD, 5001)])
+    assert worst(alpha_small, small.astype(np.float32)) < 2e-7
+    x = np.concatenate([np.geomspace(1e-12, 1.0, 5000), np.linspace(1e-3, 30.0, 5001)])
+    assert worst(alpha_of, x.astype(np.float32)) < 4e-7
+
+
+def test_the_rasterisers_gaussian_footprint_is_within_4e7_of_exp():
+    from numba import vectorize
+
+    from curvisplat.splatting import _kernels as k
+
+    f = vectorize(["float32(float32)"])(k.fp_gauss.py_func)
+    q = np.linspace(0.0, 1.0, 100001, dtype=np.float32)
+    exact = k.GAUSS_PEAK * np.exp(-k.GAUSS_K * q.astype(np.float64))
+    assert np.max(np.abs(f(q) - exact) / exact) < 4e-7

@@ -55,45 +55,26 @@ EXP_CLAMP = 40.0
 
 
 F32 = np.float32
-_C = tuple(np.float32(c) for c in (1.0, 0.5, 1 / 6, 1 / 24, 1 / 120, 1 / 720, 1 / 5040, 1 / 40320))
 _INV64 = np.float32(1.0 / 64.0)
 _CLAMP = np.float32(EXP_CLAMP)
 _ONE = np.float32(1.0)
 _ZERO = np.float32(0.0)
-_GK = np.float32(GAUSS_K)
+_HALF = np.float32(0.5)
 _GP = np.float32(GAUSS_PEAK)
 
 
-@njit(cache=True, inline="always", fastmath=True)
-def exp_neg(x):
-    """exp(-x) for float32 x >= 0 to a few 1e-7 relative: a degree-8 Taylor polynomial at
-    x/64, squared six times. Branch-free, so loops using it vectorise; x is clamped at
-    40 (exp(-40) is 4e-18)."""
-    y = min(x, _CLAMP) * _INV64
-    c0, c1, c2, c3, c4, c5, c6, c7 = _C
-    p = c0 - y * (c0 - y * (c1 - y * (c2 - y * (c3 - y * (c4 - y * (c5 - y * (c6 - y * c7)))))))
-    p = p * p
-    p = p * p
-    p = p * p
-    p = p * p
-    p = p * p
-    return p * p
+def _gauss_coefficients(degree: int = 8) -> tuple:
+    """GAUSS_PEAK exp(-GAUSS_K q) for q in [0, 1] as a polynomial in t = q - 1/2:
+    float32 power coefficients (constant first) of its Chebyshev interpolant, within
+    3e-7 relative there (see the tests)."""
+    cheb = np.polynomial.chebyshev.Chebyshev.interpolate(
+        lambda t: GAUSS_PEAK * np.exp(-GAUSS_K * (t + 0.5)), degree, domain=[-0.5, 0.5]
+    )
+    poly = cheb.convert(kind=np.polynomial.Polynomial, domain=[-0.5, 0.5], window=[-0.5, 0.5])
+    return tuple(np.float32(c) for c in poly.coef)
 
 
-_GK8 = np.float32(GAUSS_K / 8.0)
-
-
-@njit(cache=True, inline="always", fastmath=True)
-def gauss_unit(q):
-    """exp(-GAUSS_K q) for float32 0 <= q <= 1 (the argument at most 2 for sigma 0.5;
-    accurate to 2e-7 relative up to 3.1): a degree-7 Taylor polynomial at an eighth of
-    it, raised to the 8th power by squaring."""
-    y = q * _GK8
-    c0, c1, c2, c3, c4, c5, c6, _ = _C
-    p = c0 - y * (c0 - y * (c1 - y * (c2 - y * (c3 - y * (c4 - y * (c5 - y * c6))))))
-    p = p * p
-    p = p * p
-    return p * p
+_G = _gauss_coefficients()
 
 
 SMALL_OD = 0.25  # below this optical depth a short series for alpha is accurate to 1e-7
@@ -118,14 +99,17 @@ def alpha_of(x):
     return d * (two - d)
 
 
+# 1 - exp(-x) = x (1 - x/2 + x^2/6 - ...): its Taylor coefficients after the first
+_A = tuple(np.float32((-1.0) ** k / math.factorial(k + 1)) for k in range(1, 6))
+
+
 @njit(cache=True, inline="always", fastmath=True)
 def alpha_small(x):
-    """1 - exp(-x) for float32 0 <= x <= SMALL_OD: its Taylor series to x^6 (relative
-    error below 5e-8)."""
-    k2, k3, k4, k5, k6, _, _, _ = _K
-    return x * (
-        _ONE - x * k2 * (_ONE - x * k3 * (_ONE - x * k4 * (_ONE - x * k5 * (_ONE - x * k6))))
-    )
+    """1 - exp(-x) for float32 0 <= x <= SMALL_OD: its Taylor series to x^6 (truncated
+    below 5e-8 relative; 1.2e-7 with float32 rounding) in Horner form, six
+    multiply-adds."""
+    a1, a2, a3, a4, a5 = _A
+    return x * (_ONE + x * (a1 + x * (a2 + x * (a3 + x * (a4 + x * a5)))))
 
 
 # ------------------------------------------------------------------ projection
@@ -593,7 +577,12 @@ def hull_depth(
 
 @njit(cache=True, inline="always", fastmath=True)
 def fp_gauss(q):
-    return _GP * gauss_unit(q)
+    """GAUSS_PEAK exp(-GAUSS_K q), 0 <= q <= 1: eight multiply-adds, within 3e-7
+    relative (see ``_gauss_coefficients``; a Taylor series squared to the 8th power,
+    as before, had 7e-7)."""
+    g0, g1, g2, g3, g4, g5, g6, g7, g8 = _G
+    t = q - _HALF
+    return g0 + t * (g1 + t * (g2 + t * (g3 + t * (g4 + t * (g5 + t * (g6 + t * (g7 + t * g8)))))))
 
 
 @njit(cache=True, inline="always", fastmath=True)
