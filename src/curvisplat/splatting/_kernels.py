@@ -40,14 +40,34 @@ LANES = 8  # pixels per block: one AVX2 float32 vector
 ROW = TILE_W + LANES  # a tile buffer row, padded so a block may run past the tile
 PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, and the hull's near, far depth
 
-# a projected splat is one float32 record: centre x, y (pixels); conic qa, qb, qc;
-# amplitude; colour r, g, b; depth of the kernel's centre along the ray through the
-# centre, its change per pixel in x and y, and 1 / (sqrt(2) sigma_z) for its spread
-# along the ray (eye depth units); three unused; bounding box x0, x1, y0, y1 (inclusive
-# pixels, x0 > x1 when the splat is not drawn)
-RECORD = 20
+# a projected splat is one 64-byte record (one cache line; see records()): float32 centre
+# x, y (pixels); conic qa, qb, qc; amplitude; colour r, g, b; depth of the kernel's centre
+# along the ray through the centre, its change per pixel in x and y, and 1 / (sqrt(2)
+# sigma_z) for its spread along the ray (eye depth units); CUT_REACH over that; and its
+# bounding box (inclusive pixels) as two int32 words, x0 | x1 << 16 and y0 | y1 << 16
+# (x0 > x1 when the splat is not drawn)
+RECORD = 16
 R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH, R_DGX, R_DGY, R_DSI = range(13)
-R_X0, R_X1, R_Y0, R_Y1 = 16, 17, 18, 19
+R_REACH, R_BOX_X, R_BOX_Y = 13, 14, 15
+MAX_IMAGE = 1 << 15  # pixels across, at most: a box coordinate is 16 bits
+_NOT_DRAWN = 1  # the box word x0 = 1, x1 = 0
+
+
+def records(n: int) -> np.ndarray:
+    """(n, RECORD) float32 work array for splat records, its rows on 64-byte (cache
+    line) boundaries."""
+    raw = np.empty(n * RECORD + 16, dtype=np.float32)
+    skip = (-raw.ctypes.data % 64) // 4
+    return raw[skip : skip + n * RECORD].reshape(n, RECORD)
+
+
+@njit(cache=True, inline="always")
+def _box(words, n):
+    """Record ``n``'s box x0, x1, y0, y1 (``words`` its array viewed as int32)."""
+    bx, by = words[n, R_BOX_X], words[n, R_BOX_Y]
+    return bx & 0xFFFF, bx >> 16, by & 0xFFFF, by >> 16
+
+
 FAR = np.float32(1e30)  # hull depth of a pixel whose ray misses the grid
 GAUSS_K = 1.0 / (2.0 * SIGMA * SIGMA)  # exp(-q / (2 sigma^2))
 GAUSS_PEAK = math.sqrt(2.0 * math.pi) * SIGMA
@@ -178,10 +198,11 @@ def project(
     jj00 = o00 * o00 + o01 * o01 + o02 * o02
     jj01 = o00 * o10 + o01 * o11 + o02 * o12
     jj11 = o10 * o10 + o11 * o11 + o12 * o12
+    words = out.view(np.int32)
     for n in prange(centers.shape[0]):
         e0, e1, e2, w = _eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
         out_depth[n] = -e2
-        out[n, R_X0], out[n, R_X1] = 1, 0  # not drawn, unless its box is written below
+        words[n, R_BOX_X] = _NOT_DRAWN  # unless its box is written below
         if w <= 1e-12:
             continue
         nx, ny, sx, sy = _pixel(proj, e0, e1, e2, w, width, height)
@@ -205,7 +226,9 @@ def project(
             continue
         out[n, R_DGX] = dgx
         out[n, R_DGY] = dgy
-        out[n, R_DSI] = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
+        si = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
+        out[n, R_DSI] = si
+        out[n, R_REACH] = CUT_REACH / si
         out[n, R_X] = sx
         out[n, R_Y] = sy
         out[n, R_QA] = s11 / det
@@ -223,11 +246,9 @@ def project(
         by0 = max(0, math.ceil(sy - ry))
         by1 = min(height - 1, math.floor(sy + ry))
         if bx0 > bx1 or by0 > by1:
-            bx0, bx1 = 1, 0
-        out[n, R_X0] = bx0
-        out[n, R_X1] = bx1
-        out[n, R_Y0] = by0
-        out[n, R_Y1] = by1
+            bx0, bx1 = 1, 0  # not drawn
+        words[n, R_BOX_X] = bx0 | (bx1 << 16)
+        words[n, R_BOX_Y] = by0 | (by1 << 16)
 
 
 @njit(cache=True, inline="always")
@@ -368,20 +389,21 @@ def radix_argsort(keys: np.ndarray, buffers: tuple) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def _tile_range(rec, n):
-    """Tile columns and rows (inclusive) that splat record ``n`` touches; tx0 > tx1 when
-    it is not drawn."""
-    x0, x1 = int(rec[n, R_X0]), int(rec[n, R_X1])
+def _tile_range(words, n):
+    """Tile columns and rows (inclusive) that splat record ``n`` touches (``words`` the
+    records viewed as int32); tx0 > tx1 when it is not drawn."""
+    x0, x1, y0, y1 = _box(words, n)
     if x0 > x1:
         return 1, 0, 1, 0
-    return x0 // TILE_W, x1 // TILE_W, int(rec[n, R_Y0]) // TILE_H, int(rec[n, R_Y1]) // TILE_H
+    return x0 // TILE_W, x1 // TILE_W, y0 // TILE_H, y1 // TILE_H
 
 
 @intrinsic
 def _prefetch_row(typingctx, array, row):
-    """Ask the CPU to fetch the first 128 bytes of ``array[row]`` (a 2-D C-contiguous
-    array) into its caches (``llvm.prefetch``: read, keep): issued some iterations ahead
-    of a random gather, so that many cache misses are in flight at once."""
+    """Ask the CPU to fetch the cache line holding the start of ``array[row]`` (a 2-D
+    C-contiguous array; a splat record is one line) into its caches (``llvm.prefetch``:
+    read, keep): issued some iterations ahead of a random gather, so that many cache
+    misses are in flight at once."""
 
     def codegen(context, builder, signature, args):
         aryty, rowty = signature.args
@@ -394,10 +416,7 @@ def _prefetch_row(typingctx, array, row):
         i32 = ir.IntType(32)
         fnty = ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, i32, i32, i32])
         fn = builder.module.declare_intrinsic("llvm.prefetch", [cgutils.voidptr_t], fnty)
-        base = builder.bitcast(ptr, cgutils.voidptr_t)
-        for offset in (0, 64):  # a record spans two cache lines
-            line = builder.gep(base, [ir.Constant(ir.IntType(64), offset)])
-            builder.call(fn, [line, i32(0), i32(3), i32(1)])
+        builder.call(fn, [builder.bitcast(ptr, cgutils.voidptr_t), i32(0), i32(3), i32(1)])
         return context.get_dummy_value()
 
     return types.void(array, row), codegen
@@ -429,6 +448,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
     size = (nsplats + nchunks - 1) // nchunks
     count = np.zeros((nchunks, ntiles), dtype=np.int64)
     ranges = np.empty((nsplats, 4), dtype=np.int32)  # each splat's tiles, for the 2nd pass
+    words = out.view(np.int32)
     for c in prange(nchunks):
         end = min(nsplats, (c + 1) * size)
         for n in range(c * size, end):
@@ -437,7 +457,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
             src = order[n]
             for j in range(RECORD):
                 out[n, j] = rec[src, j]
-            tx0, tx1, ty0, ty1 = _tile_range(out, n)
+            tx0, tx1, ty0, ty1 = _tile_range(words, n)
             ranges[n, 0], ranges[n, 1], ranges[n, 2], ranges[n, 3] = tx0, tx1, ty0, ty1
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
@@ -747,6 +767,7 @@ def _make_tile(kernel: int):
         the splat records in drawing order, ``hull`` the (near, far) depth images of
         :func:`hull_depth`."""
         near, far = hull
+        words = rec.view(np.int32)
         px0 = (t % tiles_x) * TILE_W
         py0 = (t // tiles_x) * TILE_H
         tw = min(TILE_W, width - px0)
@@ -781,17 +802,18 @@ def _make_tile(kernel: int):
             if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
                 _prefetch_row(rec, items[k + RASTER_PREFETCH])
             n = items[k]
-            y0 = max(int(rec[n, R_Y0]), py0) - py0
-            y1 = min(int(rec[n, R_Y1]), py0 + th - 1) - py0
-            bx0 = max(int(rec[n, R_X0]), px0) - px0
-            bx1 = min(int(rec[n, R_X1]), px0 + tw - 1) - px0
+            box_x0, box_x1, box_y0, box_y1 = _box(words, n)
+            y0 = max(box_y0, py0) - py0
+            y1 = min(box_y1, py0 + th - 1) - py0
+            bx0 = max(box_x0, px0) - px0
+            bx1 = min(box_x1, px0 + tw - 1) - px0
             cx = float(rec[n, R_X]) - px0
             cy = float(rec[n, R_Y]) - py0
             qa, qb, qc = float(rec[n, R_QA]), float(rec[n, R_QB]), float(rec[n, R_QC])
             a_n = rec[n, R_AMP]
             small = a_n * peak < F32(SMALL_OD)
             zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
-            spread = F32(CUT_REACH) / si  # see CUT_REACH
+            spread = rec[n, R_REACH]  # see CUT_REACH
             step = F32(LANES - 1) * gx
             # most kernels lie between the hull's depths all over the tile: no block checks
             dx_far = max(abs(bx0 - cx), abs(bx1 + LANES - 1 - cx))  # the farthest lane

@@ -310,8 +310,8 @@ class SplatRenderer:
         self._table32 = tent_table().astype(np.float32)
         n = self.prepared.centers.shape[0]
         # per-frame work buffers, kept so that frames do not pay for fresh pages
-        self._records = np.empty((n, k.RECORD), dtype=np.float32)
-        self._sorted = np.empty((n, k.RECORD), dtype=np.float32)
+        self._records = k.records(n)
+        self._sorted = k.records(n)
         self._depth = np.empty(n, dtype=np.float32)
         self._sort_buffers = k.sort_buffers(n)
         self._boundary = None
