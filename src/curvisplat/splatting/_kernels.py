@@ -226,9 +226,9 @@ def project(
             continue
         out[n, R_DGX] = dgx
         out[n, R_DGY] = dgy
-        si = 1.0 / (math.sqrt(2.0) * SIGMA * half_chord * cz)
-        out[n, R_DSI] = si
-        out[n, R_REACH] = CUT_REACH / si
+        spread_z = math.sqrt(2.0) * SIGMA * half_chord * cz  # sqrt(2) sigma, eye depth
+        out[n, R_DSI] = 1.0 / spread_z
+        out[n, R_REACH] = CUT_REACH * spread_z
         out[n, R_X] = sx
         out[n, R_Y] = sy
         out[n, R_QA] = s11 / det
@@ -820,14 +820,16 @@ def _make_tile(kernel: int):
             dy_far = max(abs(y0 - cy), abs(y1 - cy))
             reach = abs(gx) * F32(dx_far) + abs(gy) * F32(dy_far) + spread
             inner = zc - reach >= tile_near and zc + reach <= tile_far
-            inv_qa = 1.0 / qa
-            shear = qb * inv_qa
-            curv = (qc - qb * shear) * inv_qa
             qa32 = F32(qa)
             splat = (qa32, a_n, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, gx, si)
             # a box at most one block wide: each row is one block from the box's left (the
             # mask leaves out what is outside the ellipse), no span to compute
             narrow = bx1 - bx0 < LANES
+            inv_qa, shear, curv = 0.0, 0.0, 0.0
+            if not narrow:  # the span's terms: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
+                inv_qa = 1.0 / qa
+                shear = qb * inv_qa
+                curv = (qc - qb * shear) * inv_qa
             for y in range(y0, y1 + 1):
                 dy = y - cy
                 if narrow:
