@@ -427,20 +427,20 @@ RASTER_PREFETCH = 4  # splats ahead in a tile's list
 
 
 @njit(cache=True, parallel=True)
-def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int, tiles_y: int):
-    """Gather the splat records into drawing order (``out[i] = rec[order[i]]``, so that
-    rasterising reads them almost sequentially) and list per screen tile the splats
-    (rows of ``out``) touching it.
+def bin_tiles(order: np.ndarray, rec: np.ndarray, tiles_x: int, tiles_y: int):
+    """List per screen tile the splat records touching it, in drawing order ``order``.
 
-    The splats are cut into one chunk per thread; each chunk gathers its records and
-    counts its tiles, a prefix sum over (tile, chunk) places every chunk's run, and the
-    chunks fill in parallel, so each tile's list keeps the drawing order.
+    The order is cut into one chunk per thread; each chunk reads its records' boxes
+    (through software prefetch: they lie far apart) and counts its tiles, a prefix sum
+    over (tile, chunk) places every chunk's run, and the chunks fill in parallel, so
+    each tile's list keeps the drawing order. (A tile's records lie far apart in any
+    order of the array, so it is not gathered into drawing order.)
 
     Returns
     -------
     offsets : (tiles + 1,) int64
         Tile t's splats are ``items[offsets[t]:offsets[t + 1]]``.
-    items : (pairs,) int32
+    items : (pairs,) int32 rows of ``rec``
     """
     ntiles = tiles_x * tiles_y
     nchunks = 8
@@ -448,16 +448,13 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
     size = (nsplats + nchunks - 1) // nchunks
     count = np.zeros((nchunks, ntiles), dtype=np.int64)
     ranges = np.empty((nsplats, 4), dtype=np.int32)  # each splat's tiles, for the 2nd pass
-    words = out.view(np.int32)
+    words = rec.view(np.int32)
     for c in prange(nchunks):
         end = min(nsplats, (c + 1) * size)
         for n in range(c * size, end):
             if n + PREFETCH < end:
                 _prefetch_row(rec, order[n + PREFETCH])
-            src = order[n]
-            for j in range(RECORD):
-                out[n, j] = rec[src, j]
-            tx0, tx1, ty0, ty1 = _tile_range(words, n)
+            tx0, tx1, ty0, ty1 = _tile_range(words, order[n])
             ranges[n, 0], ranges[n, 1], ranges[n, 2], ranges[n, 3] = tx0, tx1, ty0, ty1
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
@@ -479,7 +476,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, out: np.ndarray, tiles_x: int,
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
                     t = ty * tiles_x + tx
-                    items[cursor[t]] = n
+                    items[cursor[t]] = order[n]
                     cursor[t] += 1
     return offsets, items
 
@@ -764,8 +761,8 @@ def _make_tile(kernel: int):
     @njit(inline="always", fastmath=True)
     def tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, peak, table):
         """Rasterise tile ``t`` (footprint peak ``peak``) into ``image``; ``rec`` holds
-        the splat records in drawing order, ``hull`` the (near, far) depth images of
-        :func:`hull_depth`."""
+        the splat records (the tile's list in ``items`` is in drawing order), ``hull``
+        the (near, far) depth images of :func:`hull_depth`."""
         near, far = hull
         words = rec.view(np.int32)
         px0 = (t % tiles_x) * TILE_W
@@ -938,7 +935,7 @@ def rasterise(
     Parameters
     ----------
     offsets, items : the tile lists of :func:`bin_tiles`
-    rec : (N, RECORD) float32 splat records in drawing order
+    rec : (N, RECORD) float32 splat records (see ``RECORD``)
     hull : (near, far), (H, W) float32 eye depths where each pixel's ray enters and
         leaves the grid (near > far where it misses it: left empty), see
         :func:`hull_depth`

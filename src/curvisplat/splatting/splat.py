@@ -311,7 +311,6 @@ class SplatRenderer:
         n = self.prepared.centers.shape[0]
         # per-frame work buffers, kept so that frames do not pay for fresh pages
         self._records = k.records(n)
-        self._sorted = k.records(n)
         self._depth = np.empty(n, dtype=np.float32)
         self._sort_buffers = k.sort_buffers(n)
         self._boundary = None
@@ -361,8 +360,7 @@ class SplatRenderer:
         t2 = time.perf_counter()
         tiles_x = -(-width // k.TILE_W)
         tiles_y = -(-height // k.TILE_H)
-        offsets, items = k.bin_tiles(order, records, self._sorted, tiles_x, tiles_y)
-        records = self._sorted
+        offsets, items = k.bin_tiles(order, records, tiles_x, tiles_y)
         t3 = time.perf_counter()
         # the image filter reads the rasterised frame from a buffer kept between frames
         # and writes the returned image; every tile writes all its pixels
