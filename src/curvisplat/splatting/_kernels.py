@@ -153,6 +153,44 @@ def _pixel(proj, e0, e1, e2, w, width, height):
     return nx, ny, (nx + 1.0) * 0.5 * width - 0.5, (1.0 - ny) * 0.5 * height - 0.5
 
 
+@njit(cache=True, inline="always", fastmath=True)
+def _write_record(out, words, n, sx, sy, s00, s01, s11, half_chord, dgx, dgy, cz, depth, scale,
+                  rgb, lowpass, width, height):  # fmt: skip
+    """Record ``n`` (see ``RECORD``) of a splat centred at pixel (sx, sy) whose projected
+    extent has second moments s00, s01, s11 (pixels^2) before the low-pass filter.
+    Branch-free (a degenerate extent or an empty box is marked not drawn), so that the
+    orthographic spheres' loop vectorises."""
+    det0 = s00 * s11 - s01 * s01
+    s00 += lowpass
+    s11 += lowpass
+    det = s00 * s11 - s01 * s01
+    inv = 1.0 / det
+    out[n, R_DGX] = dgx
+    out[n, R_DGY] = dgy
+    spread_z = math.sqrt(2.0) * SIGMA * half_chord * cz  # sqrt(2) sigma, eye depth
+    out[n, R_DSI] = 1.0 / spread_z
+    out[n, R_REACH] = CUT_REACH * spread_z
+    out[n, R_X] = sx
+    out[n, R_Y] = sy
+    out[n, R_QA] = s11 * inv
+    out[n, R_QB] = -s01 * inv
+    out[n, R_QC] = s00 * inv
+    out[n, R_AMP] = scale * half_chord * math.sqrt(max(det0, 0.0) * inv)
+    out[n, R_R] = rgb[n, 0]
+    out[n, R_G] = rgb[n, 1]
+    out[n, R_B] = rgb[n, 2]
+    out[n, R_DEPTH] = depth
+    rx = math.sqrt(s00)
+    ry = math.sqrt(s11)
+    bx0 = max(0, math.ceil(sx - rx))
+    bx1 = min(width - 1, math.floor(sx + rx))
+    by0 = max(0, math.ceil(sy - ry))
+    by1 = min(height - 1, math.floor(sy + ry))
+    empty = bx0 > bx1 or by0 > by1 or not det > 1e-30
+    words[n, R_BOX_X] = _NOT_DRAWN if empty else bx0 | (bx1 << 16)
+    words[n, R_BOX_Y] = by0 | (by1 << 16)
+
+
 @njit(cache=True, parallel=True, fastmath=True)
 def project(
     centers: np.ndarray,
@@ -160,6 +198,7 @@ def project(
     radius: np.ndarray,
     scale: np.ndarray,
     colour: np.ndarray,
+    n_spheres: int,
     view: np.ndarray,
     proj: np.ndarray,
     width: int,
@@ -178,6 +217,8 @@ def project(
     radius : (N,) sphere radius, or 0 for an ellipsoid (then ``axes`` is used)
     scale : (N,) optical depth per unit of the footprint's chord (tau times weight)
     colour : (N, 3) RGB
+    n_spheres : int
+        The splats before this one are all spheres.
     view, proj : (4, 4) camera matrices
     lowpass : float
         Pixels^2 added to the projected extent's squared semi-axes (a screen-space
@@ -190,7 +231,8 @@ def project(
         Written in place: eye-space depth, larger further from the eye.
     """
     # an orthographic camera (no perspective row) has one Jacobian for every splat:
-    # spheres then need only their radius (most splats are spheres)
+    # spheres then need only their radius (most splats are spheres), in a loop of
+    # their own without branches
     ortho = proj[3, 0] == 0.0 and proj[3, 1] == 0.0 and proj[3, 2] == 0.0
     w_o = proj[3, 3] if ortho else 1.0
     o00, o01, o02 = _jacobian_row(proj, 0, 0.0, 0.5 * width / w_o)
@@ -199,56 +241,33 @@ def project(
     jj01 = o00 * o10 + o01 * o11 + o02 * o12
     jj11 = o10 * o10 + o11 * o11 + o12 * o12
     words = out.view(np.int32)
-    for n in prange(centers.shape[0]):
+    first = n_spheres if ortho and w_o > 1e-12 else 0  # the splats left to the general loop
+    for n in prange(first):
+        e0, e1, e2, _ = _eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
+        _, _, sx, sy = _pixel(proj, e0, e1, e2, w_o, width, height)
+        out_depth[n] = -e2
+        # a sphere: S = r^2 J J^T, chord 2 r, its peak depth the same on every ray
+        rad = radius[n]
+        r2 = rad * rad
+        _write_record(
+            out, words, n, sx, sy, r2 * jj00, r2 * jj01, r2 * jj11, rad, 0.0, 0.0, 1.0, -e2,
+            scale[n], colour, lowpass, width, height,
+        )  # fmt: skip
+    for n in prange(first, centers.shape[0]):
         e0, e1, e2, w = _eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
         out_depth[n] = -e2
-        words[n, R_BOX_X] = _NOT_DRAWN  # unless its box is written below
+        words[n, R_BOX_X] = _NOT_DRAWN  # unless its record is written below
         if w <= 1e-12:
             continue
         nx, ny, sx, sy = _pixel(proj, e0, e1, e2, w, width, height)
-        rad = radius[n]
-        if ortho and rad > 0.0:
-            # a sphere: S = r^2 J J^T, chord 2 r, its peak depth the same on every ray
-            r2 = rad * rad
-            s00, s01, s11 = r2 * jj00, r2 * jj01, r2 * jj11
-            half_chord, dgx, dgy, cz = rad, 0.0, 0.0, 1.0
-        else:
-            s00, s01, s11, half_chord, dgx, dgy, cz = _project_general(
-                axes, n, rad, view, proj, width, height, perspective, e0, e1, e2, w, nx, ny
-            )
-            if half_chord <= 0.0:
-                continue
-        det0 = s00 * s11 - s01 * s01
-        s00 += lowpass
-        s11 += lowpass
-        det = s00 * s11 - s01 * s01
-        if det <= 1e-30:
-            continue
-        out[n, R_DGX] = dgx
-        out[n, R_DGY] = dgy
-        spread_z = math.sqrt(2.0) * SIGMA * half_chord * cz  # sqrt(2) sigma, eye depth
-        out[n, R_DSI] = 1.0 / spread_z
-        out[n, R_REACH] = CUT_REACH * spread_z
-        out[n, R_X] = sx
-        out[n, R_Y] = sy
-        out[n, R_QA] = s11 / det
-        out[n, R_QB] = -s01 / det
-        out[n, R_QC] = s00 / det
-        out[n, R_AMP] = scale[n] * half_chord * math.sqrt(max(det0, 0.0) / det)
-        out[n, R_R] = colour[n, 0]
-        out[n, R_G] = colour[n, 1]
-        out[n, R_B] = colour[n, 2]
-        out[n, R_DEPTH] = -e2
-        rx = math.sqrt(s00)
-        ry = math.sqrt(s11)
-        bx0 = max(0, math.ceil(sx - rx))
-        bx1 = min(width - 1, math.floor(sx + rx))
-        by0 = max(0, math.ceil(sy - ry))
-        by1 = min(height - 1, math.floor(sy + ry))
-        if bx0 > bx1 or by0 > by1:
-            bx0, bx1 = 1, 0  # not drawn
-        words[n, R_BOX_X] = bx0 | (bx1 << 16)
-        words[n, R_BOX_Y] = by0 | (by1 << 16)
+        s00, s01, s11, half_chord, dgx, dgy, cz = _project_general(
+            axes, n, radius[n], view, proj, width, height, perspective, e0, e1, e2, w, nx, ny
+        )
+        if half_chord > 0.0:
+            _write_record(
+                out, words, n, sx, sy, s00, s01, s11, half_chord, dgx, dgy, cz, -e2,
+                scale[n], colour, lowpass, width, height,
+            )  # fmt: skip
 
 
 @njit(cache=True, inline="always")

@@ -134,6 +134,7 @@ class PreparedSplats:
     scale: np.ndarray  # (N,) optical depth per unit chord of the footprint
     colour: np.ndarray  # (N, 3)
     index: np.ndarray  # (N,) positions in the full set (spheres then ellipsoids)
+    n_spheres: int  # the kept spheres, rows 0 .. n_spheres - 1
     scale_uncut: np.ndarray  # (N,) ``scale`` for frames that cut nothing at the boundary
     axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
 
@@ -207,6 +208,7 @@ def prepare(splats: SplatSet, tf: TransferFunction, options: RenderOptions) -> P
         scale=np.ascontiguousarray((tau * weight)[keep], dtype=f32),
         colour=np.ascontiguousarray(tf.colour(values[keep]), dtype=f32),
         index=keep,
+        n_spheres=int(np.count_nonzero(keep < splats.n_spheres)),
         scale_uncut=np.ascontiguousarray((tau * uncut)[keep], dtype=f32),
     )
     if options.order == "axis":
@@ -342,6 +344,7 @@ class SplatRenderer:
             prep.radius,
             scale,
             prep.colour,
+            prep.n_spheres,
             camera.view_matrix,
             camera.projection_matrix,
             width,
