@@ -384,13 +384,14 @@ def test_warm_up_compiles_what_a_real_frame_uses():
     the argument types of a real resampled set's frame, or the first real frame would
     compile them again."""
     from curvisplat.splatting import _kernels as k
-    from curvisplat.splatting.warmup import warm_up
+    from curvisplat.splatting.warmup import warm_up, warm_up_filter
 
     kernels = [
         k.project, k.radix_argsort, k.bin_tiles, k.hull_depth, k._rasterise_gauss,
         k.live_pixels, k.post_filter,
     ]  # fmt: skip
-    warm_up()
+    warm_up(image_filter=False)  # as the command line's helper process
+    warm_up_filter()  # as its main process, after resampling
     before = [set(f.signatures) for f in kernels]
     assert all(before)
     g = curved_grid()

@@ -107,8 +107,8 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
     """A SplatSet from a splat file, or the input grid resampled (through the cache).
 
     ``warm_renderer``: when a grid must be resampled, compile the renderer's kernels in a
-    second process meanwhile (:mod:`curvisplat.splatting.warmup`) and wait for it before
-    returning. Returns (splats, origin) with origin "splat file", "cached splats" or
+    second process meanwhile (:mod:`curvisplat.splatting.warmup`; the image filter's
+    here, after resampling) and wait for it before returning. Returns (splats, origin) with origin "splat file", "cached splats" or
     "resampled".
     """
     from .cache import cached_resample
@@ -143,6 +143,8 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
         for process in helper:
             warmup.finish(process, timeout=0.0)  # stopped at once
         raise
+    if any(process is not None for process in helper):
+        warmup.warm_up_filter()  # the helper leaves the image filter to this process
     for process in helper:
         warmup.finish(process)
     return splats, "cached splats" if hit else "resampled"

@@ -7,8 +7,11 @@ kernels, resample, then compile the renderer's kernels, all on one core. The com
 instead starts ``python -m curvisplat.splatting.warmup`` when it has to resample: that
 process renders a tiny splat set, so the renderer's kernels compile on the other core
 while the main process compiles and runs the sampling, and the first frame then loads
-them from numba's cache. With the cache already warm it only loads them (about a second
-of the other core). Any failure here only costs the main process its own compilation.
+them from numba's cache. The renderer's kernels take longer to compile than the
+sampling's, so the helper leaves out the image filter's, which the main process
+compiles (:func:`warm_up_filter`) once it has resampled. With the cache already warm it
+only loads them (about a second of the other core). Any failure here only costs the
+main process its own compilation.
 """
 
 from __future__ import annotations
@@ -19,15 +22,15 @@ import sys
 import numpy as np
 
 
-def warm_up() -> None:
+def warm_up(image_filter: bool = True) -> None:
     """Render a 160 x 160 image of a few splats in a unit box with the default options,
-    so that every kernel of the default frame (and its image filter) is compiled with
-    the argument types a real splat set gives them."""
+    so that every kernel of the default frame (with ``image_filter``, the image filter's
+    too) is compiled with the argument types a real splat set gives them."""
     from ..camera import Camera
     from ..grid import CurvilinearGrid
     from ..splatset import SplatSet
     from ..transfer import TransferFunction
-    from .splat import render
+    from .splat import RenderOptions, render
 
     axis = np.linspace(0.0, 1.0, 3)
     points = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
@@ -44,19 +47,32 @@ def warm_up() -> None:
         boundary_quads=boundary_quads,
         meta={"volume": 1.0},
     )
-    render(splats, Camera.orbit(grid.bounds, 160, 160), TransferFunction.default())
+    options = RenderOptions() if image_filter else RenderOptions(postfilter=0.0)
+    render(splats, Camera.orbit(grid.bounds, 160, 160), TransferFunction.default(), options)
+
+
+def warm_up_filter() -> None:
+    """Compile the image filter's kernels (see :func:`warm_up`) on a tiny image, with
+    the argument types of a real frame."""
+    from . import _kernels as k
+    from .splat import post_filter
+
+    near = np.zeros((4, 4), dtype=np.float32)
+    far = np.ones((4, 4), dtype=np.float32)
+    k.live_pixels(near, far)
+    post_filter(np.zeros((4, 4, 4), dtype=np.float32), (near, far), 0.6)
 
 
 def start() -> subprocess.Popen | None:
-    """Start :func:`warm_up` in a background process (None if that fails, or when numba
-    is not compiling at all)."""
+    """Start :func:`warm_up` without the image filter in a background process (None if
+    that fails, or when numba is not compiling at all)."""
     import numba
 
     if numba.config.DISABLE_JIT:
         return None
     try:
         return subprocess.Popen(
-            [sys.executable, "-m", "curvisplat.splatting.warmup"],
+            [sys.executable, "-m", "curvisplat.splatting.warmup", "--no-filter"],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -81,4 +97,4 @@ def finish(process: subprocess.Popen | None, timeout: float = 120.0) -> None:
 
 
 if __name__ == "__main__":
-    warm_up()
+    warm_up(image_filter="--no-filter" not in sys.argv[1:])
