@@ -773,9 +773,9 @@ def _make_tile(kernel: int):
     small_both, small_near, small_far, small_none = (
         _make_block(kernel, clip, True) for clip in (CUT_BOTH, CUT_NEAR, CUT_FAR, 0)
     )
-    big_both, big_near, big_far, big_none = (
-        _make_block(kernel, clip, False) for clip in (CUT_BOTH, CUT_NEAR, CUT_FAR, 0)
-    )
+    # optical depths of SMALL_OD or more are rare (the most opaque transfer functions):
+    # their blocks cut at both depths wherever they cut at one (exact; one erf more)
+    big_cut, big_none = _make_block(kernel, CUT_BOTH, False), _make_block(kernel, 0, False)
 
     @njit(inline="always", fastmath=True)
     def tile(t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, peak, table):
@@ -881,12 +881,8 @@ def _make_tile(kernel: int):
                             small_far(buf, o, dx0, row, splat, table)
                         else:
                             small_none(buf, o, dx0, row, splat, table)
-                    elif near_cut and far_cut:
-                        big_both(buf, o, dx0, row, splat, table)
-                    elif near_cut:
-                        big_near(buf, o, dx0, row, splat, table)
-                    elif far_cut:
-                        big_far(buf, o, dx0, row, splat, table)
+                    elif near_cut or far_cut:
+                        big_cut(buf, o, dx0, row, splat, table)
                     else:
                         big_none(buf, o, dx0, row, splat, table)
             if (k - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
