@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import hypothesis.extra.numpy as hnp
 import hypothesis.strategies as st
 import numpy as np
@@ -441,3 +443,39 @@ def test_the_rasterisers_gaussian_footprint_is_within_4e7_of_exp():
     q = np.linspace(0.0, 1.0, 100001, dtype=np.float32)
     exact = k.GAUSS_PEAK * np.exp(-k.GAUSS_K * q.astype(np.float64))
     assert np.max(np.abs(f(q) - exact) / exact) < 4e-7
+
+
+def test_splat_records_sit_on_cache_lines():
+    from curvisplat.splatting import _kernels as k
+
+    for n in (1, 7, 1000):
+        rec = k.records(n)
+        assert rec.shape == (n, k.RECORD) and rec.dtype == np.float32
+        assert rec.flags.c_contiguous and rec.ctypes.data % 64 == 0
+        assert rec.strides[0] == 64
+
+
+@functools.cache
+def _box_round_trip():
+    from numba import njit
+
+    from curvisplat.splatting import _kernels as k
+
+    @njit
+    def round_trip(rec, x0, x1, y0, y1):
+        words = rec.view(np.int32)
+        words[0, k.R_BOX_X] = x0 | (x1 << 16)
+        words[0, k.R_BOX_Y] = y0 | (y1 << 16)
+        return k._box(words, 0)
+
+    return round_trip
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 32767), st.integers(0, 32767), st.integers(0, 32767), st.integers(0, 32767))
+def test_a_records_box_packs_and_unpacks_exactly(x0, x1, y0, y1):
+    """The box of any image the camera allows (up to 32768 pixels a side) survives its
+    packing into two int32 words."""
+    from curvisplat.splatting import _kernels as k
+
+    assert _box_round_trip()(k.records(1), x0, x1, y0, y1) == (x0, x1, y0, y1)
