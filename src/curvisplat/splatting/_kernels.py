@@ -792,8 +792,9 @@ def _make_tile(kernel: int):
     small_both, small_near, small_far, small_none = (
         _make_block(kernel, clip, True) for clip in (CUT_BOTH, CUT_NEAR, CUT_FAR, 0)
     )
-    # optical depths of SMALL_OD or more are rare (the most opaque transfer functions):
-    # their blocks cut at both depths wherever they cut at one (exact; one erf more)
+    # optical depths of SMALL_OD or more are rare but with very opaque transfer
+    # functions: their blocks cut at both depths wherever they cut at one (one erf more
+    # than a one-sided cut, which takes the other erf as 1, and no less exact)
     big_cut, big_none = _make_block(kernel, CUT_BOTH, False), _make_block(kernel, 0, False)
 
     @njit(inline="always", fastmath=True)
