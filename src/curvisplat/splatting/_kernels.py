@@ -443,7 +443,7 @@ def _prefetch_row(typingctx, array, row):
 
 PREFETCH = 16  # records ahead when binning reads their boxes in drawing order (a random
 # read is ~100 ns, the rest of a record's binning a few)
-RASTER_PREFETCH = 4  # splats ahead in a tile's list
+RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart)
 
 
 @njit(cache=True, parallel=True)
