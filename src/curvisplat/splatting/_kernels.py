@@ -441,7 +441,7 @@ def _prefetch_row(typingctx, array, row):
     return types.void(array, row), codegen
 
 
-PREFETCH = 16  # records ahead when binning reads their boxes in drawing order (a random
+PREFETCH = 32  # records ahead when binning reads their boxes in drawing order (a random
 # read is ~100 ns, the rest of a record's binning a few)
 RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart)
 
