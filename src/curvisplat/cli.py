@@ -108,8 +108,8 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
 
     ``warm_renderer``: when a grid must be resampled, compile the renderer's kernels in a
     second process meanwhile (:mod:`curvisplat.splatting.warmup`; the image filter's
-    here, after resampling) and wait for it before returning. Returns (splats, origin) with origin "splat file", "cached splats" or
-    "resampled".
+    here, after resampling) and wait for it before returning. Returns (splats, origin)
+    with origin "splat file", "cached splats" or "resampled".
     """
     from .cache import cached_resample
     from .splatset import SplatSet
