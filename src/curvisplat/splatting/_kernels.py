@@ -45,11 +45,11 @@ PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, and the hull's near,
 # along the ray through the centre, its change per pixel in x and y, and 1 / (sqrt(2)
 # sigma_z) for its spread along the ray (eye depth units); CUT_REACH over that; and its
 # bounding box (inclusive pixels) as two int32 words, x0 | x1 << 16 and y0 | y1 << 16
-# (x0 > x1 when the splat is not drawn)
+# (x0 > x1 when the splat is not drawn; 16 bits suffice, as a camera has at most 32768
+# pixels a side)
 RECORD = 16
 R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH, R_DGX, R_DGY, R_DSI = range(13)
 R_REACH, R_BOX_X, R_BOX_Y = 13, 14, 15
-MAX_IMAGE = 1 << 15  # pixels across, at most: a box coordinate is 16 bits
 _NOT_DRAWN = 1  # the box word x0 = 1, x1 = 0
 
 
@@ -919,13 +919,11 @@ def _make_tile(kernel: int):
     return tile
 
 
-_TILES = tuple(_make_tile(kernel) for kernel in range(3))
-_tile_tent, _tile_table, _tile_gauss = _TILES
+_tile_tent, _tile_table, _tile_gauss = (_make_tile(kernel) for kernel in range(3))
 
 
-# One compiled rasteriser per kernel, each with its kernel code a constant: once _tile is
-# inlined the footprint choice in the pixel loop folds away (the loop vectorises), and
-# only the kernels a session uses are compiled.
+# One compiled rasteriser per kernel, each inlining that kernel's tile function (see
+# _make_tile), so that only the kernels a session uses are compiled.
 
 
 @njit(cache=True, parallel=True, fastmath=True)
