@@ -1,7 +1,14 @@
 """curvisplat: fast direct volume rendering of curvilinear grids by Poisson
-sphere/ellipsoid splatting (after Mao, Hong and Kaufman, IEEE Visualization 1995)."""
+sphere/ellipsoid splatting (after Mao, Hong and Kaufman, IEEE Visualization 1995).
+
+:func:`resample`, :func:`render` and :class:`RenderOptions` load on first use: their
+modules start numba, and the command line picks numba's code generation target before
+that (see :mod:`curvisplat.prebuilt`).
+"""
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.3.0"
 
@@ -22,10 +29,30 @@ from .grid import CurvilinearGrid
 from .image import save_png, save_raw
 from .io import Plot3DFormat, from_vtk, read, read_blocks, read_plot3d, write_npz, write_plot3d
 from .raycast import raycast
-from .sampling import resample
 from .splatset import SplatSet
-from .splatting import RenderOptions, render
 from .transfer import TransferFunction
+
+if TYPE_CHECKING:
+    from .sampling import resample
+    from .splatting import RenderOptions, render
+
+_LAZY = {"resample": "sampling", "render": "splatting", "RenderOptions": "splatting"}
+
+
+def __getattr__(name: str) -> Any:
+    """Import :data:`_LAZY`'s names from their subpackages on first use."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "Camera",

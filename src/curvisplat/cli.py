@@ -111,6 +111,7 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
     here, after resampling) and wait for it before returning. Returns (splats, origin)
     with origin "splat file", "cached splats" or "resampled".
     """
+    from . import prebuilt
     from .cache import cached_resample
     from .splatset import SplatSet
     from .splatting import warmup
@@ -126,7 +127,7 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
     helper = []
 
     def on_miss() -> None:
-        if warm_renderer:
+        if warm_renderer and not prebuilt.ready():  # with the shipped kernels, no need
             helper.append(warmup.start())
 
     try:
@@ -534,8 +535,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit status (0 success, 2 bad input)."""
+    from . import prebuilt
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command != "info":
+        prebuilt.seed()  # does nothing unless run() chose the portable target
     try:
         return int(args.func(args))
     except CurvisplatError as exc:
@@ -546,5 +551,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-if __name__ == "__main__":  # pragma: no cover
+def run() -> None:
+    """The console entry point: :func:`main` with numba compiling for the portable
+    target of the shipped kernels where the CPU allows it (:mod:`curvisplat.prebuilt`),
+    chosen before any kernel module starts numba."""
+    from . import prebuilt
+
+    prebuilt.select_target()
     sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    run()

@@ -7,6 +7,10 @@ segment's midpoint (midpoint rule, second order in the step), located by Newton
 inversion of the trilinear map in the previous segment's cell or a neighbour it points
 to, else through a bin grid of cell bounding boxes. Outside the grid and in blanked
 cells the extinction is 0.
+
+The numba kernels are imported on first use, so that importing :mod:`curvisplat` does
+not start numba (the command line picks numba's code generation target first, see
+:mod:`curvisplat.prebuilt`).
 """
 
 from __future__ import annotations
@@ -16,9 +20,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import CurvisplatError
 from ..grid import CurvilinearGrid
-from ..sampling.poisson import cell_boxes
 from ..transfer import TransferFunction
-from . import _kernels as k
 
 __all__ = ["default_step", "locate_cells", "raycast"]
 
@@ -31,6 +33,8 @@ def locate_cells(
 
     ``start_cells`` (Q, 3), a cell near each point, makes the search a short walk.
     """
+    from . import _kernels as k
+
     q = np.ascontiguousarray(np.asarray(queries, dtype=np.float64).reshape(-1, 3))
     start = (
         np.full((q.shape[0], 3), -1, dtype=np.int64)
@@ -51,6 +55,8 @@ def _bins(grid: CurvilinearGrid, target: int = 48):
     """A uniform bin grid over the bounding box listing the cells whose bounding boxes
     meet each bin (CSR arrays), with each listed cell's box widened by 1e-6 of its size
     (beyond the point location's tolerance)."""
+    from ..sampling.poisson import cell_boxes
+
     boxes = cell_boxes(grid.points)
     lo = boxes[:, :3].min(axis=0)
     hi = boxes[:, 3:].max(axis=0)
@@ -103,6 +109,8 @@ def raycast(
     t_min : float, default: 1e-6
         A ray stops once its transmittance is below this.
     """
+    from . import _kernels as k
+
     values = (
         grid.scalar(scalar) if isinstance(scalar, str) else np.asarray(scalar, dtype=np.float64)
     )

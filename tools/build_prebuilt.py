@@ -1,0 +1,74 @@
+"""Rebuild the shipped kernels in ``src/curvisplat/prebuilt/`` (see that module).
+
+Runs a default ``curvisplat render`` of the bundled blunt fin (resampling, rendering,
+the image filter) with an empty numba cache and the portable code generation target,
+then copies the cache entries of curvisplat's kernel modules into the package. Run it
+after changing any ``_kernels.py`` (a test fails while the shipped entries are stale),
+from an editable install of this source tree:
+
+    python tools/build_prebuilt.py
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "src" / "curvisplat" / "prebuilt"
+
+
+def main() -> None:
+    import numba
+    from numba.core.caching import _CacheLocator
+
+    import curvisplat
+    from curvisplat import prebuilt
+
+    if Path(prebuilt.__file__).resolve().parent != OUT:
+        sys.exit(f"curvisplat is imported from {curvisplat.__file__}, not from {OUT.parent}")
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = Path(tmp) / "numba"
+        env = dict(
+            os.environ,
+            NUMBA_CACHE_DIR=str(cache),
+            NUMBA_CPU_NAME=prebuilt.PORTABLE_CPU,
+            NUMBA_CPU_FEATURES="",
+            CURVISPLAT_CACHE_DIR=str(Path(tmp) / "splats"),
+        )
+        env.pop("CURVISPLAT_NATIVE_KERNELS", None)
+        command = [sys.executable, "-m", "curvisplat", "render", "--quiet"]
+        subprocess.run([*command, "-o", str(Path(tmp) / "fin.png")], env=env, check=True)
+        files = 0
+        size = 0
+        for package in prebuilt.PACKAGES:
+            source = OUT.parent / package / "_kernels.py"
+            built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
+            dest = OUT / package
+            if dest.exists():
+                shutil.rmtree(dest)
+            dest.mkdir()
+            for path in sorted(built.glob("*.nb[ic]")):
+                shutil.copy2(path, dest / path.name)
+                files += 1
+                size += path.stat().st_size
+    info = {
+        "numba": numba.__version__,
+        "python": platform.python_version(),
+        "cpu": prebuilt.PORTABLE_CPU,
+        "machine": platform.machine(),
+        "files": files,
+        "bytes": size,
+    }
+    (OUT / "build.json").write_text(json.dumps(info, indent=2) + "\n")
+    print(f"{OUT}: {files} files, {size / 1e6:.1f} MB, {info}")
+
+
+if __name__ == "__main__":
+    main()
