@@ -308,7 +308,14 @@ def _register(
     k, lid, centers, minv, half, cell_boxes, points, lattice, lists, stamp, queue
 ) -> None:
     """Enter extent ``k`` in lattice cell ``lid`` and every cell connected to it that the
-    extent can overlap (breadth-first over the 26 neighbours, :func:`_meets`)."""
+    extent can overlap (breadth-first over the 6 face neighbours, :func:`_meets`).
+
+    Face neighbours suffice: the cells a convex extent overlaps are joined by paths
+    inside it, and a path can always cross from cell to cell through a face rather than
+    an edge or a corner (those are of measure zero); the cells only the edge and corner
+    neighbours would add are ones :func:`_meets` admits without any overlap, which no
+    coverage test can hit.
+    """
     ni, nj, nk = lattice[0], lattice[1], lattice[2]
     queue[0] = lid
     stamp[lid] = k
@@ -320,19 +327,26 @@ def _register(
         ci = cur % ni
         cj = (cur // ni) % nj
         ck = cur // (ni * nj)
-        for di in range(-1, 2):
-            for dj in range(-1, 2):
-                for dk in range(-1, 2):
-                    ii, jj, kk = ci + di, cj + dj, ck + dk
-                    if ii < 0 or jj < 0 or kk < 0 or ii >= ni or jj >= nj or kk >= nk:
-                        continue
-                    nb = ii + ni * (jj + nj * kk)
-                    if stamp[nb] == k:
-                        continue
-                    stamp[nb] = k
-                    if _meets(k, nb, centers, minv, half, cell_boxes, points, lattice):
-                        queue[tail] = nb
-                        tail += 1
+        for face in range(6):
+            a, step = face >> 1, 2 * (face & 1) - 1
+            if a == 0:
+                if not 0 <= ci + step < ni:
+                    continue
+                nb = cur + step
+            elif a == 1:
+                if not 0 <= cj + step < nj:
+                    continue
+                nb = cur + step * ni
+            else:
+                if not 0 <= ck + step < nk:
+                    continue
+                nb = cur + step * ni * nj
+            if stamp[nb] == k:
+                continue
+            stamp[nb] = k
+            if _meets(k, nb, centers, minv, half, cell_boxes, points, lattice):
+                queue[tail] = nb
+                tail += 1
 
 
 @njit(cache=True)
