@@ -11,8 +11,10 @@ from an editable install of this source tree:
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import pickle
 import platform
 import shutil
 import subprocess
@@ -49,13 +51,16 @@ def main() -> None:
         size = 0
         for package in prebuilt.PACKAGES:
             source = OUT.parent / package / "_kernels.py"
-            built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
             dest = OUT / package
-            if dest.exists():
-                shutil.rmtree(dest)
-            dest.mkdir()
-            for path in sorted(built.glob("*.nb[ic]")):
-                shutil.copy2(path, dest / path.name)
+            if not _fresh(dest, source, numba.__version__):
+                built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
+                if dest.exists():
+                    shutil.rmtree(dest)
+                dest.mkdir()
+                for path in sorted(built.glob("*.nb[ic]")):
+                    shutil.copy2(path, dest / path.name)
+                print(f"{dest.name}: rebuilt")
+            for path in dest.glob("*.nb[ic]"):
                 files += 1
                 size += path.stat().st_size
     info = {
@@ -68,6 +73,19 @@ def main() -> None:
     }
     (OUT / "build.json").write_text(json.dumps(info, indent=2) + "\n")
     print(f"{OUT}: {files} files, {size / 1e6:.1f} MB, {info}")
+
+
+def _fresh(folder: Path, source: Path, version: str) -> bool:
+    """Are the shipped entries in ``folder`` those of ``source`` as it is, for this numba?
+    (numba's object files differ from build to build, so fresh ones are kept as they are,
+    not copied again.)"""
+    stamp = hashlib.sha256(source.read_bytes()).digest()
+    indexes = list(folder.glob("*.nbi"))
+    for index in indexes:
+        with open(index, "rb") as f:
+            if pickle.load(f) != version or pickle.loads(f.read())[0] != stamp:
+                return False
+    return bool(indexes)
 
 
 if __name__ == "__main__":
