@@ -333,9 +333,11 @@ class SplatSet:
                 chunks *= 2
         world = np.ascontiguousarray(centers[:, None, :] + pattern @ axes)  # (N, S, 3)
         lid = locate_cells(grid, world.reshape(-1, 3), np.repeat(cells, samples, axis=0))
+        by_cell = np.argsort(start, kind="stable")
         frac = k.owned_fractions(
-            centers, minv, lists, lid.reshape(-1, samples), world, kernel == "gaussian", SIGMA
-        )
+            centers, minv, lists, lid.reshape(-1, samples), world, kernel == "gaussian", SIGMA,
+            by_cell,
+        )  # fmt: skip
         volume = 4.0 / 3.0 * np.pi * np.abs(np.linalg.det(axes))
         owned = np.empty(self.n_points)
         owned[order] = frac * volume

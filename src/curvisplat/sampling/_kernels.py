@@ -240,7 +240,9 @@ def _list_add(lid: int, k: int, centers: np.ndarray, half: np.ndarray, lists: tu
     ids[h, e] = k
     for a in range(3):
         boxes[h, e, a] = centers[k, a]
-        boxes[h, e, 3 + a] = half[k, a] * 1.001 + 1e-30  # padded against float32 rounding
+        # padded against the float32 rounding of the centre (half an ulp, 6e-8 of it)
+        # and of the half width itself
+        boxes[h, e, 3 + a] = half[k, a] * 1.001 + abs(centers[k, a]) * 2.5e-7 + 1e-30
 
 
 @njit(cache=True, inline="always")
@@ -370,28 +372,40 @@ def kernel_profile(r2, gaussian, sigma):
 
 
 @njit(cache=True, parallel=True)
-def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, sigma) -> np.ndarray:
+def owned_fractions(
+    centers, minv, lists, pattern_lid, pattern_pts, gaussian, sigma, visit
+) -> np.ndarray:
     """Per extent, the mean over its pattern points (N, S, 3) of its Shepard share
     h_i / sum_j h_j (h the kernel of unit-ball radius), the extents holding a point
-    taken from its cell's list; points with ``pattern_lid`` -1 (outside) own nothing."""
-    heads, ids, _, fill, nxt, _ = lists
+    taken from its cell's list; points with ``pattern_lid`` -1 (outside) own nothing.
+    ``visit`` (N,): the order to take the extents in (by cell, so that neighbours in
+    it read the same lists from cache)."""
+    heads, ids, boxes, fill, nxt, _ = lists
     n, ns = pattern_lid.shape[0], pattern_lid.shape[1]
     out = np.zeros(n)
-    for i in prange(n):
+    for t in prange(n):
+        i = visit[t]
         acc = 0.0
         for s in range(ns):
             lid = pattern_lid[i, s]
             if lid < 0:
                 continue
+            x, y, z = pattern_pts[i, s, 0], pattern_pts[i, s, 1], pattern_pts[i, s, 2]
             total = 0.0
             own = 0.0
             h = heads[lid]
             while h != EMPTY:
                 for e in range(fill[h]):
+                    if not (  # the list's own (padded) boxes first: no gathers for those
+                        abs(x - boxes[h, e, 0]) < boxes[h, e, 3]
+                        and abs(y - boxes[h, e, 1]) < boxes[h, e, 4]
+                        and abs(z - boxes[h, e, 2]) < boxes[h, e, 5]
+                    ):
+                        continue
                     k = ids[h, e]
-                    dx = pattern_pts[i, s, 0] - centers[k, 0]
-                    dy = pattern_pts[i, s, 1] - centers[k, 1]
-                    dz = pattern_pts[i, s, 2] - centers[k, 2]
+                    dx = x - centers[k, 0]
+                    dy = y - centers[k, 1]
+                    dz = z - centers[k, 2]
                     r2 = 0.0
                     for a in range(3):
                         u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
