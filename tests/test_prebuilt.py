@@ -94,25 +94,27 @@ def test_select_target_only_where_nobody_chose():
 @pytest.mark.skipif(not APPLIES, reason="the shipped kernels are for another CPU, numba or Python")
 def test_first_render_compiles_nothing(tmp_path):
     """A default render of the bundled fin with an empty numba cache and no cached splats
-    (a fresh install) loads every kernel from the shipped entries: numba saves nothing."""
+    (a fresh install), and a ray cast, load every kernel from the shipped entries: numba
+    saves nothing."""
     env = clean_env(
         NUMBA_CACHE_DIR=str(tmp_path / "numba"),
         CURVISPLAT_CACHE_DIR=str(tmp_path / "splats"),
         NUMBA_DEBUG_CACHE="1",
     )
-    out = tmp_path / "fin.png"
-    proc = subprocess.run(
-        [sys.executable, "-m", "curvisplat", "render", "--size", "64", "-o", str(out)],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=True,
-    )
-    assert out.stat().st_size > 0
-    assert "data loaded" in proc.stdout
-    assert "data saved" not in proc.stdout, [
-        line for line in proc.stdout.splitlines() if "data saved" in line
-    ]
+    for command in (["render", "--size", "64"], ["raycast", "--size", "8"]):
+        out = tmp_path / f"{command[0]}.png"
+        proc = subprocess.run(
+            [sys.executable, "-m", "curvisplat", *command, "-o", str(out)],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+        )
+        assert out.stat().st_size > 0
+        assert "data loaded" in proc.stdout
+        assert "data saved" not in proc.stdout, [
+            line for line in proc.stdout.splitlines() if "data saved" in line
+        ]
 
 
 class FakeIndex:

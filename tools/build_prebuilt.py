@@ -1,8 +1,8 @@
 """Rebuild the shipped kernels in ``src/curvisplat/prebuilt/`` (see that module).
 
 Runs a default ``curvisplat render`` of the bundled blunt fin (resampling, rendering,
-the image filter) with an empty numba cache and the portable code generation target,
-then copies the cache entries of curvisplat's kernel modules into the package. Run it
+the image filter) and a small ``curvisplat raycast`` (the reference ray caster) with an
+empty numba cache and the portable code generation target, then copies the cache entries of curvisplat's kernel modules into the package. Run it
 after changing any ``_kernels.py`` (a test fails while the shipped entries are stale),
 from an editable install of this source tree:
 
@@ -11,7 +11,6 @@ from an editable install of this source tree:
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import pickle
@@ -45,15 +44,17 @@ def main() -> None:
             CURVISPLAT_CACHE_DIR=str(Path(tmp) / "splats"),
         )
         env.pop("CURVISPLAT_NATIVE_KERNELS", None)
-        command = [sys.executable, "-m", "curvisplat", "render", "--quiet"]
-        subprocess.run([*command, "-o", str(Path(tmp) / "fin.png")], env=env, check=True)
+        tool = [sys.executable, "-m", "curvisplat"]
+        for command in (["render", "--quiet"], ["raycast", "--size", "16"]):
+            out = str(Path(tmp) / f"{command[0]}.png")
+            subprocess.run([*tool, *command, "-o", out], env=env, check=True)
         files = 0
         size = 0
         for package in prebuilt.PACKAGES:
             source = OUT.parent / package / "_kernels.py"
             dest = OUT / package
-            if not _fresh(dest, source, numba.__version__):
-                built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
+            built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
+            if not _fresh(dest, built):
                 if dest.exists():
                     shutil.rmtree(dest)
                 dest.mkdir()
@@ -75,17 +76,27 @@ def main() -> None:
     print(f"{OUT}: {files} files, {size / 1e6:.1f} MB, {info}")
 
 
-def _fresh(folder: Path, source: Path, version: str) -> bool:
-    """Are the shipped entries in ``folder`` those of ``source`` as it is, for this numba?
-    (numba's object files differ from build to build, so fresh ones are kept as they are,
-    not copied again.)"""
-    stamp = hashlib.sha256(source.read_bytes()).digest()
-    indexes = list(folder.glob("*.nbi"))
-    for index in indexes:
-        with open(index, "rb") as f:
-            if pickle.load(f) != version or pickle.loads(f.read())[0] != stamp:
-                return False
-    return bool(indexes)
+def _entries(index: Path) -> tuple:
+    """(numba version, source stamp, overload keys) of a numba cache index."""
+    with open(index, "rb") as f:
+        version = pickle.load(f)
+        stamp, overloads = pickle.loads(f.read())
+    return version, stamp, set(overloads)
+
+
+def _fresh(folder: Path, built: Path) -> bool:
+    """Do the shipped entries in ``folder`` hold everything just built in ``built``, for
+    the same sources and numba? (numba's object files differ from build to build, so
+    fresh ones are kept as they are, not copied again.)"""
+    for index in built.glob("*.nbi"):
+        shipped = folder / index.name
+        if not shipped.exists():
+            return False
+        version, stamp, keys = _entries(index)
+        old_version, old_stamp, old_keys = _entries(shipped)
+        if (old_version, old_stamp) != (version, stamp) or not keys <= old_keys:
+            return False
+    return any(built.glob("*.nbi"))
 
 
 if __name__ == "__main__":

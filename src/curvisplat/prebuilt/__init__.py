@@ -5,7 +5,7 @@ numba compiles each kernel on its first call and caches the object code on disk,
 by the source file's content hash, the numba and Python versions, the argument types and
 the code generation target (CPU name and features). The subfolders here hold the cache
 entries of the kernels a default ``curvisplat render`` of a grid uses (resampling,
-rendering, the image filter), compiled by ``tools/build_prebuilt.py`` for the portable
+rendering, the image filter) and those of the reference ray caster, compiled by ``tools/build_prebuilt.py`` for the portable
 target :data:`PORTABLE_CPU` (x86-64-v3: AVX2, FMA, BMI2; Intel since 2013, AMD since
 2015) with the numba and Python versions in ``build.json``.
 
