@@ -7,6 +7,7 @@ import hashlib
 import os
 import pickle
 import platform
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -67,6 +68,20 @@ def test_shipped_entries_are_fresh_for_the_sources(package):
             assert (folder / name).is_file()
             named.add(name)
     assert {p.name for p in folder.glob("*.nbc")} == named  # no orphans
+
+
+@pytest.mark.parametrize("package", prebuilt.PACKAGES)
+def test_shipped_kernels_were_built_from_every_file_they_use(package):
+    """numba keys its cache to the kernel module alone; ``build.json`` must name (and
+    match) each curvisplat module the kernels import too, or an edited footprint constant
+    would ship stale machine code."""
+    text = (PACKAGE / package / "_kernels.py").read_text()
+    imported = {f"{m}.py" for m in re.findall(r"^from \.(\w+) import", text, re.M)}
+    assert imported <= set(prebuilt.SOURCES[package])
+    assert not re.search(r"^from \.\.", text, re.M), "kernels import another subpackage"
+    assert INFO["sources"][package] == prebuilt.source_hashes(package), (
+        "the shipped kernels are stale: run tools/build_prebuilt.py"
+    )
 
 
 def test_importing_curvisplat_does_not_start_numba():

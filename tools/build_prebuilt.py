@@ -50,11 +50,13 @@ def main() -> None:
             subprocess.run([*tool, *command, "-o", out], env=env, check=True)
         files = 0
         size = 0
+        sources = {package: prebuilt.source_hashes(package) for package in prebuilt.PACKAGES}
         for package in prebuilt.PACKAGES:
             source = OUT.parent / package / "_kernels.py"
             dest = OUT / package
             built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
-            if not _fresh(dest, built):
+            same = prebuilt.shipped_info().get("sources", {}).get(package) == sources[package]
+            if not _fresh(dest, built, same):
                 if dest.exists():
                     shutil.rmtree(dest)
                 dest.mkdir()
@@ -71,6 +73,7 @@ def main() -> None:
         "machine": platform.machine(),
         "files": files,
         "bytes": size,
+        "sources": sources,
     }
     (OUT / "build.json").write_text(json.dumps(info, indent=2) + "\n")
     print(f"{OUT}: {files} files, {size / 1e6:.1f} MB, {info}")
@@ -84,10 +87,12 @@ def _entries(index: Path) -> tuple:
     return version, stamp, set(overloads)
 
 
-def _fresh(folder: Path, built: Path) -> bool:
+def _fresh(folder: Path, built: Path, same_sources: bool) -> bool:
     """Do the shipped entries in ``folder`` hold everything just built in ``built``, for
     the same sources and numba? (numba's object files differ from build to build, so
     fresh ones are kept as they are, not copied again.)"""
+    if not same_sources:
+        return False
     for index in built.glob("*.nbi"):
         shipped = folder / index.name
         if not shipped.exists():

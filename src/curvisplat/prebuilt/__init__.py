@@ -23,6 +23,7 @@ change the code numba makes for the caller's own functions.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
 import os
@@ -39,6 +40,14 @@ V3_FEATURES = (
 )  # fmt: skip
 #: the subpackages whose ``_kernels`` module the shipped entries belong to
 PACKAGES = ("raycast", "sampling", "splatting")
+#: the files each package's kernels are compiled from: numba keys its cache to the
+#: kernel module's content only, so ``build.json`` records them all and a package whose
+#: files differ from the build's is not seeded
+SOURCES = {
+    "raycast": ("_kernels.py",),
+    "sampling": ("_kernels.py", "_hash.py"),
+    "splatting": ("_kernels.py", "footprint.py"),
+}
 HERE = Path(__file__).resolve().parent
 
 _state = {"selected": False, "ready": None}
@@ -50,6 +59,14 @@ def shipped_info() -> dict:
         return json.loads((HERE / "build.json").read_text())
     except (OSError, ValueError):
         return {}
+
+
+def source_hashes(package: str) -> dict[str, str]:
+    """SHA-256 (hex) of each of :data:`SOURCES` ``[package]`` as installed."""
+    folder = HERE.parent / package
+    return {
+        name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in SOURCES[package]
+    }
 
 
 def host_supports_portable_target() -> bool:
@@ -119,8 +136,8 @@ def _seed_package(package: str) -> bool:
     """:func:`seed` for one ``curvisplat.<package>._kernels`` module."""
     shipped_dir = HERE / package
     indexes = sorted(shipped_dir.glob("*.nbi"))
-    if not indexes:
-        return False
+    if not indexes or shipped_info().get("sources", {}).get(package) != source_hashes(package):
+        return False  # none shipped, or built from other sources than these
     try:
         from numba.core.caching import IndexDataCacheFile
 
