@@ -605,7 +605,8 @@ def gap_fill(
     jittered lattice of darts whose spacing is ``1 / beta`` of the local extent's radius
     along each grid direction (at most ``most`` darts a direction), so that no gap that
     wide stays uncovered. Neighbouring darts mostly fall in the same extent, so each is
-    first tested against the extent that held the previous one."""
+    first tested against the extent that held the previous one, then against the one
+    that held its neighbour in the previous row, before the cell's list."""
     n, darts = state[0], state[1]
     points, cells, lattice = grid[0], grid[5], grid[7]
     centers, minv, rb = out[0], out[1], out[2]
@@ -613,6 +614,7 @@ def gap_fill(
     status = lists[5]
     counts = np.empty(3, dtype=np.int64)
     p = np.empty(3)
+    row = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
     for c in range(first, last):
         if covered[c]:
             continue
@@ -620,6 +622,7 @@ def gap_fill(
         i, j, k = cells[c, 0], cells[c, 1], cells[c, 2]
         lid = i + lattice[0] * (j + lattice[1] * k)
         hint = -1
+        row[:] = -1
         for a in range(counts[0]):
             for b in range(counts[1]):
                 for d in range(counts[2]):
@@ -631,12 +634,18 @@ def gap_fill(
                     v = (b + np.random.random()) / counts[1]
                     w = (d + np.random.random()) / counts[2]
                     _cell_position(i, j, k, u, v, w, points, p)
-                    hit = _covering(p, lid, hint, centers, minv, rb, lists, slack)
+                    if hint >= 0 and _inside(p, hint, centers, minv, rb, slack):
+                        hit = hint
+                    elif row[d] >= 0 and _inside(p, row[d], centers, minv, rb, slack):
+                        hit = row[d]
+                    else:
+                        hit = _list_find(p, lid, centers, minv, rb, lists, slack)
                     if hit < 0:
                         _accept(c, u, v, w, n, p, grid, params, out, lists, scratch)
                         hit = n
                         n += 1
                     hint = hit
+                    row[d] = hit
     state[0], state[1] = n, darts
 
 
