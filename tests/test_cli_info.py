@@ -103,3 +103,18 @@ def test_console_script_exit_status_in_a_subprocess(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "junk.bin" in proc.stderr
+
+
+def test_a_reader_that_stops_early_gets_no_traceback(tmp_path):
+    """``curvisplat info FILE | head -1``: the pipe closes before the tool writes."""
+    with subprocess.Popen(
+        [sys.executable, "-m", "curvisplat", "info"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    ) as proc:
+        proc.stdout.close()  # long before the tool has read the grid and printed anything
+        err = proc.stderr.read()
+        proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert proc.returncode == 1

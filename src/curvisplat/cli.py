@@ -554,11 +554,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 def run() -> None:
     """The console entry point: :func:`main` with numba compiling for the portable
     target of the shipped kernels where the CPU allows it (:mod:`curvisplat.prebuilt`),
-    chosen before any kernel module starts numba."""
+    chosen before any kernel module starts numba. Output piped into a reader that stops
+    early (``curvisplat info grid.vts | head -3``) ends the tool quietly."""
+    import os
+
     from . import prebuilt
 
     prebuilt.select_target()
-    sys.exit(main())
+    try:
+        status = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # the reader has gone: send what is still buffered nowhere, without a traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        status = 1
+    sys.exit(status)
 
 
 if __name__ == "__main__":  # pragma: no cover
