@@ -132,6 +132,21 @@ def test_first_render_compiles_nothing(tmp_path):
         ]
 
 
+@pytest.mark.skipif(not APPLIES, reason="the shipped kernels are for another CPU, numba or Python")
+def test_activate_gives_a_python_session_the_shipped_kernels(tmp_path):
+    code = (
+        "import curvisplat as cs\n"
+        "assert cs.prebuilt.activate()\n"
+        "g = cs.datasets.blunt_fin()\n"
+        "s = cs.resample(g, progress=False)\n"
+        "img = cs.render(s, cs.Camera.orbit(g.bounds, 48, 48), cs.TransferFunction.default())\n"
+        "assert img[..., 3].max() > 0.5\n"
+    )
+    env = clean_env(NUMBA_CACHE_DIR=str(tmp_path / "numba"), NUMBA_DEBUG_CACHE="1")
+    out = python(code, env)
+    assert "data loaded" in out and "data saved" not in out
+
+
 class FakeIndex:
     """numba's IndexDataCacheFile as :func:`prebuilt._merge` uses it."""
 

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 __version__ = "0.3.0"
 
-from . import datasets
+from . import datasets, prebuilt
 from .analysis import cell_quality, grid_size, jacobian, scalar_variance
 from .camera import Camera
 from .errors import (
@@ -74,6 +74,7 @@ __all__ = [
     "from_vtk",
     "grid_size",
     "jacobian",
+    "prebuilt",
     "raycast",
     "read",
     "read_blocks",

@@ -17,8 +17,10 @@ installed sources. Where anything differs (another numba or Python, another CPU,
 edited source file) numba finds no matching entry and compiles as it always does: the
 shipped kernels are a head start, never a different program.
 ``CURVISPLAT_NATIVE_KERNELS=1`` keeps numba's own target (the host CPU) for the command
-line too. The library (``import curvisplat``) never changes numba's target: that would
-change the code numba makes for the caller's own functions.
+line too. The library (``import curvisplat``) never changes numba's target by itself:
+that would change the code numba makes for the caller's own functions. A script or a
+notebook that wants the shipped kernels calls :func:`activate` before its first
+resampling or render.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["PORTABLE_CPU", "seed", "select_target", "selected", "shipped_info"]
+__all__ = ["PORTABLE_CPU", "activate", "seed", "select_target", "selected", "shipped_info"]
 
 PORTABLE_CPU = "x86-64-v3"
 #: LLVM's names of the x86-64-v3 level's features (v2's included)
@@ -107,6 +109,23 @@ def select_target() -> bool:
         config.reload_config()
     _state["selected"] = True
     return True
+
+
+def activate() -> bool:
+    """Use the shipped kernels in this Python process: :func:`select_target`, then
+    :func:`seed`. Call it before the first :func:`curvisplat.resample` or
+    :func:`curvisplat.render` (``import curvisplat`` alone does not start numba). It sets
+    numba's code generation target for the whole process, the caller's own numba
+    functions included. Returns whether every shipped kernel is now in numba's cache.
+
+    Examples
+    --------
+    >>> import curvisplat as cs
+    >>> cs.prebuilt.activate()  # doctest: +SKIP
+    True
+    """
+    select_target()
+    return seed()
 
 
 def selected() -> bool:
