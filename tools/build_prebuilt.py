@@ -51,12 +51,13 @@ def main() -> None:
         files = 0
         size = 0
         sources = {package: prebuilt.source_hashes(package) for package in prebuilt.PACKAGES}
+        shipped_sources = prebuilt.shipped_info().get("sources", {})
         for package in prebuilt.PACKAGES:
             source = OUT.parent / package / "_kernels.py"
             dest = OUT / package
             built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
-            same = prebuilt.shipped_info().get("sources", {}).get(package) == sources[package]
-            if not _fresh(dest, built, same):
+            same_sources = shipped_sources.get(package) == sources[package]
+            if not (same_sources and _fresh(dest, built)):
                 if dest.exists():
                     shutil.rmtree(dest)
                 dest.mkdir()
@@ -76,6 +77,13 @@ def main() -> None:
         "sources": sources,
     }
     (OUT / "build.json").write_text(json.dumps(info, indent=2) + "\n")
+    # setuptools copies package data into build/lib and never deletes what has left the
+    # source tree, so a later `pip install .` from this tree would ship the entries of
+    # kernels that have since moved beside the new ones
+    stale = ROOT / "build" / "lib" / "curvisplat" / "prebuilt"
+    if stale.exists():
+        shutil.rmtree(stale)
+        print(f"removed {stale}")
     print(f"{OUT}: {files} files, {size / 1e6:.1f} MB, {info}")
 
 
@@ -87,12 +95,10 @@ def _entries(index: Path) -> tuple:
     return version, stamp, set(overloads)
 
 
-def _fresh(folder: Path, built: Path, same_sources: bool) -> bool:
+def _fresh(folder: Path, built: Path) -> bool:
     """Do the shipped entries in ``folder`` hold everything just built in ``built``, for
-    the same sources and numba? (numba's object files differ from build to build, so
-    fresh ones are kept as they are, not copied again.)"""
-    if not same_sources:
-        return False
+    the same kernel module and numba? (numba's object files differ from build to build,
+    so fresh ones are kept as they are, not copied again.)"""
     for index in built.glob("*.nbi"):
         shipped = folder / index.name
         if not shipped.exists():
