@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 
 import numpy as np
 
+from . import prebuilt
 from .errors import CurvisplatError
 from .grid import CurvilinearGrid
 
@@ -111,7 +113,6 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
     here, after resampling) and wait for it before returning. Returns (splats, origin)
     with origin "splat file", "cached splats" or "resampled".
     """
-    from . import prebuilt
     from .cache import cached_resample
     from .splatset import SplatSet
     from .splatting import warmup
@@ -535,8 +536,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit status (0 success, 2 bad input)."""
-    from . import prebuilt
-
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command != "info":
@@ -556,10 +555,6 @@ def run() -> None:
     target of the shipped kernels where the CPU allows it (:mod:`curvisplat.prebuilt`),
     chosen before any kernel module starts numba. Output piped into a reader that stops
     early (``curvisplat info grid.vts | head -3``) ends the tool quietly."""
-    import os
-
-    from . import prebuilt
-
     prebuilt.select_target()
     try:
         status = main()

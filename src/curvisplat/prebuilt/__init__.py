@@ -32,7 +32,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["PORTABLE_CPU", "activate", "seed", "select_target", "selected", "shipped_info"]
+__all__ = ["PORTABLE_CPU", "activate", "ready", "seed", "select_target", "shipped_info"]
 
 PORTABLE_CPU = "x86-64-v3"
 #: LLVM's names of the x86-64-v3 level's features (v2's included)
@@ -126,11 +126,6 @@ def activate() -> bool:
     """
     select_target()
     return seed()
-
-
-def selected() -> bool:
-    """Did :func:`select_target` choose the portable target in this process?"""
-    return bool(_state["selected"])
 
 
 def ready() -> bool:
