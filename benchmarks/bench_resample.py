@@ -2,8 +2,10 @@
 
 Prints a table of data set, parameters, spheres, ellipsoids, seconds of the sampling
 alone (``weights=False``) and with the per-point weights (the default), each the median,
-min and max of the repeats after a jit warm-up, coverage (100,000 uniform points) and
-bytes per point of the saved file (with weights and the boundary surface).
+min and max of the repeats after a jit warm-up, coverage (100,000 uniform points),
+bytes per point of the saved file (with weights and the boundary surface), the
+ellipsoids' share of the points and, on the blunt fin, the share of the ellipsoids that
+lie within 0.5 length units (the fin's half-thickness) of the fin or the plate.
 
     python benchmarks/bench_resample.py [--repeats 3] [--threads 1 2]
 """
@@ -28,6 +30,7 @@ def main() -> None:
     args = parser.parse_args()
 
     import numba
+    import numpy as np
 
     import curvisplat as cs
 
@@ -36,6 +39,7 @@ def main() -> None:
         ("blunt fin", fin, "density", {}),
         ("blunt fin", fin, "density", {"variance_mode": "linear", "target_points": 85_000}),
         ("blunt fin", fin, "density", {"lam": 0.5}),
+        ("blunt fin", fin, "density", {"ratio_threshold": 15.0, "target_points": 85_000}),
         ("sheared shell 40x40x20", sheared_shell(), "front", {}),
     ]
     cs.resample(fin, "density", lam=0.3, progress=False)  # jit warm-up (weights too)
@@ -62,6 +66,10 @@ def main() -> None:
             )
             if p["target_points"]:
                 shown += f" target={p['target_points']}"
+            near = "-"
+            if grid is fin:
+                walls = cs.datasets.blunt_fin_wall_distance(s.ellipsoid_centers, fin)
+                near = f"{100 * np.mean(walls < 0.5):.1f} %"
             rows.append(
                 [
                     name,
@@ -73,6 +81,8 @@ def main() -> None:
                     "{:.2f} ({:.2f}-{:.2f})".format(*weighted),
                     f"{100 * cov:.2f} %",
                     f"{size / s.n_points:.0f}",
+                    f"{100 * s.n_ellipsoids / s.n_points:.1f} %",
+                    near,
                 ]
             )
     print(f"resampling, {machine()}, median (min-max) of {args.repeats} after warm-up")
@@ -88,6 +98,8 @@ def main() -> None:
                 "with weights s",
                 "coverage",
                 "bytes/point",
+                "ellipsoid share",
+                "ellipsoids near walls",
             ],
             rows,
         )

@@ -252,6 +252,33 @@ def test_blunt_fin_ellipsoids_only_in_thin_cells(blunt_fin, fin_splats):
     assert np.median(sph) < np.median(at)
 
 
+def test_blunt_fin_walls_are_a_prism_fin_on_a_plane_plate(blunt_fin):
+    from curvisplat.datasets import blunt_fin_wall_distance
+
+    p = blunt_fin.points
+    assert np.abs(p[:, 0, :, :2] - p[:, 0, :1, :2]).max() < 2e-3  # the fin: a prism along z
+    assert np.abs(p[:, :, 0, 2]).max() == 0.0  # the plate: z = 0
+    fin_nodes = p[:, 0, 1:, :].reshape(-1, 3)
+    assert blunt_fin_wall_distance(fin_nodes, blunt_fin).max() < 0.01
+    probes = np.array([[5.0, 2.501, 3.0], [-1.5, 0.0, 4.0], [3.0, 4.0, 0.25]])
+    # beside the flat side, ahead of the nose (centre (0.5, 0), radius 0.5), above the plate
+    np.testing.assert_allclose(blunt_fin_wall_distance(probes), [2.0, 1.5, 0.25], atol=0.01)
+
+
+def test_blunt_fin_ellipsoids_lie_near_the_fin_and_the_plate(blunt_fin, fin_splats):
+    from curvisplat.datasets import blunt_fin_wall_distance
+    from curvisplat.sampling.volume import uniform_points
+
+    ell = blunt_fin_wall_distance(fin_splats.ellipsoid_centers, blunt_fin)
+    sph = blunt_fin_wall_distance(fin_splats.sphere_centers, blunt_fin)
+    vol = blunt_fin_wall_distance(uniform_points(blunt_fin, 20_000, seed=1), blunt_fin)
+    # within the fin's half-thickness (0.5) of a wall: most ellipsoids, a seventh of the volume
+    assert np.mean(ell < 0.5) > 0.9
+    assert np.mean(ell < 1.0) > 0.98
+    assert np.mean(vol < 0.5) < 0.2
+    assert np.median(ell) < 0.5 * np.median(sph)
+
+
 def test_same_seed_gives_a_byte_identical_file(tmp_path):
     g = thin_shell((8, 6, 5))
     cs.resample(g, _const(g), lam=1.0, seed=7, progress=False).save(tmp_path / "a.npz")
