@@ -293,8 +293,9 @@ def resample(
         Variance threshold as a multiple of the grid's mean variance (paper: 4).
     ratio_threshold : float, default: 10.0
         The paper's C: an ellipsoid when the local radii differ more than C-fold. On
-        the blunt fin C = 10 makes 12.6 % of the points ellipsoids (its radii differ
-        more than 10-fold at 61 % of the nodes); C = 15 with ``target_points=85_000``
+        the blunt fin C = 10 makes 12.6 % of the points ellipsoids, 95 % of them within
+        0.5 of the fin or the plate (its radii differ more than 10-fold at 61 % of the
+        nodes); C = 15 with ``target_points=85_000``
         gives the paper's split (80,039 spheres, 5,433 ellipsoids).
     variance_mode : {"sqrt", "linear"}, default: "sqrt"
         How variance above the threshold raises the rate (module docstring).
