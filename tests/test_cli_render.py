@@ -172,6 +172,8 @@ def test_samples_and_animate(tmp_path, small_grid, cache):
         (["--size", "64", "--width", "10", "--height", "10"], "not both"),
         (["--cmap", "not-a-map"], "unknown colormap"),
         (["--postfilter", "-1"], "postfilter"),
+        (["--size", "0"], "--size must be at least 1 pixel"),
+        (["--raw", "/no/such/folder/x.npy"], "x.npy: cannot write: no folder /no/such/folder"),
     ],
 )
 def test_render_bad_input_is_one_line_exit_2_and_no_output(
@@ -184,6 +186,30 @@ def test_render_bad_input_is_one_line_exit_2_and_no_output(
     assert len(err.strip().splitlines()) == 1 and needle in err
     assert not (tmp_path / "x.png").exists()
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["render", "samples", "resample", "raycast"])
+def test_an_output_that_cannot_be_written_fails_at_once(tmp_path, capsys, command):
+    for target, needle in (
+        (tmp_path / "missing" / "x.png", "cannot write: no folder"),
+        (tmp_path, "cannot write: is a folder"),
+    ):
+        code = main([command, "-o", str(target)])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and needle in err and str(target) in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_splat_file_renders_only_the_field_it_carries(tmp_path, small_grid, capsys, cache):
+    xyz, q = small_grid
+    out = tmp_path / "s.npz"
+    assert main(["resample", str(xyz), "--q", str(q), "-o", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    code = main(["render", str(out), "--scalar", "pressure", "-o", str(tmp_path / "x.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and "carry 'density', not 'pressure'" in err
+    assert not (tmp_path / "x.png").exists()
+    assert main(["render", str(out), "--scalar", "density", "-o", str(tmp_path / "x.png")]) == 0
 
 
 def test_bad_splat_file_on_the_command_line(tmp_path, capsys):

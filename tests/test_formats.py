@@ -110,3 +110,18 @@ def test_pyvista_structured_grid_if_available():
     grid = pv.StructuredGrid(x, y, z)
     got = cs.from_vtk(grid)
     assert got.dims == (3, 4, 2)
+
+
+def test_writers_name_the_file_they_cannot_write(tmp_path):
+    from curvisplat.io._atomic import atomic_path
+
+    rgba = np.zeros((4, 4, 4), dtype=np.float32)
+    with pytest.raises(cs.OutputError, match="x.png: cannot write: no folder"):
+        cs.save_png(rgba, tmp_path / "no" / "x.png")
+    with pytest.raises(cs.OutputError, match="cannot write: is a folder"):
+        cs.save_raw(rgba, tmp_path)
+    with pytest.raises(cs.OutputError, match="y.bin: cannot write: disk full"):
+        with atomic_path(tmp_path / "y.bin") as tmp:
+            tmp.write_bytes(b"partial")
+            raise OSError(28, "disk full")
+    assert list(tmp_path.iterdir()) == []  # no partial file, no temporary left behind

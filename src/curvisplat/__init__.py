@@ -22,6 +22,7 @@ from .errors import (
     FileFormatError,
     GridError,
     ImageError,
+    OutputError,
     SplatFileError,
     TransferFunctionError,
 )
@@ -63,6 +64,7 @@ __all__ = [
     "FileFormatError",
     "GridError",
     "ImageError",
+    "OutputError",
     "Plot3DFormat",
     "RenderOptions",
     "SplatFileError",

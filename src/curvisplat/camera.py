@@ -60,6 +60,13 @@ def frustum(
     return m
 
 
+def _check_size(width: object, height: object) -> None:
+    """Raise CameraError unless both are integers in 1 .. 32768 (pixels)."""
+    for name, v in (("width", width), ("height", height)):
+        if not isinstance(v, int | np.integer) or isinstance(v, bool) or not 1 <= v <= 32768:
+            raise CameraError(f"camera {name} must be an integer in 1 .. 32768, got {v!r}")
+
+
 @dataclass(frozen=True, eq=False)
 class Camera:
     """An image size with view and projection matrices.
@@ -80,10 +87,7 @@ class Camera:
     projection_matrix: np.ndarray
 
     def __post_init__(self) -> None:
-        for name in ("width", "height"):
-            v = getattr(self, name)
-            if not isinstance(v, int | np.integer) or isinstance(v, bool) or not 1 <= v <= 32768:
-                raise CameraError(f"camera {name} must be an integer in 1 .. 32768, got {v!r}")
+        _check_size(self.width, self.height)
         for name in ("view_matrix", "projection_matrix"):
             m = np.asarray(getattr(self, name), dtype=np.float64)
             if m.shape != (4, 4) or not np.all(np.isfinite(m)):
@@ -133,6 +137,7 @@ class Camera:
         Up is +z projected on the image plane: (-sin el cos az, -sin el sin az, cos el),
         which is its limit when looking along z.
         """
+        _check_size(width, height)
         b = np.asarray(bounds, dtype=np.float64).reshape(6)
         if not np.all(np.isfinite(b)):
             raise CameraError("bounds must be finite")

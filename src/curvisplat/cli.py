@@ -12,6 +12,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -43,7 +44,7 @@ def load_blocks(args: argparse.Namespace) -> list[CurvilinearGrid]:
 
 
 def _add_field(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scalar", default="density", help="field to render (default: density)")
+    p.add_argument("--scalar", help="field to render (default: density)")
     p.add_argument("--block", type=int, default=0, help="block of a multi-block file (default 0)")
 
 
@@ -122,7 +123,14 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
         and str(args.file).lower().endswith(".npz")
         and not _is_grid_npz(args.file)
     ):
-        return SplatSet.load(args.file), "splat file"
+        splats = SplatSet.load(args.file)
+        held = splats.meta.get("scalar")
+        if getattr(args, "scalar_given", False) and held and args.scalar != held:
+            raise CurvisplatError(
+                f"{args.file}: the splats carry {held!r}, not {args.scalar!r}; give the grid"
+                f" file, or resample it with --scalar {args.scalar}"
+            )
+        return splats, "splat file"
     grid = pick_block(args)  # read once here: bad input fails before any sampling
     grid.scalar(args.scalar)  # an unknown field fails now, with the list of known ones
     helper = []
@@ -298,6 +306,10 @@ def _size(args: argparse.Namespace) -> tuple[int, int]:
 
     if args.size is not None and (args.width is not None or args.height is not None):
         raise CameraError("give --size or --width/--height, not both")
+    for name in ("size", "width", "height"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise CameraError(f"--{name} must be at least 1 pixel, got {value}")
     if args.width is not None or args.height is not None:
         if args.width is None or args.height is None:
             raise CameraError("--width and --height go together")
@@ -534,13 +546,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Fail before any work when an output file's folder is missing or the name is a
+    folder (the writers would fail only at the end, after the resampling)."""
+    from .errors import OutputError, located
+
+    for name in ("output", "raw", "save_camera", "diff"):
+        path = getattr(args, name, None)
+        if path is None:
+            continue
+        p = Path(path)
+        folder = p.parent if str(p.parent) else Path(".")
+        if not folder.is_dir():
+            raise OutputError(located(p, f"cannot write: no folder {folder}"))
+        if p.is_dir():
+            raise OutputError(located(p, "cannot write: is a folder"))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit status (0 success, 2 bad input)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command != "info":
         prebuilt.seed()  # does nothing unless run() chose the portable target
+    if hasattr(args, "scalar"):  # remember whether the user named the field
+        args.scalar_given = args.scalar is not None
+        args.scalar = args.scalar or "density"
     try:
+        check_outputs(args)
         return int(args.func(args))
     except CurvisplatError as exc:
         print(f"curvisplat {args.command}: error: {exc}", file=sys.stderr)

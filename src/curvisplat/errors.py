@@ -38,6 +38,11 @@ class ImageError(CurvisplatError):
     """An image given for comparison cannot be read or has the wrong shape."""
 
 
+class OutputError(CurvisplatError):
+    """An output file cannot be written: a missing folder, a folder in its place, no
+    permission, a full disk."""
+
+
 def located(path: object, message: str) -> str:
     """Return ``"path: message"``, the one-line form of every file error."""
     return f"{path}: {message}"

@@ -7,6 +7,7 @@ import os
 import numpy as np
 from PIL import Image, ImageDraw
 
+from .errors import CurvisplatError
 from .io._atomic import atomic_path
 from .splatset import SplatSet
 
@@ -62,6 +63,8 @@ def save_samples_png(
     azimuth, elevation : float, default: -60, 25
         View direction in degrees, as in :meth:`Camera.orbit`.
     """
+    if not isinstance(size, int | np.integer) or isinstance(size, bool) or not 16 <= size <= 8192:
+        raise CurvisplatError(f"panel size must be an integer in 16 .. 8192 pixels, got {size!r}")
     basis = _view_basis(azimuth, elevation)
     sph = splats.sphere_centers.astype(np.float64) @ basis[:2].T
     ell = splats.ellipsoid_centers.astype(np.float64) @ basis[:2].T

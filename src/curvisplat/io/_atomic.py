@@ -9,10 +9,27 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
+from ..errors import OutputError, located
+
+
+def _cannot_write(path: Path, exc: OSError) -> OutputError:
+    reason = exc.strerror or str(exc)
+    if (
+        isinstance(exc, FileNotFoundError)
+        and not (path.parent if str(path.parent) else Path(".")).is_dir()
+    ):
+        reason = f"no folder {path.parent}"
+    elif path.is_dir():
+        reason = "is a folder"
+    return OutputError(located(path, f"cannot write: {reason}"))
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` if the block succeeds.
+
+    An ``OSError`` while making, writing or renaming the file becomes an
+    :class:`~curvisplat.errors.OutputError` naming ``path``; the temporary file is removed.
 
     Parameters
     ----------
@@ -24,17 +41,25 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
     """
     final = Path(path)
     folder = final.parent if str(final.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{final.name}.", suffix=suffix if suffix is not None else final.suffix, dir=folder
-    )
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{final.name}.",
+            suffix=suffix if suffix is not None else final.suffix,
+            dir=folder,
+        )
+    except OSError as exc:
+        raise _cannot_write(final, exc) from None
     os.close(fd)
     tmp_path = Path(tmp)
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual mode
     try:
-        yield tmp_path
-        os.replace(tmp_path, final)
+        try:
+            yield tmp_path
+            os.replace(tmp_path, final)
+        except OSError as exc:  # writing the temporary file or renaming it
+            raise _cannot_write(final, exc) from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
