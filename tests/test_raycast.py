@@ -7,6 +7,8 @@ import json
 import numpy as np
 import pytest
 from conftest import box_grid, curved_grid
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import curvisplat as cs
 from curvisplat.cli import main
@@ -175,3 +177,36 @@ def test_a_narrow_transfer_function_spike_between_samples_is_integrated():
     centre = img[4, 4]
     assert centre[3] == pytest.approx(1 - np.exp(-od), rel=2e-3)
     np.testing.assert_allclose(centre[:3], centre[3] * np.array([0.2, 0.4, 1.0]), rtol=1e-6)
+
+
+def _png_bytes() -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.full((6, 5, 3), 90, np.uint8)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    data=st.one_of(
+        st.binary(max_size=200),
+        st.integers(1, len(_png_bytes()) - 1).map(lambda n: _png_bytes()[:n]),
+        st.sampled_from([b"P5\n", b"P6\n3 3\n255\n", b"GIF89a", b"BM" + b"\0" * 60]),
+    )
+)
+def test_an_unreadable_image_is_an_image_error(tmp_path, data):
+    from curvisplat.compare import load_image
+
+    path = tmp_path / "x.png"
+    path.write_bytes(data)
+    try:
+        img = load_image(path)
+    except cs.ImageError as exc:
+        assert str(exc).startswith(str(path))
+    else:  # Pillow may decode a prefix of a file; then it is an image
+        assert img.ndim == 3 and img.shape[2] == 3

@@ -138,6 +138,16 @@ def test_bad_parameters_are_typed():
         cs.resample(g, _const(g), lam=-1, progress=False)
     with pytest.raises(cs.FieldError, match="unknown field"):
         cs.resample(g, "nope", progress=False)
+    with pytest.raises(cs.CurvisplatError, match="target_points must be in 1 .. 20,000,000"):
+        cs.resample(g, _const(g), target_points=10**9, progress=False)
+
+
+def test_a_set_too_large_for_memory_is_refused_before_any_allocation():
+    g = box_grid()  # radii about 0.25 / lam: lam 2000 predicts about 1e11 points
+    with pytest.raises(cs.CurvisplatError, match=r"lam=2000 would make about .* points"):
+        cs.resample(g, _const(g), lam=2000.0, progress=False)
+    s = cs.resample(g, _const(g), lam=2000.0, max_points=500, weights=False, progress=False)
+    assert s.n_points == 500  # max_points allows it, and sizes the arrays by itself
 
 
 # ------------------------------------------------------------------ files

@@ -27,7 +27,8 @@ def load_image(path: str | os.PathLike[str]) -> np.ndarray:
 
         with Image.open(p) as im:
             return np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
-    except OSError as exc:
+    except (OSError, ValueError, SyntaxError, EOFError, Image.DecompressionBombError) as exc:
+        # what Pillow raises for a file it cannot decode varies with the format
         raise ImageError(located(p, f"not a readable image ({exc})")) from None
 
 

@@ -34,6 +34,7 @@ from .volume import all_cells, cell_volumes
 PACKING = 2.3
 FILL_MOST = 12  # gap filling throws at most this many darts along a cell direction
 SLACK = 1.0 + 1e-5  # darts must clear earlier extents by this factor (float32 storage)
+MOST_POINTS = 20_000_000  # a larger predicted set needs max_points (memory: ~0.3 kB a point)
 
 
 @dataclass(frozen=True)
@@ -139,10 +140,16 @@ def _run(
     (so the result does not depend on the first guess)."""
     linear = params.variance_mode == "linear"
     expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
+    if max_points is None and expect > MOST_POINTS:
+        raise CurvisplatError(
+            f"lam={params.lam:g} would make about {expect:.3g} points, more than the"
+            f" {MOST_POINTS:,} resample makes unless max_points allows it (each point needs"
+            " about 0.3 kB while sampling); lower lam, or give target_points or max_points"
+        )
     ncell = prep.cells.shape[0]
-    cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2))
-    chunks = int(max(4096, 2 * prep.n_lattice_cells + 2 * cap))
     stop_at = max_points if max_points is not None else 2**62
+    cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))
+    chunks = int(max(4096, 2 * prep.n_lattice_cells + 2 * cap))
     kparams = (params.lam, prep.nubar, linear, params.ratio_threshold, prep.rmin, SLACK)
     while True:
         out = (
@@ -332,8 +339,12 @@ def resample(
         raise CurvisplatError(f"ratio_threshold must be >= 1, got {ratio_threshold!r}")
     if max_misses < 1 or not fill > 0:
         raise CurvisplatError("max_misses must be >= 1 and fill > 0")
-    if target_points is not None and target_points < 1:
-        raise CurvisplatError(f"target_points must be >= 1, got {target_points!r}")
+    if target_points is not None and not 1 <= target_points <= MOST_POINTS:
+        raise CurvisplatError(
+            f"target_points must be in 1 .. {MOST_POINTS:,}, got {target_points!r}"
+        )
+    if max_points is not None and max_points < 1:
+        raise CurvisplatError(f"max_points must be >= 1, got {max_points!r}")
     if isinstance(scalar, str):
         values = grid.scalar(scalar)
         scalar_name = scalar
