@@ -316,6 +316,8 @@ def resample(
         Find lam so that the set holds this many points within 5 %.
     max_points : int, optional
         Stop once this many points are accepted (the paper's "expected count").
+        Without it, a ``lam`` whose predicted set exceeds 20 million points (about
+        0.3 kB each while sampling) raises :class:`CurvisplatError` before allocating.
     seed : int, default: 0
         Same seed, same grid, same parameters: an identical set.
     weights : bool, default: True
