@@ -12,7 +12,6 @@ import json
 import os
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -549,18 +548,12 @@ def build_parser() -> argparse.ArgumentParser:
 def check_outputs(args: argparse.Namespace) -> None:
     """Fail before any work when an output file's folder is missing or the name is a
     folder (the writers would fail only at the end, after the resampling)."""
-    from .errors import OutputError, located
+    from .io._atomic import check_writable
 
     for name in ("output", "raw", "save_camera", "diff"):
         path = getattr(args, name, None)
-        if path is None:
-            continue
-        p = Path(path)
-        folder = p.parent if str(p.parent) else Path(".")
-        if not folder.is_dir():
-            raise OutputError(located(p, f"cannot write: no folder {folder}"))
-        if p.is_dir():
-            raise OutputError(located(p, "cannot write: is a folder"))
+        if path is not None:
+            check_writable(path)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

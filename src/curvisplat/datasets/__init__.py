@@ -66,8 +66,9 @@ def blunt_fin_wall_distance(xyz: np.ndarray, grid: CurvilinearGrid | None = None
     pts = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     out = np.empty(len(pts))
     for s in range(0, len(pts), 4096):  # chunks bound the (chunk, segments, 2) arrays
-        xy = pts[s : s + 4096, None, :2]
+        part = slice(s, s + 4096)
+        xy = pts[part, None, :2]
         t = np.clip(((xy - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
         gap = xy - (a + t[..., None] * ab)
-        out[s : s + 4096] = np.sqrt((gap * gap).sum(-1)).min(axis=1)
+        out[part] = np.sqrt((gap * gap).sum(-1)).min(axis=1)
     return np.minimum(out, np.abs(pts[:, 2]))

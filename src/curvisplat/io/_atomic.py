@@ -12,15 +12,27 @@ from typing import IO
 from ..errors import OutputError, located
 
 
+def unwritable(path: str | os.PathLike[str]) -> str | None:
+    """Why ``path`` cannot be written as a file ("no folder F", "is a folder"), or None
+    when nothing shows it yet (a write may still fail: no permission, a full disk)."""
+    p = Path(path)
+    if not p.parent.is_dir():
+        return f"no folder {p.parent}"
+    if p.is_dir():
+        return "is a folder"
+    return None
+
+
+def check_writable(path: str | os.PathLike[str]) -> None:
+    """Raise :class:`~curvisplat.errors.OutputError` now if :func:`unwritable` finds a
+    reason, so that a long computation does not end in a failed write."""
+    reason = unwritable(path)
+    if reason is not None:
+        raise OutputError(located(path, f"cannot write: {reason}"))
+
+
 def _cannot_write(path: Path, exc: OSError) -> OutputError:
-    reason = exc.strerror or str(exc)
-    if (
-        isinstance(exc, FileNotFoundError)
-        and not (path.parent if str(path.parent) else Path(".")).is_dir()
-    ):
-        reason = f"no folder {path.parent}"
-    elif path.is_dir():
-        reason = "is a folder"
+    reason = unwritable(path) or exc.strerror or str(exc)
     return OutputError(located(path, f"cannot write: {reason}"))
 
 
@@ -40,12 +52,11 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
         the final file's suffix.
     """
     final = Path(path)
-    folder = final.parent if str(final.parent) else Path(".")
     try:
         fd, tmp = tempfile.mkstemp(
             prefix=f".{final.name}.",
             suffix=suffix if suffix is not None else final.suffix,
-            dir=folder,
+            dir=final.parent,
         )
     except OSError as exc:
         raise _cannot_write(final, exc) from None

@@ -302,8 +302,8 @@ def resample(
         The paper's C: an ellipsoid when the local radii differ more than C-fold. On
         the blunt fin C = 10 makes 12.6 % of the points ellipsoids, 95 % of them within
         0.5 of the fin or the plate (its radii differ more than 10-fold at 61 % of the
-        nodes); C = 15 with ``target_points=85_000``
-        gives the paper's split (80,039 spheres, 5,433 ellipsoids).
+        nodes); C = 15 with ``target_points=85_000`` gives the paper's split (80,039
+        spheres, 5,433 ellipsoids).
     variance_mode : {"sqrt", "linear"}, default: "sqrt"
         How variance above the threshold raises the rate (module docstring).
     max_misses : int, default: 4
