@@ -23,6 +23,7 @@ from .errors import (
     GridError,
     ImageError,
     OutputError,
+    ParameterError,
     SplatFileError,
     TransferFunctionError,
 )
@@ -65,6 +66,7 @@ __all__ = [
     "GridError",
     "ImageError",
     "OutputError",
+    "ParameterError",
     "Plot3DFormat",
     "RenderOptions",
     "SplatFileError",

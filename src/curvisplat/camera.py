@@ -17,6 +17,12 @@ import numpy as np
 
 from .errors import CameraError, located, read_json
 
+#: the default view of ``curvisplat render`` and of :func:`curvisplat.render` without a
+#: camera: azimuth and elevation in degrees, image size in pixels
+DEFAULT_AZIMUTH = -110.0
+DEFAULT_ELEVATION = 55.0
+DEFAULT_SIZE = 512
+
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     """World-to-eye matrix (4, 4) of an eye at ``eye`` looking at ``target``."""
@@ -117,7 +123,7 @@ class Camera:
 
         Parameters
         ----------
-        bounds : (xmin, xmax, ymin, ymax, zmin, zmax)
+        bounds : (xmin, xmax, ymin, ymax, zmin, zmax) or (3, 2) array
         width, height : int
             Image size in pixels.
         azimuth, elevation : float, degrees
@@ -138,7 +144,10 @@ class Camera:
         which is its limit when looking along z.
         """
         _check_size(width, height)
-        b = np.asarray(bounds, dtype=np.float64).reshape(6)
+        try:
+            b = np.asarray(bounds, dtype=np.float64).reshape(6)
+        except (TypeError, ValueError):
+            raise CameraError(f"bounds must be 6 numbers, got {bounds!r}") from None
         if not np.all(np.isfinite(b)):
             raise CameraError("bounds must be finite")
         if not zoom > 0 or not 0 < view_angle < 180:
@@ -172,6 +181,26 @@ class Camera:
             proj = ortho(-top * aspect, top * aspect, -top, top, near, far)
         eye = centre + dist * direction
         return cls(width, height, look_at(eye, centre, up), proj)
+
+    @classmethod
+    def default_view(
+        cls,
+        bounds: tuple[float, float, float, float, float, float] | np.ndarray,
+        width: int = DEFAULT_SIZE,
+        height: int = DEFAULT_SIZE,
+    ) -> Camera:
+        """The command line's default view of a bounding box: :meth:`orbit` at
+        :data:`DEFAULT_AZIMUTH` and :data:`DEFAULT_ELEVATION`, orthographic.
+
+        Parameters
+        ----------
+        bounds : (xmin, xmax, ymin, ymax, zmin, zmax) or (3, 2) array
+            As ``grid.bounds`` or ``splats.bounds`` give it.
+        width, height : int, default: 512
+        """
+        return cls.orbit(
+            bounds, width, height, azimuth=DEFAULT_AZIMUTH, elevation=DEFAULT_ELEVATION
+        )
 
     # ------------------------------------------------------------------ facts
 

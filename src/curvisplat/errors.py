@@ -6,8 +6,15 @@ The command-line tool turns any of these into one line on stderr and exit status
 from __future__ import annotations
 
 
-class CurvisplatError(Exception):
-    """Base class of every error curvisplat raises for bad input or bad use."""
+class CurvisplatError(ValueError):
+    """Base class of every error curvisplat raises for bad input or bad use.
+
+    It is a ``ValueError`` too, so that code catching ``ValueError`` for bad values
+    keeps working."""
+
+
+class ParameterError(CurvisplatError):
+    """A parameter of a function or an option is out of its range or of the wrong kind."""
 
 
 class FileFormatError(CurvisplatError):

@@ -19,14 +19,12 @@ density is replaced by 1 before dividing, as VTK does.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from .errors import FieldError
-
-if TYPE_CHECKING:
-    from .grid import CurvilinearGrid
 
 Q_FIELDS = ("density", "momentum", "stagnation_energy")
 Q_DERIVED = (
@@ -85,12 +83,19 @@ def _vorticity(points: np.ndarray, vel: np.ndarray) -> np.ndarray:
     )
 
 
-def derive(grid: CurvilinearGrid, name: str) -> np.ndarray:
-    """Compute a derived field of ``grid`` by name.
+def derive(
+    fields: Mapping[str, np.ndarray], points: np.ndarray, meta: Mapping[str, Any], name: str
+) -> np.ndarray:
+    """Compute a derived field by name from a grid's stored fields.
 
     Parameters
     ----------
-    grid : CurvilinearGrid
+    fields : mapping of str to (I, J, K) or (I, J, K, 3) arrays
+        The stored point fields.
+    points : (I, J, K, 3) float
+        Node positions (for the vorticity's metrics).
+    meta : mapping
+        ``gamma`` and ``gas_constant`` when the file gave them.
     name : str
         One of :data:`Q_DERIVED`, or ``<vector>_x|_y|_z|_magnitude``.
 
@@ -101,24 +106,24 @@ def derive(grid: CurvilinearGrid, name: str) -> np.ndarray:
     Raises
     ------
     FieldError
-        When the name is unknown or the grid lacks the fields it needs.
+        When the name is unknown or the fields lack what it needs.
     """
-    fields = grid.fields
     base, _, suffix = name.rpartition("_")
     if base and (suffix in _COMPONENTS or suffix == "magnitude"):
-        try:
-            vec = grid.field(base)
-        except FieldError:
-            vec = None
+        vec = None
+        if base in fields:
+            vec = np.asarray(fields[base], dtype=np.float64)
+        elif base in Q_DERIVED and _has_q(fields):
+            vec = derive(fields, points, meta, base)
         if vec is not None and vec.ndim == 4:
             if suffix == "magnitude":
                 return np.sqrt(np.einsum("...c,...c->...", vec, vec))
             return vec[..., _COMPONENTS[suffix]].copy()
     if name not in Q_DERIVED or not _has_q(fields):
-        known = ", ".join(grid.field_names()) or "none"
-        raise FieldError(f"unknown field {name!r}; this grid has: {known}")
-    gamma = float(grid.meta.get("gamma", 1.4))
-    gas_r = float(grid.meta.get("gas_constant", 1.0))
+        known = [*fields, *(n for n in derivable_names(fields) if n not in fields)]
+        raise FieldError(f"unknown field {name!r}; this grid has: {', '.join(known) or 'none'}")
+    gamma = float(meta.get("gamma", 1.4))
+    gas_r = float(meta.get("gas_constant", 1.0))
     rho = np.asarray(fields["density"], dtype=np.float64)
     rho = np.where(rho != 0.0, rho, 1.0)
     mom = np.asarray(fields["momentum"], dtype=np.float64)
@@ -144,7 +149,7 @@ def derive(grid: CurvilinearGrid, name: str) -> np.ndarray:
         p_inf = 1.0 / gamma
         with np.errstate(divide="ignore", invalid="ignore"):
             return gas_r / (gamma - 1.0) * np.log((p / p_inf) / rho**gamma)
-    vort = _vorticity(grid.points, vel)
+    vort = _vorticity(np.asarray(points, dtype=np.float64), vel)
     if name == "vorticity":
         return vort
     return np.sqrt(np.einsum("...c,...c->...", vort, vort))

@@ -8,63 +8,22 @@ it position and every field are trilinear in the computational offsets
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from .errors import FieldError, GridError
+from .fields import derivable_names, derive
+from .geometry.cells import CORNERS, all_cells, trilinear
 
 
-def _corner_weights(uvw: np.ndarray) -> np.ndarray:
-    """Trilinear weights of the 8 cell corners.
-
-    Parameters
-    ----------
-    uvw : (N, 3) float
-        Computational offsets in the cell.
-
-    Returns
-    -------
-    (N, 8) float64
-        Weight of corner ``c = di + 2 dj + 4 dk``.
-    """
-    u, v, w = uvw[:, 0], uvw[:, 1], uvw[:, 2]
-    out = np.empty((uvw.shape[0], 8))
-    for c in range(8):
-        di, dj, dk = c & 1, (c >> 1) & 1, (c >> 2) & 1
-        out[:, c] = (u if di else 1 - u) * (v if dj else 1 - v) * (w if dk else 1 - w)
-    return out
-
-
-def trilinear(values: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
-    """Interpolate node values trilinearly inside cells.
-
-    Parameters
-    ----------
-    values : (I, J, K) or (I, J, K, C) array
-        Node values.
-    cells : (N, 3) int
-        Cell indices ``(i, j, k)``, each in ``[0, dim - 2]``.
-    uvw : (N, 3) float
-        Offsets in the cell, in ``[0, 1]``.
-
-    Returns
-    -------
-    (N,) or (N, C) float64
-    """
-    cells = np.asarray(cells, dtype=np.int64)
-    uvw = np.asarray(uvw, dtype=np.float64)
-    wts = _corner_weights(uvw)
-    i, j, k = cells[:, 0], cells[:, 1], cells[:, 2]
-    out = None
-    for c in range(8):
-        di, dj, dk = c & 1, (c >> 1) & 1, (c >> 2) & 1
-        term = values[i + di, j + dj, k + dk].astype(np.float64)
-        wc = wts[:, c] if term.ndim == 1 else wts[:, c, None]
-        out = term * wc if out is None else out + term * wc
-    assert out is not None
-    return out
+def snake_case(name: str) -> str:
+    """``"StagnationEnergy"`` -> ``"stagnation_energy"``; spaces and dashes become ``_``."""
+    s = re.sub(r"[\s\-]+", "_", name.strip())
+    s = re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", s)
+    return s.lower()
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,11 +109,21 @@ class CurvilinearGrid:
 
     def field_names(self) -> list[str]:
         """Every field name this grid can give: stored ones and those derivable from them."""
-        from .fields import derivable_names
-
         names = list(self.fields)
         names += [n for n in derivable_names(self.fields) if n not in names]
         return names
+
+    def field_name(self, name: str) -> str:
+        """The name this grid knows a field by: ``name`` itself when stored or derivable,
+        else its snake-case form when that is (``"Density"`` is ``"density"``, as VTK
+        files spell their arrays), else ``name`` unchanged."""
+        if name in self.fields:
+            return name
+        known = self.field_names()
+        if name in known:
+            return name
+        alias = snake_case(name)
+        return alias if alias in known else name
 
     def field(self, name: str) -> np.ndarray:
         """A stored or derived point field by name.
@@ -163,7 +132,8 @@ class CurvilinearGrid:
         ----------
         name : str
             A stored field (``grid.fields``) or a Q-derived one (``pressure``, ``mach``,
-            ...; see :mod:`curvisplat.fields`).
+            ...; see :mod:`curvisplat.fields`), in snake case or as a VTK file spells it
+            (``"Density"``, ``"StagnationEnergy"``).
 
         Returns
         -------
@@ -174,11 +144,12 @@ class CurvilinearGrid:
         FieldError
             When the name is neither stored nor derivable.
         """
+        if not isinstance(name, str):
+            raise FieldError(f"a field name must be a string, got {name!r}")
+        name = self.field_name(name)
         if name in self.fields:
             return np.asarray(self.fields[name], dtype=np.float64)
-        from .fields import derive
-
-        return derive(self, name)
+        return derive(self.fields, self.points, self.meta, name)
 
     def scalar(self, name: str) -> np.ndarray:
         """Like :meth:`field` but the field must be scalar: shape (I, J, K)."""
@@ -253,13 +224,19 @@ class CurvilinearGrid:
         return np.concatenate(pts), np.ascontiguousarray(np.concatenate(quads))
 
     def cell_blanked(self) -> np.ndarray:
-        """Per-cell mask, (I-1, J-1, K-1) bool: True where any corner has IBLANK 0."""
+        """Per-cell mask, (I-1, J-1, K-1) bool: True where any corner has IBLANK 0
+        (VTK's rule)."""
         i, j, k = self.dims
         if self.iblank is None:
             return np.zeros((i - 1, j - 1, k - 1), dtype=bool)
         zero = self.iblank == 0
         out = np.zeros((i - 1, j - 1, k - 1), dtype=bool)
-        for c in range(8):
-            di, dj, dk = c & 1, (c >> 1) & 1, (c >> 2) & 1
+        for di, dj, dk in CORNERS:
             out |= zero[di : i - 1 + di, dj : j - 1 + dj, dk : k - 1 + dk]
         return out
+
+    def cells(self, skip_blanked: bool = True) -> np.ndarray:
+        """(N, 3) int64 indices of the grid's cells, i fastest; with ``skip_blanked``
+        the blanked ones (:meth:`cell_blanked`) left out."""
+        blanked = self.cell_blanked() if skip_blanked and self.iblank is not None else None
+        return all_cells(self.dims, blanked)

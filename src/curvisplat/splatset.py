@@ -41,8 +41,14 @@ from typing import Any
 import numpy as np
 
 from .errors import SplatFileError, located
-from .grid import CurvilinearGrid, trilinear
+from .geometry import ExtentIndex, trilinear, uniform_points, unit_ball_maps
+from .geometry import bounding_radii as _bounding_radii
+from .grid import CurvilinearGrid
 from .io.npz import load_arrays
+
+#: point density of a maximal Poisson sphere/ellipsoid sampling: points per extent volume
+#: (a renderer assumes it for a set that records no volume)
+PACKING = 2.3
 
 _SHAPES: dict[str, tuple[str, ...]] = {
     "sphere_centers": ("N", "3"),
@@ -217,7 +223,7 @@ class SplatSet:
 
     def inside_fractions(self) -> np.ndarray | None:
         """(N + M,) fraction of each kernel's mass inside the grid, or None when not
-        computed (:meth:`with_weights` computes it)."""
+        computed (:func:`curvisplat.sampling.kernel_weights` computes it)."""
         return _joined(self.sphere_inside, self.ellipsoid_inside)
 
     def axes(self) -> np.ndarray:
@@ -227,133 +233,55 @@ class SplatSet:
 
     def inverse_axes(self) -> np.ndarray:
         """(N + M, 3, 3) matrices mapping a world offset to unit-ball coordinates."""
-        ax = self.axes()
-        return ax / np.einsum("nab,nab->na", ax, ax)[:, :, None]
+        return unit_ball_maps(self.axes())
 
     def bounding_radii(self) -> np.ndarray:
         """(N + M,) longest semi-axis of each extent."""
-        return np.linalg.norm(self.axes(), axis=2).max(axis=1)
+        return _bounding_radii(self.axes())
 
     @cached_property
-    def _index(self) -> tuple:
-        """Hash index over all extents, in acceptance order."""
-        from .sampling import _hash as k
+    def bounds(self) -> np.ndarray:
+        """(3, 2) float64 world box ``[[xmin, xmax], [ymin, ymax], [zmin, zmax]]`` of the
+        data: the grid's bounding box recorded at resampling (``meta["bounds"]``), else
+        the box holding every extent. ``bounds.ravel()`` is the
+        ``(xmin, xmax, ymin, ymax, zmin, zmax)`` that :meth:`Camera.orbit` takes."""
+        recorded = self.meta.get("bounds")
+        if recorded is not None and len(recorded) == 6 and np.all(np.isfinite(recorded)):
+            box = np.asarray(recorded, dtype=np.float64).reshape(3, 2)
+        elif self.n_points == 0:
+            box = np.zeros((3, 2))
+        else:
+            c = self.centers()
+            r = self.bounding_radii()[:, None]
+            box = np.stack([(c - r).min(axis=0), (c + r).max(axis=0)], axis=1)
+        box.setflags(write=False)
+        return box
 
+    @cached_property
+    def _index(self) -> ExtentIndex:
+        """Spatial index over all extents, in acceptance order."""
         order = self.order()
-        centers = np.ascontiguousarray(self.centers()[order])
-        minv = np.ascontiguousarray(self.inverse_axes()[order])
-        rb = np.ascontiguousarray(self.bounding_radii()[order])
-        index = k.new_index(centers.shape[0], _hbase(centers, rb))
-        k.fill_index(centers, rb, index)
-        return centers, minv, rb, index
+        return ExtentIndex(self.centers()[order], self.axes()[order])
 
     # -------------------------------------------------------------- checks
 
     def contains(self, queries: np.ndarray) -> np.ndarray:
         """(Q,) bool: which query points (Q, 3) lie inside at least one extent."""
-        from .sampling import _hash as k
-
-        centers, minv, rb, index = self._index
-        q = np.ascontiguousarray(np.asarray(queries, dtype=np.float64).reshape(-1, 3))
-        return k.count_covered(q, centers, minv, rb, index)
+        return self._index.contains(queries)
 
     def coverage(self, grid: CurvilinearGrid, n: int = 100_000, seed: int = 0) -> float:
-        """Fraction of ``n`` random points, uniform in the grid's physical volume, that
-        lie inside at least one sphere or ellipsoid."""
-        from .sampling.volume import uniform_points
+        """Fraction of ``n`` random points, uniform in the grid's physical volume (its
+        unblanked cells), that lie inside at least one sphere or ellipsoid. ``grid`` may
+        be a pyvista or VTK structured grid too."""
+        from .io import as_grid
 
-        return float(self.contains(uniform_points(grid, n, seed)).mean())
+        grid = as_grid(grid)
+        return float(self.contains(uniform_points(grid.points, grid.cells(), n, seed)).mean())
 
     def poisson_violations(self) -> int:
         """Number of points whose centre lies inside the extent of a point accepted
         before them (0 for a valid Poisson sphere/ellipsoid sampling)."""
-        from .sampling import _hash as k
-
-        centers, minv, rb, index = self._index
-        return int(k.count_violations(centers, minv, rb, index))
-
-    def with_weights(
-        self, grid: CurvilinearGrid, kernel: str = "gaussian", samples: int = 16, seed: int = 0
-    ) -> SplatSet:
-        """The set with per-point kernel weights: the volume each point owns.
-
-        ``samples`` stratified points inside each extent are shared among the kernels
-        holding them in proportion to the kernels' values (Shepard); an extent's weight
-        is its volume times its mean share, world units cubed; the part of an extent
-        outside the grid (or in blanked cells) owns nothing. Rendering with
-        ``normalisation="weights"`` scales each kernel to hold that volume, so that
-        overlapping truncated kernels sum to about one (the paper's "not summing to
-        one" problem). The same points give the fraction of each kernel's mass inside
-        the grid, which a renderer that cuts kernels at the grid's boundary divides by.
-        """
-        return self._weighted(grid, kernel, samples, seed)
-
-    def _weighted(
-        self,
-        grid: CurvilinearGrid,
-        kernel: str = "gaussian",
-        samples: int = 16,
-        seed: int = 0,
-        lists: tuple | None = None,
-    ) -> SplatSet:
-        """:meth:`with_weights`, optionally with the per-cell extent lists the sampler
-        built (extents numbered in acceptance order) instead of building them again."""
-        from .raycast import locate_cells
-        from .sampling import _kernels as k
-        from .sampling.poisson import cell_boxes
-        from .splatting.footprint import SIGMA
-
-        if self.sphere_cells is None or self.ellipsoid_cells is None:
-            raise SplatFileError("weights need the points' computational cells")
-        rng = np.random.default_rng(seed)
-        # stratified in radius (equal-volume shells) and random in direction
-        shell = (np.arange(samples) + rng.random(samples)) / samples
-        radius = shell ** (1.0 / 3.0)
-        direction = rng.normal(size=(samples, 3))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        pattern = radius[:, None] * direction
-        order = self.order()  # acceptance order, as the lists are built
-        centers = np.ascontiguousarray(self.centers()[order])
-        axes = np.ascontiguousarray(self.axes()[order])
-        minv = np.ascontiguousarray(axes / np.einsum("nab,nab->na", axes, axes)[:, :, None])
-        half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
-        cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)[order]
-        ni, nj = grid.dims[0] - 1, grid.dims[1] - 1
-        start = cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
-        lattice = np.array([d - 1 for d in grid.dims], dtype=np.int64)
-        boxes = cell_boxes(grid.points)
-        chunks = 2 * int(np.prod(lattice)) + 2 * centers.shape[0]  # doubled if it overflows
-        while lists is None:
-            lists = k.new_lists(int(np.prod(lattice)), chunks)
-            k.build_lists(
-                centers, minv, half, start, boxes, np.ascontiguousarray(grid.points), lattice, lists
-            )
-            if lists[5][1]:  # overflowed: again with more room
-                lists = None
-                chunks *= 2
-        world = np.ascontiguousarray(centers[:, None, :] + pattern @ axes)  # (N, S, 3)
-        lid = locate_cells(grid, world.reshape(-1, 3), np.repeat(cells, samples, axis=0))
-        by_cell = np.argsort(start, kind="stable")
-        frac = k.owned_fractions(
-            centers, minv, lists, lid.reshape(-1, samples), world, kernel == "gaussian", SIGMA,
-            by_cell,
-        )  # fmt: skip
-        volume = 4.0 / 3.0 * np.pi * np.abs(np.linalg.det(axes))
-        owned = np.empty(self.n_points)
-        owned[order] = frac * volume
-        # the kernel's mass inside the grid: its values at the pattern points inside
-        h = np.array([k.kernel_profile(r * r, kernel == "gaussian", SIGMA) for r in radius])
-        inside = np.empty(self.n_points)
-        inside[order] = ((lid.reshape(-1, samples) >= 0) * h).sum(axis=1) / h.sum()
-        meta = {**self.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}
-        return replace(
-            self,
-            sphere_weights=owned[: self.n_spheres],
-            ellipsoid_weights=owned[self.n_spheres :],
-            sphere_inside=inside[: self.n_spheres],
-            ellipsoid_inside=inside[self.n_spheres :],
-            meta=meta,
-        )
+        return self._index.violations()
 
     # -------------------------------------------------------------- other fields
 
@@ -366,6 +294,9 @@ class SplatSet:
         SplatFileError
             When the set has no computational coordinates or they do not fit the grid.
         """
+        from .io import as_grid
+
+        grid = as_grid(grid)
         if self.sphere_cells is None or self.ellipsoid_cells is None:
             raise SplatFileError("this splat set has no computational coordinates to revalue")
         values = grid.scalar(scalar) if isinstance(scalar, str) else np.asarray(scalar, float)
@@ -374,7 +305,8 @@ class SplatSet:
             raise SplatFileError("the splat set's cells do not fit this grid's dims")
         uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)
         new = trilinear(values, cells, uvw)
-        meta = {**self.meta, "scalar": scalar if isinstance(scalar, str) else "<array>"}
+        name = grid.field_name(scalar) if isinstance(scalar, str) else "<array>"
+        meta = {**self.meta, "scalar": name, "scalar_range": _finite_range(values)}
         return replace(
             self,
             sphere_values=new[: self.n_spheres],
@@ -431,10 +363,7 @@ def write_npz_reproducibly(path: str | os.PathLike[str], arrays: dict[str, np.nd
             z.writestr(info, buf.getvalue())
 
 
-def _hbase(centers: np.ndarray, rb: np.ndarray) -> float:
-    """Finest hash cell size: below the smallest extent, a power of two below the box."""
-    if centers.shape[0] == 0:
-        return 1.0
-    span = float(np.ptp(centers, axis=0).max()) if centers.shape[0] > 1 else 1.0
-    small = float(rb.min())
-    return max(min(small, span if span > 0 else 1.0), 1e-300)
+def _finite_range(values: np.ndarray) -> list[float] | None:
+    """[min, max] of the finite values, None when there are none."""
+    finite = values[np.isfinite(values)]
+    return [float(finite.min()), float(finite.max())] if finite.size else None

@@ -222,13 +222,13 @@ class TransferFunction:
                     )
                 op = p.reshape(-1, 4)[:, :2]
             return cls(rgb, op, None if unit is None else float(unit))
-        except (TypeError, ValueError):
-            raise TransferFunctionError(located(where, "control points must be numbers")) from None
-        except TransferFunctionError as exc:
+        except TransferFunctionError as exc:  # before ValueError, which it also is
             msg = str(exc)
             raise TransferFunctionError(
                 msg if msg.startswith(str(where)) else located(where, msg)
             ) from None
+        except (TypeError, ValueError):
+            raise TransferFunctionError(located(where, "control points must be numbers")) from None
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> TransferFunction:

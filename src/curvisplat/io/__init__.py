@@ -16,14 +16,15 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ..errors import FileFormatError, located
+from ..errors import FileFormatError, GridError, ParameterError, located
 from ..grid import CurvilinearGrid
 from .npz import read_npz, write_npz
 from .plot3d import Plot3DFormat, read_plot3d, read_plot3d_format, write_plot3d
-from .vtkio import from_vtk, read_vtk
+from .vtkio import from_vtk, is_vtk_grid, read_vtk
 
 __all__ = [
     "Plot3DFormat",
+    "as_grid",
     "detect_format",
     "from_vtk",
     "read",
@@ -85,7 +86,9 @@ def read_blocks(
         return read_vtk(path)
     if kind == "plot3d":
         return read_plot3d(path, q, **options)
-    raise ValueError(f"unknown format {format!r}")
+    raise ParameterError(
+        f"unknown format {format!r}; choose from plot3d, npz, vts, vtk"
+    )
 
 
 def read(
@@ -110,3 +113,22 @@ def read(
         getattr(blocks[0].meta.get("plot3d_format"), "multiblock", False)
     )
     return blocks if multi else blocks[0]
+
+
+def as_grid(obj: Any) -> CurvilinearGrid:
+    """A :class:`~curvisplat.CurvilinearGrid` from what the API accepts as a grid: a
+    grid itself, or a ``pyvista.StructuredGrid`` / ``vtkStructuredGrid`` (converted by
+    :func:`from_vtk`; its array names then keep working as VTK spells them).
+
+    Raises
+    ------
+    GridError
+        For anything else (a multi-block list, a path, an unstructured VTK dataset).
+    """
+    if isinstance(obj, CurvilinearGrid):
+        return obj
+    if is_vtk_grid(obj):
+        return from_vtk(obj)
+    kind = type(obj).__name__
+    hint = "; read a file with curvisplat.read first" if isinstance(obj, str | os.PathLike) else ""
+    raise GridError(f"expected a CurvilinearGrid or a VTK structured grid, got a {kind}{hint}")

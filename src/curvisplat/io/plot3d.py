@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError, GridError, located
+from ..errors import FileFormatError, GridError, ParameterError, located
 from ..grid import CurvilinearGrid
 from ._atomic import atomic_open
 
@@ -82,11 +82,11 @@ class Plot3DFormat:
 
     def __post_init__(self) -> None:
         if self.byte_order not in ("big", "little"):
-            raise ValueError(f"byte_order must be 'big' or 'little', got {self.byte_order!r}")
+            raise ParameterError(f"byte_order must be 'big' or 'little', got {self.byte_order!r}")
         if self.precision not in (4, 8):
-            raise ValueError(f"precision must be 4 or 8, got {self.precision!r}")
+            raise ParameterError(f"precision must be 4 or 8, got {self.precision!r}")
         if self.marker_bytes not in (4, 8):
-            raise ValueError(f"marker_bytes must be 4 or 8, got {self.marker_bytes!r}")
+            raise ParameterError(f"marker_bytes must be 4 or 8, got {self.marker_bytes!r}")
 
     @property
     def _int(self) -> np.dtype:
@@ -582,7 +582,7 @@ def _header(
     if fmt.multiblock:
         return [np.array([len(grids)]), np.array(dims)]
     if len(grids) != 1:
-        raise ValueError("a single-block format holds exactly one grid; set multiblock=True")
+        raise ParameterError("a single-block format holds exactly one grid; set multiblock=True")
     return [np.array(dims)]
 
 

@@ -8,21 +8,13 @@ Point-data array names are turned to snake case (``StagnationEnergy`` becomes
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import CurvisplatError, FileFormatError, GridError, located
-from ..grid import CurvilinearGrid
-
-
-def snake_case(name: str) -> str:
-    """``"StagnationEnergy"`` -> ``"stagnation_energy"``; spaces and dashes become ``_``."""
-    s = re.sub(r"[\s\-]+", "_", name.strip())
-    s = re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", s)
-    return s.lower()
+from ..grid import CurvilinearGrid, snake_case
 
 
 def _vtk() -> Any:
@@ -34,6 +26,18 @@ def _vtk() -> Any:
             "reading VTK files needs the vtk extra: pip install 'curvisplat[vtk]'"
         ) from None
     return vtk, numpy_support
+
+
+def is_vtk_grid(obj: Any) -> bool:
+    """Is ``obj`` a vtkStructuredGrid (a pyvista.StructuredGrid is one)? Without importing
+    VTK when no VTK object can be in play."""
+    import sys
+
+    if "vtkmodules" not in sys.modules:
+        return False
+    from vtkmodules.vtkCommonDataModel import vtkStructuredGrid
+
+    return isinstance(obj, vtkStructuredGrid)
 
 
 def from_vtk(dataset: Any, source: str = "<vtkStructuredGrid>") -> CurvilinearGrid:

@@ -1,189 +1,68 @@
 """Numba kernels of the reference ray caster on the trilinear (isoparametric) interpolant.
 
-Point location: a uniform bin grid lists the cells whose bounding boxes meet each bin;
-inside a cell, Newton's method inverts the trilinear map; along a ray the previous cell
-is tried first and a failed inversion walks to the neighbour its (u, v, w) points to.
+Samples along a ray are located with :func:`curvisplat.geometry._locate.locate`, the
+previous sample's cell tried first.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
-EPS = 1e-7
-
-
-@njit(cache=True, inline="always")
-def _invert(points, i, j, k, p, uvw) -> bool:
-    """Newton inversion of the trilinear map of cell (i, j, k) at world point ``p``;
-    ``uvw`` holds the start and receives the result. True when it converged."""
-    u, v, w = uvw[0], uvw[1], uvw[2]
-    for _ in range(12):
-        # position and derivatives at (u, v, w)
-        px = py = pz = 0.0
-        du0 = du1 = du2 = dv0 = dv1 = dv2 = dw0 = dw1 = dw2 = 0.0
-        for c in range(8):
-            a, b, d = c & 1, (c >> 1) & 1, (c >> 2) & 1
-            fu = u if a else 1.0 - u
-            fv = v if b else 1.0 - v
-            fw = w if d else 1.0 - w
-            su = 1.0 if a else -1.0
-            sv = 1.0 if b else -1.0
-            sw = 1.0 if d else -1.0
-            x0 = points[i + a, j + b, k + d, 0]
-            x1 = points[i + a, j + b, k + d, 1]
-            x2 = points[i + a, j + b, k + d, 2]
-            wt = fu * fv * fw
-            px += wt * x0
-            py += wt * x1
-            pz += wt * x2
-            gu = su * fv * fw
-            gv = fu * sv * fw
-            gw = fu * fv * sw
-            du0 += gu * x0
-            du1 += gu * x1
-            du2 += gu * x2
-            dv0 += gv * x0
-            dv1 += gv * x1
-            dv2 += gv * x2
-            dw0 += gw * x0
-            dw1 += gw * x1
-            dw2 += gw * x2
-        r0, r1, r2 = p[0] - px, p[1] - py, p[2] - pz
-        det = (
-            du0 * (dv1 * dw2 - dv2 * dw1)
-            - dv0 * (du1 * dw2 - du2 * dw1)
-            + dw0 * (du1 * dv2 - du2 * dv1)
-        )
-        if det == 0.0:
-            return False
-        # Cramer's rule for J [du dv dw]^T = r, J columns d/du, d/dv, d/dw
-        ddu = (
-            r0 * (dv1 * dw2 - dv2 * dw1) - dv0 * (r1 * dw2 - r2 * dw1) + dw0 * (r1 * dv2 - r2 * dv1)
-        ) / det
-        ddv = (
-            du0 * (r1 * dw2 - r2 * dw1) - r0 * (du1 * dw2 - du2 * dw1) + dw0 * (du1 * r2 - du2 * r1)
-        ) / det
-        ddw = (
-            du0 * (dv1 * r2 - dv2 * r1) - dv0 * (du1 * r2 - du2 * r1) + r0 * (du1 * dv2 - du2 * dv1)
-        ) / det
-        # damp steps far outside the cell
-        u = min(max(u + ddu, -1.0), 2.0)
-        v = min(max(v + ddv, -1.0), 2.0)
-        w = min(max(w + ddw, -1.0), 2.0)
-        if abs(ddu) + abs(ddv) + abs(ddw) < 1e-10:
-            uvw[0], uvw[1], uvw[2] = u, v, w
-            return True
-    uvw[0], uvw[1], uvw[2] = u, v, w
-    return abs(ddu) + abs(ddv) + abs(ddw) < 1e-6
+from .._jit import inline, parallel_kernel
+from ..geometry._locate import locate
+from ..geometry._trilinear import map_value
 
 
-@njit(cache=True, inline="always")
-def _inside(uvw) -> bool:
-    return (
-        -EPS <= uvw[0] <= 1.0 + EPS and -EPS <= uvw[1] <= 1.0 + EPS and -EPS <= uvw[2] <= 1.0 + EPS
-    )
+class TFTables(NamedTuple):
+    """The transfer function tabulated at even steps of the scalar."""
+
+    x_lo: float  #: the table's first scalar
+    inv_dx: float  #: table steps per scalar unit
+    dx: float  #: the scalar step
+    rgb: np.ndarray  #: (n, 3) float64 colour at each step
+    tau: np.ndarray  #: (n,) float64 extinction at each step, 1 / world units
+    integrals: np.ndarray  #: (n, 4) float64 integrals of tau and of r, g, b times tau
+    # from the table's start to each step (exact for the linear interpolants)
 
 
-@njit(cache=True)
-def locate(points, p, cell, uvw, bins, walk_steps) -> bool:
-    """Find the cell holding ``p``: first ``cell`` (the previous one) and a walk from it,
-    then the cells listed in p's bin whose (slightly widened) bounding box holds it.
-    ``cell`` (3,) int64 and ``uvw`` are updated; ``bins`` as made by
-    :func:`curvisplat.raycast._bins` (lo, inv, dims, start, cells, boxes)."""
-    bin_lo, bin_inv, bin_dims, bin_start, bin_cells, bin_boxes = bins
-    ni, nj, nk = points.shape[0] - 1, points.shape[1] - 1, points.shape[2] - 1
-    if cell[0] >= 0:
-        for _ in range(walk_steps):
-            if _invert(points, cell[0], cell[1], cell[2], p, uvw) and _inside(uvw):
-                return True
-            moved = False
-            for a, n in ((0, ni), (1, nj), (2, nk)):
-                if uvw[a] < -EPS and cell[a] > 0:
-                    cell[a] -= 1
-                    uvw[a] += 1.0
-                    moved = True
-                elif uvw[a] > 1.0 + EPS and cell[a] < n - 1:
-                    cell[a] += 1
-                    uvw[a] -= 1.0
-                    moved = True
-            if not moved:
-                break
-            for a in range(3):
-                uvw[a] = min(max(uvw[a], 0.0), 1.0)
-    # bin lookup
-    b = 0
-    for a in range(3):
-        ia = math.floor((p[a] - bin_lo[a]) * bin_inv[a])
-        if ia < 0 or ia >= bin_dims[a]:
-            cell[0] = -1
-            return False
-        b = b * bin_dims[a] + ia
-    for e in range(bin_start[b], bin_start[b + 1]):
-        if not (
-            bin_boxes[e, 0] <= p[0] <= bin_boxes[e, 3]
-            and bin_boxes[e, 1] <= p[1] <= bin_boxes[e, 4]
-            and bin_boxes[e, 2] <= p[2] <= bin_boxes[e, 5]
-        ):
-            continue  # a cell lies in its nodes' box: no Newton solve needed to rule it out
-        c = bin_cells[e]
-        ci = c % ni
-        cj = (c // ni) % nj
-        ck = c // (ni * nj)
-        uvw[0] = uvw[1] = uvw[2] = 0.5
-        if _invert(points, ci, cj, ck, p, uvw) and _inside(uvw):
-            cell[0], cell[1], cell[2] = ci, cj, ck
-            return True
-    cell[0] = -1
-    return False
-
-
-@njit(cache=True, inline="always")
+@inline
 def _sample(scalar, cell, uvw) -> float:
-    i, j, k = cell[0], cell[1], cell[2]
-    u = min(max(uvw[0], 0.0), 1.0)
-    v = min(max(uvw[1], 0.0), 1.0)
-    w = min(max(uvw[2], 0.0), 1.0)
-    s = 0.0
-    for c in range(8):
-        a, b, d = c & 1, (c >> 1) & 1, (c >> 2) & 1
-        s += (
-            (u if a else 1.0 - u)
-            * (v if b else 1.0 - v)
-            * (w if d else 1.0 - w)
-            * scalar[i + a, j + b, k + d]
-        )
-    return s
+    """The scalar at offsets ``uvw`` (clamped to the cell) of ``cell``."""
+    return map_value(
+        scalar, cell[0], cell[1], cell[2],
+        min(max(uvw[0], 0.0), 1.0), min(max(uvw[1], 0.0), 1.0), min(max(uvw[2], 0.0), 1.0),
+    )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
-def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins) -> bool:
+@inline
+def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins, q, jac) -> bool:
     """Is the ray point at ``t`` inside the grid and in an unblanked cell? Leaves its cell
-    and (u, v, w) in ``cell``, ``uvw``."""
+    and (u, v, w) in ``cell``, ``uvw``; ``q``, ``jac`` are scratch."""
     for a in range(3):
         p[a] = o[a] + t * d[a]
-    if not locate(points, p, cell, uvw, bins, 6):
+    if not locate(points, p, cell, uvw, bins, 6, q, jac):
         return False
     return not blanked[cell[0], cell[1], cell[2]]
 
 
-@njit(cache=True, inline="always")
-def _tf_cell(sv, tf):
+@inline
+def _tf_cell(sv, tf: TFTables):
     """The table interval holding scalar ``sv`` (clamped to the table) and the fraction
     of the way through it."""
-    x_lo, inv_dx, _, _, tau, _ = tf
-    n = tau.size
-    pos = min(max((sv - x_lo) * inv_dx, 0.0), n - 1.0)
+    n = tf.tau.size
+    pos = min(max((sv - tf.x_lo) * tf.inv_dx, 0.0), n - 1.0)
     i0 = min(int(pos), n - 2)
     return i0, pos - i0
 
 
-@njit(cache=True, inline="always")
-def _tf_at(sv, tf):
+@inline
+def _tf_at(sv, tf: TFTables):
     """Extinction and colour (linear in the table) at scalar ``sv``."""
-    rgb, tau = tf[3], tf[4]
+    rgb, tau = tf.rgb, tf.tau
     i0, f = _tf_cell(sv, tf)
     return (
         tau[i0] * (1 - f) + tau[i0 + 1] * f,
@@ -193,12 +72,12 @@ def _tf_at(sv, tf):
     )
 
 
-@njit(cache=True, inline="always")
-def _tf_integrals(sv, tf, out) -> None:
+@inline
+def _tf_integrals(sv, tf: TFTables, out) -> None:
     """``out`` = the integrals from the table's start to ``sv`` of tau and of r, g, b
     times tau, exact for the table's linear interpolants (values beyond the table
     count as its ends)."""
-    dx, rgb, tau, cum = tf[2], tf[3], tf[4], tf[5]
+    dx, rgb, tau, cum = tf.dx, tf.rgb, tf.tau, tf.integrals
     i0, f = _tf_cell(sv, tf)
     t0 = tau[i0]
     dt = tau[i0 + 1] - t0
@@ -211,41 +90,24 @@ def _tf_integrals(sv, tf, out) -> None:
         )
 
 
-@njit(cache=True, parallel=True)
-def cast(
-    points,
-    scalar,
-    blanked,
-    origins,
-    ends,
-    box,
-    step,
-    tf_x,
-    tf_rgb,
-    tf_tau,
-    bins,
-    tf_int,
-    t_min,
-    image,
-) -> None:
+@parallel_kernel
+def cast(points, scalar, blanked, origins, ends, box, step, tf: TFTables, bins, t_min,
+         image) -> None:  # fmt: skip
     """Integrate every pixel's ray (CONTRACT.md) over segments of length ``step``; where
     the ray enters or leaves the grid (or blanked cells) within a segment, the crossing
     is bisected to 1e-12 of the segment. Over each segment's part inside the grid the
     scalar is taken linear between its values at the two ends, and the transfer function
     integrated exactly over that range (pre-integration: optical depth ``L * mean tau``,
     colour the tau-weighted mean colour), so narrow features of the transfer function
-    between samples are not missed. ``tf_*`` tabulate colour and extinction at ``tf_x``
-    (even steps), ``tf_int`` (n, 4) the integrals of tau and of r, g, b times tau from
-    ``tf_x[0]`` to each node."""
+    between samples are not missed. ``bins``: the grid's
+    :class:`~curvisplat.geometry.CellBins`."""
     h, w = origins.shape[0], origins.shape[1]
-    n_tf = tf_x.size
-    x_lo, x_hi = tf_x[0], tf_x[n_tf - 1]
-    inv_dx = (n_tf - 1) / (x_hi - x_lo) if x_hi > x_lo else 0.0
-    tf = (x_lo, inv_dx, (x_hi - x_lo) / (n_tf - 1), tf_rgb, tf_tau, tf_int)
     for row in prange(h):
         cell = np.full(3, -1, dtype=np.int64)
         uvw = np.full(3, 0.5)
         p = np.empty(3)
+        q = np.empty(3)
+        jac = np.empty((3, 3))
         ia = np.empty(4)
         ib = np.empty(4)
         for col in range(w):
@@ -272,11 +134,11 @@ def cast(
             if t1 > t0:
                 nseg = math.ceil((t1 - t0) / step)
                 seg = (t1 - t0) / nseg
-                prev_in = _inside_at(points, blanked, o, d, t0, p, cell, uvw, bins)
+                prev_in = _inside_at(points, blanked, o, d, t0, p, cell, uvw, bins, q, jac)
                 for s_i in range(nseg):
                     ta = t0 + s_i * seg
                     tb = ta + seg
-                    next_in = _inside_at(points, blanked, o, d, tb, p, cell, uvw, bins)
+                    next_in = _inside_at(points, blanked, o, d, tb, p, cell, uvw, bins, q, jac)
                     lo_t, hi_t = ta, tb
                     if prev_in != next_in:
                         # a boundary of the grid (or of blanked cells) inside the
@@ -285,7 +147,7 @@ def cast(
                         for _ in range(40):
                             m_t = 0.5 * (a_t + b_t)
                             if (
-                                _inside_at(points, blanked, o, d, m_t, p, cell, uvw, bins)
+                                _inside_at(points, blanked, o, d, m_t, p, cell, uvw, bins, q, jac)
                                 == prev_in
                             ):
                                 a_t = m_t
@@ -304,16 +166,16 @@ def cast(
                     # the scalar just inside both ends of the part (the ends may lie on
                     # the grid's boundary)
                     nudge = 1e-7 * length_in
-                    if not _inside_at(points, blanked, o, d, lo_t + nudge, p, cell, uvw, bins):
+                    if not _inside_at(points, blanked, o, d, lo_t + nudge, p, cell, uvw, bins, q, jac):
                         continue
                     s_a = _sample(scalar, cell, uvw)
-                    if not _inside_at(points, blanked, o, d, hi_t - nudge, p, cell, uvw, bins):
+                    if not _inside_at(points, blanked, o, d, hi_t - nudge, p, cell, uvw, bins, q, jac):
                         continue
                     s_b = _sample(scalar, cell, uvw)
                     _tf_integrals(s_a, tf, ia)
                     _tf_integrals(s_b, tf, ib)
                     dtau = ib[0] - ia[0]
-                    if abs(s_b - s_a) * tf[1] > 1e-9 and dtau != 0.0:
+                    if abs(s_b - s_a) * tf.inv_dx > 1e-9 and dtau != 0.0:
                         tau = dtau / (s_b - s_a)  # mean extinction over [s_a, s_b]
                         col_r = (ib[1] - ia[1]) / dtau
                         col_g = (ib[2] - ia[2]) / dtau
@@ -334,28 +196,3 @@ def cast(
             image[row, col, 1] = cg
             image[row, col, 2] = cb
             image[row, col, 3] = 1.0 - trans
-
-
-@njit(cache=True, parallel=True)
-def inside_grid(points, blanked, queries, start, bins) -> np.ndarray:
-    """Per query point (Q, 3): the lattice id (i + I' (j + J' k), I', J' the cell counts)
-    of the unblanked cell holding it, or -1. The search walks from cell ``start[q]``
-    (or -1: none) before using the bins."""
-    nq = queries.shape[0]
-    out = np.full(nq, -1, dtype=np.int64)
-    ni, nj = points.shape[0] - 1, points.shape[1] - 1
-    chunks = 64  # the walk's scratch arrays are made once per chunk, not per point
-    size = (nq + chunks - 1) // chunks
-    for c in prange(chunks):
-        cell = np.empty(3, dtype=np.int64)
-        uvw = np.empty(3)
-        for q in range(c * size, min(nq, (c + 1) * size)):
-            for a in range(3):
-                cell[a] = start[q, a]
-                uvw[a] = 0.5
-            if (
-                locate(points, queries[q], cell, uvw, bins, 8)
-                and not blanked[cell[0], cell[1], cell[2]]
-            ):
-                out[q] = cell[0] + ni * (cell[1] + nj * cell[2])
-    return out

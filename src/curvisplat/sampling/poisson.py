@@ -24,17 +24,15 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..analysis import grid_size, jacobian, scalar_variance
-from ..errors import CurvisplatError, FieldError
+from ..errors import FieldError, GridError, ParameterError
+from ..geometry import cell_boxes, cell_volumes
 from ..grid import CurvilinearGrid
-from ..splatset import SplatSet
-from . import _kernels as k
-from .volume import all_cells, cell_volumes
+from ..splatset import PACKING, SplatSet
 
-#: point density of maximal Poisson sampling: points per extent volume
-PACKING = 2.3
 FILL_MOST = 12  # gap filling throws at most this many darts along a cell direction
 SLACK = 1.0 + 1e-5  # darts must clear earlier extents by this factor (float32 storage)
-MOST_POINTS = 20_000_000  # a larger predicted set needs max_points (memory: ~0.3 kB a point)
+#: a larger predicted set needs max_points (memory: about 0.3 kB a point while sampling)
+MOST_POINTS = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -66,67 +64,49 @@ def node_grid_size(points: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Prepared:
-    grid_arrays: tuple
+    """A grid made ready for the dart kernels, with what the parameters derive from it."""
+
+    grid: object  # _darts.SamplingGrid
     n_lattice_cells: int
-    cells: np.ndarray
-    cell_volume: np.ndarray
+    cell_volume: np.ndarray  # (C,) of the cells to sample
     nubar: float
     rmin: float
-    diag: float
-
-
-def cell_boxes(points: np.ndarray) -> np.ndarray:
-    """Axis-aligned bounding box of every lattice cell, (n_cells, 6) as
-    (xmin, ymin, zmin, xmax, ymax, zmax), cells numbered i fastest."""
-    ni, nj, nk = (d - 1 for d in points.shape[:3])
-    corners = np.stack(
-        [
-            points[di : ni + di, dj : nj + dj, dk : nk + dk]
-            for di in (0, 1)
-            for dj in (0, 1)
-            for dk in (0, 1)
-        ]
-    )
-    lo = corners.min(axis=0).transpose(2, 1, 0, 3).reshape(-1, 3)
-    hi = corners.max(axis=0).transpose(2, 1, 0, 3).reshape(-1, 3)
-    return np.ascontiguousarray(np.concatenate([lo, hi], axis=1))
 
 
 def _prepare(grid: CurvilinearGrid, values: np.ndarray, nu: float) -> _Prepared:
+    from ._darts import SamplingGrid
+    from ._rate import node_fields
+
     points = np.ascontiguousarray(grid.points)
-    jac = np.ascontiguousarray(jacobian(points))
-    size = np.ascontiguousarray(node_grid_size(points))
-    sigma = np.ascontiguousarray(scalar_variance(values))
-    cells = all_cells(grid)
+    sigma = scalar_variance(values)
+    cells = grid.cells()
     if cells.shape[0] == 0:
-        raise CurvisplatError("every cell of the grid is blanked: nothing to resample")
+        raise GridError("every cell of the grid is blanked: nothing to resample")
     lo, hi = points.reshape(-1, 3).min(0), points.reshape(-1, 3).max(0)
     diag = float(np.linalg.norm(hi - lo)) or 1.0
     lattice = np.array([d - 1 for d in grid.dims], dtype=np.int64)
+    fields = node_fields(jacobian(points), node_grid_size(points), sigma, values)
     return _Prepared(
-        grid_arrays=(
-            points,
-            jac,
-            size,
-            sigma,
-            np.ascontiguousarray(values, dtype=np.float64),
-            cells,
-            cell_boxes(points),
-            lattice,
-        ),
+        grid=SamplingGrid(points, fields, cells, cell_boxes(points), lattice),
         n_lattice_cells=int(np.prod(lattice)),
-        cells=cells,
         cell_volume=cell_volumes(points, cells),
         nubar=float(nu * sigma.mean()),
         rmin=1e-7 * diag,
-        diag=diag,
     )
 
 
+def _rate(prep: _Prepared, lam: float, linear: bool, ratio: float):
+    from ._rate import RateParams
+
+    return RateParams(float(lam), prep.nubar, bool(linear), float(ratio), prep.rmin, SLACK)
+
+
 def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float) -> float:
-    kparams = (lam, prep.nubar, linear, ratio, prep.rmin, SLACK)
-    scratch = k.new_scratch(1)
-    return PACKING * k.extent_volume_integral(prep.grid_arrays, kparams, prep.cell_volume, scratch)
+    from . import _darts
+
+    rate = _rate(prep, lam, linear, ratio)
+    scratch = _darts.new_scratch(1)
+    return PACKING * _darts.extent_volume_integral(prep.grid, rate, prep.cell_volume, scratch)
 
 
 def _run(
@@ -134,91 +114,68 @@ def _run(
     params: SamplingParameters,
     max_points: int | None,
     progress: bool,
-) -> tuple[dict[str, np.ndarray], int]:
+) -> tuple[dict[str, np.ndarray], int, object]:
     """One sampling at fixed lambda. Arrays are sized from the predicted count and, if
     they or the per-cell lists fill up, grown and the run started again from the seed
-    (so the result does not depend on the first guess)."""
+    (so the result does not depend on the first guess). Returns the points' arrays, the
+    number of darts thrown and the per-cell extent lists."""
+    from . import _darts, _lists
+
     linear = params.variance_mode == "linear"
     expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
     if max_points is None and expect > MOST_POINTS:
-        raise CurvisplatError(
+        raise ParameterError(
             f"lam={params.lam:g} would make about {expect:.3g} points, more than the"
             f" {MOST_POINTS:,} resample makes unless max_points allows it (each point needs"
             " about 0.3 kB while sampling); lower lam, or give target_points or max_points"
         )
-    ncell = prep.cells.shape[0]
+    ncell = prep.grid.cells.shape[0]
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))
     chunks = int(max(4096, 2 * prep.n_lattice_cells + 2 * cap))
-    kparams = (params.lam, prep.nubar, linear, params.ratio_threshold, prep.rmin, SLACK)
+    rate = _rate(prep, params.lam, linear, params.ratio_threshold)
     while True:
-        out = (
-            np.zeros((cap, 3)),  # centers
-            np.zeros((cap, 3, 3)),  # minv
-            np.zeros(cap),  # rb
-            np.zeros((cap, 3, 3)),  # axes
-            np.zeros(cap, dtype=np.bool_),  # is_sphere
-            np.zeros(cap),  # values
-            np.zeros((cap, 3), dtype=np.int32),  # cells
-            np.zeros((cap, 3)),  # uvw
-            np.zeros((cap, 3)),  # half widths of the bounding boxes
-        )
-        lists = k.new_lists(prep.n_lattice_cells, chunks)
-        scratch = k.new_scratch(prep.n_lattice_cells)
+        out = _lists.new_extents(cap)
+        lists = _lists.new_lists(prep.n_lattice_cells, chunks)
+        scratch = _darts.new_scratch(prep.n_lattice_cells)
         misses = np.zeros(ncell, dtype=np.int64)
         active = np.arange(ncell, dtype=np.int64)
         covered = np.zeros(ncell, dtype=np.bool_)
-        state = np.array([0, 0, ncell], dtype=np.int64)
+        state = np.array([0, 0, ncell], dtype=np.int64)  # points, darts, active cells
         limit = min(cap, stop_at)
-        k.seed_rng(params.seed)
+        _darts.seed_rng(params.seed)
         bar = _bar(progress, int(expect))
-        while state[2] > 0 and state[0] < limit and not lists[5][1]:
-            before = state[0]
-            k.dart_passes(
-                prep.grid_arrays,
-                kparams,
-                out,
-                lists,
-                scratch,
-                misses,
-                active,
-                covered,
-                state,
-                params.max_misses,
-                limit,
-                4,
-            )
-            bar.update(int(state[0] - before))
+
+        def overflowed() -> bool:
+            return bool(lists.state[_lists.OVERFLOWED])  # noqa: B023
+
+        while state[_darts.N_ACTIVE] > 0 and state[_darts.N_POINTS] < limit and not overflowed():
+            before = state[_darts.N_POINTS]
+            _darts.dart_passes(
+                prep.grid, rate, out, lists, scratch, misses, active, covered, state,
+                params.max_misses, limit, 4,
+            )  # fmt: skip
+            bar.update(int(state[_darts.N_POINTS] - before))
         step = max(1, ncell // 20)
         for first in range(0, ncell, step):
-            if state[0] >= limit or lists[5][1]:
+            if state[_darts.N_POINTS] >= limit or overflowed():
                 break
-            before = state[0]
-            k.gap_fill(
-                prep.grid_arrays,
-                kparams,
-                out,
-                lists,
-                scratch,
-                covered,
-                state,
-                params.fill,
-                FILL_MOST,
-                first,
-                min(ncell, first + step),
-                limit,
-            )
-            bar.update(int(state[0] - before))
+            before = state[_darts.N_POINTS]
+            _darts.gap_fill(
+                prep.grid, rate, out, lists, scratch, covered, state, params.fill, FILL_MOST,
+                first, min(ncell, first + step), limit,
+            )  # fmt: skip
+            bar.update(int(state[_darts.N_POINTS] - before))
         bar.close()
-        n = int(state[0])
-        if lists[5][1]:
+        n = int(state[_darts.N_POINTS])
+        if overflowed():
             chunks *= 2
         elif n >= cap and n < stop_at:
             cap = min(2 * cap, 2**31 - 2)
         else:
             break
-    names = ("centers", "minv", "rb", "axes", "is_sphere", "values", "cells", "uvw", "half")
-    return {name: a[:n] for name, a in zip(names, out, strict=True)}, int(state[1]), lists
+    arrays = {name: a[:n] for name, a in zip(out._fields, out, strict=True)}
+    return arrays, int(state[_darts.N_DARTS]), lists
 
 
 class _NoBar:
@@ -266,11 +223,44 @@ def _lam_for_target(
         else:
             slope = 3.0
         lam = float(np.exp(np.log(lam) + (np.log(target) - np.log(max(n, 1))) / slope))
-    raise CurvisplatError(f"could not reach {target} points within 5 % (last: {n} points)")
+    raise ParameterError(f"could not reach {target} points within 5 % (last: {n} points)")
+
+
+def _check_parameters(
+    lam: float,
+    nu: float,
+    ratio_threshold: float,
+    variance_mode: str,
+    max_misses: int,
+    fill: float,
+    target_points: int | None,
+    max_points: int | None,
+) -> None:
+    """Raise :class:`ParameterError` for a sampling parameter out of its range."""
+    if variance_mode not in ("sqrt", "linear"):
+        raise ParameterError(f"variance_mode must be 'sqrt' or 'linear', got {variance_mode!r}")
+    for name, value in (
+        ("lam", lam), ("nu", nu), ("ratio_threshold", ratio_threshold), ("fill", fill)
+    ):  # fmt: skip
+        if not isinstance(value, int | float | np.number) or not np.isfinite(value) or value <= 0:
+            raise ParameterError(f"{name} must be a positive number, got {value!r}")
+    if ratio_threshold < 1:
+        raise ParameterError(f"ratio_threshold must be >= 1, got {ratio_threshold!r}")
+    for name, value, least, most in (
+        ("max_misses", max_misses, 1, 2**31),
+        ("target_points", target_points, 1, MOST_POINTS),
+        ("max_points", max_points, 1, 2**62),
+    ):
+        if value is None and name != "max_misses":
+            continue
+        if not isinstance(value, int | np.integer) or isinstance(value, bool):
+            raise ParameterError(f"{name} must be an integer, got {value!r}")
+        if not least <= value <= most:
+            raise ParameterError(f"{name} must be in {least} .. {most:,}, got {value!r}")
 
 
 def resample(
-    grid: CurvilinearGrid,
+    grid,
     scalar: str | np.ndarray = "density",
     *,
     lam: float = 0.79,
@@ -283,27 +273,24 @@ def resample(
     max_points: int | None = None,
     seed: int = 0,
     weights: bool = True,
-    progress: bool = True,
+    progress: bool = False,
 ) -> SplatSet:
     """Resample a grid with Poisson sphere/ellipsoid points.
 
     Parameters
     ----------
-    grid : CurvilinearGrid
+    grid : CurvilinearGrid, pyvista.StructuredGrid or vtkStructuredGrid
+        VTK grids need the ``vtk`` extra; their arrays may be named as VTK spells them.
     scalar : str or (I, J, K) array, default: "density"
         The field whose values the points carry and whose variance raises the rate.
     lam : float, default: 0.79
         Overall density (the paper's lambda): radii are grid size / lam, the point count
-        grows like lam cubed (0.79 gives the blunt fin about 87,000 points, the paper's
-        85,012). Ignored when ``target_points`` is given.
+        grows like lam cubed. Ignored when ``target_points`` is given.
     nu : float, default: 4.0
         Variance threshold as a multiple of the grid's mean variance (paper: 4).
     ratio_threshold : float, default: 10.0
-        The paper's C: an ellipsoid when the local radii differ more than C-fold. On
-        the blunt fin C = 10 makes 12.6 % of the points ellipsoids, 95 % of them within
-        0.5 of the fin or the plate (its radii differ more than 10-fold at 61 % of the
-        nodes); C = 15 with ``target_points=85_000`` gives the paper's split (80,039
-        spheres, 5,433 ellipsoids).
+        The paper's C: an ellipsoid when the local radii differ more than C-fold (the
+        README says what C = 10 and C = 15 give on the blunt fin).
     variance_mode : {"sqrt", "linear"}, default: "sqrt"
         How variance above the threshold raises the rate (module docstring).
     max_misses : int, default: 4
@@ -316,40 +303,38 @@ def resample(
         Find lam so that the set holds this many points within 5 %.
     max_points : int, optional
         Stop once this many points are accepted (the paper's "expected count").
-        Without it, a ``lam`` whose predicted set exceeds 20 million points (about
-        0.3 kB each while sampling) raises :class:`CurvisplatError` before allocating.
+        Without it, a ``lam`` whose predicted set exceeds :data:`MOST_POINTS` points
+        raises :class:`~curvisplat.ParameterError` before allocating.
     seed : int, default: 0
         Same seed, same grid, same parameters: an identical set.
     weights : bool, default: True
-        Also compute per-point kernel weights (:meth:`SplatSet.with_weights`, from the
-        sampler's own extent lists), which the renderer uses to make overlapping
-        kernels sum to about one: about 3 dB closer to the exact image for 1 to 1.5 s
-        more on the blunt fin.
-    progress : bool, default: True
+        Also compute per-point kernel weights (:func:`curvisplat.sampling.kernel_weights`,
+        from the sampler's own extent lists), with which the renderer makes overlapping
+        kernels sum to about one.
+    progress : bool, default: False
         Show a progress bar on stderr.
 
     Returns
     -------
     SplatSet
+
+    Raises
+    ------
+    ParameterError
+        For a parameter out of its range.
+    FieldError
+        For an unknown field, or a scalar array of the wrong shape or not finite.
     """
-    if variance_mode not in ("sqrt", "linear"):
-        raise CurvisplatError(f"variance_mode must be 'sqrt' or 'linear', got {variance_mode!r}")
-    for name, value in (("lam", lam), ("nu", nu), ("ratio_threshold", ratio_threshold)):
-        if not np.isfinite(value) or value <= 0:
-            raise CurvisplatError(f"{name} must be a positive number, got {value!r}")
-    if ratio_threshold < 1:
-        raise CurvisplatError(f"ratio_threshold must be >= 1, got {ratio_threshold!r}")
-    if max_misses < 1 or not fill > 0:
-        raise CurvisplatError("max_misses must be >= 1 and fill > 0")
-    if target_points is not None and not 1 <= target_points <= MOST_POINTS:
-        raise CurvisplatError(
-            f"target_points must be in 1 .. {MOST_POINTS:,}, got {target_points!r}"
-        )
-    if max_points is not None and max_points < 1:
-        raise CurvisplatError(f"max_points must be >= 1, got {max_points!r}")
+    from ..io import as_grid
+    from .weights import kernel_weights
+
+    grid = as_grid(grid)
+    _check_parameters(
+        lam, nu, ratio_threshold, variance_mode, max_misses, fill, target_points, max_points
+    )
     if isinstance(scalar, str):
         values = grid.scalar(scalar)
-        scalar_name = scalar
+        scalar_name = grid.field_name(scalar)
     else:
         values = np.asarray(scalar, dtype=np.float64)
         if values.shape != grid.dims:
@@ -398,7 +383,7 @@ def resample(
         meta=meta,
     )
     # the sampler's per-cell extent lists serve the weights too (no second build)
-    return splats._weighted(grid, lists=lists) if weights else splats
+    return kernel_weights(splats, grid, lists=lists) if weights else splats
 
 
 def _version() -> str:

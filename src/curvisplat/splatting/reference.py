@@ -13,8 +13,10 @@ import numpy as np
 from ..camera import Camera
 from ..splatset import SplatSet
 from ..transfer import TransferFunction
-from .footprint import SIGMA, footprint
-from .splat import RenderOptions, amplitude_weights, filter_sigma, resolve_tf
+from ..kernels import SIGMA, footprint
+from .options import RenderOptions
+from .prepare import amplitude_weights, resolve_tf
+from .renderer import filter_sigma
 
 
 def render_reference(

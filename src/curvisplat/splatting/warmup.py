@@ -30,7 +30,8 @@ def warm_up(image_filter: bool = True) -> None:
     from ..grid import CurvilinearGrid
     from ..splatset import SplatSet
     from ..transfer import TransferFunction
-    from .splat import RenderOptions, render
+    from .options import RenderOptions
+    from .renderer import render
 
     axis = np.linspace(0.0, 1.0, 3)
     points = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
@@ -54,12 +55,12 @@ def warm_up(image_filter: bool = True) -> None:
 def warm_up_filter() -> None:
     """Compile the image filter's kernels (see :func:`warm_up`) on a tiny image, with
     the argument types of a real frame."""
-    from . import _kernels as k
-    from .splat import post_filter
+    from ._filter import live_pixels
+    from .renderer import post_filter
 
     near = np.zeros((4, 4), dtype=np.float32)
     far = np.ones((4, 4), dtype=np.float32)
-    k.live_pixels(near, far)
+    live_pixels(near, far)
     post_filter(np.zeros((4, 4, 4), dtype=np.float32), (near, far), 0.6)
 
 

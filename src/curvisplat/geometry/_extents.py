@@ -1,6 +1,7 @@
-"""Multi-level spatial hash over sphere/ellipsoid extents (numba): which extents hold a
-point. Used to check a finished splat set (coverage, Poisson violations) independently
-of the sampler's own bookkeeping.
+"""Numba kernels of sphere/ellipsoid extents: whether a point is inside one, and a
+multi-level spatial hash over many of them (which extents hold a point), with which a
+finished splat set is checked (coverage, Poisson violations) independently of the
+sampler's own bookkeeping (:mod:`.extents`).
 
 Every extent is given by its centre ``c`` (3,), a matrix ``minv`` (3, 3) that maps a world
 offset to unit-ball coordinates (a point ``p`` is inside iff ``|minv @ (p - c)|^2 < 1``)
@@ -12,14 +13,18 @@ bucket per level; levels span a factor 2 each and empty levels are skipped.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from .._jit import inline, kernel, parallel_kernel
 
 N_LEVELS = 48
 EMPTY = -1
 
 
-@njit(cache=True, inline="always")
+@inline
 def _bucket(level: int, ix: int, iy: int, iz: int, mask: int) -> int:
     """Bucket of a hash cell: a linear combination of the cell's integer coordinates,
     scrambled by MurmurHash3's 64-bit finaliser so that neighbouring cells spread."""
@@ -37,7 +42,7 @@ def _bucket(level: int, ix: int, iy: int, iz: int, mask: int) -> int:
     return int(h & np.uint64(mask))
 
 
-@njit(cache=True)
+@kernel
 def level_of(rb: float, hbase: float) -> int:
     """Hash level of an extent with bounding radius ``rb``."""
     lv = 0
@@ -48,15 +53,22 @@ def level_of(rb: float, hbase: float) -> int:
     return lv
 
 
-def new_index(capacity: int, hbase: float) -> tuple:
-    """An empty hash index for up to ``capacity`` extents.
+class HashIndex(NamedTuple):
+    """The hash index's arrays: an extent is entered in each of the (at most 8) cells of
+    its level that its bounding box touches, so a query reads one bucket per level."""
 
-    Returns ``(hbase, heads, entry_extent, entry_next, level_count, used)``: an extent is
-    entered in each of the (at most 8) cells of its level that its bounding box touches,
-    so a query reads one bucket per level.
-    """
+    hbase: float  #: the finest level's cell size, world units
+    heads: np.ndarray  #: (buckets,) int32 first entry of each bucket (-1: empty)
+    entry_extent: np.ndarray  #: (entries,) int32 the extent of each entry
+    entry_next: np.ndarray  #: (entries,) int32 the bucket's next entry (-1: last)
+    level_count: np.ndarray  #: (N_LEVELS,) int64 extents per level
+    used: np.ndarray  #: (1,) int64 entries used
+
+
+def new_index(capacity: int, hbase: float) -> HashIndex:
+    """An empty hash index for up to ``capacity`` extents."""
     bits = max(10, int(np.ceil(np.log2(max(2, capacity)))) + 2)
-    return (
+    return HashIndex(
         float(hbase),
         np.full(1 << bits, EMPTY, dtype=np.int32),
         np.full(8 * capacity, EMPTY, dtype=np.int32),
@@ -66,10 +78,13 @@ def new_index(capacity: int, hbase: float) -> tuple:
     )
 
 
-@njit(cache=True)
-def index_insert(k: int, centers: np.ndarray, rb: np.ndarray, index: tuple) -> None:
+@kernel
+def index_insert(k: int, centers: np.ndarray, rb: np.ndarray, index: HashIndex) -> None:
     """Add extent ``k`` to the hash index."""
-    hbase, heads, ent_ext, ent_next, level_count, used = index
+    hbase, heads, ent_ext, ent_next, level_count, used = (
+        index.hbase, index.heads, index.entry_extent, index.entry_next, index.level_count,
+        index.used,
+    )  # fmt: skip
     lv = level_of(rb[k], hbase)
     h = hbase * 2.0**lv
     mask = heads.size - 1
@@ -90,8 +105,8 @@ def index_insert(k: int, centers: np.ndarray, rb: np.ndarray, index: tuple) -> N
     level_count[lv] += 1
 
 
-@njit(cache=True, inline="always")
-def _inside(
+@inline
+def inside_extent(
     p: np.ndarray, k: int, centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, slack: float
 ) -> bool:
     """Is ``p`` inside extent ``k`` grown by the factor ``slack`` (1 for the extent)?"""
@@ -107,19 +122,19 @@ def _inside(
     return a * a + b * b + c * c < slack * slack
 
 
-@njit(cache=True, inline="always")
+@inline
 def _probe(
     p: np.ndarray,
     lv: int,
     centers: np.ndarray,
     minv: np.ndarray,
     rb: np.ndarray,
-    index: tuple,
+    index: HashIndex,
     before: int,
     slack: float,
 ) -> int:
     """Look for a containing extent in level ``lv``'s bucket of ``p``; -1 if none."""
-    hbase, heads, ent_ext, ent_next, _, _ = index
+    hbase, heads, ent_ext, ent_next = index.hbase, index.heads, index.entry_extent, index.entry_next
     h = hbase * 2.0**lv
     e = heads[
         _bucket(
@@ -132,25 +147,25 @@ def _probe(
     ]
     while e != EMPTY:
         k = ent_ext[e]
-        if k < before and _inside(p, k, centers, minv, rb, slack):
+        if k < before and inside_extent(p, k, centers, minv, rb, slack):
             return k
         e = ent_next[e]
     return -1
 
 
-@njit(cache=True)
+@kernel
 def index_find(
     p: np.ndarray,
     centers: np.ndarray,
     minv: np.ndarray,
     rb: np.ndarray,
-    index: tuple,
+    index: HashIndex,
     before: int,
     slack: float,
 ) -> int:
     """Index of an extent with index < ``before`` that contains ``p`` (grown by the factor
     ``slack``), or -1."""
-    level_count = index[4]
+    level_count = index.level_count
     for lv in range(N_LEVELS):
         if level_count[lv] > 0:
             k = _probe(p, lv, centers, minv, rb, index, before, slack)
@@ -159,9 +174,9 @@ def index_find(
     return -1
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def count_covered(
-    queries: np.ndarray, centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, index: tuple
+    queries: np.ndarray, centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, index: HashIndex
 ) -> np.ndarray:
     """Per query point (Q, 3): True when some extent contains it."""
     out = np.zeros(queries.shape[0], dtype=np.bool_)
@@ -171,8 +186,8 @@ def count_covered(
     return out
 
 
-@njit(cache=True, parallel=True)
-def count_violations(centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, index: tuple) -> int:
+@parallel_kernel
+def count_violations(centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, index: HashIndex) -> int:
     """Number of extents whose centre lies inside an extent of lower index."""
     bad = np.zeros(centers.shape[0], dtype=np.int64)
     for k in prange(centers.shape[0]):
@@ -181,8 +196,8 @@ def count_violations(centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, inde
     return int(bad.sum())
 
 
-@njit(cache=True)
-def fill_index(centers: np.ndarray, rb: np.ndarray, index: tuple) -> None:
+@kernel
+def fill_index(centers: np.ndarray, rb: np.ndarray, index: HashIndex) -> None:
     """Enter every extent into an empty index."""
     for k in range(centers.shape[0]):
         index_insert(k, centers, rb, index)

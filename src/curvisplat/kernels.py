@@ -8,17 +8,20 @@ through the ball at impact parameter b (``q = b^2``):
 - ``"tent-table"``: the same through the paper's generic table (100 entries, linear
   interpolation), for the paper mode.
 - ``"gaussian"``: ``h = exp(-r^2 / (2 sigma^2))`` with ``sigma = 0.5`` (2 sigma at the
-  boundary), footprint ``sqrt(2 pi) sigma exp(-q / (2 sigma^2))``, cut at q = 1. The
-  width was chosen against the ray caster: on the blunt fin (4 views, 128 x 128, with
-  weights) sigma 0.33 / 0.4 / 0.5 / 0.6 / 0.7 gave 36.8 / 38.7 / 39.5 / 39.3 / 39.0 dB.
+  boundary), footprint ``sqrt(2 pi) sigma exp(-q / (2 sigma^2))``, cut at q = 1 (the
+  width was chosen against the ray caster, see ``benchmarks/bench_quality.py``).
 
 The volume integral of each kernel over the unit ball (``mass``) lets a splat set be
-normalised so that its kernels hold as much as the volume they cover.
+normalised so that its kernels hold as much as the volume they cover. The sampler's
+per-point weights (:mod:`curvisplat.sampling.weights`) and the renderer both use these
+definitions.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .errors import ParameterError
 
 SIGMA = 0.5
 TABLE_SIZE = 100
@@ -53,6 +56,24 @@ def table_footprint(b: np.ndarray, table: np.ndarray) -> np.ndarray:
     return np.where(b < 1.0, np.interp(b, np.linspace(0.0, 1.0, table.size), table), 0.0)
 
 
+def check_kernel(kernel: str) -> str:
+    """``kernel`` if it names a kernel, else :class:`~curvisplat.ParameterError`."""
+    if kernel not in KERNELS:
+        raise ParameterError(f"unknown kernel {kernel!r}; choose from {', '.join(KERNELS)}")
+    return kernel
+
+
+def profile(kernel: str, r2: np.ndarray) -> np.ndarray:
+    """The kernel's value at squared unit-ball radius ``r2`` (1 at the centre, 0 from
+    the unit sphere on)."""
+    check_kernel(kernel)
+    r2 = np.asarray(r2, dtype=np.float64)
+    inside = r2 < 1.0
+    if kernel == "gaussian":
+        return np.where(inside, np.exp(-r2 / (2.0 * SIGMA * SIGMA)), 0.0)
+    return np.where(inside, 1.0 - np.sqrt(np.minimum(r2, 1.0)), 0.0)
+
+
 def footprint(kernel: str, b: np.ndarray) -> np.ndarray:
     """Footprint of a named kernel at impact parameter ``b``."""
     if kernel == "tent":
@@ -61,11 +82,12 @@ def footprint(kernel: str, b: np.ndarray) -> np.ndarray:
         return table_footprint(b, tent_table())
     if kernel == "gaussian":
         return gaussian_footprint(b)
-    raise ValueError(f"unknown kernel {kernel!r}; choose from {KERNELS}")
+    raise ParameterError(f"unknown kernel {kernel!r}; choose from {', '.join(KERNELS)}")
 
 
 def mass(kernel: str) -> float:
     """Integral of the kernel over the unit ball (its footprint integrated over the disc)."""
+    check_kernel(kernel)
     if kernel in ("tent", "tent-table"):
         return np.pi / 3.0  # 4 pi int_0^1 (1 - r) r^2 dr
     # the footprint is cut at b = 1: integrate the Gaussian column over the unit disc

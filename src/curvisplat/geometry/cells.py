@@ -1,0 +1,224 @@
+"""The cells of a curvilinear lattice: the trilinear (isoparametric) map and its Jacobian,
+cell corners, boxes and volumes, and points drawn uniformly in the grid's volume.
+
+Cell ``(i, j, k)`` is the hexahedron of the 8 nodes ``(i..i+1, j..j+1, k..k+1)``; its
+corner ``c = di + 2 dj + 4 dk`` is node ``(i + di, j + dj, k + dk)``. Inside it position
+and every field are trilinear in the computational offsets ``(u, v, w) in [0, 1]^3``
+(ALGORITHM.md section 0). Cells are numbered ``i + (I-1) (j + (J-1) k)`` (i fastest)
+where a flat number is needed (the lattice id).
+
+Plain vectorised numpy on arrays; :mod:`._trilinear` holds the numba twins of the map.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: (8, 3) int: corner c's offsets (di, dj, dk)
+CORNERS = np.array([[c & 1, (c >> 1) & 1, (c >> 2) & 1] for c in range(8)], dtype=np.int64)
+_GAUSS = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))
+
+
+def corner_weights(uvw: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """Trilinear weights of the 8 cell corners, or their derivatives.
+
+    Parameters
+    ----------
+    uvw : (N, 3) float
+        Computational offsets in the cell.
+    axis : {None, 0, 1, 2}, default: None
+        None: the weights; 0, 1 or 2: their derivatives by u, v or w.
+
+    Returns
+    -------
+    (N, 8) float64
+        Weight (or derivative) of corner ``c = di + 2 dj + 4 dk``.
+    """
+    uvw = np.asarray(uvw, dtype=np.float64)
+    out = np.ones((uvw.shape[0], 8))
+    for c, offsets in enumerate(CORNERS):
+        for a in range(3):
+            t = uvw[:, a]
+            if a == axis:
+                out[:, c] *= 1.0 if offsets[a] else -1.0
+            else:
+                out[:, c] *= t if offsets[a] else 1.0 - t
+    return out
+
+
+def _corner_sum(values: np.ndarray, cells: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """sum over corners of weights[:, c] * values[corner c of each cell]."""
+    i, j, k = cells[:, 0], cells[:, 1], cells[:, 2]
+    out = None
+    for c, (di, dj, dk) in enumerate(CORNERS):
+        term = values[i + di, j + dj, k + dk].astype(np.float64)
+        wc = weights[:, c] if term.ndim == 1 else weights[:, c, None]
+        out = term * wc if out is None else out + term * wc
+    assert out is not None
+    return out
+
+
+def trilinear(values: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
+    """Interpolate node values trilinearly inside cells.
+
+    Parameters
+    ----------
+    values : (I, J, K) or (I, J, K, C) array
+        Node values (node positions give the trilinear map itself).
+    cells : (N, 3) int
+        Cell indices ``(i, j, k)``, each in ``[0, dim - 2]``.
+    uvw : (N, 3) float
+        Offsets in the cell, in ``[0, 1]``.
+
+    Returns
+    -------
+    (N,) or (N, C) float64
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    return _corner_sum(values, cells, corner_weights(uvw))
+
+
+def trilinear_jacobian(points: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
+    """Jacobian of the trilinear map, world units per unit offset.
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float
+        Node positions.
+    cells : (N, 3) int
+    uvw : (N, 3) float
+
+    Returns
+    -------
+    (N, 3, 3) float64
+        ``J[n, :, a]`` is the derivative of the position by offset ``a`` (u, v, w).
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    cols = [_corner_sum(points, cells, corner_weights(uvw, axis=a)) for a in range(3)]
+    return np.stack(cols, axis=-1)
+
+
+def det3(m: np.ndarray) -> np.ndarray:
+    """Determinants of (..., 3, 3) matrices in closed form (the triple product of the
+    columns): much quicker than ``numpy.linalg.det`` for many small matrices.
+
+    Returns
+    -------
+    (...) float64
+    """
+    m = np.asarray(m, dtype=np.float64)
+    return (
+        m[..., 0, 0] * (m[..., 1, 1] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 1])
+        - m[..., 0, 1] * (m[..., 1, 0] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 0])
+        + m[..., 0, 2] * (m[..., 1, 0] * m[..., 2, 1] - m[..., 1, 1] * m[..., 2, 0])
+    )
+
+
+def det_jacobian(points: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
+    """Determinant of the trilinear map's Jacobian, world volume per unit (u, v, w).
+
+    Returns
+    -------
+    (N,) float64
+    """
+    return det3(trilinear_jacobian(points, cells, uvw))
+
+
+def all_cells(dims: tuple[int, int, int], blanked: np.ndarray | None = None) -> np.ndarray:
+    """(N, 3) int64 indices of a lattice's cells, i fastest (lattice id order).
+
+    Parameters
+    ----------
+    dims : (I, J, K)
+        Node counts.
+    blanked : (I-1, J-1, K-1) bool, optional
+        Cells to leave out.
+    """
+    i, j, k = (d - 1 for d in dims)
+    kk, jj, ii = np.meshgrid(np.arange(k), np.arange(j), np.arange(i), indexing="ij")
+    cells = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1).astype(np.int64)
+    if blanked is not None:
+        cells = cells[~blanked[cells[:, 0], cells[:, 1], cells[:, 2]]]
+    return cells
+
+
+def cell_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Physical volume of each cell (absolute), by 2 x 2 x 2 Gauss quadrature, which is
+    exact for the trilinear map's Jacobian determinant.
+
+    Returns
+    -------
+    (N,) float64, world units cubed
+    """
+    vol = np.zeros(cells.shape[0])
+    for u in _GAUSS:
+        for v in _GAUSS:
+            for w in _GAUSS:
+                uvw = np.broadcast_to(np.array([u, v, w]), (cells.shape[0], 3))
+                vol += det_jacobian(points, cells, uvw)
+    return np.abs(vol) / 8.0
+
+
+def cell_boxes(points: np.ndarray) -> np.ndarray:
+    """Axis-aligned bounding box of every lattice cell, in lattice id order.
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float
+
+    Returns
+    -------
+    ((I-1) (J-1) (K-1), 6) float64
+        ``(xmin, ymin, zmin, xmax, ymax, zmax)``; a cell lies in its corners' box.
+    """
+    ni, nj, nk = (d - 1 for d in points.shape[:3])
+    corners = np.stack(
+        [points[di : ni + di, dj : nj + dj, dk : nk + dk] for di, dj, dk in CORNERS]
+    )
+    lo = corners.min(axis=0).transpose(2, 1, 0, 3).reshape(-1, 3)
+    hi = corners.max(axis=0).transpose(2, 1, 0, 3).reshape(-1, 3)
+    return np.ascontiguousarray(np.concatenate([lo, hi], axis=1))
+
+
+def uniform_points(points: np.ndarray, cells: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` points uniformly distributed in the physical volume of the given cells.
+
+    Rejection sampling under an envelope: a cell drawn in proportion to a bound of its
+    Jacobian determinant, then (u, v, w) accepted with probability |det J(u, v, w)| /
+    bound.
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float
+    cells : (M, 3) int
+        The cells that make up the volume (e.g. the unblanked ones).
+    n : int
+    seed : int, default: 0
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    rng = np.random.default_rng(seed)
+    vol = cell_volumes(points, cells)
+    cells = cells[vol > 0]
+    # an upper bound of |det J| per cell from a 3 x 3 x 3 sample, with a margin
+    bound = np.zeros(cells.shape[0])
+    for u in (0.0, 0.5, 1.0):
+        for v in (0.0, 0.5, 1.0):
+            for w in (0.0, 0.5, 1.0):
+                uvw = np.broadcast_to(np.array([u, v, w]), (cells.shape[0], 3))
+                bound = np.maximum(bound, np.abs(det_jacobian(points, cells, uvw)))
+    bound *= 1.25
+    prob = bound / bound.sum()
+    out = []
+    have = 0
+    while have < n:
+        m = max(1024, 2 * (n - have))
+        pick = rng.choice(cells.shape[0], size=m, p=prob)
+        uvw = rng.random((m, 3))
+        det = np.abs(det_jacobian(points, cells[pick], uvw))
+        ok = rng.random(m) * bound[pick] < det
+        out.append(trilinear(points, cells[pick[ok]], uvw[ok]))
+        have += int(ok.sum())
+    return np.concatenate(out)[:n]

@@ -1,0 +1,250 @@
+"""Numba kernels of Poisson sphere/ellipsoid dart throwing (ALGORITHM.md section 4):
+random darts cell by cell, then a gap-filling lattice of darts, each dart tested against
+its cell's extent list (:mod:`._lists`) and, when no extent holds it, accepted with the
+extent of the local rate (:mod:`._rate`).
+
+Random numbers come from numba's generator (one state per thread), seeded once by
+:func:`seed_rng`; these kernels run serially, so a seed gives one result.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import inline, kernel
+from ..geometry._extents import inside_extent
+from ..geometry._trilinear import map_point
+from ._lists import EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
+from ._rate import RateParams, interpolate_fields, local_extent, store_extent
+
+#: the entries of the ``state`` array the dart kernels update
+N_POINTS, N_DARTS, N_ACTIVE = 0, 1, 2
+
+
+class SamplingGrid(NamedTuple):
+    """The grid as the dart kernels read it."""
+
+    points: np.ndarray  #: (I, J, K, 3) float64 node positions
+    fields: np.ndarray  #: (I, J, K, NODE_FIELDS) float64, see :mod:`._rate`
+    cells: np.ndarray  #: (C, 3) int64 the cells to sample (blanked ones left out)
+    cell_boxes: np.ndarray  #: (lattice cells, 6) float64 every lattice cell's box
+    lattice: np.ndarray  #: (3,) int64 cells along each lattice direction
+
+
+class Scratch(NamedTuple):
+    """Work arrays of one dart."""
+
+    p: np.ndarray  #: (3,) float64
+    jp: np.ndarray  #: (3, 3) float64 the Jacobian there
+    sp: np.ndarray  #: (3,) float64 the grid size there
+    gp: np.ndarray  #: (3,) float64 the variance there
+    axes: np.ndarray  #: (3, 3) float64 the local extent
+    stamp: np.ndarray  #: (lattice cells,) int32 the list walk's visited marks
+    queue: np.ndarray  #: (lattice cells,) int64 the list walk's queue
+
+
+def new_scratch(n_lattice_cells: int) -> Scratch:
+    """Fresh :class:`Scratch` for a lattice of ``n_lattice_cells`` cells."""
+    return Scratch(
+        np.empty(3),
+        np.empty((3, 3)),
+        np.empty(3),
+        np.empty(3),
+        np.empty((3, 3)),
+        np.full(n_lattice_cells, EMPTY, dtype=np.int32),
+        np.empty(n_lattice_cells, dtype=np.int64),
+    )
+
+
+@kernel
+def seed_rng(seed: int) -> None:
+    """Seed numba's generator (one state per thread; the dart kernels run serially)."""
+    np.random.seed(seed)
+
+
+@kernel
+def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents,
+            lists: CellLists, scratch: Scratch) -> None:  # fmt: skip
+    """Store the dart at (u, v, w) of cell ``grid.cells[c]`` (world position ``p``,
+    outside every extent) as point ``n`` with its extent, and enter it in the lists."""
+    i, j, k = grid.cells[c, 0], grid.cells[c, 1], grid.cells[c, 2]
+    s = scratch
+    val = interpolate_fields(grid.fields, i, j, k, u, v, w, s.jp, s.sp, s.gp)
+    sphere = local_extent(s.jp, s.sp, s.gp, rate, s.axes)
+    store_extent(n, p, s.axes, sphere, out)
+    out.values[n] = val
+    out.cells[n, 0] = i
+    out.cells[n, 1] = j
+    out.cells[n, 2] = k
+    out.uvw[n, 0] = u
+    out.uvw[n, 1] = v
+    out.uvw[n, 2] = w
+    lid = i + grid.lattice[0] * (j + grid.lattice[1] * k)
+    register(
+        n, lid, out.centers, out.minv, out.half, grid.cell_boxes, grid.points, grid.lattice,
+        lists, s.stamp, s.queue,
+    )  # fmt: skip
+
+
+@inline
+def _cell_within(c: int, k: int, grid: SamplingGrid, out: Extents, q) -> bool:
+    """Do all 8 corners of cell ``c`` lie well inside extent ``k`` (shrunk by 3 % so a
+    slightly curved cell between them is covered too)?"""
+    points, cells = grid.points, grid.cells
+    for corner in range(8):
+        for a in range(3):
+            q[a] = points[
+                cells[c, 0] + (corner & 1),
+                cells[c, 1] + ((corner >> 1) & 1),
+                cells[c, 2] + ((corner >> 2) & 1),
+                a,
+            ]
+        if not inside_extent(q, k, out.centers, out.minv, out.rb, 0.97):
+            return False
+    return True
+
+
+@kernel
+def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellLists,
+                scratch: Scratch, misses, active, covered, state, max_misses, stop_at,
+                max_passes) -> None:  # fmt: skip
+    """Phase 1 of sampling (section 4): passes over the active cells in a random order,
+    one uniform dart in (u, v, w) per cell. A cell retires after ``max_misses``
+    consecutive misses, or at once when a dart's covering extent holds the whole cell
+    (then ``covered[c]`` is set).
+
+    ``state`` (3,) int64 holds [N_POINTS, N_DARTS, N_ACTIVE], updated in place; runs at
+    most ``max_passes`` passes and stops when ``stop_at`` points are held or the lists
+    overflow.
+    """
+    n, darts, n_active = state[N_POINTS], state[N_DARTS], state[N_ACTIVE]
+    points, cells, lattice = grid.points, grid.cells, grid.lattice
+    q = np.empty(3)
+    p = np.empty(3)
+    for _ in range(max_passes):
+        if n_active == 0 or n >= stop_at or lists.state[OVERFLOWED]:
+            break
+        for a in range(n_active - 1, 0, -1):  # Fisher-Yates shuffle
+            b = np.random.randint(0, a + 1)
+            active[a], active[b] = active[b], active[a]
+        keep = 0
+        for a in range(n_active):
+            c = active[a]
+            if n >= stop_at:
+                active[keep] = c
+                keep += 1
+                continue
+            darts += 1
+            u, v, w = np.random.random(), np.random.random(), np.random.random()
+            i, j, k = cells[c, 0], cells[c, 1], cells[c, 2]
+            map_point(points, i, j, k, u, v, w, p)
+            hit = list_find(
+                p, i + lattice[0] * (j + lattice[1] * k), out.centers, out.minv, out.rb,
+                lists, rate.slack,
+            )  # fmt: skip
+            if hit < 0:
+                _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
+                n += 1
+                misses[c] = 0
+            else:
+                misses[c] += 1
+                if _cell_within(c, hit, grid, out, q):
+                    covered[c] = True
+                    continue
+            if misses[c] < max_misses:
+                active[keep] = c
+                keep += 1
+        n_active = keep
+    state[N_POINTS], state[N_DARTS], state[N_ACTIVE] = n, darts, n_active
+
+
+@kernel
+def _centre_extent(c, grid: SamplingGrid, rate: RateParams, scratch: Scratch) -> None:
+    """The Jacobian (``scratch.jp``) and the local extent's axes (``scratch.axes``) at the
+    centre of cell ``c``."""
+    s = scratch
+    i, j, k = grid.cells[c, 0], grid.cells[c, 1], grid.cells[c, 2]
+    interpolate_fields(grid.fields, i, j, k, 0.5, 0.5, 0.5, s.jp, s.sp, s.gp)
+    local_extent(s.jp, s.sp, s.gp, rate, s.axes)
+
+
+@kernel
+def _fill_counts(c, grid, rate, beta, most, counts, scratch) -> None:
+    """Darts per lattice direction for cell ``c``: the cell's length along direction d
+    over the local extent's radius along it, times ``beta``, in [1, most]."""
+    _centre_extent(c, grid, rate, scratch)
+    jp, axes = scratch.jp, scratch.axes
+    for d in range(3):
+        # |minv @ J_d|: the length of J_d in units of the extent's radius along it
+        t = 0.0
+        for a in range(3):
+            l2 = axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2
+            proj = (axes[a, 0] * jp[0, d] + axes[a, 1] * jp[1, d] + axes[a, 2] * jp[2, d]) / l2
+            t += proj * proj
+        counts[d] = min(most, max(1, int(np.ceil(beta * np.sqrt(t)))))
+
+
+@kernel
+def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellLists,
+             scratch: Scratch, covered, state, beta, most, first, last, stop_at) -> None:  # fmt: skip
+    """Phase 2 of sampling: in each cell ``first .. last - 1`` not known to be covered, a
+    jittered lattice of darts whose spacing is ``1 / beta`` of the local extent's radius
+    along each grid direction (at most ``most`` darts a direction), so that no gap that
+    wide stays uncovered. Neighbouring darts mostly fall in the same extent, so each is
+    first tested against the extent that held the previous one, then against the one
+    that held its neighbour in the previous row, before the cell's list."""
+    n, darts = state[N_POINTS], state[N_DARTS]
+    points, cells, lattice = grid.points, grid.cells, grid.lattice
+    centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
+    counts = np.empty(3, dtype=np.int64)
+    p = np.empty(3)
+    row = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
+    for c in range(first, last):
+        if covered[c]:
+            continue
+        _fill_counts(c, grid, rate, beta, most, counts, scratch)
+        i, j, k = cells[c, 0], cells[c, 1], cells[c, 2]
+        lid = i + lattice[0] * (j + lattice[1] * k)
+        hint = -1
+        row[:] = -1
+        for a in range(counts[0]):
+            for b in range(counts[1]):
+                for d in range(counts[2]):
+                    if n >= stop_at or lists.state[OVERFLOWED]:
+                        state[N_POINTS], state[N_DARTS] = n, darts
+                        return
+                    darts += 1
+                    u = (a + np.random.random()) / counts[0]
+                    v = (b + np.random.random()) / counts[1]
+                    w = (d + np.random.random()) / counts[2]
+                    map_point(points, i, j, k, u, v, w, p)
+                    if hint >= 0 and inside_extent(p, hint, centers, minv, rb, slack):
+                        hit = hint
+                    elif row[d] >= 0 and inside_extent(p, row[d], centers, minv, rb, slack):
+                        hit = row[d]
+                    else:
+                        hit = list_find(p, lid, centers, minv, rb, lists, slack)
+                    if hit < 0:
+                        _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
+                        hit = n
+                        n += 1
+                    hint = hit
+                    row[d] = hit
+    state[N_POINTS], state[N_DARTS] = n, darts
+
+
+@kernel
+def extent_volume_integral(grid: SamplingGrid, rate: RateParams, cell_volume, scratch) -> float:
+    """Sum over cells of (cell volume / extent volume at the cell centre): the number of
+    extents that would tile the grid, to predict a point count for a given lambda."""
+    axes = scratch.axes
+    total = 0.0
+    for c in range(grid.cells.shape[0]):
+        _centre_extent(c, grid, rate, scratch)
+        vol = 4.0 / 3.0 * np.pi
+        for a in range(3):
+            vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
+        total += cell_volume[c] / vol
+    return total

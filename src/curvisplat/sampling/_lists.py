@@ -1,0 +1,221 @@
+"""Numba kernels of the sampler's per-cell extent lists: which extents can hold a point
+of a given lattice cell.
+
+Darts fall in a known lattice cell, so every accepted extent is entered in the list of
+each lattice cell whose bounding box meets its own bounding box, found by a
+breadth-first walk over the face neighbours from the extent's own cell; a dart is tested
+against its cell's list only. Lists are chains of CHUNK-slot chunks holding the extents'
+ids and, contiguous beside them, their centres and padded half widths, so most extents
+are ruled out without leaving the chunk.
+
+The walk finds every cell that meets the extent as long as the cells it overlaps are
+connected in the lattice, which holds unless an extent reaches across a seam where the
+grid touches itself (an O-grid's cut) or across a solid body thinner than the extent.
+``SplatSet.poisson_violations`` checks the result independently with a spatial hash.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import inline, kernel
+from ..geometry._extents import inside_extent
+
+EMPTY = -1
+CHUNK = 16
+#: the entries of :attr:`CellLists.state`
+USED, OVERFLOWED = 0, 1
+
+
+class CellLists(NamedTuple):
+    """Per lattice cell, the extents that can overlap it: chains of chunks."""
+
+    heads: np.ndarray  #: (cells,) int32 each cell's newest chunk (-1: none)
+    ids: np.ndarray  #: (chunks, CHUNK) int32 extent ids
+    boxes: np.ndarray  #: (chunks, CHUNK, 6) float32 each entry's centre and padded half widths
+    fill: np.ndarray  #: (chunks,) int32 slots used in each chunk
+    nxt: np.ndarray  #: (chunks,) int32 the older chunk each links to (-1: none)
+    state: np.ndarray  #: (2,) int64 [chunks used, overflowed (1: the pool ran out)]
+
+
+class Extents(NamedTuple):
+    """The accepted points and their extents, in acceptance order (capacity rows)."""
+
+    centers: np.ndarray  #: (cap, 3) float64 world position
+    minv: np.ndarray  #: (cap, 3, 3) float64 unit-ball map (see geometry.extents)
+    rb: np.ndarray  #: (cap,) float64 bounding radius (longest semi-axis)
+    axes: np.ndarray  #: (cap, 3, 3) float64 semi-axis vectors (rows)
+    is_sphere: np.ndarray  #: (cap,) bool
+    values: np.ndarray  #: (cap,) float64 the scalar at the centre
+    cells: np.ndarray  #: (cap, 3) int32 the computational cell of the centre
+    uvw: np.ndarray  #: (cap, 3) float64 the centre's offsets in that cell
+    half: np.ndarray  #: (cap, 3) float64 half widths of the axis-aligned bounding box
+
+
+def new_extents(capacity: int) -> Extents:
+    """Empty :class:`Extents` for up to ``capacity`` points."""
+    return Extents(
+        np.zeros((capacity, 3)),
+        np.zeros((capacity, 3, 3)),
+        np.zeros(capacity),
+        np.zeros((capacity, 3, 3)),
+        np.zeros(capacity, dtype=np.bool_),
+        np.zeros(capacity),
+        np.zeros((capacity, 3), dtype=np.int32),
+        np.zeros((capacity, 3)),
+        np.zeros((capacity, 3)),
+    )
+
+
+def new_lists(n_lattice_cells: int, n_chunks: int) -> CellLists:
+    """Empty per-cell lists with a pool of ``n_chunks`` chunks."""
+    return CellLists(
+        np.full(n_lattice_cells, EMPTY, dtype=np.int32),
+        np.full((n_chunks, CHUNK), EMPTY, dtype=np.int32),
+        np.zeros((n_chunks, CHUNK, 6), dtype=np.float32),
+        np.zeros(n_chunks, dtype=np.int32),
+        np.full(n_chunks, EMPTY, dtype=np.int32),
+        np.zeros(2, dtype=np.int64),
+    )
+
+
+@inline
+def _list_add(lid, k, centers, half, lists) -> None:
+    """Enter extent ``k`` in lattice cell ``lid``'s list (sets OVERFLOWED when the pool
+    of chunks is used up: the caller grows it and starts again)."""
+    h = lists.heads[lid]
+    if h == EMPTY or lists.fill[h] == CHUNK:
+        if lists.state[USED] >= lists.ids.shape[0]:
+            lists.state[OVERFLOWED] = 1
+            return
+        c = lists.state[USED]
+        lists.state[USED] += 1
+        lists.nxt[c] = h
+        lists.heads[lid] = c
+        h = c
+    e = lists.fill[h]
+    lists.fill[h] = e + 1
+    lists.ids[h, e] = k
+    for a in range(3):
+        lists.boxes[h, e, a] = centers[k, a]
+        # padded against the float32 rounding of the centre (half an ulp, 6e-8 of it)
+        # and of the half width itself
+        lists.boxes[h, e, 3 + a] = half[k, a] * 1.001 + abs(centers[k, a]) * 2.5e-7 + 1e-30
+
+
+@inline
+def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
+    """An extent in cell ``lid``'s list that holds ``p`` (grown by ``slack``), or -1."""
+    x, y, z = p[0], p[1], p[2]
+    boxes = lists.boxes
+    h = lists.heads[lid]
+    while h != EMPTY:
+        for e in range(lists.fill[h]):
+            if (
+                abs(x - boxes[h, e, 0]) < boxes[h, e, 3] * slack
+                and abs(y - boxes[h, e, 1]) < boxes[h, e, 4] * slack
+                and abs(z - boxes[h, e, 2]) < boxes[h, e, 5] * slack
+            ):
+                k = lists.ids[h, e]
+                if inside_extent(p, k, centers, minv, rb, slack):
+                    return k
+        h = lists.nxt[h]
+    return -1
+
+
+@inline
+def _meets(k, nb, centers, minv, half, cell_boxes, points, lattice) -> bool:
+    """Can extent ``k`` overlap lattice cell ``nb``? First the two bounding boxes; then
+    the cell's 8 corners mapped to the extent's unit-ball coordinates: the cell lies in
+    the convex hull of its corners, so if the box around the mapped corners misses the
+    unit ball, so does the cell."""
+    for a in range(3):
+        if (
+            centers[k, a] + half[k, a] < cell_boxes[nb, a]
+            or centers[k, a] - half[k, a] > cell_boxes[nb, 3 + a]
+        ):
+            return False
+    ni, nj = lattice[0], lattice[1]
+    i = nb % ni
+    j = (nb // ni) % nj
+    kk = nb // (ni * nj)
+    lo0, lo1, lo2 = np.inf, np.inf, np.inf
+    hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
+    for corner in range(8):
+        ii = i + (corner & 1)
+        jj = j + ((corner >> 1) & 1)
+        kc = kk + ((corner >> 2) & 1)
+        dx = points[ii, jj, kc, 0] - centers[k, 0]
+        dy = points[ii, jj, kc, 1] - centers[k, 1]
+        dz = points[ii, jj, kc, 2] - centers[k, 2]
+        u0 = minv[k, 0, 0] * dx + minv[k, 0, 1] * dy + minv[k, 0, 2] * dz
+        u1 = minv[k, 1, 0] * dx + minv[k, 1, 1] * dy + minv[k, 1, 2] * dz
+        u2 = minv[k, 2, 0] * dx + minv[k, 2, 1] * dy + minv[k, 2, 2] * dz
+        lo0, hi0 = min(lo0, u0), max(hi0, u0)
+        lo1, hi1 = min(lo1, u1), max(hi1, u1)
+        lo2, hi2 = min(lo2, u2), max(hi2, u2)
+    d2 = 0.0
+    for lo, hi in ((lo0, hi0), (lo1, hi1), (lo2, hi2)):
+        if lo > 0.0:
+            d2 += lo * lo
+        elif hi < 0.0:
+            d2 += hi * hi
+    return d2 < 1.0001
+
+
+@kernel
+def register(k, lid, centers, minv, half, cell_boxes, points, lattice, lists, stamp, queue):
+    """Enter extent ``k`` in lattice cell ``lid`` and every cell connected to it that the
+    extent can overlap (breadth-first over the 6 face neighbours, :func:`_meets`);
+    ``stamp`` (cells,) int32 and ``queue`` (cells,) int64 are scratch.
+
+    Face neighbours suffice: the cells a convex extent overlaps are joined by paths
+    inside it, and a path can always cross from cell to cell through a face rather than
+    an edge or a corner (those are of measure zero); the cells only the edge and corner
+    neighbours would add are ones :func:`_meets` admits without any overlap, which no
+    coverage test can hit.
+    """
+    ni, nj, nk = lattice[0], lattice[1], lattice[2]
+    queue[0] = lid
+    stamp[lid] = k
+    head, tail = 0, 1
+    while head < tail:
+        cur = queue[head]
+        head += 1
+        _list_add(cur, k, centers, half, lists)
+        ci = cur % ni
+        cj = (cur // ni) % nj
+        ck = cur // (ni * nj)
+        for face in range(6):
+            a, step = face >> 1, 2 * (face & 1) - 1
+            if a == 0:
+                if not 0 <= ci + step < ni:
+                    continue
+                nb = cur + step
+            elif a == 1:
+                if not 0 <= cj + step < nj:
+                    continue
+                nb = cur + step * ni
+            else:
+                if not 0 <= ck + step < nk:
+                    continue
+                nb = cur + step * ni * nj
+            if stamp[nb] == k:
+                continue
+            stamp[nb] = k
+            if _meets(k, nb, centers, minv, half, cell_boxes, points, lattice):
+                queue[tail] = nb
+                tail += 1
+
+
+@kernel
+def build_lists(centers, minv, half, start, cell_boxes, points, lattice, lists) -> None:
+    """Enter every extent of a finished set in the per-cell lists, as sampling does;
+    ``start[k]`` is the lattice id of the cell holding extent k's centre."""
+    n_cells = cell_boxes.shape[0]
+    stamp = np.full(n_cells, EMPTY, dtype=np.int32)
+    queue = np.empty(n_cells, dtype=np.int64)
+    for k in range(centers.shape[0]):
+        register(k, start[k], centers, minv, half, cell_boxes, points, lattice, lists, stamp, queue)

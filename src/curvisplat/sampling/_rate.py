@@ -1,0 +1,166 @@
+"""Numba kernels of the local sampling rate and extent at a point (ALGORITHM.md sections
+2-3): the node fields that decide it interpolated at the point, then a sphere or an
+ellipsoid along the Jacobian's columns.
+
+The node fields travel as one (I, J, K, NODE_FIELDS) float64 array (:data:`JAC`,
+:data:`SIZE`, :data:`SIGMA`, :data:`SCALAR` say where each lies), so that one trilinear
+gather serves them all.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import inline, kernel
+from ..geometry._trilinear import cell_lerp, point_corners
+
+#: the node fields' columns: Jacobian (9, row-major), grid size (3), scalar variance (3),
+#: the scalar (1)
+JAC, SIZE, SIGMA, SCALAR = 0, 9, 12, 15
+NODE_FIELDS = 16
+
+
+class RateParams(NamedTuple):
+    """What turns the node fields into a local extent (sections 2-3)."""
+
+    lam: float  #: the paper's lambda
+    nubar: float  #: nu times the grid's mean variance
+    linear: bool  #: the paper's linear variance form (else its square root)
+    ratio_threshold: float  #: the paper's C
+    rmin: float  #: the smallest radius, world units
+    slack: float  #: darts must clear earlier extents by this factor
+
+
+def node_fields(
+    jac: np.ndarray, size: np.ndarray, sigma: np.ndarray, scalar: np.ndarray
+) -> np.ndarray:
+    """The (I, J, K, NODE_FIELDS) float64 array of the node fields."""
+    dims = scalar.shape
+    return np.ascontiguousarray(
+        np.concatenate(
+            [jac.reshape(*dims, 9), size, sigma, scalar.reshape(*dims, 1)], axis=-1
+        ),
+        dtype=np.float64,
+    )
+
+
+@kernel
+def interpolate_fields(fields, i, j, k, u, v, w, jp, sp, gp) -> float:
+    """The node fields at (u, v, w) of cell (i, j, k): the Jacobian into ``jp`` (3, 3),
+    the grid size into ``sp`` (3,), the variance into ``gp`` (3,); returns the scalar."""
+    for f in range(NODE_FIELDS):
+        c000, c100, c010, c110, c001, c101, c011, c111 = point_corners(fields, i, j, k, f)
+        val = cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
+        if f < SIZE:
+            jp[f // 3, f % 3] = val
+        elif f < SIGMA:
+            sp[f - SIZE] = val
+        elif f < SCALAR:
+            gp[f - SIGMA] = val
+        else:
+            return val
+    return 0.0
+
+
+@inline
+def _rate_factor(sig: float, nubar: float, linear: bool) -> float:
+    """How much a fast-varying scalar raises the sampling rate (section 2)."""
+    if nubar <= 0.0 or sig <= nubar:
+        return 1.0
+    x = sig / nubar
+    return x if linear else np.sqrt(x)
+
+
+@inline
+def _unit(v: np.ndarray) -> float:
+    """Normalise the 3-vector ``v`` in place (unless zero); returns its length."""
+    n = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if n > 0.0:
+        v /= n
+    return n
+
+
+@inline
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@kernel
+def _any_perpendicular(a: np.ndarray, out: np.ndarray) -> None:
+    """A unit vector perpendicular to the unit vector ``a``."""
+    t = np.zeros(3)
+    t[0 if abs(a[0]) < 0.9 else 1] = 1.0
+    _cross(a, t, out)
+    _unit(out)
+
+
+@kernel
+def local_extent(jp, sp, gp, rate: RateParams, axes) -> bool:
+    """Sphere or ellipsoid at a point (sections 2-3) from the interpolated Jacobian
+    ``jp``, grid size ``sp`` and variance ``gp``. Writes ``axes`` (3, 3), row a the a-th
+    semi-axis vector; returns True for a sphere (then all rows have the radius)."""
+    big_r = np.empty(3)
+    for d in range(3):
+        r = rate.lam * _rate_factor(gp[d], rate.nubar, rate.linear) / max(sp[d], rate.rmin)
+        big_r[d] = max(1.0 / r, rate.rmin)
+    rmax_, rmin_ = big_r.max(), big_r.min()
+    if rmax_ <= rate.ratio_threshold * rmin_:
+        axes[:, :] = 0.0
+        for d in range(3):
+            axes[d, d] = rmin_
+        return True
+    # the dimensions by decreasing radius (three elements: sort by hand)
+    o0, o1, o2 = 0, 1, 2
+    if big_r[o1] > big_r[o0]:
+        o0, o1 = o1, o0
+    if big_r[o2] > big_r[o1]:
+        o1, o2 = o2, o1
+        if big_r[o1] > big_r[o0]:
+            o0, o1 = o1, o0
+    order = (o0, o1, o2)
+    a1 = np.empty(3)
+    a2 = np.empty(3)
+    a3 = np.empty(3)
+    for r in range(3):
+        a1[r] = jp[r, o0]
+        a2[r] = jp[r, o1]
+    if _unit(a1) == 0.0:
+        a1[:] = 0.0
+        a1[o0] = 1.0
+    dot = a2[0] * a1[0] + a2[1] * a1[1] + a2[2] * a1[2]
+    for r in range(3):
+        a2[r] -= dot * a1[r]
+    if _unit(a2) == 0.0:
+        _any_perpendicular(a1, a2)
+    _cross(a1, a2, a3)
+    _unit(a3)
+    for c in range(3):  # loops, not array expressions: much quicker to compile
+        axes[0, c] = big_r[order[0]] * a1[c]
+        axes[1, c] = big_r[order[1]] * a2[c]
+        axes[2, c] = big_r[order[2]] * a3[c]
+    return False
+
+
+@kernel
+def store_extent(n, p, axes, sphere, out) -> None:
+    """Store extent ``n`` of :class:`._lists.Extents` ``out``: centre ``p``, semi-axes
+    ``axes``, unit-ball map, bounding radius, and the half widths of its axis-aligned
+    bounding box."""
+    for a in range(3):
+        out.centers[n, a] = p[a]
+        for b in range(3):
+            out.axes[n, a, b] = axes[a, b]
+    out.is_sphere[n] = sphere
+    big = 0.0
+    for a in range(3):
+        l2 = axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2
+        big = max(big, l2)
+        for b in range(3):
+            out.minv[n, a, b] = axes[a, b] / l2
+    out.rb[n] = np.sqrt(big)
+    for b in range(3):
+        out.half[n, b] = np.sqrt(axes[0, b] ** 2 + axes[1, b] ** 2 + axes[2, b] ** 2)

@@ -1,0 +1,114 @@
+"""Per-point kernel weights: the volume each point of a splat set owns.
+
+``samples`` stratified points inside each extent are shared among the kernels holding
+them in proportion to the kernels' values (Shepard); an extent's weight is its volume
+times its mean share, world units cubed; the part of an extent outside the grid (or in
+blanked cells) owns nothing. Rendering with ``normalisation="weights"`` scales each
+kernel to hold that volume, so that overlapping truncated kernels sum to about one (the
+paper's "not summing to one"). The same points give the fraction of each kernel's mass
+inside the grid, which a renderer that cuts kernels at the grid's boundary divides by.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import SplatFileError
+from ..geometry import cell_bins, cell_boxes, extent_volumes, locate_cells, unit_ball_maps
+from ..kernels import SIGMA, check_kernel, profile
+from ..splatset import SplatSet
+
+
+def kernel_weights(
+    splats: SplatSet,
+    grid,
+    kernel: str = "gaussian",
+    samples: int = 16,
+    seed: int = 0,
+    lists=None,
+) -> SplatSet:
+    """The set with per-point kernel weights and inside fractions (module docstring).
+
+    Parameters
+    ----------
+    splats : SplatSet
+        A set resampled from ``grid`` (it needs the points' computational cells).
+    grid : CurvilinearGrid, pyvista.StructuredGrid or vtkStructuredGrid
+    kernel : {"gaussian", "tent", "tent-table"}, default: "gaussian"
+        The kernel whose values share the volume.
+    samples : int, default: 16
+        Points per extent.
+    seed : int, default: 0
+    lists : _lists.CellLists, optional
+        The per-cell extent lists the sampler built (extents numbered in acceptance
+        order), instead of building them again.
+
+    Returns
+    -------
+    SplatSet
+        ``splats`` with ``sphere_weights``, ``ellipsoid_weights`` (world units cubed) and
+        ``sphere_inside``, ``ellipsoid_inside`` (fractions).
+    """
+    from ..io import as_grid
+    from . import _lists, _weights
+
+    grid = as_grid(grid)
+    check_kernel(kernel)
+    if splats.sphere_cells is None or splats.ellipsoid_cells is None:
+        raise SplatFileError("weights need the points' computational cells")
+    rng = np.random.default_rng(seed)
+    # stratified in radius (equal-volume shells) and random in direction
+    shell = (np.arange(samples) + rng.random(samples)) / samples
+    radius = shell ** (1.0 / 3.0)
+    direction = rng.normal(size=(samples, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    pattern = radius[:, None] * direction
+    order = splats.order()  # acceptance order, as the lists are built
+    centers = np.ascontiguousarray(splats.centers()[order])
+    axes = np.ascontiguousarray(splats.axes()[order])
+    minv = np.ascontiguousarray(unit_ball_maps(axes))
+    half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
+    cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
+    ni, nj = grid.dims[0] - 1, grid.dims[1] - 1
+    start = cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
+    points = np.ascontiguousarray(grid.points)
+    lattice = np.array([d - 1 for d in grid.dims], dtype=np.int64)
+    n_lattice = int(np.prod(lattice))
+    chunks = 2 * n_lattice + 2 * centers.shape[0]  # doubled if it overflows
+    while lists is None:
+        lists = _lists.new_lists(n_lattice, chunks)
+        _lists.build_lists(centers, minv, half, start, cell_boxes(points), points, lattice, lists)
+        if lists.state[_lists.OVERFLOWED]:  # again with more room
+            lists = None
+            chunks *= 2
+    world = np.ascontiguousarray(centers[:, None, :] + pattern @ axes)  # (N, S, 3)
+    lid, _ = locate_cells(
+        points, grid.cell_blanked(), world.reshape(-1, 3), np.repeat(cells, samples, axis=0),
+        cell_bins(points),
+    )  # fmt: skip
+    by_cell = np.argsort(start, kind="stable")
+    gaussian = kernel == "gaussian"
+    frac = _weights.owned_fractions(
+        centers, minv, lists, lid.reshape(-1, samples), world, gaussian, SIGMA, by_cell
+    )
+    owned = np.empty(splats.n_points)
+    owned[order] = frac * extent_volumes(axes)
+    # the kernel's mass inside the grid: its values at the pattern points inside
+    h = profile(kernel, radius * radius)
+    inside = np.empty(splats.n_points)
+    inside[order] = ((lid.reshape(-1, samples) >= 0) * h).sum(axis=1) / h.sum()
+    n = splats.n_spheres
+    meta = {**splats.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}
+    return replace(
+        splats,
+        sphere_weights=owned[:n],
+        ellipsoid_weights=owned[n:],
+        sphere_inside=inside[:n],
+        ellipsoid_inside=inside[n:],
+        meta=meta,
+    )
+
+
+__all__ = ["kernel_weights"]

@@ -1,0 +1,354 @@
+"""Numba kernels of the rasterising stage: every screen tile's splats composited front
+to back.
+
+Each TILE_W x TILE_H tile is composited in a flat buffer of planes (transmittance T, R,
+G, B, and the hull's near and far depth) with every pixel stopped once its
+transmittance drops below ``t_min``. A splat's row inside its ellipse is covered by
+blocks of LANES pixels, each one fixed-length, branch-free loop (masks, polynomial exp
+and alpha, :mod:`._simd`), so that each block is a handful of 8-lane vector
+instructions; lanes past the ellipse's span add exactly nothing.
+
+The block is specialised per footprint kernel, per cut at the grid's hull (none, near,
+far, both: where a kernel's Gaussian along the ray reaches past the depths where the
+ray enters or leaves the grid, keep only the part between them, ``0.5 (erf(b) -
+erf(a))``) and per alpha series (short for small optical depths). The variant is chosen
+by constant arguments of inlined functions, which LLVM folds: each call site compiles
+only its own branch, and no lane computes a branch it does not take.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import prange
+
+from .._jit import fast_inline, fast_parallel_kernel, inline
+from ..kernels import KERNEL_CODES
+from ._layout import (
+    FAR,
+    R_AMP,
+    R_B,
+    R_DEPTH,
+    R_DGX,
+    R_DGY,
+    R_DSI,
+    R_G,
+    R_QA,
+    R_QB,
+    R_QC,
+    R_R,
+    R_REACH,
+    R_X,
+    R_Y,
+    TILE_H,
+    TILE_W,
+    box,
+)
+from ._simd import (
+    F32,
+    GP32,
+    ONE32,
+    SMALL_OD,
+    ZERO32,
+    alpha_of,
+    alpha_small,
+    erf32,
+    fp_gauss,
+    fp_table,
+    fp_tent,
+    prefetch_row,
+)
+
+LANES = 8  # pixels per block: one AVX2 float32 vector
+ROW = TILE_W + LANES  # a tile buffer row, padded so a block may run past the tile
+PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, and the hull's near, far depth
+RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart)
+
+TENT, TABLE, GAUSS = KERNEL_CODES["tent"], KERNEL_CODES["tent-table"], KERNEL_CODES["gaussian"]
+NO_CUT, CUT_NEAR, CUT_FAR, CUT_BOTH = 0, 1, 2, 3  # which of the hull's depths a block cuts at
+
+
+class Hull(NamedTuple):
+    """Per pixel, the eye depths where its ray first enters and last leaves the grid."""
+
+    near: np.ndarray  #: (H, W) float32
+    far: np.ndarray  #: (H, W) float32, below ``near`` where the ray misses the grid
+
+
+class Row(NamedTuple):
+    """A splat's conic on one tile row: ``q = qa dx^2 + b dx + c`` at x offset ``dx``
+    from its centre, and the kernel's peak depth at dx = 0."""
+
+    b: np.float32
+    c: np.float32
+    z0: np.float32
+
+
+class Splat(NamedTuple):
+    """What a block needs of a splat: the conic's ``qa``, the amplitude, the colour,
+    the stopping transmittance, the peak depth's change per pixel in x, and
+    ``si = 1 / (sqrt(2) sigma)`` of its spread along the ray."""
+
+    qa: np.float32
+    amp: np.float32
+    r: np.float32
+    g: np.float32
+    b: np.float32
+    t_min: np.float32
+    gx: np.float32
+    si: np.float32
+
+
+@fast_inline
+def _footprint(kernel, q, table):
+    """The unit-ball footprint of ``kernel`` (a constant) at q = b^2 in [0, 1]."""
+    if kernel == GAUSS:
+        return fp_gauss(q)
+    if kernel == TENT:
+        return fp_tent(q)
+    return fp_table(q, table)
+
+
+@fast_inline
+def _cut(clip, od, buf, x, zc, si):
+    """Optical depth ``od`` of a kernel whose peak lies at eye depth ``zc`` on pixel
+    ``x``'s ray, keeping the share of its Gaussian along the ray (``si`` = 1 /
+    (sqrt(2) sigma)) between the hull's near and far depth (planes 4 and 5 of the tile
+    buffer), or only beyond the near one or before the far one where the other is
+    further than CUT_REACH / si (its erf taken as 1). ``clip`` is a constant."""
+    if clip == CUT_BOTH:
+        lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+        hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+        return od * max(F32(0.5) * (erf32(hi) - erf32(lo)), ZERO32)
+    if clip == CUT_NEAR:
+        lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+        return od * (F32(0.5) - F32(0.5) * erf32(lo))
+    if clip == CUT_FAR:
+        hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+        return od * (F32(0.5) + F32(0.5) * erf32(hi))
+    return od
+
+
+@fast_inline
+def _block(kernel, clip, small, buf, o, dx0, row: Row, splat: Splat, table) -> None:
+    """Composite one splat over the LANES pixels of a tile row starting at buffer
+    offset ``o`` (``dx0`` the first one's x offset from the centre), with footprint
+    ``kernel``, cut ``clip`` and, with ``small``, the short alpha series (every optical
+    depth of the splat below SMALL_OD); all three constants. Masked lanes (outside the
+    ellipse, or stopped) add exactly zero, so a block may overhang the span."""
+    dx = dx0
+    for i in range(LANES):
+        x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, it vectorises
+        q = splat.qa * dx * dx + row.b * dx + row.c
+        t = buf[x]
+        od = _cut(
+            clip, splat.amp * _footprint(kernel, min(max(q, ZERO32), ONE32), table),
+            buf, x, row.z0 + splat.gx * dx, splat.si,
+        )  # fmt: skip
+        od = od * F32((q < ONE32) * (t > splat.t_min))  # branch-free mask
+        d = t * (alpha_small(od) if small else alpha_of(od))
+        buf[x] = t - d
+        buf[x + np.uint64(PLANE)] += d * splat.r
+        buf[x + np.uint64(2 * PLANE)] += d * splat.g
+        buf[x + np.uint64(3 * PLANE)] += d * splat.b
+        dx += ONE32  # a float induction: no int-to-float conversion per lane
+
+
+@inline
+def _opaque(buf, tw, th, t_min) -> bool:
+    """Whether every pixel of the tile has stopped (returns at the first one that has
+    not, so that a mostly transparent tile costs almost nothing to check)."""
+    for y in range(th):
+        for x in range(tw):
+            if buf[y * ROW + x] > t_min:
+                return False
+    return True
+
+
+@fast_inline
+def _tile(kernel, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_min, image,
+          peak, table) -> None:  # fmt: skip
+    """Rasterise tile ``t`` with footprint ``kernel`` (a constant; ``peak`` its value at
+    the centre) into ``image``; ``rec`` holds the splat records (the tile's list in
+    ``items`` is in drawing order)."""
+    near, far = hull.near, hull.far
+    words = rec.view(np.int32)
+    px0 = (t % tiles_x) * TILE_W
+    py0 = (t // tiles_x) * TILE_H
+    tw = min(TILE_W, width - px0)
+    th = min(TILE_H, height - py0)
+    buf = np.zeros(6 * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far
+    # per row and aligned 8-pixel block: the deepest entry and the shallowest exit of
+    # the pixels whose ray meets the grid (a kernel between them needs no cutting)
+    nblocks = ROW // LANES
+    block_near = np.full((TILE_H, nblocks), -FAR, dtype=np.float32)
+    block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
+    tile_near, tile_far = -FAR, FAR  # the same over the whole tile
+    any_live = False
+    for y in range(th):
+        for x in range(tw):
+            o = y * ROW + x
+            zn, zf = near[py0 + y, px0 + x], far[py0 + y, px0 + x]
+            live = zn <= zf  # a pixel whose ray misses the grid starts (and stays) stopped
+            buf[o] = ONE32 if live else ZERO32
+            buf[o + 4 * PLANE] = zn
+            buf[o + 5 * PLANE] = zf
+            if live:
+                any_live = True
+                b = x // LANES
+                block_near[y, b] = max(block_near[y, b], zn)
+                block_far[y, b] = min(block_far[y, b], zf)
+                tile_near = max(tile_near, zn)
+                tile_far = min(tile_far, zf)
+    tmin = F32(t_min)
+    last = offsets[t + 1]
+    first = offsets[t] if any_live else last  # a tile off the grid draws nothing
+    for k in range(first, last):
+        if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
+            prefetch_row(rec, items[k + RASTER_PREFETCH])
+        n = items[k]
+        box_x0, box_x1, box_y0, box_y1 = box(words, n)
+        y0 = max(box_y0, py0) - py0
+        y1 = min(box_y1, py0 + th - 1) - py0
+        bx0 = max(box_x0, px0) - px0
+        bx1 = min(box_x1, px0 + tw - 1) - px0
+        cx = float(rec[n, R_X]) - px0
+        cy = float(rec[n, R_Y]) - py0
+        qa, qb, qc = float(rec[n, R_QA]), float(rec[n, R_QB]), float(rec[n, R_QC])
+        a_n = rec[n, R_AMP]
+        small = a_n * peak < F32(SMALL_OD)
+        zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
+        spread = rec[n, R_REACH]  # see CUT_REACH
+        step = F32(LANES - 1) * gx
+        # most kernels lie between the hull's depths all over the tile: no block checks
+        dx_far = max(abs(bx0 - cx), abs(bx1 + LANES - 1 - cx))  # the farthest lane
+        dy_far = max(abs(y0 - cy), abs(y1 - cy))
+        reach = abs(gx) * F32(dx_far) + abs(gy) * F32(dy_far) + spread
+        inner = zc - reach >= tile_near and zc + reach <= tile_far
+        qa32 = F32(qa)
+        splat = Splat(qa32, a_n, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, gx, si)
+        # a box at most one block wide: each row is one block from the box's left (the
+        # mask leaves out what is outside the ellipse), no span to compute
+        narrow = bx1 - bx0 < LANES
+        inv_qa, shear, curv = 0.0, 0.0, 0.0
+        if not narrow:  # the span's terms: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
+            inv_qa = 1.0 / qa
+            shear = qb * inv_qa
+            curv = (qc - qb * shear) * inv_qa
+        for y in range(y0, y1 + 1):
+            dy = y - cy
+            if narrow:
+                x0, x1 = bx0, bx0
+            else:
+                # the ellipse's span on this row: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
+                disc = inv_qa - curv * dy * dy
+                if disc <= 0.0:
+                    continue
+                half = math.sqrt(disc)
+                mid = cx - shear * dy
+                x0 = max(bx0, math.ceil(mid - half))
+                x1 = min(bx1, math.floor(mid + half))
+            row_b = F32(2.0 * qb * dy)
+            row_c = F32(qc * dy * dy)
+            z0 = zc + gy * F32(dy)
+            row = Row(row_b, row_c, z0)
+            for xs in range(x0, x1 + 1, LANES):
+                dx0 = F32(xs - cx)
+                # does the kernel reach past the hull's near or far depth in this block?
+                b = xs // LANES
+                z_lo = z0 + gx * dx0 + min(step, ZERO32) - spread
+                z_hi = z0 + gx * dx0 + max(step, ZERO32) + spread
+                near_cut = not inner and z_lo < max(block_near[y, b], block_near[y, b + 1])
+                far_cut = not inner and z_hi > min(block_far[y, b], block_far[y, b + 1])
+                o = y * ROW + xs
+                # each call inlines its own variant, the constants folded into it
+                if small:
+                    if near_cut and far_cut:
+                        _block(kernel, CUT_BOTH, True, buf, o, dx0, row, splat, table)
+                    elif near_cut:
+                        _block(kernel, CUT_NEAR, True, buf, o, dx0, row, splat, table)
+                    elif far_cut:
+                        _block(kernel, CUT_FAR, True, buf, o, dx0, row, splat, table)
+                    else:
+                        _block(kernel, NO_CUT, True, buf, o, dx0, row, splat, table)
+                elif near_cut or far_cut:
+                    # optical depths of SMALL_OD or more are rare but with very opaque
+                    # transfer functions: cut at both depths wherever at one (one erf
+                    # more than a one-sided cut, which takes the other erf as 1)
+                    _block(kernel, CUT_BOTH, False, buf, o, dx0, row, splat, table)
+                else:
+                    _block(kernel, NO_CUT, False, buf, o, dx0, row, splat, table)
+        if (k - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
+            break  # every pixel of the tile is opaque
+    for y in range(th):
+        for x in range(tw):
+            o = y * ROW + x
+            live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
+            image[py0 + y, px0 + x, 0] = buf[o + PLANE]
+            image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE]
+            image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE]
+            image[py0 + y, px0 + x, 3] = (ONE32 - buf[o]) if live else ZERO32
+
+
+# One compiled rasteriser per kernel, each inlining the tile function with that kernel's
+# constant, so that only the kernels a session uses are compiled.
+
+
+@fast_parallel_kernel
+def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
+    for t in prange(offsets.size - 1):
+        _tile(TENT, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ONE32,
+              table)  # fmt: skip
+
+
+@fast_parallel_kernel
+def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
+    for t in prange(offsets.size - 1):
+        _tile(TABLE, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
+              table[0], table)  # fmt: skip
+
+
+@fast_parallel_kernel
+def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
+    for t in prange(offsets.size - 1):
+        _tile(GAUSS, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, GP32,
+              table)  # fmt: skip
+
+
+_RASTERISERS = {TENT: _rasterise_tent, TABLE: _rasterise_table, GAUSS: _rasterise_gauss}
+
+
+def rasterise(
+    offsets: np.ndarray,
+    items: np.ndarray,
+    rec: np.ndarray,
+    hull: Hull,
+    width: int,
+    height: int,
+    tiles_x: int,
+    kernel: int,
+    table: np.ndarray,
+    t_min: float,
+    image: np.ndarray,
+) -> None:
+    """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
+    RGBA, in parallel over tiles.
+
+    Parameters
+    ----------
+    offsets, items : the tile lists of :func:`._bin.bin_tiles`
+    rec : (N, RECORD) float32 splat records (:mod:`._layout`)
+    hull : Hull
+        (H, W) float32 eye depths where each pixel's ray enters and leaves the grid
+        (near > far where it misses it: left empty), see :func:`._hull.hull_depth`.
+    width, height : image size, pixels
+    tiles_x : tiles per image row
+    kernel : int
+        :data:`curvisplat.kernels.KERNEL_CODES` of the footprint.
+    table : (K,) float32 footprint at evenly spaced impact parameters b in [0, 1]
+    t_min : a pixel stops compositing once its transmittance is below this
+    image : (H, W, 4) float32, written in place
+    """
+    _RASTERISERS[kernel](offsets, items, rec, hull, width, height, tiles_x, table, t_min, image)

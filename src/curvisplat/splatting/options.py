@@ -1,0 +1,122 @@
+"""How a splat set becomes an image (:class:`RenderOptions`) and where a frame's time
+went (:class:`Timings`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..kernels import KERNELS
+
+ORDERS = ("depth", "axis")
+NORMALISATIONS = ("mass", "paper", "weights")
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How a splat set becomes an image.
+
+    Parameters
+    ----------
+    kernel : {"gaussian", "tent", "tent-table"}, default: "gaussian"
+        Reconstruction kernel (:mod:`curvisplat.splatting.footprint`).
+    order : {"depth", "axis"}, default: "depth"
+        Exact per-view depth sort of the centres, or the paper's three presorted axis
+        lists (the one closest to the view axis, walked front to back).
+    normalisation : {"weights", "mass", "paper"}, default: "weights"
+        Kernel amplitude: ``"weights"`` each kernel holds the volume its point owns
+        (:func:`curvisplat.sampling.kernel_weights`; falls back to ``"mass"`` for a set
+        without weights); ``"mass"`` one factor for the whole set so that its kernels hold the
+        volume they cover; ``"paper"`` the footprint times the thickness (table value 1
+        at the centre times the chord).
+    lowpass : float, default: 1.0
+        Screen-space low-pass filter (EWA-style antialiasing; 0 turns it off): pixels^2
+        added to every projected extent's squared semi-axes, which for the Gaussian
+        kernel (sigma 0.5 of the extent) adds a Gaussian of variance lowpass / 4 px^2.
+        4.0 is EWA's unit-variance filter: smoother, and slower, as the many sub-pixel
+        splats grow.
+    postfilter : float, default: 0.6
+        Standard deviation, in pixels, of a Gaussian filter applied to the image over
+        the pixels whose ray meets the grid (normalised there, so the silhouette stays
+        sharp and nothing bleeds outside; 0 turns it off). It suppresses the finest part
+        of the splats' reconstruction ripple. At full strength once the grid covers
+        ``FILTER_SPAN`` x ``FILTER_SPAN`` pixels, proportionally weaker below (in so small
+        an image the data has detail at the pixel scale, which the filter would blur).
+    t_min : float, default: 1e-4
+        A pixel stops compositing once its transmittance is below this.
+    clip_to_grid : bool, default: True
+        Optical depth is zero outside the grid: with the boundary surface a resampled
+        set carries, leave empty every pixel whose ray misses the grid, and keep of each
+        kernel only the part of its Gaussian along the pixel's ray between the depths
+        where the ray enters and last leaves the grid (kernels near the boundary
+        otherwise spill past it), the kernel scaled by the fraction of its mass inside
+        the grid (:func:`curvisplat.sampling.kernel_weights`). No effect for a set without a
+        boundary, or when the eye is at or inside the grid.
+    threads : int or None, default: None
+        numba threads (None: all).
+    """
+
+    kernel: str = "gaussian"
+    order: str = "depth"
+    normalisation: str = "weights"
+    lowpass: float = 1.0
+    postfilter: float = 0.6
+    t_min: float = 1e-4
+    clip_to_grid: bool = True
+    threads: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.kernel not in KERNELS:
+            raise ParameterError(f"kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
+        for name, value, allowed in (
+            ("order", self.order, ORDERS),
+            ("normalisation", self.normalisation, NORMALISATIONS),
+        ):
+            if value not in allowed:
+                raise ParameterError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
+        for name, value, lo, hi in (
+            ("lowpass", self.lowpass, 0.0, 64.0),
+            ("postfilter", self.postfilter, 0.0, 8.0),
+            ("t_min", self.t_min, 0.0, 0.999),
+        ):
+            if not isinstance(value, int | float | np.number) or not lo <= value <= hi:
+                raise ParameterError(f"{name} must be a number in {lo:g} .. {hi:g}, got {value!r}")
+        if self.threads is not None and (
+            not isinstance(self.threads, int | np.integer) or self.threads < 1
+        ):
+            raise ParameterError(f"threads must be a positive integer or None, got {self.threads!r}")
+
+    @classmethod
+    def paper(cls) -> RenderOptions:
+        """The paper's method: tent table, thickness scaling, axis-list order, no
+        normalisation, no low-pass or image filter, no cutting at the grid's boundary."""
+        return cls(
+            kernel="tent-table",
+            order="axis",
+            normalisation="paper",
+            lowpass=0.0,
+            postfilter=0.0,
+            clip_to_grid=False,
+        )
+
+
+@dataclass
+class Timings:
+    """Seconds spent in each stage of the last frame (``project`` includes the grid's
+    hull depths)."""
+
+    project: float = 0.0
+    sort: float = 0.0
+    bin: float = 0.0
+    rasterise: float = 0.0
+    pairs: int = 0
+    visible: int = 0
+    filter: float = 0.0
+
+    @property
+    def total(self) -> float:
+        return self.project + self.sort + self.bin + self.rasterise + self.filter
+
+

@@ -1,0 +1,272 @@
+"""Rendering a splat set: the stages of a frame (the grid's hull, project, sort, bin,
+rasterise, filter) driven by :class:`SplatRenderer`, and the one-shot :func:`render`.
+
+The numba kernels of each stage live in their own module (``_hull``, ``_project``,
+``_sort``, ``_bin``, ``_raster``, ``_filter``) and share the record layout of
+``_layout``; they are imported on first use, so that importing curvisplat does not
+start numba.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..camera import Camera
+from ..kernels import KERNEL_CODES, tent_table
+from ..splatset import SplatSet
+from ..transfer import TransferFunction
+from .options import RenderOptions, Timings
+from .prepare import PreparedSplats, prepare, resolve_tf, splat_geometry
+
+FILTER_SPAN = 128  # pixels across the grid (square root of its area) for the full filter
+
+
+def grid_hull(
+    boundary: tuple[np.ndarray, np.ndarray] | None,
+    camera: Camera,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
+):
+    """(hull, cut): per pixel, the (H, W) float32 eye depths where its ray first enters
+    and last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is
+    given, near > far where the ray misses it (a :class:`._raster.Hull`), and True.
+    Without a boundary, or with the eye at or inside the grid, every ray counts as
+    inside everywhere and ``cut`` is False (nothing is cut). ``out``: (near, far) arrays
+    of the image's shape to reuse."""
+    from ._hull import hull_depth
+    from ._layout import FAR
+    from ._raster import Hull
+
+    shape = (camera.height, camera.width)
+    if out is None or out[0].shape != shape:
+        out = (np.empty(shape, dtype=np.float32), np.empty(shape, dtype=np.float32))
+    near, far = out
+    if boundary is not None and hull_depth(
+        boundary[0],
+        boundary[1],
+        camera.view_matrix,
+        camera.projection_matrix,
+        camera.width,
+        camera.height,
+        camera.perspective,
+        near,
+        far,
+    ):
+        return Hull(near, far), True
+    near.fill(-FAR)
+    far.fill(FAR)
+    return Hull(near, far), False
+
+
+def filter_sigma(postfilter: float, live_pixels: int) -> float:
+    """The image filter's standard deviation, pixels, for :attr:`RenderOptions.postfilter`
+    when the grid covers ``live_pixels`` pixels: postfilter times min(1, span /
+    FILTER_SPAN), the span the square root of that area; 0 where that is below 0.05 px
+    (the filter's neighbour taps would be under 1e-40: nothing to do)."""
+    sigma = postfilter * min(1.0, math.sqrt(live_pixels) / FILTER_SPAN)
+    return sigma if sigma >= 0.05 else 0.0
+
+
+def post_filter(
+    image: np.ndarray,
+    hull: tuple[np.ndarray, np.ndarray],
+    sigma: float,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """``image`` (H, W, 4) float32 filtered by a Gaussian of ``sigma`` pixels over the
+    pixels whose ray meets the grid (``hull`` = (near, far) of :func:`grid_hull`), see
+    :attr:`RenderOptions.postfilter`: written into ``out`` (H, W, 4) float32, another
+    array than ``image``, or a new one, and returned."""
+    from . import _filter
+
+    src = np.ascontiguousarray(image, dtype=np.float32)
+    if out is None:
+        out = np.empty_like(src)
+    taps = _filter.filter_weights(sigma)
+    _filter.post_filter(src.reshape(-1), hull[0], hull[1], taps, out.reshape(-1))
+    return out
+
+
+def grid_mask(boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera) -> np.ndarray:
+    """(H, W) uint8: 1 where the pixel's ray meets the grid (see :func:`grid_hull`)."""
+    hull, _ = grid_hull(boundary, camera)
+    return (hull.near <= hull.far).astype(np.uint8)
+
+
+def axis_order(prepared: PreparedSplats, camera: Camera) -> np.ndarray:
+    """The paper's order: the presorted list along the world axis closest to the view
+    direction, walked from the eye's side."""
+    view_dir = -camera.view_matrix[2, :3]  # world direction the camera looks along
+    a = int(np.argmax(np.abs(view_dir)))
+    return prepared.axis_orders[2 * a + (view_dir[a] <= 0)]
+
+
+class SplatRenderer:
+    """Renders one splat set repeatedly: any camera, and a transfer function that
+    :meth:`set_transfer_function` changes without preparing the geometry again.
+
+    Parameters
+    ----------
+    splats : SplatSet
+    tf : TransferFunction, optional
+        Default :meth:`TransferFunction.default`.
+    options : RenderOptions, optional
+
+    Examples
+    --------
+    >>> r = SplatRenderer(splats, TransferFunction.default())  # doctest: +SKIP
+    >>> rgba = r.render(Camera.orbit(grid.bounds, 512, 512))  # doctest: +SKIP
+    >>> r.set_transfer_function(TransferFunction.from_colormap("viridis"))  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        splats: SplatSet,
+        tf: TransferFunction | None = None,
+        options: RenderOptions | None = None,
+    ) -> None:
+        from ._layout import records
+        from ._sort import sort_buffers
+
+        self.options = options or RenderOptions()
+        self.splats = splats
+        self.geometry = splat_geometry(splats, self.options)
+        self.timings = Timings()
+        self._table32 = tent_table().astype(np.float32)
+        n = splats.n_points
+        # per-frame work buffers for every splat, kept so that frames do not pay for
+        # fresh pages; a transfer function that hides some uses their first rows
+        self._all_records = records(n)
+        self._all_depth = np.empty(n, dtype=np.float32)
+        self._all_sort = sort_buffers(n)
+        self._boundary = None
+        self._hull = None  # the last frame's hull depth images, reused
+        self._raster = None  # the last frame's image before the image filter, reused
+        if self.options.clip_to_grid and splats.boundary_points is not None:
+            self._boundary = (
+                np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
+                np.ascontiguousarray(splats.boundary_quads, dtype=np.int32),
+            )
+        self.set_transfer_function(tf or TransferFunction.default())
+
+    def set_transfer_function(self, tf: TransferFunction) -> None:
+        """Use ``tf`` from the next frame on: only the splats' colours, extinctions and
+        which of them are visible are prepared again."""
+        from ._sort import SortBuffers
+
+        self.tf = resolve_tf(self.splats, tf)
+        self.prepared = prepare(self.geometry, self.tf)
+        n = self.prepared.centers.shape[0]
+        self._records = self._all_records[:n]
+        self._depth = self._all_depth[:n]
+        s = self._all_sort
+        self._sort_buffers = SortBuffers(s.keys[:n], s.tmp[:n], s.order[:n], s.count)
+
+    def render(self, camera: Camera | None = None) -> np.ndarray:
+        """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md; without a
+        camera, :meth:`Camera.default_view` of the set's bounds."""
+        import numba
+
+        from . import _bin, _filter, _project, _raster, _sort
+
+        camera = camera or Camera.default_view(self.splats.bounds)
+        opt, prep = self.options, self.prepared
+        if opt.threads is not None:
+            numba.set_num_threads(max(1, min(opt.threads, numba.config.NUMBA_NUM_THREADS)))
+        width, height = camera.width, camera.height
+        n = prep.centers.shape[0]
+        t0 = time.perf_counter()
+        hull, cut = grid_hull(self._boundary, camera, self._hull)
+        self._hull = hull
+        scale = prep.scale if cut else prep.scale_uncut
+        records, depth = self._records, self._depth
+        _project.project(
+            prep.centers,
+            prep.axes,
+            prep.radius,
+            scale,
+            prep.colour,
+            prep.n_spheres,
+            camera.view_matrix,
+            camera.projection_matrix,
+            width,
+            height,
+            opt.lowpass,
+            camera.perspective,
+            records,
+            depth,
+        )
+        t1 = time.perf_counter()
+        order = (
+            axis_order(prep, camera)
+            if opt.order == "axis"
+            else _sort.radix_argsort(depth, self._sort_buffers)
+        )
+        t2 = time.perf_counter()
+        tiles_x = -(-width // _raster.TILE_W)
+        tiles_y = -(-height // _raster.TILE_H)
+        offsets, items = _bin.bin_tiles(order, records, tiles_x, tiles_y)
+        t3 = time.perf_counter()
+        # the image filter reads the rasterised frame from a buffer kept between frames
+        # and writes the returned image; every tile writes all its pixels
+        sigma = 0.0
+        if opt.postfilter > 0:
+            sigma = filter_sigma(opt.postfilter, _filter.live_pixels(hull.near, hull.far))
+        image = np.empty((height, width, 4), dtype=np.float32)
+        target = image
+        if sigma > 0:
+            if self._raster is None or self._raster.shape != image.shape:
+                self._raster = np.empty_like(image)
+            target = self._raster
+        _raster.rasterise(
+            offsets,
+            items,
+            records,
+            hull,
+            width,
+            height,
+            tiles_x,
+            KERNEL_CODES[opt.kernel],
+            self._table32,
+            opt.t_min,
+            target,
+        )
+        t4 = time.perf_counter()
+        if sigma > 0:
+            post_filter(target, hull, sigma, out=image)
+        t5 = time.perf_counter()
+        self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
+        return image
+
+
+def render(
+    splats: SplatSet,
+    camera: Camera | None = None,
+    tf: TransferFunction | None = None,
+    options: RenderOptions | None = None,
+) -> np.ndarray:
+    """Render a splat set: (H, W, 4) float32 premultiplied RGBA (CONTRACT.md).
+
+    Parameters
+    ----------
+    splats : SplatSet
+    camera : Camera, optional
+        Default :meth:`Camera.default_view` of ``splats.bounds``: the command line's
+        default view, 512 x 512.
+    tf : TransferFunction, optional
+        Default :meth:`TransferFunction.default` (blue to red, linear opacity ramp).
+    options : RenderOptions, optional
+
+    Returns
+    -------
+    (H, W, 4) float32
+        Colour premultiplied by alpha, and alpha = 1 - transmittance.
+
+    Notes
+    -----
+    To render several frames of one set, keep a :class:`SplatRenderer`: this prepares
+    the set each call.
+    """
+    return SplatRenderer(splats, tf, options).render(camera)
