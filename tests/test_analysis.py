@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import box_grid, curved_grid
+from helpers import box_grid, curved_grid
 
 import curvisplat as cs
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import curved_grid
+from helpers import curved_grid
 
 import curvisplat as cs
 

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import box_grid, curved_grid
+from helpers import box_grid, curved_grid
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

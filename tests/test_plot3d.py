@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import curved_grid
+from helpers import curved_grid
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -14,24 +14,38 @@ from curvisplat.compare import metrics
 
 
 @pytest.fixture(scope="module")
-def fin_and_splats(blunt_fin):
-    return blunt_fin, cs.resample(blunt_fin, "density", progress=False)
+def fin_and_splats(blunt_fin, fin_splats):
+    return blunt_fin, fin_splats
 
 
-@pytest.mark.parametrize("az, el, persp", [(-110, 55, False), (30, 20, True)])
-def test_splatter_against_the_ray_caster(fin_and_splats, az, el, persp):
-    grid, splats = fin_and_splats
+VIEWS = [(-110, 55, False), (30, 20, True)]
+
+
+def _truth_and_ours(grid, splats, az, el, persp, options=None):
     cam = cs.Camera.orbit(grid.bounds, 64, 64, azimuth=az, elevation=el, perspective=persp)
     truth = cs.raycast(grid, "density", cam)[..., :3].astype(float)
-    ours = metrics(truth, cs.render(splats, cam)[..., :3].astype(float))
-    paper = metrics(
-        truth, cs.render(splats, cam, options=cs.RenderOptions.paper())[..., :3].astype(float)
-    )
+    return truth, cam, metrics(truth, cs.render(splats, cam)[..., :3].astype(float))
+
+
+@pytest.mark.parametrize("az, el, persp", VIEWS)
+def test_splatter_against_the_ray_caster(fin_and_splats, az, el, persp):
+    grid, splats = fin_and_splats
+    truth, cam, ours = _truth_and_ours(grid, splats, az, el, persp)
     plain = cs.RenderOptions(normalisation="mass", clip_to_grid=False)
     unweighted = metrics(truth, cs.render(splats, cam, options=plain)[..., :3].astype(float))
     assert ours["psnr"] >= 42.5 and ours["ssim"] >= 0.992
-    assert paper["psnr"] >= 26.5
     assert ours["psnr"] >= unweighted["psnr"] + 9.0  # weights and clipping pay
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("az, el, persp", VIEWS)
+def test_the_default_beats_the_papers_method(fin_and_splats, az, el, persp):
+    grid, splats = fin_and_splats
+    truth, cam, ours = _truth_and_ours(grid, splats, az, el, persp)
+    paper = metrics(
+        truth, cs.render(splats, cam, options=cs.RenderOptions.paper())[..., :3].astype(float)
+    )
+    assert paper["psnr"] >= 26.5
     assert ours["psnr"] >= paper["psnr"] + 14.0
 
 

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import box_grid, curved_grid
+from helpers import box_grid, curved_grid
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -83,6 +83,7 @@ def _invert_all_cells(g: cs.CurvilinearGrid, p: np.ndarray):
     return cells[i], uvw[i]
 
 
+@pytest.mark.slow
 def test_linear_field_on_a_curved_grid_matches_quadrature():
     g = curved_grid((6, 5, 4))
     field = 0.5 + 0.4 * g.points[..., 0]

@@ -8,12 +8,12 @@ import hypothesis.extra.numpy as hnp
 import hypothesis.strategies as st
 import numpy as np
 import pytest
-from conftest import box_grid, curved_grid
+from helpers import box_grid, curved_grid
 from hypothesis import given, settings
 
 import curvisplat as cs
+from curvisplat.kernels import footprint, peak
 from curvisplat.splatting import RenderOptions, render_reference
-from curvisplat.splatting.footprint import footprint, peak
 
 BOX = (-1.2, 1.2, -1.2, 1.2, -1.2, 1.2)
 
@@ -41,7 +41,12 @@ def _top_camera(size=48):
     return cs.Camera.orbit(BOX, size, size, azimuth=0.0, elevation=90.0)
 
 
-@pytest.mark.parametrize("kernel", ["tent", "tent-table", "gaussian"])
+# the tent kernels' rasterisers compile for about 10 s each: in the full suite only
+TENT = pytest.param("tent", marks=pytest.mark.slow)
+TABLE = pytest.param("tent-table", marks=pytest.mark.slow)
+
+
+@pytest.mark.parametrize("kernel", [TENT, TABLE, "gaussian"])
 def test_single_sphere_gives_the_analytic_alpha_profile(kernel):
     cam = _top_camera()
     opts = RenderOptions(
@@ -63,7 +68,7 @@ def _rotation(seed: int) -> np.ndarray:
     return q
 
 
-@pytest.mark.parametrize("kernel", ["tent", "gaussian"])
+@pytest.mark.parametrize("kernel", [TENT, "gaussian"])
 def test_single_ellipsoid_gives_the_analytic_alpha_profile(kernel):
     rot = _rotation(5)
     axes = np.array([1.0, 0.6, 0.3])[:, None] * rot  # rows: orthogonal semi-axes
@@ -103,7 +108,7 @@ def random_splats(seed=0, n_sph=150, n_ell=40) -> cs.SplatSet:
 
 
 @pytest.mark.parametrize("perspective", [False, True])
-@pytest.mark.parametrize("kernel", ["gaussian", "tent", "tent-table"])
+@pytest.mark.parametrize("kernel", ["gaussian", TENT, TABLE])
 def test_tiled_renderer_matches_the_numpy_reference(kernel, perspective):
     splats = random_splats()
     tf = cs.TransferFunction.default()
@@ -156,24 +161,31 @@ def test_transparent_splats_are_skipped():
 
 def test_axis_order_uses_the_presorted_list():
     from curvisplat.splatting import SplatRenderer
+    from curvisplat.splatting.renderer import axis_order
 
     splats = random_splats(seed=3)
-    r = SplatRenderer(splats, cs.TransferFunction.default(), RenderOptions.paper())
+    r = SplatRenderer(splats, cs.TransferFunction.default(), RenderOptions(order="axis"))
     cam = cs.Camera.orbit(BOX, 32, 32, azimuth=0, elevation=5)  # looking along -x
-    img = r.render(cam)
-    assert img[..., 3].max() > 0
-    from curvisplat.splatting.splat import _axis_order
+    for opacity in ([[0.0, 0.0], [1.0, 0.5]], [[0.0, 0.0], [0.5, 0.0], [1.0, 0.5]]):
+        # the second transfer function hides the lower half: the lists keep only the rest
+        tf = cs.TransferFunction(splats_rgb(), np.array(opacity), relative=True)
+        r.set_transfer_function(tf)
+        assert r.render(cam)[..., 3].max() > 0
+        order = axis_order(r.prepared, cam)
+        assert np.array_equal(np.sort(order), np.arange(r.prepared.centers.shape[0]))
+        x = r.prepared.centers[order, 0]
+        assert np.all(np.diff(x) <= 0)  # the eye is at +x: front to back is decreasing x
 
-    order = _axis_order(r.prepared, cam)
-    x = r.prepared.centers[order, 0]
-    assert np.all(np.diff(x) <= 0)  # the eye is at +x: front to back is decreasing x
+
+def splats_rgb() -> np.ndarray:
+    return cs.TransferFunction.default().rgb_points
 
 
 def test_weights_make_a_uniform_box_sum_to_its_volume():
-    from conftest import box_grid
+    from helpers import box_grid
 
     g = box_grid((6, 6, 6), (1.0, 1.0, 1.0))
-    s = cs.resample(g, np.ones(g.dims), lam=0.9, progress=False, weights=True)
+    s = cs.resample(g, np.ones(g.dims), lam=0.9, weights=True)
     w = s.weights()
     assert w is not None and np.all(w >= 0)
     # the owned volumes tile the box (Monte Carlo: within a few percent)
@@ -216,7 +228,7 @@ def test_boundary_surface_of_a_box_is_its_six_faces():
 
 
 def test_silhouette_of_a_box_seen_from_above_is_its_rectangle():
-    from curvisplat.splatting.splat import grid_mask
+    from curvisplat.splatting.renderer import grid_mask
 
     g = box_grid((3, 4, 2), (1.3, 0.7, 0.5), origin=(-0.6, -0.3, -0.25))
     cam = cs.Camera.orbit(BOX, 64, 48, azimuth=0.0, elevation=90.0)
@@ -233,7 +245,7 @@ def test_silhouette_of_a_box_seen_from_above_is_its_rectangle():
 @pytest.mark.parametrize("perspective", [False, True])
 def test_silhouette_matches_the_numpy_reference_on_a_curved_grid(perspective):
     from curvisplat.splatting.reference import silhouette_reference
-    from curvisplat.splatting.splat import grid_mask
+    from curvisplat.splatting.renderer import grid_mask
 
     g = curved_grid()
     pts, quads = g.boundary_surface()
@@ -246,7 +258,7 @@ def test_silhouette_matches_the_numpy_reference_on_a_curved_grid(perspective):
 
 
 def test_a_camera_inside_the_grid_does_not_clip():
-    from curvisplat.splatting.splat import grid_mask
+    from curvisplat.splatting.renderer import grid_mask
 
     g = box_grid((5, 5, 5), (2.0, 2.0, 2.0), origin=(-1.0, -1.0, -1.0))
     small = (-0.05, 0.05, -0.05, 0.05, -0.05, 0.05)  # orbiting a small box inside the grid
@@ -255,7 +267,7 @@ def test_a_camera_inside_the_grid_does_not_clip():
     assert np.all(np.abs(eye) < 1.0)  # the eye is inside the box
     assert grid_mask(g.boundary_surface(), cam).all()
     # nor scale the kernels by their share inside the grid: the frame is rendered uncut
-    s = cs.resample(g, np.ones(g.dims), lam=0.6, progress=False)
+    s = cs.resample(g, np.ones(g.dims), lam=0.6)
     assert s.inside_fractions().min() < 1
     inside_view = cs.render(s, cam)
     np.testing.assert_array_equal(
@@ -332,9 +344,9 @@ def test_depth_sort_is_a_stable_order_of_the_depths(depths):
     """The radix sort quantises depths to 2^-24 of their range: its order is a
     permutation, non-decreasing to that resolution, the exact stable order when the
     depths are that far apart, and stable among equal depths."""
-    from curvisplat.splatting import _kernels as k
+    from curvisplat.splatting import _sort
 
-    order = k.radix_argsort(depths, k.sort_buffers(depths.size)).copy()
+    order = _sort.radix_argsort(depths, _sort.sort_buffers(depths.size)).copy()
     assert np.array_equal(np.sort(order), np.arange(depths.size))
     d = depths.astype(np.float64)[order]
     resolution = (d.max() - d.min()) * 2.0**-24
@@ -348,7 +360,7 @@ def test_depth_sort_is_a_stable_order_of_the_depths(depths):
 @pytest.mark.parametrize("sigma", [0.6, 1.7])
 def test_image_filter_matches_the_direct_2d_filter(sigma):
     from curvisplat.splatting.reference import post_filter_reference
-    from curvisplat.splatting.splat import post_filter
+    from curvisplat.splatting.renderer import post_filter
 
     rng = np.random.default_rng(3)
     image = rng.random((37, 70, 4)).astype(np.float32)
@@ -361,7 +373,7 @@ def test_image_filter_matches_the_direct_2d_filter(sigma):
 
 
 def test_image_filter_keeps_a_constant_and_spreads_a_point_as_its_gaussian():
-    from curvisplat.splatting.splat import post_filter
+    from curvisplat.splatting.renderer import post_filter
 
     sigma = 0.6
     live = np.zeros((20, 30), dtype=bool)
@@ -385,12 +397,12 @@ def test_warm_up_compiles_what_a_real_frame_uses():
     """The warm-up process (run here in-process) must compile each renderer kernel with
     the argument types of a real resampled set's frame, or the first real frame would
     compile them again."""
-    from curvisplat.splatting import _kernels as k
+    from curvisplat.splatting import _bin, _filter, _hull, _project, _raster, _sort
     from curvisplat.splatting.warmup import warm_up, warm_up_filter
 
     kernels = [
-        k.project, k.radix_argsort, k.bin_tiles, k.hull_depth, k._rasterise_gauss,
-        k.live_pixels, k.post_filter,
+        _project.project, _sort.radix_argsort, _bin.bin_tiles, _hull.hull_depth,
+        _raster._rasterise_gauss, _filter.live_pixels, _filter.post_filter,
     ]  # fmt: skip
     warm_up(image_filter=False)  # as the command line's helper process
     warm_up_filter()  # as its main process, after resampling
@@ -398,7 +410,7 @@ def test_warm_up_compiles_what_a_real_frame_uses():
     assert all(before)
     g = curved_grid()
     x = g.points[..., 0]
-    splats = cs.resample(g, (x - x.min()) / np.ptp(x), lam=0.6, progress=False)
+    splats = cs.resample(g, (x - x.min()) / np.ptp(x), lam=0.6)
     cam = cs.Camera.orbit(g.bounds, 200, 150, azimuth=30, elevation=20)
     assert np.any(cs.render(splats, cam)[..., 3] > 0)
     assert [set(f.signatures) for f in kernels] == before
@@ -409,7 +421,7 @@ def test_the_rasterisers_erf_is_within_2e6_of_math_erf():
 
     from numba import vectorize
 
-    from curvisplat.splatting._kernels import erf32
+    from curvisplat.splatting._simd import erf32
 
     f = vectorize(["float32(float32)"])(erf32.py_func)
     x = np.linspace(-9.0, 9.0, 36001, dtype=np.float32)
@@ -421,7 +433,7 @@ def test_the_rasterisers_erf_is_within_2e6_of_math_erf():
 def test_the_rasterisers_alpha_series_are_within_4e7_of_expm1():
     from numba import vectorize
 
-    from curvisplat.splatting._kernels import SMALL_OD, alpha_of, alpha_small
+    from curvisplat.splatting._simd import SMALL_OD, alpha_of, alpha_small
 
     def worst(fn, x):
         f = vectorize(["float32(float32)"])(fn.py_func)
@@ -437,7 +449,7 @@ def test_the_rasterisers_alpha_series_are_within_4e7_of_expm1():
 def test_the_rasterisers_gaussian_footprint_is_within_4e7_of_exp():
     from numba import vectorize
 
-    from curvisplat.splatting import _kernels as k
+    from curvisplat.splatting import _simd as k
 
     f = vectorize(["float32(float32)"])(k.fp_gauss.py_func)
     q = np.linspace(0.0, 1.0, 100001, dtype=np.float32)
@@ -446,7 +458,7 @@ def test_the_rasterisers_gaussian_footprint_is_within_4e7_of_exp():
 
 
 def test_splat_records_sit_on_cache_lines():
-    from curvisplat.splatting import _kernels as k
+    from curvisplat.splatting import _layout as k
 
     for n in (1, 7, 1000):
         rec = k.records(n)
@@ -459,14 +471,14 @@ def test_splat_records_sit_on_cache_lines():
 def _box_round_trip():
     from numba import njit
 
-    from curvisplat.splatting import _kernels as k
+    from curvisplat.splatting import _layout as k
 
     @njit
     def round_trip(rec, x0, x1, y0, y1):
         words = rec.view(np.int32)
         words[0, k.R_BOX_X] = x0 | (x1 << 16)
         words[0, k.R_BOX_Y] = y0 | (y1 << 16)
-        return k._box(words, 0)
+        return k.box(words, 0)
 
     return round_trip
 
@@ -476,6 +488,6 @@ def _box_round_trip():
 def test_a_records_box_packs_and_unpacks_exactly(x0, x1, y0, y1):
     """The box of any image the camera allows (up to 32768 pixels a side) survives its
     packing into two int32 words."""
-    from curvisplat.splatting import _kernels as k
+    from curvisplat.splatting import _layout as k
 
     assert _box_round_trip()(k.records(1), x0, x1, y0, y1) == (x0, x1, y0, y1)

@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 import pytest
-from conftest import box_grid
+from helpers import box_grid
 
 import curvisplat as cs
 from curvisplat.analysis import jacobian
-from curvisplat.grid import trilinear
+from curvisplat.geometry import trilinear
 
 
 def _const(g: cs.CurvilinearGrid) -> np.ndarray:
@@ -19,7 +19,7 @@ def _const(g: cs.CurvilinearGrid) -> np.ndarray:
 
 def test_uniform_box_gives_spheres_of_the_expected_radius():
     g = box_grid((7, 7, 7), (1.0, 1.0, 1.0))  # spacing 1/6
-    s = cs.resample(g, _const(g), lam=0.8, progress=False)
+    s = cs.resample(g, _const(g), lam=0.8)
     assert s.n_ellipsoids == 0 and s.n_spheres > 50
     np.testing.assert_allclose(s.sphere_radii, (1 / 6) / 0.8, rtol=1e-6)
     assert s.poisson_violations() == 0
@@ -28,7 +28,7 @@ def test_uniform_box_gives_spheres_of_the_expected_radius():
 
 def test_box_stretched_50_fold_gives_ellipsoids_along_the_stretch():
     g = box_grid((6, 6, 6), (50.0, 1.0, 1.0))  # cells 10 x 0.2 x 0.2
-    s = cs.resample(g, _const(g), lam=1.0, progress=False)
+    s = cs.resample(g, _const(g), lam=1.0)
     assert s.n_spheres == 0 and s.n_ellipsoids > 20
     ax = s.ellipsoid_axes.astype(float)
     lengths = np.linalg.norm(ax, axis=2)
@@ -54,7 +54,7 @@ def thin_shell(dims=(12, 10, 6)) -> cs.CurvilinearGrid:
 
 def test_curved_sheared_grid_axes_follow_the_jacobian():
     g = thin_shell()
-    s = cs.resample(g, _const(g), lam=1.0, progress=False)
+    s = cs.resample(g, _const(g), lam=1.0)
     assert s.n_ellipsoids > 20
     jac = jacobian(g.points).reshape(*g.dims, 9)
     jp = trilinear(jac, s.ellipsoid_cells, s.ellipsoid_uvw).reshape(-1, 3, 3)
@@ -75,9 +75,9 @@ def test_curved_sheared_grid_axes_follow_the_jacobian():
 
 def test_determinism_and_seed():
     g = thin_shell((8, 6, 5))
-    a = cs.resample(g, _const(g), lam=1.0, seed=3, progress=False)
-    b = cs.resample(g, _const(g), lam=1.0, seed=3, progress=False)
-    c = cs.resample(g, _const(g), lam=1.0, seed=4, progress=False)
+    a = cs.resample(g, _const(g), lam=1.0, seed=3)
+    b = cs.resample(g, _const(g), lam=1.0, seed=3)
+    c = cs.resample(g, _const(g), lam=1.0, seed=4)
     np.testing.assert_array_equal(a.sphere_centers, b.sphere_centers)
     np.testing.assert_array_equal(a.ellipsoid_axes, b.ellipsoid_axes)
     assert a.n_points != c.n_points or not np.array_equal(a.ellipsoid_centers, c.ellipsoid_centers)
@@ -87,7 +87,7 @@ def test_values_and_computational_coordinates():
     g = box_grid((6, 5, 4), (2.0, 1.0, 1.0))
     x = g.points[..., 0]
     g = g.with_fields(s=1 + x, t=x * 3 - 2)
-    s = cs.resample(g, "s", lam=0.9, progress=False)
+    s = cs.resample(g, "s", lam=0.9)
     np.testing.assert_allclose(s.values(), 1 + s.centers()[:, 0], atol=1e-5)
     mapped = g.map(
         np.concatenate([s.sphere_cells, s.ellipsoid_cells]),
@@ -104,12 +104,12 @@ def test_variance_raises_the_density_where_the_scalar_jumps():
     g = box_grid((12, 6, 6), (1.0, 0.5, 0.5))
     x = g.points[..., 0]
     step = np.tanh((x - 0.5) * 40)
-    s = cs.resample(g, step, lam=0.8, progress=False)
+    s = cs.resample(g, step, lam=0.8)
     near = np.abs(s.centers()[:, 0] - 0.5) < 0.1
     far = np.abs(s.centers()[:, 0] - 0.5) > 0.3
     # per unit length along x, more points near the jump
     assert near.sum() / 0.2 > 2 * far.sum() / 0.4
-    lin = cs.resample(g, step, lam=0.8, variance_mode="linear", progress=False)
+    lin = cs.resample(g, step, lam=0.8, variance_mode="linear")
     assert lin.n_points > s.n_points
 
 
@@ -118,14 +118,14 @@ def test_no_point_in_blanked_cells():
     ib = np.ones(g.dims, int)
     ib[:4] = 0  # nodes i < 4 blanked: cells i < 4 touch a zero
     g = cs.CurvilinearGrid(g.points, iblank=ib)
-    s = cs.resample(g, _const(g), lam=0.8, progress=False)
+    s = cs.resample(g, _const(g), lam=0.8)
     cells = np.concatenate([s.sphere_cells, s.ellipsoid_cells])
     assert s.n_points > 0 and cells[:, 0].min() >= 4
 
 
 def test_target_points_within_five_percent():
     g = thin_shell((10, 8, 6))
-    s = cs.resample(g, _const(g), target_points=3000, progress=False)
+    s = cs.resample(g, _const(g), target_points=3000)
     assert abs(s.n_points - 3000) <= 150
     assert s.meta["parameters"]["target_points"] == 3000
 
@@ -133,20 +133,20 @@ def test_target_points_within_five_percent():
 def test_bad_parameters_are_typed():
     g = box_grid()
     with pytest.raises(cs.CurvisplatError, match="variance_mode"):
-        cs.resample(g, _const(g), variance_mode="cubic", progress=False)
+        cs.resample(g, _const(g), variance_mode="cubic")
     with pytest.raises(cs.CurvisplatError, match="lam"):
-        cs.resample(g, _const(g), lam=-1, progress=False)
+        cs.resample(g, _const(g), lam=-1)
     with pytest.raises(cs.FieldError, match="unknown field"):
-        cs.resample(g, "nope", progress=False)
+        cs.resample(g, "nope")
     with pytest.raises(cs.CurvisplatError, match="target_points must be in 1 .. 20,000,000"):
-        cs.resample(g, _const(g), target_points=10**9, progress=False)
+        cs.resample(g, _const(g), target_points=10**9)
 
 
 def test_a_set_too_large_for_memory_is_refused_before_any_allocation():
     g = box_grid()  # radii about 0.25 / lam: lam 2000 predicts about 1e11 points
     with pytest.raises(cs.CurvisplatError, match=r"lam=2000 would make about .* points"):
-        cs.resample(g, _const(g), lam=2000.0, progress=False)
-    s = cs.resample(g, _const(g), lam=2000.0, max_points=500, weights=False, progress=False)
+        cs.resample(g, _const(g), lam=2000.0)
+    s = cs.resample(g, _const(g), lam=2000.0, max_points=500, weights=False)
     assert s.n_points == 500  # max_points allows it, and sizes the arrays by itself
 
 
@@ -155,7 +155,7 @@ def test_a_set_too_large_for_memory_is_refused_before_any_allocation():
 
 def test_save_load_round_trip_with_exact_keys(tmp_path):
     g = thin_shell((8, 6, 5))
-    s = cs.resample(g, _const(g), lam=1.0, progress=False)
+    s = cs.resample(g, _const(g), lam=1.0)
     s.save(tmp_path / "s.npz")
     with np.load(tmp_path / "s.npz") as z:
         keys = set(z.files)
@@ -238,11 +238,6 @@ def test_not_an_npz_is_typed(tmp_path):
 # ------------------------------------------------------------------ the blunt fin
 
 
-@pytest.fixture(scope="module")
-def fin_splats(blunt_fin):
-    return cs.resample(blunt_fin, "density", progress=False)
-
-
 def test_blunt_fin_paper_parameters(blunt_fin, fin_splats):
     s = fin_splats
     assert 80_000 <= s.n_points <= 92_000
@@ -277,11 +272,12 @@ def test_blunt_fin_walls_are_a_prism_fin_on_a_plane_plate(blunt_fin):
 
 def test_blunt_fin_ellipsoids_lie_near_the_fin_and_the_plate(blunt_fin, fin_splats):
     from curvisplat.datasets import blunt_fin_wall_distance
-    from curvisplat.sampling.volume import uniform_points
+    from curvisplat.geometry import uniform_points
 
     ell = blunt_fin_wall_distance(fin_splats.ellipsoid_centers, blunt_fin)
     sph = blunt_fin_wall_distance(fin_splats.sphere_centers, blunt_fin)
-    vol = blunt_fin_wall_distance(uniform_points(blunt_fin, 20_000, seed=1), blunt_fin)
+    uniform = uniform_points(blunt_fin.points, blunt_fin.cells(), 20_000, seed=1)
+    vol = blunt_fin_wall_distance(uniform, blunt_fin)
     # within the fin's half-thickness (0.5) of a wall: most ellipsoids, a seventh of the volume
     assert np.mean(ell < 0.5) > 0.9
     assert np.mean(ell < 1.0) > 0.98
@@ -291,6 +287,6 @@ def test_blunt_fin_ellipsoids_lie_near_the_fin_and_the_plate(blunt_fin, fin_spla
 
 def test_same_seed_gives_a_byte_identical_file(tmp_path):
     g = thin_shell((8, 6, 5))
-    cs.resample(g, _const(g), lam=1.0, seed=7, progress=False).save(tmp_path / "a.npz")
-    cs.resample(g, _const(g), lam=1.0, seed=7, progress=False).save(tmp_path / "b.npz")
+    cs.resample(g, _const(g), lam=1.0, seed=7).save(tmp_path / "a.npz")
+    cs.resample(g, _const(g), lam=1.0, seed=7).save(tmp_path / "b.npz")
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()

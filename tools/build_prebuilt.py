@@ -2,18 +2,21 @@
 
 Runs a default ``curvisplat render`` of the bundled blunt fin (resampling, rendering,
 the image filter) and a small ``curvisplat raycast`` (the reference ray caster) with an
-empty numba cache and the portable code generation target, then copies the cache entries of curvisplat's kernel modules into the package. Run it
-after changing any ``_kernels.py`` (a test fails while the shipped entries are stale),
-from an editable install of this source tree:
+empty numba cache and the portable code generation target, then copies the cache
+entries of every kernel module into the package. Modules whose sources (their own and
+those they import) are unchanged since the last build keep their shipped entries, as
+numba's object files differ from one build to the next. Run it from an editable install
+of this source tree after changing kernels; until then the first run compiles them:
 
-    python tools/build_prebuilt.py
+    python tools/build_prebuilt.py [--check]
+
+``--check`` only says which kernel modules are stale (exit status 1 if any).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import pickle
 import platform
 import shutil
 import subprocess
@@ -27,13 +30,21 @@ OUT = ROOT / "src" / "curvisplat" / "prebuilt"
 
 def main() -> None:
     import numba
-    from numba.core.caching import _CacheLocator
 
     import curvisplat
+    from curvisplat import _numba_cache as nc
     from curvisplat import prebuilt
 
     if Path(prebuilt.__file__).resolve().parent != OUT:
         sys.exit(f"curvisplat is imported from {curvisplat.__file__}, not from {OUT.parent}")
+    if "--check" in sys.argv[1:]:
+        stale = prebuilt.stale_modules()
+        print("stale: " + ", ".join(stale) if stale else "the shipped kernels are fresh")
+        sys.exit(1 if stale else 0)
+    nc.check()
+    modules = prebuilt.kernel_modules()
+    hashes = {m: prebuilt.module_hash(m) for m in modules}
+    old = prebuilt.shipped_info()
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp) / "numba"
         env = dict(
@@ -48,33 +59,35 @@ def main() -> None:
         for command in (["render", "--quiet"], ["raycast", "--size", "16"]):
             out = str(Path(tmp) / f"{command[0]}.png")
             subprocess.run([*tool, *command, "-o", out], env=env, check=True)
-        files = 0
-        size = 0
-        sources = {package: prebuilt.source_hashes(package) for package in prebuilt.PACKAGES}
-        shipped_sources = prebuilt.shipped_info().get("sources", {})
-        for package in prebuilt.PACKAGES:
-            source = OUT.parent / package / "_kernels.py"
+        keep = (
+            old.get("numba") == numba.__version__ and old.get("python") == platform.python_version()
+        )
+        for package in sorted({m.split(".")[1] for m in modules}):
             dest = OUT / package
-            built = cache / _CacheLocator.get_suitable_cache_subpath(str(source))
-            same_sources = shipped_sources.get(package) == sources[package]
-            if not (same_sources and _fresh(dest, built)):
-                if dest.exists():
-                    shutil.rmtree(dest)
-                dest.mkdir()
-                for path in sorted(built.glob("*.nb[ic]")):
+            dest.mkdir(exist_ok=True)
+            for module in (m for m in modules if m.split(".")[1] == package):
+                stem = module.rpartition(".")[2]
+                built = nc.user_cache_folder(cache, nc.module_file(module))
+                fresh = keep and old.get("modules", {}).get(module) == hashes[module]
+                if fresh and _holds(dest, built, stem, nc):
+                    continue
+                for path in dest.glob(f"{stem}.*.nb[ic]"):
+                    path.unlink()
+                for path in sorted(built.glob(f"{stem}.*.nb[ic]")):
                     shutil.copy2(path, dest / path.name)
-                print(f"{dest.name}: rebuilt")
-            for path in dest.glob("*.nb[ic]"):
-                files += 1
-                size += path.stat().st_size
+                print(f"{module}: rebuilt")
+    for folder in OUT.iterdir():  # packages no longer holding kernels
+        if folder.is_dir() and folder.name != "__pycache__" and not any(folder.iterdir()):
+            folder.rmdir()
+    files = sorted(OUT.glob("*/*.nb[ic]"))
     info = {
         "numba": numba.__version__,
         "python": platform.python_version(),
         "cpu": prebuilt.PORTABLE_CPU,
         "machine": platform.machine(),
-        "files": files,
-        "bytes": size,
-        "sources": sources,
+        "files": len(files),
+        "bytes": sum(p.stat().st_size for p in files),
+        "modules": hashes,
     }
     (OUT / "build.json").write_text(json.dumps(info, indent=2) + "\n")
     # setuptools copies package data into build/lib and never deletes what has left the
@@ -84,30 +97,21 @@ def main() -> None:
     if stale.exists():
         shutil.rmtree(stale)
         print(f"removed {stale}")
-    print(f"{OUT}: {files} files, {size / 1e6:.1f} MB, {info}")
+    print(f"{OUT}: {info['files']} files, {info['bytes'] / 1e6:.1f} MB")
 
 
-def _entries(index: Path) -> tuple:
-    """(numba version, source stamp, overload keys) of a numba cache index."""
-    with open(index, "rb") as f:
-        version = pickle.load(f)
-        stamp, overloads = pickle.loads(f.read())
-    return version, stamp, set(overloads)
-
-
-def _fresh(folder: Path, built: Path) -> bool:
-    """Do the shipped entries in ``folder`` hold everything just built in ``built``, for
-    the same kernel module and numba? (numba's object files differ from build to build,
-    so fresh ones are kept as they are, not copied again.)"""
-    for index in built.glob("*.nbi"):
+def _holds(folder: Path, built: Path, stem: str, nc) -> bool:
+    """Do the shipped entries of module ``stem`` in ``folder`` hold everything just
+    built in ``built``, for the same source and numba?"""
+    for index in built.glob(f"{stem}.*.nbi"):
         shipped = folder / index.name
         if not shipped.exists():
             return False
-        version, stamp, keys = _entries(index)
-        old_version, old_stamp, old_keys = _entries(shipped)
+        version, stamp, keys = nc.read_index(index)
+        old_version, old_stamp, old_keys = nc.read_index(shipped)
         if (old_version, old_stamp) != (version, stamp) or not keys <= old_keys:
             return False
-    return any(built.glob("*.nbi"))
+    return True
 
 
 if __name__ == "__main__":

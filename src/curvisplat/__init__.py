@@ -29,16 +29,31 @@ from .errors import (
 )
 from .grid import CurvilinearGrid
 from .image import save_png, save_raw
-from .io import Plot3DFormat, from_vtk, read, read_blocks, read_plot3d, write_npz, write_plot3d
+from .io import (
+    Plot3DFormat,
+    as_grid,
+    from_vtk,
+    read,
+    read_blocks,
+    read_plot3d,
+    write_npz,
+    write_plot3d,
+)
 from .raycast import raycast
 from .splatset import SplatSet
 from .transfer import TransferFunction
 
 if TYPE_CHECKING:
-    from .sampling import resample
-    from .splatting import RenderOptions, render
+    from .sampling import kernel_weights, resample
+    from .splatting import RenderOptions, SplatRenderer, render
 
-_LAZY = {"resample": "sampling", "render": "splatting", "RenderOptions": "splatting"}
+_LAZY = {
+    "kernel_weights": "sampling",
+    "resample": "sampling",
+    "render": "splatting",
+    "RenderOptions": "splatting",
+    "SplatRenderer": "splatting",
+}
 
 
 def __getattr__(name: str) -> Any:
@@ -70,14 +85,17 @@ __all__ = [
     "Plot3DFormat",
     "RenderOptions",
     "SplatFileError",
+    "SplatRenderer",
     "SplatSet",
     "TransferFunction",
     "TransferFunctionError",
+    "as_grid",
     "cell_quality",
     "datasets",
     "from_vtk",
     "grid_size",
     "jacobian",
+    "kernel_weights",
     "prebuilt",
     "raycast",
     "read",

@@ -174,3 +174,43 @@ def cell_quality(grid: CurvilinearGrid | np.ndarray) -> CellQuality:
         inverted_cells=int(np.count_nonzero(inverted)),
         orientation="right-handed" if sign > 0 else "left-handed",
     )
+
+
+def _finite_range(a: np.ndarray) -> list[float | None]:
+    finite = a[np.isfinite(a)]
+    if finite.size == 0:
+        return [None, None]
+    return [float(finite.min()), float(finite.max())]
+
+
+def grid_summary(grid: CurvilinearGrid) -> dict:
+    """JSON-ready facts of one grid: dims, bounds, node and cell counts, every scalar
+    field's finite range (``[None, None]`` when none is finite), the vector fields,
+    blanking and :func:`cell_quality`.
+
+    Returns
+    -------
+    dict
+        Keys ``dims``, ``bounds``, ``points``, ``cells``, ``fields``, ``vectors``,
+        ``iblank``, ``blanked_points``, ``quality``.
+    """
+    scalars, vectors = {}, []
+    with np.errstate(all="ignore"):
+        for name in grid.field_names():
+            values = grid.field(name)
+            if values.ndim == 4:
+                vectors.append(name)
+            else:
+                scalars[name] = _finite_range(values)
+    blanked = int(np.count_nonzero(grid.iblank == 0)) if grid.iblank is not None else 0
+    return {
+        "dims": list(grid.dims),
+        "bounds": list(grid.bounds),
+        "points": grid.n_points,
+        "cells": grid.n_cells,
+        "fields": scalars,
+        "vectors": vectors,
+        "iblank": grid.iblank is not None,
+        "blanked_points": blanked,
+        "quality": cell_quality(grid).as_dict(),
+    }

@@ -25,7 +25,7 @@ def write_turntable(
     camera_for: Callable[[float], object],
     background=None,
     fps: float = 24.0,
-    progress: bool = True,
+    progress: bool = False,
 ) -> None:
     """Render ``frames`` views turning a full circle and write them as a GIF or MP4.
 

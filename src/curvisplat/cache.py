@@ -58,7 +58,7 @@ def cached_resample(
     block: int,
     scalar: str,
     params: dict[str, Any],
-    progress: bool = True,
+    progress: bool = False,
     on_miss: Callable[[], None] | None = None,
 ) -> tuple[SplatSet, bool]:
     """The splat set of a grid file, from the cache or freshly resampled (then cached).

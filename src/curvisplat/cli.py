@@ -13,9 +13,8 @@ import os
 import sys
 from collections.abc import Sequence
 
-import numpy as np
-
 from . import prebuilt
+from .camera import DEFAULT_AZIMUTH, DEFAULT_ELEVATION, DEFAULT_SIZE, Camera
 from .errors import CurvisplatError
 from .grid import CurvilinearGrid
 
@@ -108,20 +107,16 @@ def pick_block(args: argparse.Namespace) -> CurvilinearGrid:
 def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: bool = False):
     """A SplatSet from a splat file, or the input grid resampled (through the cache).
 
-    ``warm_renderer``: when a grid must be resampled, compile the renderer's kernels in a
-    second process meanwhile (:mod:`curvisplat.splatting.warmup`; the image filter's
-    here, after resampling) and wait for it before returning. Returns (splats, origin)
+    ``warm_renderer``: when a grid must be resampled, compile the renderer's kernels
+    meanwhile (:class:`curvisplat.splatting.warmup.Alongside`). Returns (splats, origin)
     with origin "splat file", "cached splats" or "resampled".
     """
     from .cache import cached_resample
+    from .io import detect_format
     from .splatset import SplatSet
-    from .splatting import warmup
+    from .splatting.warmup import Alongside
 
-    if (
-        args.file is not None
-        and str(args.file).lower().endswith(".npz")
-        and not _is_grid_npz(args.file)
-    ):
+    if args.file is not None and detect_format(args.file) == "splats":
         splats = SplatSet.load(args.file)
         held = splats.meta.get("scalar")
         if getattr(args, "scalar_given", False) and held and args.scalar != held:
@@ -131,81 +126,26 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
             )
         return splats, "splat file"
     grid = pick_block(args)  # read once here: bad input fails before any sampling
-    grid.scalar(args.scalar)  # an unknown field fails now, with the list of known ones
-    helper = []
-
-    def on_miss() -> None:
-        if warm_renderer and not prebuilt.ready():  # with the shipped kernels, no need
-            helper.append(warmup.start())
-
-    try:
+    scalar = grid.field_name(args.scalar)
+    grid.scalar(scalar)  # an unknown field fails now, with the list of known ones
+    with Alongside(warm_renderer) as helper:
         splats, hit = cached_resample(
             lambda: grid,
             input_files(args),
             args.block,
-            args.scalar,
+            scalar,
             sampling_params(args),
             progress,
-            on_miss,
+            helper.start,
         )
-    except BaseException:
-        for process in helper:
-            warmup.finish(process, timeout=0.0)  # stopped at once
-        raise
-    if any(process is not None for process in helper):
-        warmup.warm_up_filter()  # the helper leaves the image filter to this process
-    for process in helper:
-        warmup.finish(process)
     return splats, "cached splats" if hit else "resampled"
 
 
-def _is_grid_npz(path: str) -> bool:
-    """Does this .npz hold a grid (``points``) rather than a splat set?"""
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as z:
-            names = z.namelist()
-    except (OSError, zipfile.BadZipFile):
-        return False
-    return any(n == "points.npy" or n.endswith("/points.npy") for n in names)
-
-
-def _range(a: np.ndarray) -> list[float | None]:
-    finite = a[np.isfinite(a)]
-    if finite.size == 0:
-        return [None, None]
-    return [float(finite.min()), float(finite.max())]
-
-
-def block_summary(grid: CurvilinearGrid) -> dict:
-    """JSON-ready facts of one block: dims, bounds, fields and their ranges, quality."""
-    from .analysis import cell_quality
-
-    scalars, vectors = {}, []
-    with np.errstate(all="ignore"):
-        for name in grid.field_names():
-            values = grid.field(name)
-            if values.ndim == 4:
-                vectors.append(name)
-            else:
-                scalars[name] = _range(values)
-    return {
-        "dims": list(grid.dims),
-        "bounds": list(grid.bounds),
-        "points": grid.n_points,
-        "cells": grid.n_cells,
-        "fields": scalars,
-        "vectors": vectors,
-        "iblank": grid.iblank is not None,
-        "blanked_points": int(np.count_nonzero(grid.iblank == 0)) if grid.iblank is not None else 0,
-        "quality": cell_quality(grid).as_dict(),
-    }
-
-
 def cmd_info(args: argparse.Namespace) -> int:
+    from .analysis import grid_summary
+
     blocks = load_blocks(args)
-    summary = {"blocks": [block_summary(g) for g in blocks]}
+    summary = {"blocks": [grid_summary(g) for g in blocks]}
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -241,7 +181,9 @@ def cmd_resample(args: argparse.Namespace) -> int:
 
     grid = pick_block(args)
     t0 = time.perf_counter()
-    splats = resample(grid, args.scalar, progress=not args.quiet, **sampling_params(args))
+    splats = resample(
+        grid, grid.field_name(args.scalar), progress=not args.quiet, **sampling_params(args)
+    )
     seconds = time.perf_counter() - t0
     coverage = splats.coverage(grid, n=100_000)
     splats.save(args.output)
@@ -265,11 +207,21 @@ def cmd_samples(args: argparse.Namespace) -> int:
 
 def _add_view(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("view")
-    g.add_argument("--size", type=int, help="square image size in pixels (default 512)")
+    g.add_argument("--size", type=int, help=f"square image size in pixels (default {DEFAULT_SIZE})")
     g.add_argument("--width", type=int, help="image width in pixels")
     g.add_argument("--height", type=int, help="image height in pixels")
-    g.add_argument("--azimuth", type=float, default=-110.0, help="degrees (default -110)")
-    g.add_argument("--elevation", type=float, default=55.0, help="degrees (default 55)")
+    g.add_argument(
+        "--azimuth",
+        type=float,
+        default=DEFAULT_AZIMUTH,
+        help=f"degrees (default {DEFAULT_AZIMUTH:g})",
+    )
+    g.add_argument(
+        "--elevation",
+        type=float,
+        default=DEFAULT_ELEVATION,
+        help=f"degrees (default {DEFAULT_ELEVATION:g})",
+    )
     g.add_argument("--roll", type=float, default=0.0, help="degrees (default 0)")
     g.add_argument("--zoom", type=float, default=1.0, help="magnification (default 1)")
     g.add_argument("--perspective", action="store_true", help="perspective projection")
@@ -313,13 +265,12 @@ def _size(args: argparse.Namespace) -> tuple[int, int]:
         if args.width is None or args.height is None:
             raise CameraError("--width and --height go together")
         return args.width, args.height
-    return (args.size, args.size) if args.size is not None else (512, 512)
+    size = args.size if args.size is not None else DEFAULT_SIZE
+    return size, size
 
 
 def make_camera(args: argparse.Namespace, bounds, azimuth: float | None = None):
     """The camera named by the view arguments (a camera file wins)."""
-    from .camera import Camera
-
     if args.camera:
         return Camera.load(args.camera)
     width, height = _size(args)
@@ -340,25 +291,13 @@ def make_tf(args: argparse.Namespace):
     """The transfer function named by the arguments."""
     from dataclasses import replace
 
-    from .errors import TransferFunctionError
-    from .transfer import TransferFunction
+    from .transfer import DEFAULT_COLORMAP, TransferFunction, parse_opacity
 
     if args.tf:
         tf = TransferFunction.load(args.tf)
     else:
-        opacity = None
-        if args.opacity:
-            try:
-                opacity = [
-                    tuple(float(v) for v in pair.split(":")) for pair in args.opacity.split(",")
-                ]
-            except ValueError:
-                raise TransferFunctionError(
-                    f"--opacity must be x:a,x:a,..., got {args.opacity!r}"
-                ) from None
-            if any(len(p) != 2 for p in opacity):
-                raise TransferFunctionError(f"--opacity must be x:a,x:a,..., got {args.opacity!r}")
-        tf = TransferFunction.from_colormap(args.cmap or "blue-red", opacity)
+        opacity = parse_opacity(args.opacity) if args.opacity else None
+        tf = TransferFunction.from_colormap(args.cmap or DEFAULT_COLORMAP, opacity)
     if args.unit_distance is not None:
         tf = replace(tf, opacity_unit_distance=args.unit_distance)
     return tf
@@ -370,16 +309,6 @@ def render_options(args: argparse.Namespace):
     if args.paper:
         return RenderOptions.paper()
     return RenderOptions(kernel=args.kernel, postfilter=args.postfilter)
-
-
-def _splat_bounds(splats) -> tuple:
-    c = splats.centers()
-    r = splats.bounding_radii()
-    lo, hi = (c - r[:, None]).min(axis=0), (c + r[:, None]).max(axis=0)
-    bounds = splats.meta.get("bounds")
-    if bounds is not None and len(bounds) == 6:
-        return tuple(bounds)
-    return (lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -396,7 +325,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     _size(args)
     options = render_options(args)
     splats, origin = load_splats(args, progress=not args.quiet, warm_renderer=True)
-    camera = camera or make_camera(args, _splat_bounds(splats))
+    camera = camera or make_camera(args, splats.bounds)
     renderer = SplatRenderer(splats, tf, options)
     rgba = renderer.render(camera)
     if args.raw:
@@ -431,7 +360,7 @@ def cmd_raycast(args: argparse.Namespace) -> int:
     _size(args)
     grid = pick_block(args)
     camera = make_camera(args, grid.bounds)
-    rgba = raycast(grid, args.scalar, camera, tf, step=args.step)
+    rgba = raycast(grid, grid.field_name(args.scalar), camera, tf, step=args.step)
     if args.raw:
         save_raw(rgba, args.raw)
     save_png(rgba, args.output, background)
@@ -472,7 +401,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
         options,
         args.output,
         frames=args.frames,
-        camera_for=lambda az: make_camera(args, _splat_bounds(splats), azimuth=args.azimuth + az),
+        camera_for=lambda az: make_camera(args, splats.bounds, azimuth=args.azimuth + az),
         background=args.background,
         fps=args.fps,
         progress=not args.quiet,

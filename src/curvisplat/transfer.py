@@ -19,6 +19,8 @@ import numpy as np
 from .errors import TransferFunctionError, located, read_json
 
 MAX_OPACITY = 0.9999
+#: the colormap name of the default transfer function (blue to red)
+DEFAULT_COLORMAP = "blue-red"
 #: default opacity unit distance as a fraction of the data's bounding-box diagonal
 DEFAULT_UNIT_FRACTION = 1.0 / 50.0
 
@@ -96,7 +98,7 @@ class TransferFunction:
         ----------
         name : str
             Any matplotlib colormap name (``"viridis"``, ``"coolwarm"``, ...), or
-            ``"blue-red"`` for the default.
+            :data:`DEFAULT_COLORMAP` (``"blue-red"``) for the default.
         opacity : sequence of (x, a), optional
             Opacity control points, x as fractions of the range (default: a linear ramp
             0 to 0.5).
@@ -106,8 +108,12 @@ class TransferFunction:
         samples : int, default: 64
             Colour control points taken from the colormap.
         """
+        if not isinstance(name, str):
+            raise TransferFunctionError(f"a colormap name must be a string, got {name!r}")
+        if not isinstance(samples, int | np.integer) or not 2 <= samples <= 4096:
+            raise TransferFunctionError(f"samples must be an integer in 2 .. 4096, got {samples!r}")
         ramp = np.linspace(0.0, 1.0, samples)
-        if name == "blue-red":
+        if name == DEFAULT_COLORMAP:
             colours = np.stack([ramp, np.zeros_like(ramp), 1 - ramp], axis=1)
         else:
             try:
@@ -234,3 +240,22 @@ class TransferFunction:
     def load(cls, path: str | os.PathLike[str]) -> TransferFunction:
         """Read a ParaView-style preset JSON file (CONTRACT.md)."""
         return cls.from_dict(read_json(path, TransferFunctionError), str(Path(path)))
+
+
+def parse_opacity(text: str) -> list[tuple[float, float]]:
+    """Opacity control points from ``"x:a,x:a,..."`` (x a fraction of the data range, a
+    the opacity), as the command line's ``--opacity`` takes them.
+
+    Raises
+    ------
+    TransferFunctionError
+        When the text is not of that form (the points' values are checked by
+        :class:`TransferFunction`).
+    """
+    try:
+        points = [tuple(float(v) for v in pair.split(":")) for pair in text.split(",")]
+    except ValueError:
+        points = []
+    if not points or any(len(p) != 2 for p in points):
+        raise TransferFunctionError(f"--opacity must be x:a,x:a,..., got {text!r}")
+    return [(p[0], p[1]) for p in points]

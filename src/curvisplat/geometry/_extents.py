@@ -187,7 +187,9 @@ def count_covered(
 
 
 @parallel_kernel
-def count_violations(centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, index: HashIndex) -> int:
+def count_violations(
+    centers: np.ndarray, minv: np.ndarray, rb: np.ndarray, index: HashIndex
+) -> int:
     """Number of extents whose centre lies inside an extent of lower index."""
     bad = np.zeros(centers.shape[0], dtype=np.int64)
     for k in prange(centers.shape[0]):

@@ -62,9 +62,7 @@ def locate(points, p, cell, uvw, bins, walk_steps, q, jac) -> bool:
         b = b * bins.dims[a] + ia
     for e in range(bins.start[b], bins.start[b + 1]):
         box = bins.boxes[e]
-        if not (
-            box[0] <= p[0] <= box[3] and box[1] <= p[1] <= box[4] and box[2] <= p[2] <= box[5]
-        ):
+        if not (box[0] <= p[0] <= box[3] and box[1] <= p[1] <= box[4] and box[2] <= p[2] <= box[5]):
             continue  # a cell lies in its nodes' box: no Newton solve needed to rule it out
         c = bins.cells[e]
         ci = c % ni

@@ -172,9 +172,7 @@ def cell_boxes(points: np.ndarray) -> np.ndarray:
         ``(xmin, ymin, zmin, xmax, ymax, zmax)``; a cell lies in its corners' box.
     """
     ni, nj, nk = (d - 1 for d in points.shape[:3])
-    corners = np.stack(
-        [points[di : ni + di, dj : nj + dj, dk : nk + dk] for di, dj, dk in CORNERS]
-    )
+    corners = np.stack([points[di : ni + di, dj : nj + dj, dk : nk + dk] for di, dj, dk in CORNERS])
     lo = corners.min(axis=0).transpose(2, 1, 0, 3).reshape(-1, 3)
     hi = corners.max(axis=0).transpose(2, 1, 0, 3).reshape(-1, 3)
     return np.ascontiguousarray(np.concatenate([lo, hi], axis=1))

@@ -60,9 +60,7 @@ def cell_bins(points: np.ndarray, target: int = 48) -> CellBins:
     listed = cell_ids[order].astype(np.int64)
     pad = 1e-6 * (boxes[:, 3:] - boxes[:, :3]).max(axis=1, keepdims=True) + 1e-300
     wide = np.concatenate([boxes[:, :3] - pad, boxes[:, 3:] + pad], axis=1)
-    return CellBins(
-        lo, inv, dims, np.cumsum(start), listed, np.ascontiguousarray(wide[listed])
-    )
+    return CellBins(lo, inv, dims, np.cumsum(start), listed, np.ascontiguousarray(wide[listed]))
 
 
 def locate_cells(

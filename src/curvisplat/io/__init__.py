@@ -3,7 +3,8 @@
 ========================  ============================================
 file                      recognised by
 ========================  ============================================
-curvisplat grid .npz      zip magic ``PK``
+curvisplat grid .npz      zip magic ``PK``, a ``points`` array
+curvisplat splat set      zip magic ``PK``, a ``sphere_centers`` array (not a grid)
 VTK XML ``.vts``          ``<?xml`` / ``<VTKFile`` at the start
 legacy VTK ``.vtk``       ``# vtk DataFile`` at the start
 PLOT3D (any variant)      anything else (see :mod:`curvisplat.io.plot3d`)
@@ -39,7 +40,8 @@ __all__ = [
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
-    """``"npz"``, ``"vts"``, ``"vtk"`` or ``"plot3d"``, from the first bytes of the file."""
+    """``"npz"`` (a grid), ``"splats"`` (a saved splat set), ``"vts"``, ``"vtk"`` or
+    ``"plot3d"``, from the file's first bytes (and, for a zip, its member names)."""
     p = Path(path)
     try:
         with open(p, "rb") as fh:
@@ -48,12 +50,26 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         raise FileFormatError(located(p, f"cannot read: {exc.strerror or exc}")) from None
     stripped = head.lstrip()
     if head.startswith(b"PK"):
-        return "npz"
+        return (
+            "splats" if _npz_holds(p, "sphere_centers") and not _npz_holds(p, "points") else "npz"
+        )
     if stripped.startswith((b"<?xml", b"<VTKFile")):
         return "vts"
     if head.startswith(b"# vtk DataFile"):
         return "vtk"
     return "plot3d"
+
+
+def _npz_holds(path: Path, key: str) -> bool:
+    """Does the .npz file hold an array ``key`` (at top level or in a block)?"""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return any(n == f"{key}.npy" or n.endswith(f"/{key}.npy") for n in names)
 
 
 def read_blocks(
@@ -78,6 +94,10 @@ def read_blocks(
         overrides such as ``byte_order="little"``).
     """
     kind = format or detect_format(path)
+    if kind == "splats":
+        raise FileFormatError(
+            located(path, "is a splat set (resampled points), not a grid; render it directly")
+        )
     if kind != "plot3d" and (q is not None or options):
         raise FileFormatError(located(path, f"a {kind} file takes no Q file or PLOT3D options"))
     if kind == "npz":
@@ -86,9 +106,7 @@ def read_blocks(
         return read_vtk(path)
     if kind == "plot3d":
         return read_plot3d(path, q, **options)
-    raise ParameterError(
-        f"unknown format {format!r}; choose from plot3d, npz, vts, vtk"
-    )
+    raise ParameterError(f"unknown format {format!r}; choose from plot3d, npz, vts, vtk")
 
 
 def read(

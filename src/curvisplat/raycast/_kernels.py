@@ -166,10 +166,14 @@ def cast(points, scalar, blanked, origins, ends, box, step, tf: TFTables, bins, 
                     # the scalar just inside both ends of the part (the ends may lie on
                     # the grid's boundary)
                     nudge = 1e-7 * length_in
-                    if not _inside_at(points, blanked, o, d, lo_t + nudge, p, cell, uvw, bins, q, jac):
+                    if not _inside_at(
+                        points, blanked, o, d, lo_t + nudge, p, cell, uvw, bins, q, jac
+                    ):
                         continue
                     s_a = _sample(scalar, cell, uvw)
-                    if not _inside_at(points, blanked, o, d, hi_t - nudge, p, cell, uvw, bins, q, jac):
+                    if not _inside_at(
+                        points, blanked, o, d, hi_t - nudge, p, cell, uvw, bins, q, jac
+                    ):
                         continue
                     s_b = _sample(scalar, cell, uvw)
                     _tf_integrals(s_a, tf, ia)

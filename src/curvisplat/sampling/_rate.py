@@ -39,9 +39,7 @@ def node_fields(
     """The (I, J, K, NODE_FIELDS) float64 array of the node fields."""
     dims = scalar.shape
     return np.ascontiguousarray(
-        np.concatenate(
-            [jac.reshape(*dims, 9), size, sigma, scalar.reshape(*dims, 1)], axis=-1
-        ),
+        np.concatenate([jac.reshape(*dims, 9), size, sigma, scalar.reshape(*dims, 1)], axis=-1),
         dtype=np.float64,
     )
 

@@ -21,7 +21,6 @@ def tile_range(words, n):
     return x0 // TILE_W, x1 // TILE_W, y0 // TILE_H, y1 // TILE_H
 
 
-
 PREFETCH = 32  # records ahead when binning reads their boxes in drawing order (a random
 # read is ~100 ns, the rest of a record's binning a few)
 RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart)
@@ -80,4 +79,3 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, tiles_x: int, tiles_y: int):
                     items[cursor[t]] = order[n]
                     cursor[t] += 1
     return offsets, items
-

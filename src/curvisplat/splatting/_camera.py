@@ -24,7 +24,6 @@ def pixel(proj, e0, e1, e2, w, width, height):
     return nx, ny, (nx + 1.0) * 0.5 * width - 0.5, (1.0 - ny) * 0.5 * height - 0.5
 
 
-
 @inline
 def jacobian_row(proj, i, ndc, scale):
     """Row ``i`` of the Jacobian of pixel position by eye position at normalised device
@@ -34,4 +33,3 @@ def jacobian_row(proj, i, ndc, scale):
         scale * (proj[i, 1] - ndc * proj[3, 1]),
         scale * (proj[i, 2] - ndc * proj[3, 2]),
     )
-

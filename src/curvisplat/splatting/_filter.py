@@ -11,6 +11,7 @@ from numba import prange
 from .._jit import fast_kernel, fast_parallel_kernel, parallel_kernel
 from ._simd import ONE32, ZERO32
 
+
 def filter_weights(sigma: float) -> np.ndarray:
     """(2 R + 1,) float32 taps of a Gaussian of ``sigma`` pixels, R = ceil(3 sigma)."""
     radius = max(1, math.ceil(3.0 * sigma))

@@ -132,4 +132,3 @@ def hull_depth(
     for band in prange(HULL_BANDS):
         _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, near, far)
     return True
-

@@ -39,10 +39,8 @@ def records(n: int) -> np.ndarray:
     return raw[skip : skip + n * RECORD].reshape(n, RECORD)
 
 
-
 @inline
 def box(words, n):
     """Record ``n``'s box x0, x1, y0, y1 (``words`` its array viewed as int32)."""
     bx, by = words[n, R_BOX_X], words[n, R_BOX_Y]
     return bx & 0xFFFF, bx >> 16, by & 0xFFFF, by >> 16
-

@@ -151,7 +151,6 @@ def project(
             )  # fmt: skip
 
 
-
 @fast_inline
 def _project_general(axes, n, rad, view, proj, width, height, perspective, e0, e1, e2, w, nx, ny):
     """Projection of splat ``n`` by the Jacobian at its centre (any camera, sphere or
@@ -222,4 +221,3 @@ def _project_general(axes, n, rad, view, proj, width, height, perspective, e0, e
         dgx = cz * (adb * m11 - adc * m10) / mdet
         dgy = cz * (adc * m00 - adb * m01) / mdet
     return s00, s01, s11, half_chord, dgx, dgy, cz
-

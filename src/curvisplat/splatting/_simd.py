@@ -54,7 +54,9 @@ def alpha_of(x):
     doublings exp(-2y) = (1 - d)^2, i.e. d <- d (2 - d), which never cancel."""
     y = min(x, _CLAMP) * _INV64
     k2, k3, k4, k5, k6, _, _, _ = _K
-    d = y * (ONE32 - y * k2 * (ONE32 - y * k3 * (ONE32 - y * k4 * (ONE32 - y * k5 * (ONE32 - y * k6)))))
+    d = y * (
+        ONE32 - y * k2 * (ONE32 - y * k3 * (ONE32 - y * k4 * (ONE32 - y * k5 * (ONE32 - y * k6))))
+    )
     two = F32(2.0)
     d = d * (two - d)
     d = d * (two - d)
@@ -132,6 +134,7 @@ CUT_NEAR, CUT_FAR, CUT_BOTH = 1, 2, 3  # which of the hull's depths a block cuts
 # a kernel is cut at a hull depth only where that depth is within CUT_REACH / si (about
 # 5 sigma) of its centre along the ray: beyond, erf is 1 - 7e-7, and the 4e-7 of the
 
+
 @intrinsic
 def prefetch_row(typingctx, array, row):
     """Ask the CPU to fetch the cache line holding the start of ``array[row]`` (a 2-D
@@ -154,5 +157,3 @@ def prefetch_row(typingctx, array, row):
         return context.get_dummy_value()
 
     return types.void(array, row), codegen
-
-

@@ -63,4 +63,3 @@ def radix_argsort(keys: np.ndarray, buffers: SortBuffers) -> np.ndarray:
         order[count[1, d]] = j
         count[1, d] += 1
     return order
-

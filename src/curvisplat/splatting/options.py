@@ -86,7 +86,9 @@ class RenderOptions:
         if self.threads is not None and (
             not isinstance(self.threads, int | np.integer) or self.threads < 1
         ):
-            raise ParameterError(f"threads must be a positive integer or None, got {self.threads!r}")
+            raise ParameterError(
+                f"threads must be a positive integer or None, got {self.threads!r}"
+            )
 
     @classmethod
     def paper(cls) -> RenderOptions:
@@ -118,5 +120,3 @@ class Timings:
     @property
     def total(self) -> float:
         return self.project + self.sort + self.bin + self.rasterise + self.filter
-
-

@@ -11,9 +11,9 @@ import math
 import numpy as np
 
 from ..camera import Camera
+from ..kernels import SIGMA, footprint
 from ..splatset import SplatSet
 from ..transfer import TransferFunction
-from ..kernels import SIGMA, footprint
 from .options import RenderOptions
 from .prepare import amplitude_weights, resolve_tf
 from .renderer import filter_sigma

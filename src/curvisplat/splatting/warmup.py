@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from types import TracebackType
 
 import numpy as np
 
@@ -95,6 +96,48 @@ def finish(process: subprocess.Popen | None, timeout: float = 120.0) -> None:
             pass
     process.kill()
     process.wait()
+
+
+class Alongside:
+    """A context for a resampling during which the renderer's kernels compile in a
+    helper process (:func:`start`, when :meth:`start` is called: on a cache miss), and
+    after which the image filter's compile here (:func:`warm_up_filter`) and the helper
+    is waited for. Nothing happens when ``enabled`` is False or the shipped kernels are
+    in numba's cache (:func:`curvisplat.prebuilt.ready`). An exception in the block
+    stops the helper at once.
+
+    Examples
+    --------
+    >>> with Alongside(True) as helper:  # doctest: +SKIP
+    ...     splats = cached_resample(..., on_miss=helper.start)
+    """
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.enabled = enabled
+        self.process: subprocess.Popen | None = None
+
+    def start(self) -> None:
+        from .. import prebuilt
+
+        if self.enabled and self.process is None and not prebuilt.ready():
+            self.process = start()
+
+    def __enter__(self) -> Alongside:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if self.process is None:
+            return
+        if kind is None:
+            warm_up_filter()  # the helper leaves the image filter to this process
+            finish(self.process)
+        else:
+            finish(self.process, timeout=0.0)  # stopped at once
 
 
 if __name__ == "__main__":
