@@ -4,6 +4,12 @@ For each case: 30 frames (after a warm-up frame) with the camera turning 5 degre
 frame about the blunt fin, orthographic; prints median, min and max milliseconds per
 frame and the median split into project, sort, bin, rasterise and the image filter.
 
+A second table compares, in the same run and at each thread count, a kept renderer's
+frame at 512 x 512 with a one-shot ``cs.render`` (which prepares the set every call) and
+with ``SplatRenderer.set_transfer_function`` (alternating two colormaps, one of them
+hiding the lower half of the range), interleaved so that the host's load falls on all
+three alike.
+
     python benchmarks/bench_render.py [--frames 30] [--threads 1 2] [--sizes 300 512 1024]
 """
 
@@ -82,6 +88,46 @@ def main() -> None:
                         " / ".join(f"{v:.1f}" for v in split),
                     ]
                 )
+    api_rows = []
+    for threads in args.threads:
+        opts = RenderOptions(threads=threads)
+        renderer = SplatRenderer(splats, default_tf, opts)
+        tfs = [
+            cs.TransferFunction.from_colormap("viridis"),
+            cs.TransferFunction.from_colormap("coolwarm", [(0.0, 0.0), (0.5, 0.0), (1.0, 0.5)]),
+        ]
+        kept, oneshot, change = [], [], []
+        for f in range(args.frames + 1):
+            cam = cs.Camera.orbit(grid.bounds, 512, 512, azimuth=5.0 * f, elevation=20)
+            t0 = time.perf_counter()
+            renderer.render(cam)
+            t1 = time.perf_counter()
+            cs.render(splats, cam, default_tf, opts)
+            t2 = time.perf_counter()
+            renderer.set_transfer_function(tfs[f % 2])
+            t3 = time.perf_counter()
+            renderer.set_transfer_function(default_tf)
+            if f:  # the first round warms up
+                kept.append(1e3 * (t1 - t0))
+                oneshot.append(1e3 * (t2 - t1))
+                change.append(1e3 * (t3 - t2))
+        frame = statistics.median(kept)
+        for name, values in (
+            ("kept renderer frame", kept),
+            ("one-shot cs.render", oneshot),
+            ("set_transfer_function", change),
+        ):
+            med = statistics.median(values)
+            api_rows.append(
+                [
+                    name,
+                    threads,
+                    f"{med:.1f}",
+                    f"{min(values):.1f}",
+                    f"{max(values):.1f}",
+                    f"{med / frame:.2f}",
+                ]
+            )
     print(f"splat rendering, {machine()}, {args.frames} frames turning 5 degrees, orthographic")
     print(
         table(
@@ -98,6 +144,10 @@ def main() -> None:
             ],
             rows,
         )
+    )
+    print("\nblunt fin, 512 x 512, interleaved in one loop; ratio: median over the kept frame's")
+    print(
+        table(["operation", "threads", "median ms", "min ms", "max ms", "x kept frame"], api_rows)
     )
 
 

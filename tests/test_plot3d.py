@@ -244,14 +244,16 @@ def test_empty_and_missing_files(tmp_path):
 
 
 def _fuzz_sources():
-    out = {}
-    for fmt in (VARIANTS[0], VARIANTS[9], VARIANTS[-1]):
-        import tempfile
-        from pathlib import Path
+    """The bytes of a few variants' grid and Q files (written in a folder removed at once)."""
+    import tempfile
+    from pathlib import Path
 
-        d = Path(tempfile.mkdtemp())
-        cs.write_plot3d(d / "g.xyz", _blocks(fmt), fmt, q=d / "g.q")
-        out[_name(fmt)] = ((d / "g.xyz").read_bytes(), (d / "g.q").read_bytes())
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        for fmt in (VARIANTS[0], VARIANTS[9], VARIANTS[-1]):
+            cs.write_plot3d(d / "g.xyz", _blocks(fmt), fmt, q=d / "g.q")
+            out[_name(fmt)] = ((d / "g.xyz").read_bytes(), (d / "g.q").read_bytes())
     return out
 
 

@@ -50,6 +50,13 @@ class OutputError(CurvisplatError):
     permission, a full disk."""
 
 
+def require(value: object, kinds: type | tuple[type, ...], name: str, what: str) -> None:
+    """Raise :class:`ParameterError` ("``name`` must be ``what``, got ...") unless
+    ``value`` is an instance of ``kinds``: the API's check of an argument's kind."""
+    if not isinstance(value, kinds):
+        raise ParameterError(f"{name} must be {what}, got {type(value).__name__} {value!r:.60}")
+
+
 def located(path: object, message: str) -> str:
     """Return ``"path: message"``, the one-line form of every file error."""
     return f"{path}: {message}"

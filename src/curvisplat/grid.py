@@ -53,7 +53,10 @@ class CurvilinearGrid:
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        pts = np.asarray(self.points, dtype=np.float64)
+        try:
+            pts = np.asarray(self.points, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise GridError(f"points must be an (I, J, K, 3) array of numbers, got {self.points!r:.60}") from None
         if pts.ndim != 4 or pts.shape[3] != 3:
             raise GridError(f"points must have shape (I, J, K, 3), got {pts.shape}")
         if min(pts.shape[:3]) < 2:
@@ -157,6 +160,27 @@ class CurvilinearGrid:
         if values.ndim != 3:
             raise FieldError(f"field {name!r} is a vector; pick a scalar such as {name}_magnitude")
         return values
+
+    def scalar_values(self, scalar: str | np.ndarray) -> tuple[np.ndarray, str]:
+        """A scalar given by name (:meth:`scalar`) or as an (I, J, K) node array, and the
+        name it goes by (``"<array>"`` for an array).
+
+        Raises
+        ------
+        FieldError
+            For an unknown name, or an array that is not (I, J, K) numbers.
+        """
+        if isinstance(scalar, str):
+            return self.scalar(scalar), self.field_name(scalar)
+        try:
+            values = np.asarray(scalar, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise FieldError(
+                f"a scalar is a field name or an {self.dims} array, got {type(scalar).__name__}"
+            ) from None
+        if values.shape != self.dims:
+            raise FieldError(f"scalar array has shape {values.shape}, the grid {self.dims}")
+        return values, "<array>"
 
     def with_fields(self, **fields: np.ndarray) -> CurvilinearGrid:
         """A copy of this grid with fields added or replaced."""

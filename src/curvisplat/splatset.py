@@ -299,13 +299,12 @@ class SplatSet:
         grid = as_grid(grid)
         if self.sphere_cells is None or self.ellipsoid_cells is None:
             raise SplatFileError("this splat set has no computational coordinates to revalue")
-        values = grid.scalar(scalar) if isinstance(scalar, str) else np.asarray(scalar, float)
+        values, name = grid.scalar_values(scalar)
         cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)
         if cells.size and np.any(cells.max(axis=0) > np.array(grid.dims) - 2):
             raise SplatFileError("the splat set's cells do not fit this grid's dims")
         uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)
         new = trilinear(values, cells, uvw)
-        name = grid.field_name(scalar) if isinstance(scalar, str) else "<array>"
         meta = {**self.meta, "scalar": name, "scalar_range": _finite_range(values)}
         return replace(
             self,

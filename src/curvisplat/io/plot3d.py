@@ -453,6 +453,7 @@ def read_plot3d(
         "precision": precision,
         "marker_bytes": marker_bytes,
     }
+    Plot3DFormat(**{k: v for k, v in hints.items() if v is not None})  # checks the values
     xyz_path = Path(xyz)
     parsed = _parse(xyz_path, "xyz", {**hints, "iblank": iblank})
     blocks = _block_arrays(parsed, "xyz")

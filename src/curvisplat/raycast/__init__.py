@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..camera import Camera
-from ..errors import FieldError, ParameterError
+from ..errors import ParameterError, require
 from ..geometry import cell_bins
 from ..grid import CurvilinearGrid
 from ..transfer import TransferFunction
@@ -61,14 +61,15 @@ def raycast(
 
     grid = as_grid(grid)
     camera = Camera.default_view(grid.bounds) if camera is None else camera
-    values = (
-        grid.scalar(scalar) if isinstance(scalar, str) else np.asarray(scalar, dtype=np.float64)
-    )
-    if values.shape != grid.dims:
-        raise FieldError(f"scalar has shape {values.shape}, the grid {grid.dims}")
+    require(camera, Camera, "camera", "a Camera")
+    if tf is not None:
+        require(tf, TransferFunction, "tf", "a TransferFunction")
+    values, _ = grid.scalar_values(scalar)
     b = np.asarray(grid.bounds)
     diag = float(np.linalg.norm(b[1::2] - b[0::2]))
     tf = (tf or TransferFunction.default()).resolve(float(values.min()), float(values.max()), diag)
+    if step is not None and (not isinstance(step, int | float | np.number) or isinstance(step, bool)):
+        raise ParameterError(f"step must be a positive number, got {step!r}")
     step = default_step(grid) if step is None else float(step)
     if not step > 0 or not np.isfinite(step):
         raise ParameterError(f"step must be a positive number, got {step!r}")

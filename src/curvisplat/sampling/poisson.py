@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..analysis import grid_size, jacobian, scalar_variance
-from ..errors import FieldError, GridError, ParameterError
+from ..errors import FieldError, GridError, ParameterError, require
 from ..geometry import cell_boxes, cell_volumes
 from ..grid import CurvilinearGrid
 from ..splatset import PACKING, SplatSet
@@ -235,9 +235,12 @@ def _check_parameters(
     fill: float,
     target_points: int | None,
     max_points: int | None,
+    seed: int,
+    weights: bool,
 ) -> None:
     """Raise :class:`ParameterError` for a sampling parameter out of its range."""
-    if variance_mode not in ("sqrt", "linear"):
+    require(weights, bool | np.bool_, "weights", "True or False")
+    if not isinstance(variance_mode, str) or variance_mode not in ("sqrt", "linear"):
         raise ParameterError(f"variance_mode must be 'sqrt' or 'linear', got {variance_mode!r}")
     for name, value in (
         ("lam", lam), ("nu", nu), ("ratio_threshold", ratio_threshold), ("fill", fill)
@@ -247,11 +250,12 @@ def _check_parameters(
     if ratio_threshold < 1:
         raise ParameterError(f"ratio_threshold must be >= 1, got {ratio_threshold!r}")
     for name, value, least, most in (
+        ("seed", seed, 0, 2**32 - 1),
         ("max_misses", max_misses, 1, 2**31),
         ("target_points", target_points, 1, MOST_POINTS),
         ("max_points", max_points, 1, 2**62),
     ):
-        if value is None and name != "max_misses":
+        if value is None and name in ("target_points", "max_points"):
             continue
         if not isinstance(value, int | np.integer) or isinstance(value, bool):
             raise ParameterError(f"{name} must be an integer, got {value!r}")
@@ -330,16 +334,10 @@ def resample(
 
     grid = as_grid(grid)
     _check_parameters(
-        lam, nu, ratio_threshold, variance_mode, max_misses, fill, target_points, max_points
-    )
-    if isinstance(scalar, str):
-        values = grid.scalar(scalar)
-        scalar_name = grid.field_name(scalar)
-    else:
-        values = np.asarray(scalar, dtype=np.float64)
-        if values.shape != grid.dims:
-            raise FieldError(f"scalar array has shape {values.shape}, the grid {grid.dims}")
-        scalar_name = "<array>"
+        lam, nu, ratio_threshold, variance_mode, max_misses, fill, target_points, max_points,
+        seed, weights,
+    )  # fmt: skip
+    values, scalar_name = grid.scalar_values(scalar)
     if not np.all(np.isfinite(values)):
         raise FieldError(f"scalar {scalar_name!r} has NaN or infinite values")
     prep = _prepare(grid, values, nu)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..kernels import mass, peak
 from ..splatset import PACKING, SplatSet
-from ..transfer import TransferFunction
+from ..transfer import MAX_OPACITY, TransferFunction
 from .options import RenderOptions
 
 MIN_INSIDE = 0.05  # a kernel cut at the boundary is scaled up at most 20-fold
@@ -140,16 +140,35 @@ class PreparedSplats:
 def prepare(geometry: SplatGeometry, tf: TransferFunction) -> PreparedSplats:
     """Colour, extinction and amplitude per splat for a resolved transfer function;
     transparent splats dropped (the geometry's arrays used as they are when none is)."""
+    from ._shade import shade
+
     g = geometry
-    tau = tf.extinction(g.values)
-    visible = tau > 0
-    every = bool(visible.all())
-    keep = np.arange(g.values.size) if every else np.nonzero(visible)[0]
+    n = g.values.size
+    colour = np.empty((n, 3), dtype=_F32)
+    scale = np.empty(n, dtype=_F32)
+    scale_uncut = np.empty(n, dtype=_F32)
+    visible = np.empty(n, dtype=np.bool_)
+    visible_count = shade(
+        g.values,
+        np.ascontiguousarray(tf.rgb_points[:, 0]),
+        np.ascontiguousarray(tf.rgb_points[:, 1:]),
+        np.ascontiguousarray(tf.opacity_points[:, 0]),
+        np.ascontiguousarray(tf.opacity_points[:, 1:2]),
+        MAX_OPACITY,
+        float(tf.opacity_unit_distance),
+        g.amplitude,
+        g.amplitude_uncut,
+        colour,
+        scale,
+        scale_uncut,
+        visible,
+    )
+    every = visible_count == n
+    keep = np.arange(n) if every else np.nonzero(visible)[0]
 
     def kept(a: np.ndarray) -> np.ndarray:
         return a if every else np.ascontiguousarray(a[keep])
 
-    tau_kept = tau if every else tau[keep]
     orders = list(g.axis_orders)
     if orders and not every:  # each presorted list, filtered, in kept positions
         position = np.cumsum(visible, dtype=np.int64) - 1
@@ -158,10 +177,10 @@ def prepare(geometry: SplatGeometry, tf: TransferFunction) -> PreparedSplats:
         centers=kept(g.centers),
         axes=kept(g.axes),
         radius=kept(g.radius),
-        scale=(tau_kept * kept(g.amplitude)).astype(_F32),
-        colour=np.ascontiguousarray(tf.colour(kept(g.values)), dtype=_F32),
+        scale=kept(scale),
+        colour=kept(colour),
         index=keep,
         n_spheres=int(np.count_nonzero(keep < g.n_spheres)),
-        scale_uncut=(tau_kept * kept(g.amplitude_uncut)).astype(_F32),
+        scale_uncut=kept(scale_uncut),
         axis_orders=orders,
     )

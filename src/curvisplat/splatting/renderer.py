@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from ..camera import Camera
+from ..errors import require
 from ..kernels import KERNEL_CODES, tent_table
 from ..splatset import SplatSet
 from ..transfer import TransferFunction
@@ -130,6 +131,9 @@ class SplatRenderer:
         from ._layout import records
         from ._sort import sort_buffers
 
+        require(splats, SplatSet, "splats", "a SplatSet (curvisplat.resample or SplatSet.load)")
+        if options is not None:
+            require(options, RenderOptions, "options", "a RenderOptions")
         self.options = options or RenderOptions()
         self.splats = splats
         self.geometry = splat_geometry(splats, self.options)
@@ -149,13 +153,14 @@ class SplatRenderer:
                 np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
                 np.ascontiguousarray(splats.boundary_quads, dtype=np.int32),
             )
-        self.set_transfer_function(tf or TransferFunction.default())
+        self.set_transfer_function(TransferFunction.default() if tf is None else tf)
 
     def set_transfer_function(self, tf: TransferFunction) -> None:
         """Use ``tf`` from the next frame on: only the splats' colours, extinctions and
         which of them are visible are prepared again."""
         from ._sort import SortBuffers
 
+        require(tf, TransferFunction, "tf", "a TransferFunction")
         self.tf = resolve_tf(self.splats, tf)
         self.prepared = prepare(self.geometry, self.tf)
         n = self.prepared.centers.shape[0]
@@ -171,7 +176,9 @@ class SplatRenderer:
 
         from . import _bin, _filter, _project, _raster, _sort
 
-        camera = camera or Camera.default_view(self.splats.bounds)
+        if camera is None:
+            camera = Camera.default_view(self.splats.bounds)
+        require(camera, Camera, "camera", "a Camera")
         opt, prep = self.options, self.prepared
         if opt.threads is not None:
             numba.set_num_threads(max(1, min(opt.threads, numba.config.NUMBA_NUM_THREADS)))
