@@ -166,14 +166,33 @@ def _is_module(name: str) -> bool:
     return name.startswith("curvisplat.") and module_file(name).exists()
 
 
+def _module_level_imports(body: list) -> list:
+    """The import statements a module runs when it loads: at its top level and in its
+    top-level ``if``/``try`` blocks (a function's lazy imports cannot change compiled
+    kernels, which cannot import)."""
+    out = []
+    for node in body:
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            out.append(node)
+        elif isinstance(node, ast.If):
+            if not (isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"):
+                out += _module_level_imports(node.body + node.orelse)
+        elif isinstance(node, ast.Try):
+            out += _module_level_imports(
+                node.body + node.orelse + node.finalbody + [n for h in node.handlers for n in h.body]
+            )
+    return out
+
+
 def imports(module: str) -> set[str]:
-    """The curvisplat modules whose code ``module`` uses: for ``from X import Y`` the
-    module Y if it is one, else X (a package's ``__init__`` only when names come from
-    it)."""
+    """The curvisplat modules whose code ``module`` uses when it loads: for ``from X
+    import Y`` the module Y if it is one, else X (a package's ``__init__`` only when
+    names come from it)."""
     path = module_file(module)
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in _module_level_imports(tree.body):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package

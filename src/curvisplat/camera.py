@@ -123,7 +123,8 @@ class Camera:
 
         Parameters
         ----------
-        bounds : (xmin, xmax, ymin, ymax, zmin, zmax) or (3, 2) array
+        bounds : (xmin, xmax, ymin, ymax, zmin, zmax), (3, 2) array, or anything with
+            such ``bounds`` (a grid, a pyvista grid, a splat set)
         width, height : int
             Image size in pixels.
         azimuth, elevation : float, degrees
@@ -144,6 +145,7 @@ class Camera:
         which is its limit when looking along z.
         """
         _check_size(width, height)
+        bounds = getattr(bounds, "bounds", bounds)  # a grid, a pyvista grid or a splat set
         try:
             b = np.asarray(bounds, dtype=np.float64).reshape(6)
         except (TypeError, ValueError):
@@ -194,7 +196,7 @@ class Camera:
 
         Parameters
         ----------
-        bounds : (xmin, xmax, ymin, ymax, zmin, zmax) or (3, 2) array
+        bounds : (xmin, xmax, ymin, ymax, zmin, zmax), (3, 2) array, or a grid or splat set
             As ``grid.bounds`` or ``splats.bounds`` give it.
         width, height : int, default: 512
         """

@@ -56,7 +56,9 @@ class CurvilinearGrid:
         try:
             pts = np.asarray(self.points, dtype=np.float64)
         except (TypeError, ValueError):
-            raise GridError(f"points must be an (I, J, K, 3) array of numbers, got {self.points!r:.60}") from None
+            raise GridError(
+                f"points must be an (I, J, K, 3) array of numbers, got {self.points!r:.60}"
+            ) from None
         if pts.ndim != 4 or pts.shape[3] != 3:
             raise GridError(f"points must have shape (I, J, K, 3), got {pts.shape}")
         if min(pts.shape[:3]) < 2:

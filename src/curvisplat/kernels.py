@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ParameterError
-
 SIGMA = 0.5
 TABLE_SIZE = 100
 KERNELS = ("tent", "tent-table", "gaussian")
@@ -58,6 +56,8 @@ def table_footprint(b: np.ndarray, table: np.ndarray) -> np.ndarray:
 
 def check_kernel(kernel: str) -> str:
     """``kernel`` if it names a kernel, else :class:`~curvisplat.ParameterError`."""
+    from .errors import ParameterError  # here: the kernels' own modules import this one
+
     if kernel not in KERNELS:
         raise ParameterError(f"unknown kernel {kernel!r}; choose from {', '.join(KERNELS)}")
     return kernel
@@ -76,13 +76,12 @@ def profile(kernel: str, r2: np.ndarray) -> np.ndarray:
 
 def footprint(kernel: str, b: np.ndarray) -> np.ndarray:
     """Footprint of a named kernel at impact parameter ``b``."""
+    check_kernel(kernel)
     if kernel == "tent":
         return tent_footprint(b)
     if kernel == "tent-table":
         return table_footprint(b, tent_table())
-    if kernel == "gaussian":
-        return gaussian_footprint(b)
-    raise ParameterError(f"unknown kernel {kernel!r}; choose from {', '.join(KERNELS)}")
+    return gaussian_footprint(b)
 
 
 def mass(kernel: str) -> float:

@@ -1,5 +1,5 @@
 """Prebuilt numba kernels, so that the first ``curvisplat render`` after installing does
-not spend twenty seconds compiling.
+not wait for numba to compile every kernel (the README gives the times).
 
 numba compiles each kernel on its first call and caches the machine code on disk, keyed
 by the module file's content, the numba and Python versions, the argument types and the

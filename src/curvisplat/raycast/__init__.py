@@ -68,7 +68,9 @@ def raycast(
     b = np.asarray(grid.bounds)
     diag = float(np.linalg.norm(b[1::2] - b[0::2]))
     tf = (tf or TransferFunction.default()).resolve(float(values.min()), float(values.max()), diag)
-    if step is not None and (not isinstance(step, int | float | np.number) or isinstance(step, bool)):
+    if step is not None and (
+        not isinstance(step, int | float | np.number) or isinstance(step, bool)
+    ):
         raise ParameterError(f"step must be a positive number, got {step!r}")
     step = default_step(grid) if step is None else float(step)
     if not step > 0 or not np.isfinite(step):
