@@ -179,7 +179,10 @@ def _module_level_imports(body: list) -> list:
                 out += _module_level_imports(node.body + node.orelse)
         elif isinstance(node, ast.Try):
             out += _module_level_imports(
-                node.body + node.orelse + node.finalbody + [n for h in node.handlers for n in h.body]
+                node.body
+                + node.orelse
+                + node.finalbody
+                + [n for h in node.handlers for n in h.body]
             )
     return out
 

@@ -8,16 +8,16 @@ small tuples out, so that the callers' loops keep everything in registers.
 
 from __future__ import annotations
 
-from .._jit import inline
+from .._jit import kernel
 
 
-@inline
+@kernel
 def lerp2(a00, a10, a01, a11, s, t):
     """Bilinear interpolation in (s, t) of the values at (0, 0), (1, 0), (0, 1), (1, 1)."""
     return (1.0 - t) * ((1.0 - s) * a00 + s * a10) + t * ((1.0 - s) * a01 + s * a11)
 
 
-@inline
+@kernel
 def cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w):
     """The trilinear interpolant of 8 corner values at (u, v, w)."""
     return lerp2(
@@ -30,7 +30,7 @@ def cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w):
     )
 
 
-@inline
+@kernel
 def cell_gradient(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w):
     """Derivatives of :func:`cell_lerp` by u, v and w."""
     du = lerp2(c100 - c000, c110 - c010, c101 - c001, c111 - c011, v, w)
@@ -39,7 +39,7 @@ def cell_gradient(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w):
     return du, dv, dw
 
 
-@inline
+@kernel
 def value_corners(values, i, j, k):
     """The 8 corner values of cell (i, j, k) of a node array (I, J, K)."""
     return (
@@ -54,7 +54,7 @@ def value_corners(values, i, j, k):
     )
 
 
-@inline
+@kernel
 def point_corners(points, i, j, k, a):
     """Component ``a`` of the 8 corner positions of cell (i, j, k), points (I, J, K, 3)."""
     return (
@@ -69,14 +69,14 @@ def point_corners(points, i, j, k, a):
     )
 
 
-@inline
+@kernel
 def map_value(values, i, j, k, u, v, w):
     """A node array (I, J, K) interpolated at (u, v, w) of cell (i, j, k)."""
     c000, c100, c010, c110, c001, c101, c011, c111 = value_corners(values, i, j, k)
     return cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
 
 
-@inline
+@kernel
 def map_point(points, i, j, k, u, v, w, p) -> None:
     """The trilinear map: world position of (u, v, w) in cell (i, j, k), into ``p`` (3,)."""
     for a in range(3):
@@ -84,7 +84,7 @@ def map_point(points, i, j, k, u, v, w, p) -> None:
         p[a] = cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
 
 
-@inline
+@kernel
 def map_frame(points, i, j, k, u, v, w, p, jac) -> None:
     """The trilinear map and its Jacobian at (u, v, w) of cell (i, j, k): the position
     into ``p`` (3,), ``jac[a, b]`` = d position_a / d offset_b into ``jac`` (3, 3)."""
@@ -96,7 +96,7 @@ def map_frame(points, i, j, k, u, v, w, p, jac) -> None:
         )
 
 
-@inline
+@kernel
 def det3(m) -> float:
     """Determinant of a 3 x 3 array."""
     return (
@@ -106,7 +106,7 @@ def det3(m) -> float:
     )
 
 
-@inline
+@kernel
 def invert(points, i, j, k, p, uvw, q, jac) -> bool:
     """Newton inversion of the trilinear map of cell (i, j, k) at world point ``p``:
     ``uvw`` (3,) holds the start and receives the result; ``q`` (3,) and ``jac`` (3, 3)

@@ -12,8 +12,8 @@ The block is specialised per footprint kernel, per cut at the grid's hull (none,
 far, both: where a kernel's Gaussian along the ray reaches past the depths where the
 ray enters or leaves the grid, keep only the part between them, ``0.5 (erf(b) -
 erf(a))``) and per alpha series (short for small optical depths). The variant is chosen
-by constant arguments of inlined functions, which LLVM folds: each call site compiles
-only its own branch, and no lane computes a branch it does not take.
+by the functions passed to the inlined block, so each call site compiles only its own
+helpers (compile time) and no lane computes a branch it does not take (frame time).
 """
 
 from __future__ import annotations
@@ -67,7 +67,6 @@ PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, and the hull's near,
 RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart)
 
 TENT, TABLE, GAUSS = KERNEL_CODES["tent"], KERNEL_CODES["tent-table"], KERNEL_CODES["gaussian"]
-NO_CUT, CUT_NEAR, CUT_FAR, CUT_BOTH = 0, 1, 2, 3  # which of the hull's depths a block cuts at
 
 
 class Hull(NamedTuple):
@@ -101,54 +100,68 @@ class Splat(NamedTuple):
     si: np.float32
 
 
-@fast_inline
-def _footprint(kernel, q, table):
-    """The unit-ball footprint of ``kernel`` (a constant) at q = b^2 in [0, 1]."""
-    if kernel == GAUSS:
-        return fp_gauss(q)
-    if kernel == TENT:
-        return fp_tent(q)
-    return fp_table(q, table)
+# The footprints of the unit ball at q = b^2 in [0, 1], all with one signature
 
 
 @fast_inline
-def _cut(clip, od, buf, x, zc, si):
-    """Optical depth ``od`` of a kernel whose peak lies at eye depth ``zc`` on pixel
-    ``x``'s ray, keeping the share of its Gaussian along the ray (``si`` = 1 /
-    (sqrt(2) sigma)) between the hull's near and far depth (planes 4 and 5 of the tile
-    buffer), or only beyond the near one or before the far one where the other is
-    further than CUT_REACH / si (its erf taken as 1). ``clip`` is a constant."""
-    if clip == CUT_BOTH:
-        lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
-        hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
-        return od * max(F32(0.5) * (erf32(hi) - erf32(lo)), ZERO32)
-    if clip == CUT_NEAR:
-        lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
-        return od * (F32(0.5) - F32(0.5) * erf32(lo))
-    if clip == CUT_FAR:
-        hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
-        return od * (F32(0.5) + F32(0.5) * erf32(hi))
+def _fp_gauss(q, table):
+    return fp_gauss(q)
+
+
+@fast_inline
+def _fp_tent(q, table):
+    return fp_tent(q)
+
+
+# A kernel keeps the share of its Gaussian along the ray (eye depth ``zc`` of its peak on
+# pixel ``x``'s ray, ``si`` = 1 / (sqrt(2) sigma)) between the hull's near and far depth
+# (planes 4 and 5 of the tile buffer), or only beyond the near one or before the far one
+# where the other is further than CUT_REACH / si (its erf taken as 1).
+
+
+@fast_inline
+def _cut_none(od, buf, x, zc, si):
     return od
 
 
 @fast_inline
-def _block(kernel, clip, small, buf, o, dx0, row: Row, splat: Splat, table) -> None:
+def _cut_near(od, buf, x, zc, si):
+    lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+    return od * (F32(0.5) - F32(0.5) * erf32(lo))
+
+
+@fast_inline
+def _cut_far(od, buf, x, zc, si):
+    hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+    return od * (F32(0.5) + F32(0.5) * erf32(hi))
+
+
+@fast_inline
+def _cut_both(od, buf, x, zc, si):
+    lo = (buf[x + np.uint64(4 * PLANE)] - zc) * si
+    hi = (buf[x + np.uint64(5 * PLANE)] - zc) * si
+    return od * max(F32(0.5) * (erf32(hi) - erf32(lo)), ZERO32)
+
+
+@fast_inline
+def _block(footprint, cut, alpha, buf, o, dx0, row: Row, splat: Splat, table) -> None:
     """Composite one splat over the LANES pixels of a tile row starting at buffer
-    offset ``o`` (``dx0`` the first one's x offset from the centre), with footprint
-    ``kernel``, cut ``clip`` and, with ``small``, the short alpha series (every optical
-    depth of the splat below SMALL_OD); all three constants. Masked lanes (outside the
-    ellipse, or stopped) add exactly zero, so a block may overhang the span."""
+    offset ``o`` (``dx0`` the first one's x offset from the centre), with the functions
+    ``footprint`` (a ``_fp_*``), ``cut`` (a ``_cut_*``) and ``alpha`` (``alpha_small``
+    when every optical depth of the splat is below SMALL_OD, else ``alpha_of``). Masked
+    lanes (outside the ellipse, or stopped) add exactly zero, so a block may overhang
+    the span."""
     dx = dx0
     for i in range(LANES):
         x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, it vectorises
         q = splat.qa * dx * dx + row.b * dx + row.c
         t = buf[x]
-        od = _cut(
-            clip, splat.amp * _footprint(kernel, min(max(q, ZERO32), ONE32), table),
+        od = cut(
+            splat.amp * footprint(min(max(q, ZERO32), ONE32), table),
             buf, x, row.z0 + splat.gx * dx, splat.si,
         )  # fmt: skip
         od = od * F32((q < ONE32) * (t > splat.t_min))  # branch-free mask
-        d = t * (alpha_small(od) if small else alpha_of(od))
+        d = t * alpha(od)
         buf[x] = t - d
         buf[x + np.uint64(PLANE)] += d * splat.r
         buf[x + np.uint64(2 * PLANE)] += d * splat.g
@@ -168,11 +181,11 @@ def _opaque(buf, tw, th, t_min) -> bool:
 
 
 @fast_inline
-def _tile(kernel, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_min, image,
+def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_min, image,
           peak, table) -> None:  # fmt: skip
-    """Rasterise tile ``t`` with footprint ``kernel`` (a constant; ``peak`` its value at
-    the centre) into ``image``; ``rec`` holds the splat records (the tile's list in
-    ``items`` is in drawing order)."""
+    """Rasterise tile ``t`` with the function ``footprint`` (``peak`` its value at the
+    centre) into ``image``; ``rec`` holds the splat records (the tile's list in ``items``
+    is in drawing order)."""
     near, far = hull.near, hull.far
     words = rec.view(np.int32)
     px0 = (t % tiles_x) * TILE_W
@@ -263,23 +276,23 @@ def _tile(kernel, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_
                 near_cut = not inner and z_lo < max(block_near[y, b], block_near[y, b + 1])
                 far_cut = not inner and z_hi > min(block_far[y, b], block_far[y, b + 1])
                 o = y * ROW + xs
-                # each call inlines its own variant, the constants folded into it
+                # each call inlines its own variant of the block
                 if small:
                     if near_cut and far_cut:
-                        _block(kernel, CUT_BOTH, True, buf, o, dx0, row, splat, table)
+                        _block(footprint, _cut_both, alpha_small, buf, o, dx0, row, splat, table)
                     elif near_cut:
-                        _block(kernel, CUT_NEAR, True, buf, o, dx0, row, splat, table)
+                        _block(footprint, _cut_near, alpha_small, buf, o, dx0, row, splat, table)
                     elif far_cut:
-                        _block(kernel, CUT_FAR, True, buf, o, dx0, row, splat, table)
+                        _block(footprint, _cut_far, alpha_small, buf, o, dx0, row, splat, table)
                     else:
-                        _block(kernel, NO_CUT, True, buf, o, dx0, row, splat, table)
+                        _block(footprint, _cut_none, alpha_small, buf, o, dx0, row, splat, table)
                 elif near_cut or far_cut:
                     # optical depths of SMALL_OD or more are rare but with very opaque
                     # transfer functions: cut at both depths wherever at one (one erf
                     # more than a one-sided cut, which takes the other erf as 1)
-                    _block(kernel, CUT_BOTH, False, buf, o, dx0, row, splat, table)
+                    _block(footprint, _cut_both, alpha_of, buf, o, dx0, row, splat, table)
                 else:
-                    _block(kernel, NO_CUT, False, buf, o, dx0, row, splat, table)
+                    _block(footprint, _cut_none, alpha_of, buf, o, dx0, row, splat, table)
         if (k - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
             break  # every pixel of the tile is opaque
     for y in range(th):
@@ -299,22 +312,22 @@ def _tile(kernel, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_
 @fast_parallel_kernel
 def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(TENT, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, ONE32,
-              table)  # fmt: skip
+        _tile(_fp_tent, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
+              ONE32, table)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(TABLE, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
+        _tile(fp_table, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
               table[0], table)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
     for t in prange(offsets.size - 1):
-        _tile(GAUSS, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image, GP32,
-              table)  # fmt: skip
+        _tile(_fp_gauss, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
+              GP32, table)  # fmt: skip
 
 
 _RASTERISERS = {TENT: _rasterise_tent, TABLE: _rasterise_table, GAUSS: _rasterise_gauss}
