@@ -37,13 +37,27 @@ bad_name = st.one_of(
     st.integers(),
     st.none(),
 )
+
+
+def _valid_rgb_points(v: list[float]) -> bool:
+    """Would these RGBPoints make a valid transfer function?"""
+    if not v or len(v) % 4 or not all(math.isfinite(x) for x in v):
+        return False
+    rows = np.reshape(v, (-1, 4))
+    return bool(
+        np.all(np.diff(rows[:, 0]) >= 0) and np.all((rows[:, 1:] >= 0) & (rows[:, 1:] <= 1))
+    )
+
+
 bad_tf_doc = st.one_of(
     st.none(),
     st.integers(),
     st.text(max_size=8),
     st.just([]),
     st.just({}),
-    st.fixed_dictionaries({"RGBPoints": st.lists(st.floats(), max_size=7)}),
+    st.fixed_dictionaries(
+        {"RGBPoints": st.lists(st.floats(), max_size=7).filter(lambda v: not _valid_rgb_points(v))}
+    ),
     st.fixed_dictionaries(
         {
             "RGBPoints": st.just([0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0]),
