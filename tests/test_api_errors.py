@@ -32,7 +32,7 @@ bad_size = st.one_of(
 )
 bad_name = st.one_of(
     st.text(min_size=1, max_size=12).filter(
-        lambda s: s not in GRID.field_names() and s != "Density"
+        lambda s: GRID.field_name(s) not in GRID.field_names()  # "DENSITY" names density
     ),
     st.integers(),
     st.none(),
