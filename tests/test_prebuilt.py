@@ -60,7 +60,7 @@ def test_numba_offers_the_private_cache_api_curvisplat_uses():
 
 def test_every_kernel_module_is_found():
     modules = prebuilt.kernel_modules()
-    for name in ("sampling._darts", "splatting._raster", "raycast._kernels", "geometry._locate"):
+    for name in ("sampling._darts", "splatting._raster", "raycast._kernels", "geometry._blocks"):
         assert f"curvisplat.{name}" in modules
     assert "curvisplat.splatting.renderer" not in modules  # orchestration, no kernels
 

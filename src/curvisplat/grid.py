@@ -266,3 +266,12 @@ class CurvilinearGrid:
         the blanked ones (:meth:`cell_blanked`) left out."""
         blanked = self.cell_blanked() if skip_blanked and self.iblank is not None else None
         return all_cells(self.dims, blanked)
+
+
+def union_bounds(grids) -> tuple[float, float, float, float, float, float]:
+    """``(xmin, xmax, ymin, ymax, zmin, zmax)`` of a grid or of every block of a list."""
+    if isinstance(grids, CurvilinearGrid):
+        return grids.bounds
+    b = np.array([g.bounds for g in grids], dtype=np.float64)
+    lo, hi = b[:, 0::2].min(axis=0), b[:, 1::2].max(axis=0)
+    return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), float(lo[2]), float(hi[2]))

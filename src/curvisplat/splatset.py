@@ -20,6 +20,10 @@ ellipsoid_rank        (M,)        int64
 meta                  ()          JSON string: source, scalar, parameters, seed, version
 ====================  ==========  ===================================================
 
+A set resampled from a multi-block grid says which block each point came from
+(``sphere_blocks`` (N,), ``ellipsoid_blocks`` (M,), int32; its cells and offsets are in
+that block's lattice); a single-block set may omit them.
+
 Optional per-point kernel weights (``sphere_weights``, ``ellipsoid_weights``) may follow,
 with the fraction of each kernel's mass inside the grid (``sphere_inside``,
 ``ellipsoid_inside``), and the grid's boundary surface (``boundary_points`` (B, 3),
@@ -41,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SplatFileError, located
-from .geometry import ExtentIndex, trilinear, uniform_points, unit_ball_maps
+from .geometry import ExtentIndex, trilinear, unit_ball_maps
 from .geometry import bounding_radii as _bounding_radii
 from .grid import CurvilinearGrid
 from .io.npz import load_arrays
@@ -63,6 +67,8 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "ellipsoid_cells": ("M", "3"),
     "ellipsoid_uvw": ("M", "3"),
     "ellipsoid_rank": ("M",),
+    "sphere_blocks": ("N",),
+    "ellipsoid_blocks": ("M",),
     "sphere_weights": ("N",),
     "ellipsoid_weights": ("M",),
     "sphere_inside": ("N",),
@@ -78,7 +84,15 @@ REQUIRED = (
     "ellipsoid_axes",
     "ellipsoid_values",
 )
-_INT_KEYS = ("sphere_cells", "ellipsoid_cells", "sphere_rank", "ellipsoid_rank", "boundary_quads")
+_INT_KEYS = (
+    "sphere_cells",
+    "ellipsoid_cells",
+    "sphere_rank",
+    "ellipsoid_rank",
+    "sphere_blocks",
+    "ellipsoid_blocks",
+    "boundary_quads",
+)
 
 
 def _check(arrays: dict[str, np.ndarray], where: str) -> None:
@@ -149,6 +163,8 @@ class SplatSet:
     ellipsoid_cells: np.ndarray | None = None
     ellipsoid_uvw: np.ndarray | None = None
     ellipsoid_rank: np.ndarray | None = None
+    sphere_blocks: np.ndarray | None = None
+    ellipsoid_blocks: np.ndarray | None = None
     sphere_weights: np.ndarray | None = None
     ellipsoid_weights: np.ndarray | None = None
     sphere_inside: np.ndarray | None = None
@@ -217,6 +233,13 @@ class SplatSet:
         """(N + M,) float64 values, spheres first."""
         return np.concatenate([self.sphere_values, self.ellipsoid_values]).astype(np.float64)
 
+    def blocks(self) -> np.ndarray:
+        """(N + M,) int64 the block each point came from, spheres first (0 for a set
+        without block keys)."""
+        if self.sphere_blocks is None or self.ellipsoid_blocks is None:
+            return np.zeros(self.n_points, dtype=np.int64)
+        return np.concatenate([self.sphere_blocks, self.ellipsoid_blocks]).astype(np.int64)
+
     def weights(self) -> np.ndarray | None:
         """(N + M,) per-point kernel weights (volume units) or None when not computed."""
         return _joined(self.sphere_weights, self.ellipsoid_weights)
@@ -270,13 +293,14 @@ class SplatSet:
         return self._index.contains(queries)
 
     def coverage(self, grid: CurvilinearGrid, n: int = 100_000, seed: int = 0) -> float:
-        """Fraction of ``n`` random points, uniform in the grid's physical volume (its
-        unblanked cells), that lie inside at least one sphere or ellipsoid. ``grid`` may
-        be a pyvista or VTK structured grid too."""
-        from .io import as_grid
+        """Fraction of ``n`` random points, uniform in the grid's physical volume (the
+        union of its blocks' valid cells), that lie inside at least one sphere or
+        ellipsoid. ``grid`` may be a list of blocks, or a pyvista or VTK structured grid."""
+        from .geometry import union_uniform_points
+        from .io import as_blocks
 
-        grid = as_grid(grid)
-        return float(self.contains(uniform_points(grid.points, grid.cells(), n, seed)).mean())
+        pts = union_uniform_points(as_blocks(grid), n, seed)
+        return float(self.contains(pts).mean())
 
     def poisson_violations(self) -> int:
         """Number of points whose centre lies inside the extent of a point accepted
@@ -285,27 +309,44 @@ class SplatSet:
 
     # -------------------------------------------------------------- other fields
 
-    def revalue(self, grid: CurvilinearGrid, scalar: str | np.ndarray) -> SplatSet:
-        """The same points and extents with values of another scalar of ``grid``,
-        interpolated at each point's computational coordinates (no resampling).
+    def revalue(self, grid, scalar: str | np.ndarray | list) -> SplatSet:
+        """The same points and extents with values of another scalar of ``grid`` (a grid,
+        or the list of blocks the set was resampled from), interpolated at each point's
+        computational coordinates (no resampling).
 
         Raises
         ------
         SplatFileError
             When the set has no computational coordinates or they do not fit the grid.
         """
-        from .io import as_grid
+        from .io import as_blocks
 
-        grid = as_grid(grid)
+        grids = as_blocks(grid)
         if self.sphere_cells is None or self.ellipsoid_cells is None:
             raise SplatFileError("this splat set has no computational coordinates to revalue")
-        values, name = grid.scalar_values(scalar)
+        per_block = scalar if isinstance(scalar, list | tuple) else [scalar] * len(grids)
+        if len(per_block) != len(grids):
+            raise SplatFileError(f"{len(per_block)} scalar arrays for {len(grids)} blocks")
         cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)
-        if cells.size and np.any(cells.max(axis=0) > np.array(grid.dims) - 2):
-            raise SplatFileError("the splat set's cells do not fit this grid's dims")
         uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)
-        new = trilinear(values, cells, uvw)
-        meta = {**self.meta, "scalar": name, "scalar_range": _finite_range(values)}
+        blocks = self.blocks()
+        if blocks.size and blocks.max() >= len(grids):
+            raise SplatFileError(
+                f"the splat set's points come from {blocks.max() + 1} blocks, the grid has"
+                f" {len(grids)}"
+            )
+        new = np.empty(self.n_points)
+        ranges, name = [], "<array>"
+        for b, (g, v) in enumerate(zip(grids, per_block, strict=True)):
+            values, name = g.scalar_values(v)
+            mine = blocks == b
+            if np.any(cells[mine].max(axis=0, initial=0) > np.array(g.dims) - 2):
+                raise SplatFileError("the splat set's cells do not fit this grid's dims")
+            new[mine] = trilinear(values, cells[mine], uvw[mine])
+            ranges.append(_finite_range(values))
+        known = [r for r in ranges if r is not None]
+        scalar_range = [min(r[0] for r in known), max(r[1] for r in known)] if known else None
+        meta = {**self.meta, "scalar": name, "scalar_range": scalar_range}
         return replace(
             self,
             sphere_values=new[: self.n_spheres],

@@ -1,11 +1,14 @@
 """Geometry of curvilinear grids and of sphere/ellipsoid extents, written once for every
 stage: the trilinear map and its Jacobian, cell boxes and volumes, uniform points in a
-grid's volume, point location, and which extents hold a point.
+grid's volume, the union of a multi-block grid's blocks and point location in it, and
+which extents hold a point.
 
-Plain numpy here; the numba twins (``_trilinear``, ``_locate``, ``_extents``) are what
+Plain numpy here; the numba twins (``_trilinear``, ``_blocks``, ``_extents``) are what
 the sampling, splatting and ray casting kernels import.
 """
 
+from .blocks import BlockSet, block_set
+from .boundary import union_boundary, union_uniform_points
 from .cells import (
     all_cells,
     cell_boxes,
@@ -18,12 +21,15 @@ from .cells import (
     uniform_points,
 )
 from .extents import ExtentIndex, bounding_radii, extent_volumes, unit_ball_maps
-from .locate import CellBins, cell_bins, locate_cells
+from .locate import CellBins, bins_of_boxes, cell_bins, locate_points
 
 __all__ = [
+    "BlockSet",
     "CellBins",
     "ExtentIndex",
     "all_cells",
+    "bins_of_boxes",
+    "block_set",
     "bounding_radii",
     "cell_bins",
     "cell_boxes",
@@ -32,9 +38,11 @@ __all__ = [
     "det3",
     "det_jacobian",
     "extent_volumes",
-    "locate_cells",
+    "locate_points",
     "trilinear",
     "trilinear_jacobian",
     "uniform_points",
+    "union_boundary",
+    "union_uniform_points",
     "unit_ball_maps",
 ]

@@ -1,9 +1,13 @@
 """Numba twins of :mod:`.cells`: the trilinear map of one cell, its Jacobian, the
 interpolation of node values, and the map's inversion (Newton).
 
-Corner values come in the order ``c000, c100, c010, c110, c001, c101, c011, c111``
-(``c_{di dj dk}``, corner ``di + 2 dj + 4 dk`` of :mod:`.cells`). Scalars in, scalars or
-small tuples out, so that the callers' loops keep everything in registers.
+Node arrays are flat: a block's node (i, j, k) is row ``base + i si + j sj + k`` with
+``si = J K`` and ``sj = K`` (a C-ordered (I, J, K, ...) array seen as rows, every block of
+a multi-block grid one after the other; :func:`node_base`). A cell is given by the row
+of its corner (i, j, k) and those strides. Corner values come in the order ``c000,
+c100, c010, c110, c001, c101, c011, c111`` (``c_{di dj dk}``, corner ``di + 2 dj + 4 dk``
+of :mod:`.cells`). Scalars in, scalars or small tuples out, so that the callers' loops
+keep everything in registers.
 """
 
 from __future__ import annotations
@@ -40,56 +44,67 @@ def cell_gradient(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w):
 
 
 @kernel
-def value_corners(values, i, j, k):
-    """The 8 corner values of cell (i, j, k) of a node array (I, J, K)."""
+def node_base(node_offset, dims, b, i, j, k):
+    """Row of node (i, j, k) of block ``b`` and the strides (si, sj) of its lattice."""
+    sj = dims[b, 2]
+    si = dims[b, 1] * sj
+    return node_offset[b] + i * si + j * sj + k, si, sj
+
+
+@kernel
+def value_corners(values, n, si, sj):
+    """The 8 corner values of the cell whose corner (i, j, k) is row ``n`` of a flat node
+    array (rows,)."""
     return (
-        values[i, j, k],
-        values[i + 1, j, k],
-        values[i, j + 1, k],
-        values[i + 1, j + 1, k],
-        values[i, j, k + 1],
-        values[i + 1, j, k + 1],
-        values[i, j + 1, k + 1],
-        values[i + 1, j + 1, k + 1],
+        values[n],
+        values[n + si],
+        values[n + sj],
+        values[n + si + sj],
+        values[n + 1],
+        values[n + si + 1],
+        values[n + sj + 1],
+        values[n + si + sj + 1],
     )
 
 
 @kernel
-def point_corners(points, i, j, k, a):
-    """Component ``a`` of the 8 corner positions of cell (i, j, k), points (I, J, K, 3)."""
+def corners(rows, n, si, sj, a):
+    """Column ``a`` of the 8 corner rows of the cell whose corner (i, j, k) is row ``n`` of
+    a flat node array (rows, columns): a coordinate of its corners, or a node field."""
     return (
-        points[i, j, k, a],
-        points[i + 1, j, k, a],
-        points[i, j + 1, k, a],
-        points[i + 1, j + 1, k, a],
-        points[i, j, k + 1, a],
-        points[i + 1, j, k + 1, a],
-        points[i, j + 1, k + 1, a],
-        points[i + 1, j + 1, k + 1, a],
+        rows[n, a],
+        rows[n + si, a],
+        rows[n + sj, a],
+        rows[n + si + sj, a],
+        rows[n + 1, a],
+        rows[n + si + 1, a],
+        rows[n + sj + 1, a],
+        rows[n + si + sj + 1, a],
     )
 
 
 @kernel
-def map_value(values, i, j, k, u, v, w):
-    """A node array (I, J, K) interpolated at (u, v, w) of cell (i, j, k)."""
-    c000, c100, c010, c110, c001, c101, c011, c111 = value_corners(values, i, j, k)
+def map_value(values, n, si, sj, u, v, w):
+    """A flat node array (rows,) interpolated at (u, v, w) of the cell at row ``n``."""
+    c000, c100, c010, c110, c001, c101, c011, c111 = value_corners(values, n, si, sj)
     return cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
 
 
 @kernel
-def map_point(points, i, j, k, u, v, w, p) -> None:
-    """The trilinear map: world position of (u, v, w) in cell (i, j, k), into ``p`` (3,)."""
+def map_point(nodes, n, si, sj, u, v, w, p) -> None:
+    """The trilinear map: world position of (u, v, w) in the cell at row ``n`` of the
+    flat nodes (rows, 3), into ``p`` (3,)."""
     for a in range(3):
-        c000, c100, c010, c110, c001, c101, c011, c111 = point_corners(points, i, j, k, a)
+        c000, c100, c010, c110, c001, c101, c011, c111 = corners(nodes, n, si, sj, a)
         p[a] = cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
 
 
 @kernel
-def map_frame(points, i, j, k, u, v, w, p, jac) -> None:
-    """The trilinear map and its Jacobian at (u, v, w) of cell (i, j, k): the position
-    into ``p`` (3,), ``jac[a, b]`` = d position_a / d offset_b into ``jac`` (3, 3)."""
+def map_frame(nodes, n, si, sj, u, v, w, p, jac) -> None:
+    """The trilinear map and its Jacobian at (u, v, w) of the cell at row ``n``: the
+    position into ``p`` (3,), ``jac[a, b]`` = d position_a / d offset_b into ``jac``."""
     for a in range(3):
-        c000, c100, c010, c110, c001, c101, c011, c111 = point_corners(points, i, j, k, a)
+        c000, c100, c010, c110, c001, c101, c011, c111 = corners(nodes, n, si, sj, a)
         p[a] = cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
         jac[a, 0], jac[a, 1], jac[a, 2] = cell_gradient(
             c000, c100, c010, c110, c001, c101, c011, c111, u, v, w
@@ -107,15 +122,15 @@ def det3(m) -> float:
 
 
 @kernel
-def invert(points, i, j, k, p, uvw, q, jac) -> bool:
-    """Newton inversion of the trilinear map of cell (i, j, k) at world point ``p``:
-    ``uvw`` (3,) holds the start and receives the result; ``q`` (3,) and ``jac`` (3, 3)
-    are scratch. True when it converged (the result may lie outside [0, 1]^3: the
+def invert(nodes, n, si, sj, p, uvw, q, jac) -> bool:
+    """Newton inversion of the trilinear map of the cell at row ``n`` at world point
+    ``p``: ``uvw`` (3,) holds the start and receives the result; ``q`` (3,) and ``jac``
+    (3, 3) are scratch. True when it converged (the result may lie outside [0, 1]^3: the
     point is then outside the cell, in the direction it points to)."""
     u, v, w = uvw[0], uvw[1], uvw[2]
     step = 1.0
     for _ in range(12):
-        map_frame(points, i, j, k, u, v, w, q, jac)
+        map_frame(nodes, n, si, sj, u, v, w, q, jac)
         r0, r1, r2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
         det = det3(jac)
         if det == 0.0:

@@ -25,6 +25,7 @@ from .vtkio import from_vtk, is_vtk_grid, read_vtk
 
 __all__ = [
     "Plot3DFormat",
+    "as_blocks",
     "as_grid",
     "detect_format",
     "from_vtk",
@@ -150,3 +151,20 @@ def as_grid(obj: Any) -> CurvilinearGrid:
     kind = type(obj).__name__
     hint = "; read a file with curvisplat.read first" if isinstance(obj, str | os.PathLike) else ""
     raise GridError(f"expected a CurvilinearGrid or a VTK structured grid, got a {kind}{hint}")
+
+
+def as_blocks(obj: Any) -> list[CurvilinearGrid]:
+    """The blocks of what the API accepts as a (multi-block) grid: a grid, a list or
+    tuple of grids (as :func:`read_blocks` returns), or a pyvista or VTK structured
+    grid, each converted by :func:`as_grid`.
+
+    Raises
+    ------
+    GridError
+        For an empty list or anything that is not a grid.
+    """
+    if isinstance(obj, list | tuple):
+        if not obj:
+            raise GridError("a multi-block grid needs at least one block")
+        return [as_grid(g) for g in obj]
+    return [as_grid(obj)]

@@ -19,16 +19,16 @@ import numpy as np
 
 from ..camera import Camera
 from ..errors import ParameterError, require
-from ..geometry import cell_bins
-from ..grid import CurvilinearGrid
+from ..geometry.blocks import block_set, flat_nodes
+from ..grid import CurvilinearGrid, union_bounds
 from ..transfer import TransferFunction
 
 __all__ = ["default_step", "raycast"]
 
 
-def default_step(grid: CurvilinearGrid) -> float:
-    """The default segment length: 1/1000 of the bounding-box diagonal."""
-    b = np.asarray(grid.bounds)
+def default_step(grid: CurvilinearGrid | list[CurvilinearGrid]) -> float:
+    """The default segment length: 1/1000 of the bounding-box diagonal (of every block)."""
+    b = np.asarray(union_bounds(grid))
     return float(np.linalg.norm(b[1::2] - b[0::2])) / 1000.0
 
 
@@ -45,8 +45,10 @@ def raycast(
 
     Parameters
     ----------
-    grid : CurvilinearGrid, pyvista.StructuredGrid or vtkStructuredGrid
-    scalar : str or (I, J, K) array, default: "density"
+    grid : CurvilinearGrid, pyvista or VTK structured grid, or a list of blocks
+        A multi-block (or overset) grid is rendered as the union of its blocks' valid
+        cells, each point taken from the finest cell holding it.
+    scalar : str, (I, J, K) array, or one such array per block, default: "density"
     camera : Camera, optional
         Default :meth:`Camera.default_view` of the grid's bounds (the command line's).
     tf : TransferFunction, optional
@@ -56,33 +58,37 @@ def raycast(
     t_min : float, default: 1e-6
         A ray stops once its transmittance is below this.
     """
-    from ..io import as_grid
+    from ..io import as_blocks
     from . import _kernels as k
 
-    grid = as_grid(grid)
-    camera = Camera.default_view(grid.bounds) if camera is None else camera
+    blocks = as_blocks(grid)
+    bounds = union_bounds(blocks)
+    camera = Camera.default_view(bounds) if camera is None else camera
     require(camera, Camera, "camera", "a Camera")
     if tf is not None:
         require(tf, TransferFunction, "tf", "a TransferFunction")
-    values, _ = grid.scalar_values(scalar)
-    b = np.asarray(grid.bounds)
+    per_block = scalar if isinstance(scalar, list | tuple) else [scalar] * len(blocks)
+    if len(per_block) != len(blocks):
+        raise ParameterError(f"{len(per_block)} scalar arrays for {len(blocks)} blocks")
+    values = [g.scalar_values(v)[0] for g, v in zip(blocks, per_block, strict=True)]
+    vmin = float(min(v.min() for v in values))
+    vmax = float(max(v.max() for v in values))
+    b = np.asarray(bounds)
     diag = float(np.linalg.norm(b[1::2] - b[0::2]))
-    tf = (tf or TransferFunction.default()).resolve(float(values.min()), float(values.max()), diag)
+    tf = (tf or TransferFunction.default()).resolve(vmin, vmax, diag)
     if step is not None and (
         not isinstance(step, int | float | np.number) or isinstance(step, bool)
     ):
         raise ParameterError(f"step must be a positive number, got {step!r}")
-    step = default_step(grid) if step is None else float(step)
+    step = default_step(blocks) if step is None else float(step)
     if not step > 0 or not np.isfinite(step):
         raise ParameterError(f"step must be a positive number, got {step!r}")
-    lo_tf = float(min(tf.rgb_points[0, 0], tf.opacity_points[0, 0], values.min()))
-    hi_tf = float(max(tf.rgb_points[-1, 0], tf.opacity_points[-1, 0], values.max()))
+    lo_tf = float(min(tf.rgb_points[0, 0], tf.opacity_points[0, 0], vmin))
+    hi_tf = float(max(tf.rgb_points[-1, 0], tf.opacity_points[-1, 0], vmax))
     xs = np.linspace(lo_tf, hi_tf, 8192)
     rgb = np.ascontiguousarray(tf.colour(xs))
     tau = np.ascontiguousarray(tf.extinction(xs))
-    points = np.ascontiguousarray(grid.points)
-    bins = cell_bins(points)
-    lo, hi = points.reshape(-1, 3).min(axis=0), points.reshape(-1, 3).max(axis=0)
+    lo, hi = b[0::2], b[1::2]
     # integrals of tau and of colour times tau from xs[0] to each node, exact for the
     # linear interpolants: per interval dx (c0 t0 + (c0 dt + t0 dc) / 2 + dc dt / 3)
     dx = xs[1] - xs[0]
@@ -103,15 +109,13 @@ def raycast(
         float(dx), rgb, tau, tf_int,
     )  # fmt: skip
     k.cast(
-        points,
-        np.ascontiguousarray(values),
-        grid.cell_blanked(),
+        block_set(blocks),
+        flat_nodes(values),
         np.ascontiguousarray(origins),
         np.ascontiguousarray(ends),
         box,
         step,
         tables,
-        bins,
         t_min,
         image,
     )

@@ -1,7 +1,8 @@
 """Numba kernels of the reference ray caster on the trilinear (isoparametric) interpolant.
 
-Samples along a ray are located with :func:`curvisplat.geometry._locate.locate`, the
-previous sample's cell tried first.
+Samples along a ray are located in the union of the grid's blocks with
+:func:`curvisplat.geometry._blocks.locate` (the previous sample's cell tried first), so
+that where blocks overlap the finest cell's data is integrated, once.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ import numpy as np
 from numba import prange
 
 from .._jit import inline, parallel_kernel
-from ..geometry._locate import locate
-from ..geometry._trilinear import map_value
+from ..geometry._blocks import locate
+from ..geometry._trilinear import map_value, node_base
 
 
 class TFTables(NamedTuple):
@@ -30,23 +31,24 @@ class TFTables(NamedTuple):
 
 
 @inline
-def _sample(scalar, cell, uvw) -> float:
-    """The scalar at offsets ``uvw`` (clamped to the cell) of ``cell``."""
+def _sample(blocks, scalars, where, uvw) -> float:
+    """The scalar at offsets ``uvw`` (clamped to the cell) of ``where`` = (block, i, j, k),
+    ``scalars`` the flat node values of every block (rows,)."""
+    n, si, sj = node_base(blocks.node_offset, blocks.dims, where[0], where[1], where[2], where[3])
     return map_value(
-        scalar, cell[0], cell[1], cell[2],
+        scalars, n, si, sj,
         min(max(uvw[0], 0.0), 1.0), min(max(uvw[1], 0.0), 1.0), min(max(uvw[2], 0.0), 1.0),
     )  # fmt: skip
 
 
 @inline
-def _inside_at(points, blanked, o, d, t, p, cell, uvw, bins, q, jac) -> bool:
-    """Is the ray point at ``t`` inside the grid and in an unblanked cell? Leaves its cell
-    and (u, v, w) in ``cell``, ``uvw``; ``q``, ``jac`` are scratch."""
+def _inside_at(blocks, o, d, t, p, where, uvw, q, jac, scratch) -> bool:
+    """Is the ray point at ``t`` inside the union of the blocks' valid cells? Leaves its
+    (block, i, j, k) in ``where`` and (u, v, w) in ``uvw``; ``q``, ``jac``, ``scratch``
+    are scratch."""
     for a in range(3):
         p[a] = o[a] + t * d[a]
-    if not locate(points, p, cell, uvw, bins, 6, q, jac):
-        return False
-    return not blanked[cell[0], cell[1], cell[2]]
+    return locate(blocks, p, where, uvw, 6, q, jac, scratch) >= 0
 
 
 @inline
@@ -91,23 +93,24 @@ def _tf_integrals(sv, tf: TFTables, out) -> None:
 
 
 @parallel_kernel
-def cast(points, scalar, blanked, origins, ends, box, step, tf: TFTables, bins, t_min,
-         image) -> None:  # fmt: skip
+def cast(blocks, scalars, origins, ends, box, step, tf: TFTables, t_min, image) -> None:
     """Integrate every pixel's ray (CONTRACT.md) over segments of length ``step``; where
     the ray enters or leaves the grid (or blanked cells) within a segment, the crossing
     is bisected to 1e-12 of the segment. Over each segment's part inside the grid the
     scalar is taken linear between its values at the two ends, and the transfer function
     integrated exactly over that range (pre-integration: optical depth ``L * mean tau``,
     colour the tau-weighted mean colour), so narrow features of the transfer function
-    between samples are not missed. ``bins``: the grid's
-    :class:`~curvisplat.geometry.CellBins`."""
+    between samples are not missed. ``blocks``: the grid's
+    :class:`~curvisplat.geometry.BlockSet`, ``scalars`` its nodes' values, flat like its
+    nodes (rows,)."""
     h, w = origins.shape[0], origins.shape[1]
     for row in prange(h):
-        cell = np.full(3, -1, dtype=np.int64)
+        where = np.full(4, -1, dtype=np.int64)
         uvw = np.full(3, 0.5)
         p = np.empty(3)
         q = np.empty(3)
         jac = np.empty((3, 3))
+        scratch = np.empty(3)
         ia = np.empty(4)
         ib = np.empty(4)
         for col in range(w):
@@ -130,15 +133,15 @@ def cast(points, scalar, blanked, origins, ends, box, step, tf: TFTables, bins, 
                 t1 = min(t1, tb)
             trans = 1.0
             cr = cg = cb = 0.0
-            cell[0] = -1
+            where[0] = -1
             if t1 > t0:
                 nseg = math.ceil((t1 - t0) / step)
                 seg = (t1 - t0) / nseg
-                prev_in = _inside_at(points, blanked, o, d, t0, p, cell, uvw, bins, q, jac)
+                prev_in = _inside_at(blocks, o, d, t0, p, where, uvw, q, jac, scratch)
                 for s_i in range(nseg):
                     ta = t0 + s_i * seg
                     tb = ta + seg
-                    next_in = _inside_at(points, blanked, o, d, tb, p, cell, uvw, bins, q, jac)
+                    next_in = _inside_at(blocks, o, d, tb, p, where, uvw, q, jac, scratch)
                     lo_t, hi_t = ta, tb
                     if prev_in != next_in:
                         # a boundary of the grid (or of blanked cells) inside the
@@ -147,7 +150,7 @@ def cast(points, scalar, blanked, origins, ends, box, step, tf: TFTables, bins, 
                         for _ in range(40):
                             m_t = 0.5 * (a_t + b_t)
                             if (
-                                _inside_at(points, blanked, o, d, m_t, p, cell, uvw, bins, q, jac)
+                                _inside_at(blocks, o, d, m_t, p, where, uvw, q, jac, scratch)
                                 == prev_in
                             ):
                                 a_t = m_t
@@ -167,15 +170,15 @@ def cast(points, scalar, blanked, origins, ends, box, step, tf: TFTables, bins, 
                     # the grid's boundary)
                     nudge = 1e-7 * length_in
                     if not _inside_at(
-                        points, blanked, o, d, lo_t + nudge, p, cell, uvw, bins, q, jac
+                        blocks, o, d, lo_t + nudge, p, where, uvw, q, jac, scratch
                     ):
                         continue
-                    s_a = _sample(scalar, cell, uvw)
+                    s_a = _sample(blocks, scalars, where, uvw)
                     if not _inside_at(
-                        points, blanked, o, d, hi_t - nudge, p, cell, uvw, bins, q, jac
+                        blocks, o, d, hi_t - nudge, p, where, uvw, q, jac, scratch
                     ):
                         continue
-                    s_b = _sample(scalar, cell, uvw)
+                    s_b = _sample(blocks, scalars, where, uvw)
                     _tf_integrals(s_a, tf, ia)
                     _tf_integrals(s_b, tf, ib)
                     dtau = ib[0] - ia[0]

@@ -14,8 +14,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import inline, kernel
+from ..geometry._blocks import cell_of, finest
 from ..geometry._extents import inside_extent
-from ..geometry._trilinear import map_point
+from ..geometry._trilinear import map_point, node_base
 from ._lists import EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
@@ -24,13 +25,13 @@ N_POINTS, N_DARTS, N_ACTIVE = 0, 1, 2
 
 
 class SamplingGrid(NamedTuple):
-    """The grid as the dart kernels read it."""
+    """The grid (one block or several) as the dart kernels read it."""
 
-    points: np.ndarray  #: (I, J, K, 3) float64 node positions
-    fields: np.ndarray  #: (I, J, K, NODE_FIELDS) float64, see :mod:`._rate`
-    cells: np.ndarray  #: (C, 3) int64 the cells to sample (blanked ones left out)
-    cell_boxes: np.ndarray  #: (lattice cells, 6) float64 every lattice cell's box
-    lattice: np.ndarray  #: (3,) int64 cells along each lattice direction
+    blocks: object  #: :class:`curvisplat.geometry.BlockSet` (flat nodes, global cell ids)
+    fields: np.ndarray  #: (nodes, NODE_FIELDS) float64 flat like the nodes, see :mod:`._rate`
+    cells: np.ndarray  #: (C,) int64 global ids of the cells to sample (the valid ones)
+    cell_boxes: np.ndarray  #: (cells, 6) float64 every cell's box, by global id
+    block_boxes: np.ndarray  #: (B, 6) float64 every block's box
 
 
 class Scratch(NamedTuple):
@@ -41,20 +42,26 @@ class Scratch(NamedTuple):
     sp: np.ndarray  #: (3,) float64 the grid size there
     gp: np.ndarray  #: (3,) float64 the variance there
     axes: np.ndarray  #: (3, 3) float64 the local extent
-    stamp: np.ndarray  #: (lattice cells,) int32 the list walk's visited marks
-    queue: np.ndarray  #: (lattice cells,) int64 the list walk's queue
+    stamp: np.ndarray  #: (cells,) int32 the list walk's visited marks
+    queue: np.ndarray  #: (cells,) int64 the list walk's queue
+    q: np.ndarray  #: (3,) float64 Newton scratch of the ownership test
+    jac: np.ndarray  #: (3, 3) float64 likewise
+    uvw: np.ndarray  #: (3,) float64 likewise
 
 
-def new_scratch(n_lattice_cells: int) -> Scratch:
-    """Fresh :class:`Scratch` for a lattice of ``n_lattice_cells`` cells."""
+def new_scratch(n_cells: int) -> Scratch:
+    """Fresh :class:`Scratch` for a grid of ``n_cells`` cells (every block's)."""
     return Scratch(
         np.empty(3),
         np.empty((3, 3)),
         np.empty(3),
         np.empty(3),
         np.empty((3, 3)),
-        np.full(n_lattice_cells, EMPTY, dtype=np.int32),
-        np.empty(n_lattice_cells, dtype=np.int64),
+        np.full(n_cells, EMPTY, dtype=np.int32),
+        np.empty(n_cells, dtype=np.int64),
+        np.empty(3),
+        np.empty((3, 3)),
+        np.empty(3),
     )
 
 
@@ -69,38 +76,50 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
             lists: CellLists, scratch: Scratch) -> None:  # fmt: skip
     """Store the dart at (u, v, w) of cell ``grid.cells[c]`` (world position ``p``,
     outside every extent) as point ``n`` with its extent, and enter it in the lists."""
-    i, j, k = grid.cells[c, 0], grid.cells[c, 1], grid.cells[c, 2]
+    g = grid.cells[c]
+    blocks = grid.blocks
+    b, i, j, k = cell_of(blocks, g)
     s = scratch
-    val = interpolate_fields(grid.fields, i, j, k, u, v, w, s.jp, s.sp, s.gp)
+    row, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, k)
+    val = interpolate_fields(grid.fields, row, si, sj, u, v, w, s.jp, s.sp, s.gp)
     sphere = local_extent(s.jp, s.sp, s.gp, rate, s.axes)
     store_extent(n, p, s.axes, sphere, out)
     out.values[n] = val
+    out.blocks[n] = b
     out.cells[n, 0] = i
     out.cells[n, 1] = j
     out.cells[n, 2] = k
     out.uvw[n, 0] = u
     out.uvw[n, 1] = v
     out.uvw[n, 2] = w
-    lid = i + grid.lattice[0] * (j + grid.lattice[1] * k)
     register(
-        n, lid, out.centers, out.minv, out.half, grid.cell_boxes, grid.points, grid.lattice,
+        n, g, out.centers, out.minv, out.half, grid.cell_boxes, blocks, grid.block_boxes,
         lists, s.stamp, s.queue,
     )  # fmt: skip
+
+
+@inline
+def _owned(grid: SamplingGrid, g, p, scratch: Scratch) -> bool:
+    """Does cell ``g`` own the point ``p`` it holds (no finer valid cell of another block
+    holds it: :mod:`curvisplat.geometry.blocks`)?"""
+    blocks = grid.blocks
+    if not blocks.overlap[g]:
+        return True
+    b = blocks.cell_block[g]
+    return finest(blocks, p, blocks.volume[g], b, b, scratch.uvw, scratch.q, scratch.jac) < 0
 
 
 @inline
 def _cell_within(c: int, k: int, grid: SamplingGrid, out: Extents, q) -> bool:
     """Do all 8 corners of cell ``c`` lie well inside extent ``k`` (shrunk by 3 % so a
     slightly curved cell between them is covered too)?"""
-    points, cells = grid.points, grid.cells
+    blocks = grid.blocks
+    b, i, j, kk = cell_of(blocks, grid.cells[c])
+    n, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, kk)
     for corner in range(8):
+        r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
         for a in range(3):
-            q[a] = points[
-                cells[c, 0] + (corner & 1),
-                cells[c, 1] + ((corner >> 1) & 1),
-                cells[c, 2] + ((corner >> 2) & 1),
-                a,
-            ]
+            q[a] = blocks.nodes[r, a]
         if not inside_extent(q, k, out.centers, out.minv, out.rb, 0.97):
             return False
     return True
@@ -120,7 +139,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     overflow.
     """
     n, darts, n_active = state[N_POINTS], state[N_DARTS], state[N_ACTIVE]
-    points, cells, lattice = grid.points, grid.cells, grid.lattice
+    blocks, cells = grid.blocks, grid.cells
     q = np.empty(3)
     p = np.empty(3)
     for _ in range(max_passes):
@@ -138,19 +157,18 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                 continue
             darts += 1
             u, v, w = np.random.random(), np.random.random(), np.random.random()
-            i, j, k = cells[c, 0], cells[c, 1], cells[c, 2]
-            map_point(points, i, j, k, u, v, w, p)
-            hit = list_find(
-                p, i + lattice[0] * (j + lattice[1] * k), out.centers, out.minv, out.rb,
-                lists, rate.slack,
-            )  # fmt: skip
-            if hit < 0:
+            g = cells[c]
+            b, i, j, k = cell_of(blocks, g)
+            row, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, k)
+            map_point(blocks.nodes, row, si, sj, u, v, w, p)
+            hit = list_find(p, g, out.centers, out.minv, out.rb, lists, rate.slack)
+            if hit < 0 and _owned(grid, g, p, scratch):
                 _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                 n += 1
                 misses[c] = 0
             else:
-                misses[c] += 1
-                if _cell_within(c, hit, grid, out, q):
+                misses[c] += 1  # covered, or another block's finer cell owns the point
+                if hit >= 0 and _cell_within(c, hit, grid, out, q):
                     covered[c] = True
                     continue
             if misses[c] < max_misses:
@@ -165,8 +183,10 @@ def _centre_extent(c, grid: SamplingGrid, rate: RateParams, scratch: Scratch) ->
     """The Jacobian (``scratch.jp``) and the local extent's axes (``scratch.axes``) at the
     centre of cell ``c``."""
     s = scratch
-    i, j, k = grid.cells[c, 0], grid.cells[c, 1], grid.cells[c, 2]
-    interpolate_fields(grid.fields, i, j, k, 0.5, 0.5, 0.5, s.jp, s.sp, s.gp)
+    blocks = grid.blocks
+    b, i, j, k = cell_of(blocks, grid.cells[c])
+    row, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, k)
+    interpolate_fields(grid.fields, row, si, sj, 0.5, 0.5, 0.5, s.jp, s.sp, s.gp)
     local_extent(s.jp, s.sp, s.gp, rate, s.axes)
 
 
@@ -196,19 +216,20 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     first tested against the extent that held the previous one, then against the one
     that held its neighbour in the previous row, before the cell's list."""
     n, darts = state[N_POINTS], state[N_DARTS]
-    points, cells, lattice = grid.points, grid.cells, grid.lattice
+    blocks, cells = grid.blocks, grid.cells
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     counts = np.empty(3, dtype=np.int64)
     p = np.empty(3)
-    row = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
+    prev = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
     for c in range(first, last):
         if covered[c]:
             continue
         _fill_counts(c, grid, rate, beta, most, counts, scratch)
-        i, j, k = cells[c, 0], cells[c, 1], cells[c, 2]
-        lid = i + lattice[0] * (j + lattice[1] * k)
+        g = cells[c]
+        blk, i, j, k = cell_of(blocks, g)
+        row, si, sj = node_base(blocks.node_offset, blocks.dims, blk, i, j, k)
         hint = -1
-        row[:] = -1
+        prev[:] = -1
         for a in range(counts[0]):
             for b in range(counts[1]):
                 for d in range(counts[2]):
@@ -219,19 +240,21 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     u = (a + np.random.random()) / counts[0]
                     v = (b + np.random.random()) / counts[1]
                     w = (d + np.random.random()) / counts[2]
-                    map_point(points, i, j, k, u, v, w, p)
+                    map_point(blocks.nodes, row, si, sj, u, v, w, p)
                     if hint >= 0 and inside_extent(p, hint, centers, minv, rb, slack):
                         hit = hint
-                    elif row[d] >= 0 and inside_extent(p, row[d], centers, minv, rb, slack):
-                        hit = row[d]
+                    elif prev[d] >= 0 and inside_extent(p, prev[d], centers, minv, rb, slack):
+                        hit = prev[d]
                     else:
-                        hit = list_find(p, lid, centers, minv, rb, lists, slack)
+                        hit = list_find(p, g, centers, minv, rb, lists, slack)
                     if hit < 0:
+                        if not _owned(grid, g, p, scratch):
+                            continue  # another block's finer cell owns it
                         _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                         hit = n
                         n += 1
                     hint = hit
-                    row[d] = hit
+                    prev[d] = hit
     state[N_POINTS], state[N_DARTS] = n, darts
 
 

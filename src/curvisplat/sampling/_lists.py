@@ -1,17 +1,20 @@
 """Numba kernels of the sampler's per-cell extent lists: which extents can hold a point
-of a given lattice cell.
+of a given cell.
 
-Darts fall in a known lattice cell, so every accepted extent is entered in the list of
-each lattice cell whose bounding box meets its own bounding box, found by a
-breadth-first walk over the face neighbours from the extent's own cell; a dart is tested
-against its cell's list only. Lists are chains of CHUNK-slot chunks holding the extents'
-ids and, contiguous beside them, their centres and padded half widths, so most extents
-are ruled out without leaving the chunk.
+Darts fall in a known cell, so every accepted extent is entered in the list of each cell
+whose bounding box meets its own bounding box: in its own block, found by a
+breadth-first walk over the face neighbours from the extent's own cell; in the other
+blocks of a multi-block grid, when its box reaches theirs, through the blocks' bin grid
+of valid cells. A dart is tested against its cell's list only. Cells are numbered
+globally (:class:`curvisplat.geometry.BlockSet`). Lists are chains of CHUNK-slot chunks
+holding the extents' ids and, contiguous beside them, their centres and padded half
+widths, so most extents are ruled out without leaving the chunk.
 
-The walk finds every cell that meets the extent as long as the cells it overlaps are
-connected in the lattice, which holds unless an extent reaches across a seam where the
-grid touches itself (an O-grid's cut) or across a solid body thinner than the extent.
-``SplatSet.poisson_violations`` checks the result independently with a spatial hash.
+The walk finds every cell of a block that meets the extent as long as the cells it
+overlaps are connected in the lattice, which holds unless an extent reaches across a
+seam where the grid touches itself (an O-grid's cut) or across a solid body thinner
+than the extent. ``SplatSet.poisson_violations`` checks the result independently with a
+spatial hash.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 
 from .._jit import inline, kernel
 from ..geometry._extents import inside_extent
+from ..geometry._trilinear import node_base
 
 EMPTY = -1
 CHUNK = 16
@@ -49,7 +53,8 @@ class Extents(NamedTuple):
     axes: np.ndarray  #: (cap, 3, 3) float64 semi-axis vectors (rows)
     is_sphere: np.ndarray  #: (cap,) bool
     values: np.ndarray  #: (cap,) float64 the scalar at the centre
-    cells: np.ndarray  #: (cap, 3) int32 the computational cell of the centre
+    blocks: np.ndarray  #: (cap,) int32 the block of the centre
+    cells: np.ndarray  #: (cap, 3) int32 the computational cell of the centre (in its block)
     uvw: np.ndarray  #: (cap, 3) float64 the centre's offsets in that cell
     half: np.ndarray  #: (cap, 3) float64 half widths of the axis-aligned bounding box
 
@@ -63,16 +68,17 @@ def new_extents(capacity: int) -> Extents:
         np.zeros((capacity, 3, 3)),
         np.zeros(capacity, dtype=np.bool_),
         np.zeros(capacity),
+        np.zeros(capacity, dtype=np.int32),
         np.zeros((capacity, 3), dtype=np.int32),
         np.zeros((capacity, 3)),
         np.zeros((capacity, 3)),
     )
 
 
-def new_lists(n_lattice_cells: int, n_chunks: int) -> CellLists:
-    """Empty per-cell lists with a pool of ``n_chunks`` chunks."""
+def new_lists(n_cells: int, n_chunks: int) -> CellLists:
+    """Empty per-cell lists for ``n_cells`` cells with a pool of ``n_chunks`` chunks."""
     return CellLists(
-        np.full(n_lattice_cells, EMPTY, dtype=np.int32),
+        np.full(n_cells, EMPTY, dtype=np.int32),
         np.full((n_chunks, CHUNK), EMPTY, dtype=np.int32),
         np.zeros((n_chunks, CHUNK, 6), dtype=np.float32),
         np.zeros(n_chunks, dtype=np.int32),
@@ -83,7 +89,7 @@ def new_lists(n_lattice_cells: int, n_chunks: int) -> CellLists:
 
 @inline
 def _list_add(lid, k, centers, half, lists) -> None:
-    """Enter extent ``k`` in lattice cell ``lid``'s list (sets OVERFLOWED when the pool
+    """Enter extent ``k`` in cell ``lid``'s list (sets OVERFLOWED when the pool
     of chunks is used up: the caller grows it and starts again)."""
     h = lists.heads[lid]
     if h == EMPTY or lists.fill[h] == CHUNK:
@@ -126,30 +132,30 @@ def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
 
 
 @inline
-def _meets(k, nb, centers, minv, half, cell_boxes, points, lattice) -> bool:
-    """Can extent ``k`` overlap lattice cell ``nb``? First the two bounding boxes; then
-    the cell's 8 corners mapped to the extent's unit-ball coordinates: the cell lies in
-    the convex hull of its corners, so if the box around the mapped corners misses the
-    unit ball, so does the cell."""
+def _meets(k, g, centers, minv, half, cell_boxes, blocks) -> bool:
+    """Can extent ``k`` overlap global cell ``g``? First the two bounding boxes; then the
+    cell's 8 corners mapped to the extent's unit-ball coordinates: the cell lies in the
+    convex hull of its corners, so if the box around the mapped corners misses the unit
+    ball, so does the cell."""
     for a in range(3):
         if (
-            centers[k, a] + half[k, a] < cell_boxes[nb, a]
-            or centers[k, a] - half[k, a] > cell_boxes[nb, 3 + a]
+            centers[k, a] + half[k, a] < cell_boxes[g, a]
+            or centers[k, a] - half[k, a] > cell_boxes[g, 3 + a]
         ):
             return False
-    ni, nj = lattice[0], lattice[1]
-    i = nb % ni
-    j = (nb // ni) % nj
-    kk = nb // (ni * nj)
+    b = blocks.cell_block[g]
+    lid = g - blocks.offset[b]
+    ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
+    n, si, sj = node_base(blocks.node_offset, blocks.dims, b, lid % ni, (lid // ni) % nj,
+                          lid // (ni * nj))  # fmt: skip
+    nodes = blocks.nodes
     lo0, lo1, lo2 = np.inf, np.inf, np.inf
     hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
     for corner in range(8):
-        ii = i + (corner & 1)
-        jj = j + ((corner >> 1) & 1)
-        kc = kk + ((corner >> 2) & 1)
-        dx = points[ii, jj, kc, 0] - centers[k, 0]
-        dy = points[ii, jj, kc, 1] - centers[k, 1]
-        dz = points[ii, jj, kc, 2] - centers[k, 2]
+        r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
+        dx = nodes[r, 0] - centers[k, 0]
+        dy = nodes[r, 1] - centers[k, 1]
+        dz = nodes[r, 2] - centers[k, 2]
         u0 = minv[k, 0, 0] * dx + minv[k, 0, 1] * dy + minv[k, 0, 2] * dz
         u1 = minv[k, 1, 0] * dx + minv[k, 1, 1] * dy + minv[k, 1, 2] * dz
         u2 = minv[k, 2, 0] * dx + minv[k, 2, 1] * dy + minv[k, 2, 2] * dz
@@ -166,28 +172,33 @@ def _meets(k, nb, centers, minv, half, cell_boxes, points, lattice) -> bool:
 
 
 @kernel
-def register(k, lid, centers, minv, half, cell_boxes, points, lattice, lists, stamp, queue):
-    """Enter extent ``k`` in lattice cell ``lid`` and every cell connected to it that the
-    extent can overlap (breadth-first over the 6 face neighbours, :func:`_meets`);
-    ``stamp`` (cells,) int32 and ``queue`` (cells,) int64 are scratch.
+def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, stamp, queue):
+    """Enter extent ``k`` in global cell ``g`` and every cell connected to it in its
+    block that the extent can overlap (breadth-first over the 6 face neighbours,
+    :func:`_meets`), then in every valid cell of another block it can overlap;
+    ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (cells,) int32 and ``queue``
+    (cells,) int64 scratch.
 
-    Face neighbours suffice: the cells a convex extent overlaps are joined by paths
-    inside it, and a path can always cross from cell to cell through a face rather than
-    an edge or a corner (those are of measure zero); the cells only the edge and corner
-    neighbours would add are ones :func:`_meets` admits without any overlap, which no
-    coverage test can hit.
+    Face neighbours suffice within a block: the cells a convex extent overlaps are
+    joined by paths inside it, and a path can always cross from cell to cell through a
+    face rather than an edge or a corner (those are of measure zero); the cells only
+    the edge and corner neighbours would add are ones :func:`_meets` admits without any
+    overlap, which no coverage test can hit.
     """
-    ni, nj, nk = lattice[0], lattice[1], lattice[2]
-    queue[0] = lid
-    stamp[lid] = k
+    b = blocks.cell_block[g]
+    first = blocks.offset[b]
+    ni, nj, nk = blocks.lattice[b, 0], blocks.lattice[b, 1], blocks.lattice[b, 2]
+    queue[0] = g
+    stamp[g] = k
     head, tail = 0, 1
     while head < tail:
         cur = queue[head]
         head += 1
         _list_add(cur, k, centers, half, lists)
-        ci = cur % ni
-        cj = (cur // ni) % nj
-        ck = cur // (ni * nj)
+        lid = cur - first
+        ci = lid % ni
+        cj = (lid // ni) % nj
+        ck = lid // (ni * nj)
         for face in range(6):
             a, step = face >> 1, 2 * (face & 1) - 1
             if a == 0:
@@ -205,17 +216,61 @@ def register(k, lid, centers, minv, half, cell_boxes, points, lattice, lists, st
             if stamp[nb] == k:
                 continue
             stamp[nb] = k
-            if _meets(k, nb, centers, minv, half, cell_boxes, points, lattice):
+            if _meets(k, nb, centers, minv, half, cell_boxes, blocks):
                 queue[tail] = nb
                 tail += 1
+    if block_boxes.shape[0] > 1:
+        _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
+                            stamp)  # fmt: skip
 
 
 @kernel
-def build_lists(centers, minv, half, start, cell_boxes, points, lattice, lists) -> None:
+def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
+                        stamp) -> None:  # fmt: skip
+    """Enter extent ``k`` of block ``b`` in the valid cells of other blocks it can
+    overlap, found through the blocks' bin grid over its bounding box."""
+    reaches = False
+    for o in range(block_boxes.shape[0]):
+        if o == b:
+            continue
+        inside = True
+        for a in range(3):
+            if (
+                centers[k, a] + half[k, a] < block_boxes[o, a]
+                or centers[k, a] - half[k, a] > block_boxes[o, 3 + a]
+            ):
+                inside = False
+        reaches = reaches or inside
+    if not reaches:
+        return
+    lo = np.empty(3, dtype=np.int64)
+    hi = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        top = blocks.bin_dims[a] - 1
+        lo[a] = min(max(int(np.floor((centers[k, a] - half[k, a] - blocks.bin_lo[a])
+                                     * blocks.bin_inv[a])), 0), top)  # fmt: skip
+        hi[a] = min(max(int(np.floor((centers[k, a] + half[k, a] - blocks.bin_lo[a])
+                                     * blocks.bin_inv[a])), 0), top)  # fmt: skip
+    for bx in range(lo[0], hi[0] + 1):
+        for by in range(lo[1], hi[1] + 1):
+            for bz in range(lo[2], hi[2] + 1):
+                bn = (bx * blocks.bin_dims[1] + by) * blocks.bin_dims[2] + bz
+                for e in range(blocks.bin_start[bn], blocks.bin_start[bn + 1]):
+                    g2 = blocks.bin_cells[e]
+                    if blocks.cell_block[g2] == b or stamp[g2] == k:
+                        continue
+                    stamp[g2] = k
+                    if _meets(k, g2, centers, minv, half, cell_boxes, blocks):
+                        _list_add(g2, k, centers, half, lists)
+
+
+@kernel
+def build_lists(centers, minv, half, start, cell_boxes, blocks, block_boxes, lists) -> None:
     """Enter every extent of a finished set in the per-cell lists, as sampling does;
-    ``start[k]`` is the lattice id of the cell holding extent k's centre."""
+    ``start[k]`` is the global id of the cell holding extent k's centre."""
     n_cells = cell_boxes.shape[0]
     stamp = np.full(n_cells, EMPTY, dtype=np.int32)
     queue = np.empty(n_cells, dtype=np.int64)
     for k in range(centers.shape[0]):
-        register(k, start[k], centers, minv, half, cell_boxes, points, lattice, lists, stamp, queue)
+        register(k, start[k], centers, minv, half, cell_boxes, blocks, block_boxes, lists,
+                 stamp, queue)  # fmt: skip

@@ -2,9 +2,9 @@
 2-3): the node fields that decide it interpolated at the point, then a sphere or an
 ellipsoid along the Jacobian's columns.
 
-The node fields travel as one (I, J, K, NODE_FIELDS) float64 array (:data:`JAC`,
-:data:`SIZE`, :data:`SIGMA`, :data:`SCALAR` say where each lies), so that one trilinear
-gather serves them all.
+The node fields travel as one (I, J, K, NODE_FIELDS) float64 array per block, flat like
+the nodes (:data:`JAC`, :data:`SIZE`, :data:`SIGMA`, :data:`SCALAR` say where each lies),
+so that one trilinear gather serves them all.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import inline, kernel
-from ..geometry._trilinear import cell_lerp, point_corners
+from ..geometry._trilinear import cell_lerp, corners
 
 #: the node fields' columns: Jacobian (9, row-major), grid size (3), scalar variance (3),
 #: the scalar (1)
@@ -45,11 +45,12 @@ def node_fields(
 
 
 @kernel
-def interpolate_fields(fields, i, j, k, u, v, w, jp, sp, gp) -> float:
-    """The node fields at (u, v, w) of cell (i, j, k): the Jacobian into ``jp`` (3, 3),
-    the grid size into ``sp`` (3,), the variance into ``gp`` (3,); returns the scalar."""
+def interpolate_fields(fields, n, si, sj, u, v, w, jp, sp, gp) -> float:
+    """The node fields (flat rows, :mod:`curvisplat.geometry._trilinear`) at (u, v, w) of
+    the cell at row ``n``: the Jacobian into ``jp`` (3, 3), the grid size into ``sp``
+    (3,), the variance into ``gp`` (3,); returns the scalar."""
     for f in range(NODE_FIELDS):
-        c000, c100, c010, c110, c001, c101, c011, c111 = point_corners(fields, i, j, k, f)
+        c000, c100, c010, c110, c001, c101, c011, c111 = corners(fields, n, si, sj, f)
         val = cell_lerp(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
         if f < SIZE:
             jp[f // 3, f % 3] = val

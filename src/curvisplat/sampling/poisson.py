@@ -25,8 +25,8 @@ import numpy as np
 
 from ..analysis import grid_size, jacobian, scalar_variance
 from ..errors import FieldError, GridError, ParameterError, require
-from ..geometry import cell_boxes, cell_volumes
-from ..grid import CurvilinearGrid
+from ..geometry import cell_boxes
+from ..grid import CurvilinearGrid, union_bounds
 from ..splatset import PACKING, SplatSet
 
 FILL_MOST = 12  # gap filling throws at most this many darts along a cell direction
@@ -67,30 +67,50 @@ class _Prepared:
     """A grid made ready for the dart kernels, with what the parameters derive from it."""
 
     grid: object  # _darts.SamplingGrid
-    n_lattice_cells: int
+    n_cells: int  # every block's cells
     cell_volume: np.ndarray  # (C,) of the cells to sample
     nubar: float
     rmin: float
 
 
-def _prepare(grid: CurvilinearGrid, values: np.ndarray, nu: float) -> _Prepared:
+def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) -> _Prepared:
+    """Per block, the node fields the rate needs (in parallel: numpy releases the
+    interpreter), then the kernels' view of them all."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ..geometry.blocks import block_set, flat_nodes
     from ._darts import SamplingGrid
     from ._rate import node_fields
 
-    points = np.ascontiguousarray(grid.points)
-    sigma = scalar_variance(values)
-    cells = grid.cells()
+    def fields_of(block: tuple[CurvilinearGrid, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        grid, v = block
+        points = np.ascontiguousarray(grid.points)
+        sigma = scalar_variance(v)
+        return node_fields(jacobian(points), node_grid_size(points), sigma, v), sigma
+
+    if len(grids) > 1:
+        with ThreadPoolExecutor(max_workers=min(len(grids), 8)) as pool:
+            per_block = list(pool.map(fields_of, zip(grids, values, strict=True)))
+    else:
+        per_block = [fields_of((grids[0], values[0]))]
+    blocks = block_set(grids)
+    cells = np.nonzero(~blocks.blanked)[0].astype(np.int64)
     if cells.shape[0] == 0:
         raise GridError("every cell of the grid is blanked: nothing to resample")
-    lo, hi = points.reshape(-1, 3).min(0), points.reshape(-1, 3).max(0)
-    diag = float(np.linalg.norm(hi - lo)) or 1.0
-    lattice = np.array([d - 1 for d in grid.dims], dtype=np.int64)
-    fields = node_fields(jacobian(points), node_grid_size(points), sigma, values)
+    bounds = np.asarray(union_bounds(grids))
+    diag = float(np.linalg.norm(bounds[1::2] - bounds[0::2])) or 1.0
+    boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+    block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
+    sigma_mean = float(
+        sum(sig.sum() for _, sig in per_block) / sum(sig.size for _, sig in per_block)
+    )
     return _Prepared(
-        grid=SamplingGrid(points, fields, cells, cell_boxes(points), lattice),
-        n_lattice_cells=int(np.prod(lattice)),
-        cell_volume=cell_volumes(points, cells),
-        nubar=float(nu * sigma.mean()),
+        grid=SamplingGrid(
+            blocks, flat_nodes([f for f, _ in per_block]), cells, boxes, block_boxes
+        ),
+        n_cells=int(blocks.offset[-1]),
+        cell_volume=blocks.volume[cells],
+        nubar=float(nu * sigma_mean),
         rmin=1e-7 * diag,
     )
 
@@ -132,12 +152,12 @@ def _run(
     ncell = prep.grid.cells.shape[0]
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))
-    chunks = int(max(4096, 2 * prep.n_lattice_cells + 2 * cap))
+    chunks = int(max(4096, 2 * prep.n_cells + 2 * cap))
     rate = _rate(prep, params.lam, linear, params.ratio_threshold)
     while True:
         out = _lists.new_extents(cap)
-        lists = _lists.new_lists(prep.n_lattice_cells, chunks)
-        scratch = _darts.new_scratch(prep.n_lattice_cells)
+        lists = _lists.new_lists(prep.n_cells, chunks)
+        scratch = _darts.new_scratch(prep.n_cells)
         misses = np.zeros(ncell, dtype=np.int64)
         active = np.arange(ncell, dtype=np.int64)
         covered = np.zeros(ncell, dtype=np.bool_)
@@ -329,40 +349,55 @@ def resample(
     FieldError
         For an unknown field, or a scalar array of the wrong shape or not finite.
     """
-    from ..io import as_grid
+    from ..geometry.boundary import union_boundary
+    from ..io import as_blocks
     from .weights import kernel_weights
 
-    grid = as_grid(grid)
+    grids = as_blocks(grid)
     _check_parameters(
         lam, nu, ratio_threshold, variance_mode, max_misses, fill, target_points, max_points,
         seed, weights,
     )  # fmt: skip
-    values, scalar_name = grid.scalar_values(scalar)
-    if not np.all(np.isfinite(values)):
-        raise FieldError(f"scalar {scalar_name!r} has NaN or infinite values")
-    prep = _prepare(grid, values, nu)
+    per_block = scalar if isinstance(scalar, list | tuple) else [scalar] * len(grids)
+    if len(per_block) != len(grids):
+        raise FieldError(f"{len(per_block)} scalar arrays for {len(grids)} blocks")
+    named = [g.scalar_values(v) for g, v in zip(grids, per_block, strict=True)]
+    values = [v for v, _ in named]
+    scalar_name = named[0][1]
+    for v in values:
+        if not np.all(np.isfinite(v)):
+            raise FieldError(f"scalar {scalar_name!r} has NaN or infinite values")
+    prep = _prepare(grids, values, nu)
     params = SamplingParameters(lam, nu, ratio_threshold, variance_mode, max_misses, fill, seed)
     if target_points is not None:
         params, result, darts, lists = _lam_for_target(prep, int(target_points), params, progress)
     else:
         result, darts, lists = _run(prep, params, max_points, progress)
     sph = result["is_sphere"]
-    boundary = grid.boundary_surface()
+    multi = len(grids) > 1
+    if multi or grids[0].iblank is not None:
+        boundary = union_boundary(prep.grid.blocks)
+    else:
+        boundary = grids[0].boundary_surface()
     rank = np.arange(sph.size, dtype=np.int64)
+    first = grids[0]
     meta = {
-        "source": str(grid.meta.get("source", "")),
-        "block": grid.meta.get("block", 0),
+        "source": str(first.meta.get("source", "")),
+        "block": [g.meta.get("block", b) for b, g in enumerate(grids)] if multi else first.meta.get("block", 0),
         "scalar": scalar_name,
         "parameters": {**asdict(params), "target_points": target_points, "max_points": max_points},
         "seed": seed,
         "darts": darts,
-        "grid_dims": list(grid.dims),
-        "volume": float(prep.cell_volume.sum()),
-        "bounds": list(grid.bounds),
-        "scalar_range": [float(values.min()), float(values.max())],
+        "grid_dims": [list(g.dims) for g in grids] if multi else list(first.dims),
+        "volume": union_volume(prep.grid.blocks, seed) if multi else float(prep.cell_volume.sum()),
+        "bounds": list(union_bounds(grids)),
+        "scalar_range": [
+            float(min(v.min() for v in values)), float(max(v.max() for v in values))
+        ],
         "version": _version(),
         "generator": "curvisplat",
     }
+    blocks_of = result["blocks"]
     splats = SplatSet(
         sphere_centers=result["centers"][sph],
         sphere_radii=result["axes"][sph][:, 0, 0],
@@ -376,12 +411,37 @@ def resample(
         ellipsoid_cells=result["cells"][~sph],
         ellipsoid_uvw=result["uvw"][~sph],
         ellipsoid_rank=rank[~sph],
+        sphere_blocks=blocks_of[sph] if multi else None,
+        ellipsoid_blocks=blocks_of[~sph] if multi else None,
         boundary_points=boundary[0],
         boundary_quads=boundary[1],
         meta=meta,
     )
     # the sampler's per-cell extent lists serve the weights too (no second build)
-    return kernel_weights(splats, grid, lists=lists) if weights else splats
+    return kernel_weights(splats, grids, lists=lists) if weights else splats
+
+
+def union_volume(blocks, seed: int = 0, per_block: int = 20_000) -> float:
+    """The volume of the union of a multi-block grid's valid cells: each block's volume
+    times the share of points uniform in it that it owns (Monte Carlo, ``per_block``
+    points a block; exact where blocks do not overlap)."""
+    from ..geometry import locate_points, uniform_points
+
+    total = 0.0
+    for b in range(blocks.lattice.shape[0]):
+        first, last = int(blocks.offset[b]), int(blocks.offset[b + 1])
+        valid = np.nonzero(~blocks.blanked[first:last])[0]
+        volume = float(blocks.volume[first:last][valid].sum())
+        if not blocks.overlap[first:last].any():
+            total += volume
+            continue
+        ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
+        cells = np.stack([valid % ni, (valid // ni) % nj, valid // (ni * nj)], axis=1)
+        nodes = blocks.nodes[blocks.node_offset[b] : blocks.node_offset[b + 1]]
+        pts = uniform_points(nodes.reshape(*blocks.dims[b], 3), cells, per_block, seed)
+        owner, _, _ = locate_points(blocks, pts)
+        total += volume * float(np.mean(owner == b))
+    return total
 
 
 def _version() -> str:

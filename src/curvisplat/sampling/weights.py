@@ -16,7 +16,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import SplatFileError
-from ..geometry import cell_bins, cell_boxes, extent_volumes, locate_cells, unit_ball_maps
+from ..geometry import cell_boxes, extent_volumes, locate_points, unit_ball_maps
+from ..geometry.blocks import block_set
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
@@ -51,10 +52,10 @@ def kernel_weights(
         ``splats`` with ``sphere_weights``, ``ellipsoid_weights`` (world units cubed) and
         ``sphere_inside``, ``ellipsoid_inside`` (fractions).
     """
-    from ..io import as_grid
+    from ..io import as_blocks
     from . import _lists, _weights
 
-    grid = as_grid(grid)
+    grids = as_blocks(grid)
     check_kernel(kernel)
     if splats.sphere_cells is None or splats.ellipsoid_cells is None:
         raise SplatFileError("weights need the points' computational cells")
@@ -71,23 +72,29 @@ def kernel_weights(
     minv = np.ascontiguousarray(unit_ball_maps(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
-    ni, nj = grid.dims[0] - 1, grid.dims[1] - 1
-    start = cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
-    points = np.ascontiguousarray(grid.points)
-    lattice = np.array([d - 1 for d in grid.dims], dtype=np.int64)
-    n_lattice = int(np.prod(lattice))
-    chunks = 2 * n_lattice + 2 * centers.shape[0]  # doubled if it overflows
+    point_blocks = splats.blocks()[order]
+    blocks = block_set(grids)
+    ni = blocks.lattice[point_blocks, 0]
+    nj = blocks.lattice[point_blocks, 1]
+    start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
+    n_cells = int(blocks.offset[-1])
+    chunks = 2 * n_cells + 2 * centers.shape[0]  # doubled if it overflows
+    boxes = None
     while lists is None:
-        lists = _lists.new_lists(n_lattice, chunks)
-        _lists.build_lists(centers, minv, half, start, cell_boxes(points), points, lattice, lists)
+        if boxes is None:
+            boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+        block_boxes = np.array(
+            [[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64
+        )
+        lists = _lists.new_lists(n_cells, chunks)
+        _lists.build_lists(centers, minv, half, start, boxes, blocks, block_boxes, lists)
         if lists.state[_lists.OVERFLOWED]:  # again with more room
             lists = None
             chunks *= 2
     world = np.ascontiguousarray(centers[:, None, :] + pattern @ axes)  # (N, S, 3)
-    lid, _ = locate_cells(
-        points, grid.cell_blanked(), world.reshape(-1, 3), np.repeat(cells, samples, axis=0),
-        cell_bins(points),
-    )  # fmt: skip
+    hints = np.repeat(np.column_stack([point_blocks, cells]), samples, axis=0)
+    owner, lid, _ = locate_points(blocks, world.reshape(-1, 3), hints)
+    lid = np.where(owner >= 0, blocks.offset[np.maximum(owner, 0)] + lid, -1)
     by_cell = np.argsort(start, kind="stable")
     gaussian = kernel == "gaussian"
     frac = _weights.owned_fractions(

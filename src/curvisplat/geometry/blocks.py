@@ -1,0 +1,81 @@
+"""The union of a multi-block (or overset) grid's valid cells, as every stage sees it.
+
+Blocks may abut (shared node layers) or overlap (overset grids, holes cut with IBLANK).
+Their valid cells (no corner with IBLANK 0, VTK's rule) make one volume; where valid
+cells of several blocks overlap, a point belongs to the block whose cell holding it is
+finest (smallest volume; on a tie, the lower block number), so the volume is covered
+once, by the best resolved data. :class:`BlockSet` is that union for the numba kernels
+(:mod:`._blocks`): every block's nodes, a global numbering of all cells (block ``b``'s
+lattice id ``l`` is ``offset[b] + l``), their volumes, which of them may overlap another
+block, and a bin grid over all valid cells.
+
+A single grid is a one-block set: nothing overlaps, and every query costs what it did.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from .cells import all_cells, cell_boxes, cell_volumes
+from .locate import bins_of_boxes
+
+
+class BlockSet(NamedTuple):
+    """The blocks' arrays for the kernels (see the module docstring). Node arrays are
+    flat (:mod:`._trilinear`): block ``b``'s node (i, j, k) is row
+    ``node_offset[b] + (i J + j) K + k``."""
+
+    nodes: np.ndarray  #: (nodes, 3) float64 every block's node positions
+    node_offset: np.ndarray  #: (B + 1,) int64 each block's first node row
+    dims: np.ndarray  #: (B, 3) int64 nodes along each lattice direction per block
+    lattice: np.ndarray  #: (B, 3) int64 cells along each lattice direction per block
+    offset: np.ndarray  #: (B + 1,) int64 the global id of each block's first cell
+    cell_block: np.ndarray  #: (N,) int32 the block of each global cell
+    blanked: np.ndarray  #: (N,) bool the cells that are not part of the grid
+    volume: np.ndarray  #: (N,) float64 each cell's volume
+    overlap: np.ndarray  #: (N,) bool a valid cell whose box meets another block's valid cell
+    # a CellBins over every valid cell, by global id, its fields inlined (numba's parallel
+    # loops cannot take a namedtuple inside a namedtuple)
+    bin_lo: np.ndarray
+    bin_inv: np.ndarray
+    bin_dims: np.ndarray
+    bin_start: np.ndarray
+    bin_cells: np.ndarray
+    bin_boxes: np.ndarray
+
+
+def flat_nodes(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """Per-block node arrays (I, J, K, ...) as one flat array of rows, block after block
+    (a single C-ordered block is a view, not a copy)."""
+    rows = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
+    tail = rows[0].shape[3:]
+    flat = [a.reshape(-1, *tail) for a in rows]
+    return flat[0] if len(flat) == 1 else np.ascontiguousarray(np.concatenate(flat))
+
+
+def block_set(grids: Sequence) -> BlockSet:
+    """The :class:`BlockSet` of a list of :class:`~curvisplat.CurvilinearGrid` blocks."""
+    from . import _blocks
+
+    points = [np.ascontiguousarray(g.points, dtype=np.float64) for g in grids]
+    dims = np.array([g.dims for g in grids], dtype=np.int64)
+    lattice = dims - 1
+    counts = lattice.prod(axis=1)
+    offset = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    node_offset = np.concatenate([[0], np.cumsum(dims.prod(axis=1))]).astype(np.int64)
+    cell_block = np.repeat(np.arange(len(grids), dtype=np.int32), counts)
+    boxes = np.concatenate([cell_boxes(p) for p in points])
+    blanked = np.concatenate([g.cell_blanked().transpose(2, 1, 0).ravel() for g in grids])
+    volume = np.concatenate([cell_volumes(p, all_cells(p.shape[:3])) for p in points])
+    ids = np.nonzero(~blanked)[0]
+    bins = bins_of_boxes(boxes[ids], ids)
+    overlap = np.zeros(int(offset[-1]), dtype=bool)
+    if len(grids) > 1:
+        _blocks.mark_overlaps(boxes, cell_block, ~blanked, bins, overlap)
+    return BlockSet(
+        flat_nodes(points), node_offset, dims, lattice, offset, cell_block, blanked, volume,
+        overlap, *bins,
+    )  # fmt: skip
