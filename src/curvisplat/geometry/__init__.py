@@ -21,17 +21,14 @@ from .cells import (
     uniform_points,
 )
 from .extents import ExtentIndex, bounding_radii, extent_volumes, unit_ball_maps
-from .locate import CellBins, bins_of_boxes, cell_bins, locate_points
+from .locate import locate_points
 
 __all__ = [
     "BlockSet",
-    "CellBins",
     "ExtentIndex",
     "all_cells",
-    "bins_of_boxes",
     "block_set",
     "bounding_radii",
-    "cell_bins",
     "cell_boxes",
     "cell_volumes",
     "corner_weights",

@@ -2,19 +2,19 @@
 
 Within a block, a point is tried first in a nearby cell and a walk from it: a failed
 Newton inversion points, by its (u, v, w) outside [0, 1]^3, to the neighbour to try
-next. Where that fails, or where the cell found may overlap another block's, the valid
-cells listed in the point's bin (:class:`.locate.CellBins`, global ids) are tried, and
-the finest holding the point wins (smallest volume; on a tie the lower block).
+next. Where that fails, or where a finer cell of another block may overlap the cell
+found, the valid cells whose boxes hold the point (the bounding-volume hierarchy of
+:mod:`._bvh`) are tried, and the finest holding it wins (smallest volume; on a tie the
+lower block).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numba import prange
 
 from .._jit import inline, kernel, parallel_kernel
+from ._bvh import LEAF, STACK, box_holds, boxes_meet
 from ._trilinear import invert, node_base
 
 EPS = 1e-7  # (u, v, w) tolerance of "inside a cell"
@@ -62,18 +62,6 @@ def global_id(blocks, b, i, j, k) -> int:
 
 
 @inline
-def bin_of(blocks, p) -> int:
-    """The bin of the blocks' bin grid holding ``p``, or -1 outside it."""
-    b = 0
-    for a in range(3):
-        ia = math.floor((p[a] - blocks.bin_lo[a]) * blocks.bin_inv[a])
-        if ia < 0 or ia >= blocks.bin_dims[a]:
-            return -1
-        b = b * blocks.bin_dims[a] + ia
-    return b
-
-
-@inline
 def cell_of(blocks, g):
     """Block, i, j, k of global cell ``g``."""
     b = blocks.cell_block[g]
@@ -82,32 +70,62 @@ def cell_of(blocks, g):
     return b, lid % ni, (lid // ni) % nj, lid // (ni * nj)
 
 
+@inline
+def finer(volume, block, than_volume, than_block) -> bool:
+    """Is a cell of ``volume`` in ``block`` finer than one of ``than_volume`` in
+    ``than_block`` (smaller, or as small in a lower block)?"""
+    return volume < than_volume or (volume == than_volume and block < than_block)
+
+
 @kernel
 def finest(blocks, p, below_volume, below_block, skip_block, uvw, q, jac) -> int:
     """The global id of the finest valid cell holding ``p`` among those finer than
-    (``below_volume``, ``below_block``) (smaller volume, or equal volume and a lower
-    block), in blocks other than ``skip_block``; -1 if none. ``uvw`` receives the
-    offsets in it."""
-    bn = bin_of(blocks, p)
-    if bn < 0:
-        return -1
+    (``below_volume``, ``below_block``), in blocks other than ``skip_block``; -1 if
+    none. Cells of one block are not compared by volume (they do not overlap; a
+    degenerate cell of zero volume must not win over its neighbour): the one of lowest
+    id holding ``p`` stands for the block. ``uvw`` receives the offsets in it."""
+    m = blocks.tree_cells.size
+    if m == 0 or not box_holds(blocks.box, p):
+        return -1  # the cells lie inside their nodes' box, exactly
     best = -1
     best_volume, best_block = below_volume, below_block
     u0, u1, u2 = 0.0, 0.0, 0.0
-    for e in range(blocks.bin_start[bn], blocks.bin_start[bn + 1]):
-        box = blocks.bin_boxes[e]
-        if not (box[0] <= p[0] <= box[3] and box[1] <= p[1] <= box[4] and box[2] <= p[2] <= box[5]):
-            continue  # a cell lies in its nodes' box: no Newton solve needed to rule it out
-        g = blocks.bin_cells[e]
-        vol = blocks.volume[g]
-        b, ci, cj, ck = cell_of(blocks, g)
-        if b == skip_block or vol > best_volume or (vol == best_volume and b >= best_block):
+    stack_t = np.empty(STACK, dtype=np.int64)
+    stack_lo = np.empty(STACK, dtype=np.int64)
+    stack_hi = np.empty(STACK, dtype=np.int64)
+    top = 0
+    stack_t[0], stack_lo[0], stack_hi[0] = 0, 0, m
+    while top >= 0:
+        t, lo, hi = stack_t[top], stack_lo[top], stack_hi[top]
+        top -= 1
+        if not box_holds(blocks.tree_nodes[t], p):
             continue
-        uvw[0] = uvw[1] = uvw[2] = 0.5
-        n, si, sj = node_base(blocks.node_offset, blocks.dims, b, ci, cj, ck)
-        if invert(blocks.nodes, n, si, sj, p, uvw, q, jac) and in_unit_cube(uvw):
-            best, best_volume, best_block = g, vol, b
-            u0, u1, u2 = uvw[0], uvw[1], uvw[2]
+        if hi - lo > LEAF:
+            mid = (lo + hi) // 2
+            top += 1
+            stack_t[top], stack_lo[top], stack_hi[top] = 2 * t + 1, lo, mid
+            top += 1
+            stack_t[top], stack_lo[top], stack_hi[top] = 2 * t + 2, mid, hi
+            continue
+        for e in range(lo, hi):
+            if not box_holds(blocks.tree_boxes[e], p):
+                continue  # a cell lies in its nodes' box: no Newton solve to rule it out
+            g = blocks.tree_cells[e]
+            b = blocks.cell_block[g]
+            vol = blocks.volume[g]
+            if b == skip_block:
+                continue
+            if b == best_block:
+                if g > best:  # within a block, the lowest id (cells do not overlap)
+                    continue
+            elif not finer(vol, b, best_volume, best_block):
+                continue
+            b, ci, cj, ck = cell_of(blocks, g)
+            uvw[0] = uvw[1] = uvw[2] = 0.5
+            n, si, sj = node_base(blocks.node_offset, blocks.dims, b, ci, cj, ck)
+            if invert(blocks.nodes, n, si, sj, p, uvw, q, jac) and in_unit_cube(uvw):
+                best, best_volume, best_block = g, vol, b
+                u0, u1, u2 = uvw[0], uvw[1], uvw[2]
     uvw[0], uvw[1], uvw[2] = u0, u1, u2
     return best
 
@@ -171,41 +189,44 @@ def locate_all(blocks, queries, where, uvws, lids) -> None:
 
 
 @parallel_kernel
-def mark_overlaps(boxes, cell_block, valid, bins, overlap) -> None:
-    """``overlap[g]`` = valid cell ``g``'s box (``boxes`` (N, 6)) meets the box of a
-    valid cell of another block (``bins`` lists the valid cells)."""
-    n = boxes.shape[0]
-    for g in prange(n):
-        if not valid[g]:
+def mark_overlaps(blocks, boxes, overlap) -> None:
+    """``overlap[g]`` = valid cell ``g``'s box (``boxes`` (N, 6), by global id) meets the
+    box of a finer valid cell of another block (:func:`finer`): only there can another
+    block own a point of ``g``. (A separate argument: numba's parallel loops do not
+    write through arrays held in a namedtuple.)"""
+    m = blocks.tree_cells.size
+    for g in prange(boxes.shape[0]):
+        if blocks.blanked[g]:
             continue
-        lo = np.empty(3, dtype=np.int64)
-        hi = np.empty(3, dtype=np.int64)
-        for a in range(3):
-            lo[a] = min(max(math.floor((boxes[g, a] - bins.lo[a]) * bins.inv[a]), 0), bins.dims[a] - 1)
-            hi[a] = min(
-                max(math.floor((boxes[g, 3 + a] - bins.lo[a]) * bins.inv[a]), 0), bins.dims[a] - 1
-            )
+        b = blocks.cell_block[g]
+        vol = blocks.volume[g]
+        lo0, lo1, lo2 = boxes[g, 0], boxes[g, 1], boxes[g, 2]
+        hi0, hi1, hi2 = boxes[g, 3], boxes[g, 4], boxes[g, 5]
+        stack_t = np.empty(STACK, dtype=np.int64)
+        stack_lo = np.empty(STACK, dtype=np.int64)
+        stack_hi = np.empty(STACK, dtype=np.int64)
+        top = 0
+        stack_t[0], stack_lo[0], stack_hi[0] = 0, 0, m
         found = False
-        for bx in range(lo[0], hi[0] + 1):
-            for by in range(lo[1], hi[1] + 1):
-                for bz in range(lo[2], hi[2] + 1):
-                    bn = (bx * bins.dims[1] + by) * bins.dims[2] + bz
-                    for e in range(bins.start[bn], bins.start[bn + 1]):
-                        other = bins.cells[e]
-                        if cell_block[other] == cell_block[g]:
-                            continue
-                        box = bins.boxes[e]
-                        if (
-                            box[0] <= boxes[g, 3] and boxes[g, 0] <= box[3]
-                            and box[1] <= boxes[g, 4] and boxes[g, 1] <= box[4]
-                            and box[2] <= boxes[g, 5] and boxes[g, 2] <= box[5]
-                        ):  # fmt: skip
-                            found = True
-                            break
-                    if found:
-                        break
-                if found:
-                    break
-            if found:
-                break
+        while top >= 0 and not found:
+            t, lo, hi = stack_t[top], stack_lo[top], stack_hi[top]
+            top -= 1
+            if not boxes_meet(blocks.tree_nodes[t], lo0, lo1, lo2, hi0, hi1, hi2):
+                continue
+            if hi - lo > LEAF:
+                mid = (lo + hi) // 2
+                top += 1
+                stack_t[top], stack_lo[top], stack_hi[top] = 2 * t + 1, lo, mid
+                top += 1
+                stack_t[top], stack_lo[top], stack_hi[top] = 2 * t + 2, mid, hi
+                continue
+            for e in range(lo, hi):
+                other = blocks.tree_cells[e]
+                ob = blocks.cell_block[other]
+                if (
+                    ob != b
+                    and finer(blocks.volume[other], ob, vol, b)
+                    and boxes_meet(blocks.tree_boxes[e], lo0, lo1, lo2, hi0, hi1, hi2)
+                ):
+                    found = True
         overlap[g] = found

@@ -6,8 +6,8 @@ cells of several blocks overlap, a point belongs to the block whose cell holding
 finest (smallest volume; on a tie, the lower block number), so the volume is covered
 once, by the best resolved data. :class:`BlockSet` is that union for the numba kernels
 (:mod:`._blocks`): every block's nodes, a global numbering of all cells (block ``b``'s
-lattice id ``l`` is ``offset[b] + l``), their volumes, which of them may overlap another
-block, and a bin grid over all valid cells.
+lattice id ``l`` is ``offset[b] + l``), their volumes, which of them a finer cell of
+another block may overlap, and a bounding-volume hierarchy over all valid cells.
 
 A single grid is a one-block set: nothing overlaps, and every query costs what it did.
 """
@@ -20,7 +20,6 @@ from typing import NamedTuple
 import numpy as np
 
 from .cells import all_cells, cell_boxes, cell_volumes
-from .locate import bins_of_boxes
 
 
 class BlockSet(NamedTuple):
@@ -36,15 +35,12 @@ class BlockSet(NamedTuple):
     cell_block: np.ndarray  #: (N,) int32 the block of each global cell
     blanked: np.ndarray  #: (N,) bool the cells that are not part of the grid
     volume: np.ndarray  #: (N,) float64 each cell's volume
-    overlap: np.ndarray  #: (N,) bool a valid cell whose box meets another block's valid cell
-    # a CellBins over every valid cell, by global id, its fields inlined (numba's parallel
-    # loops cannot take a namedtuple inside a namedtuple)
-    bin_lo: np.ndarray
-    bin_inv: np.ndarray
-    bin_dims: np.ndarray
-    bin_start: np.ndarray
-    bin_cells: np.ndarray
-    bin_boxes: np.ndarray
+    overlap: np.ndarray  #: (N,) bool a valid cell whose box meets a finer one of another block
+    # a bounding-volume hierarchy over every valid cell's box (:mod:`._bvh`)
+    tree_cells: np.ndarray  #: (M,) int64 the valid cells' global ids, in the tree's order
+    tree_boxes: np.ndarray  #: (M, 6) float64 their boxes, widened by 1e-6 of their size
+    tree_nodes: np.ndarray  #: (nodes, 6) float64 each tree node's box
+    box: np.ndarray  #: (6,) float64 the valid cells' nodes' box (nothing lies outside it)
 
 
 def flat_nodes(arrays: Sequence[np.ndarray]) -> np.ndarray:
@@ -54,6 +50,13 @@ def flat_nodes(arrays: Sequence[np.ndarray]) -> np.ndarray:
     tail = rows[0].shape[3:]
     flat = [a.reshape(-1, *tail) for a in rows]
     return flat[0] if len(flat) == 1 else np.ascontiguousarray(np.concatenate(flat))
+
+
+def _nodes_box(boxes: np.ndarray) -> np.ndarray:
+    """(6,) the box of the given cell boxes (xmin, ymin, zmin, xmax, ymax, zmax)."""
+    if boxes.shape[0] == 0:
+        return np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
+    return np.concatenate([boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)])
 
 
 def block_set(grids: Sequence) -> BlockSet:
@@ -70,12 +73,20 @@ def block_set(grids: Sequence) -> BlockSet:
     boxes = np.concatenate([cell_boxes(p) for p in points])
     blanked = np.concatenate([g.cell_blanked().transpose(2, 1, 0).ravel() for g in grids])
     volume = np.concatenate([cell_volumes(p, all_cells(p.shape[:3])) for p in points])
+    from . import _bvh
+
     ids = np.nonzero(~blanked)[0]
-    bins = bins_of_boxes(boxes[ids], ids)
-    overlap = np.zeros(int(offset[-1]), dtype=bool)
-    if len(grids) > 1:
-        _blocks.mark_overlaps(boxes, cell_block, ~blanked, bins, overlap)
-    return BlockSet(
+    pad = 1e-6 * (boxes[ids, 3:] - boxes[ids, :3]).max(axis=1, keepdims=True) + 1e-300
+    wide = np.concatenate([boxes[ids, :3] - pad, boxes[ids, 3:] + pad], axis=1)
+    order = _bvh.morton_order(wide) if ids.size else np.zeros(0, dtype=np.int64)
+    tree_boxes = np.ascontiguousarray(wide[order])
+    tree_nodes = np.empty((_bvh.n_nodes(ids.size), 6))
+    _bvh.build_node_boxes(tree_boxes, tree_nodes)
+    blocks = BlockSet(
         flat_nodes(points), node_offset, dims, lattice, offset, cell_block, blanked, volume,
-        overlap, *bins,
+        np.zeros(int(offset[-1]), dtype=bool), ids[order].astype(np.int64), tree_boxes,
+        tree_nodes, _nodes_box(boxes[ids]),
     )  # fmt: skip
+    if len(grids) > 1:
+        _blocks.mark_overlaps(blocks, boxes, blocks.overlap)
+    return blocks

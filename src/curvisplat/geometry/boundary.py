@@ -61,7 +61,11 @@ def union_boundary(blocks: BlockSet) -> tuple[np.ndarray, np.ndarray]:
                 continue
             corner_rows = np.stack(
                 [
-                    base + (ci + CORNERS[c, 0]) * si + (cj + CORNERS[c, 1]) * sj + ck + CORNERS[c, 2]
+                    base
+                    + (ci + CORNERS[c, 0]) * si
+                    + (cj + CORNERS[c, 1]) * sj
+                    + ck
+                    + CORNERS[c, 2]
                     for c in range(8)
                 ],
                 axis=1,

@@ -169,14 +169,10 @@ def cast(blocks, scalars, origins, ends, box, step, tf: TFTables, t_min, image) 
                     # the scalar just inside both ends of the part (the ends may lie on
                     # the grid's boundary)
                     nudge = 1e-7 * length_in
-                    if not _inside_at(
-                        blocks, o, d, lo_t + nudge, p, where, uvw, q, jac, scratch
-                    ):
+                    if not _inside_at(blocks, o, d, lo_t + nudge, p, where, uvw, q, jac, scratch):
                         continue
                     s_a = _sample(blocks, scalars, where, uvw)
-                    if not _inside_at(
-                        blocks, o, d, hi_t - nudge, p, where, uvw, q, jac, scratch
-                    ):
+                    if not _inside_at(blocks, o, d, hi_t - nudge, p, where, uvw, q, jac, scratch):
                         continue
                     s_b = _sample(blocks, scalars, where, uvw)
                     _tf_integrals(s_a, tf, ia)

@@ -4,8 +4,8 @@ of a given cell.
 Darts fall in a known cell, so every accepted extent is entered in the list of each cell
 whose bounding box meets its own bounding box: in its own block, found by a
 breadth-first walk over the face neighbours from the extent's own cell; in the other
-blocks of a multi-block grid, when its box reaches theirs, through the blocks' bin grid
-of valid cells. A dart is tested against its cell's list only. Cells are numbered
+blocks of a multi-block grid, when its box reaches theirs, through the blocks' tree of
+valid cell boxes. A dart is tested against its cell's list only. Cells are numbered
 globally (:class:`curvisplat.geometry.BlockSet`). Lists are chains of CHUNK-slot chunks
 holding the extents' ids and, contiguous beside them, their centres and padded half
 widths, so most extents are ruled out without leaving the chunk.
@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import inline, kernel
+from ..geometry._bvh import boxes_meet, entries_meeting
 from ..geometry._extents import inside_extent
 from ..geometry._trilinear import node_base
 
@@ -228,40 +229,38 @@ def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, 
 def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
                         stamp) -> None:  # fmt: skip
     """Enter extent ``k`` of block ``b`` in the valid cells of other blocks it can
-    overlap, found through the blocks' bin grid over its bounding box."""
+    overlap, found through the blocks' tree of cell boxes over its bounding box."""
+    lo0, lo1, lo2 = (
+        centers[k, 0] - half[k, 0],
+        centers[k, 1] - half[k, 1],
+        centers[k, 2] - half[k, 2],
+    )
+    hi0, hi1, hi2 = (
+        centers[k, 0] + half[k, 0],
+        centers[k, 1] + half[k, 1],
+        centers[k, 2] + half[k, 2],
+    )
     reaches = False
     for o in range(block_boxes.shape[0]):
-        if o == b:
-            continue
-        inside = True
-        for a in range(3):
-            if (
-                centers[k, a] + half[k, a] < block_boxes[o, a]
-                or centers[k, a] - half[k, a] > block_boxes[o, 3 + a]
-            ):
-                inside = False
-        reaches = reaches or inside
+        if o != b and boxes_meet(block_boxes[o], lo0, lo1, lo2, hi0, hi1, hi2):
+            reaches = True
     if not reaches:
         return
-    lo = np.empty(3, dtype=np.int64)
-    hi = np.empty(3, dtype=np.int64)
-    for a in range(3):
-        top = blocks.bin_dims[a] - 1
-        lo[a] = min(max(int(np.floor((centers[k, a] - half[k, a] - blocks.bin_lo[a])
-                                     * blocks.bin_inv[a])), 0), top)  # fmt: skip
-        hi[a] = min(max(int(np.floor((centers[k, a] + half[k, a] - blocks.bin_lo[a])
-                                     * blocks.bin_inv[a])), 0), top)  # fmt: skip
-    for bx in range(lo[0], hi[0] + 1):
-        for by in range(lo[1], hi[1] + 1):
-            for bz in range(lo[2], hi[2] + 1):
-                bn = (bx * blocks.bin_dims[1] + by) * blocks.bin_dims[2] + bz
-                for e in range(blocks.bin_start[bn], blocks.bin_start[bn + 1]):
-                    g2 = blocks.bin_cells[e]
-                    if blocks.cell_block[g2] == b or stamp[g2] == k:
-                        continue
-                    stamp[g2] = k
-                    if _meets(k, g2, centers, minv, half, cell_boxes, blocks):
-                        _list_add(g2, k, centers, half, lists)
+    found = np.empty(256, dtype=np.int64)
+    m = blocks.tree_cells.size
+    count = entries_meeting(blocks.tree_nodes, blocks.tree_boxes, m, lo0, lo1, lo2, hi0, hi1,
+                            hi2, found)  # fmt: skip
+    if count > found.size:
+        found = np.empty(count, dtype=np.int64)
+        entries_meeting(blocks.tree_nodes, blocks.tree_boxes, m, lo0, lo1, lo2, hi0, hi1, hi2,
+                        found)  # fmt: skip
+    for t in range(count):
+        g2 = blocks.tree_cells[found[t]]
+        if blocks.cell_block[g2] == b or stamp[g2] == k:
+            continue
+        stamp[g2] = k
+        if _meets(k, g2, centers, minv, half, cell_boxes, blocks):
+            _list_add(g2, k, centers, half, lists)
 
 
 @kernel

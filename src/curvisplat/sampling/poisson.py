@@ -105,9 +105,7 @@ def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) 
         sum(sig.sum() for _, sig in per_block) / sum(sig.size for _, sig in per_block)
     )
     return _Prepared(
-        grid=SamplingGrid(
-            blocks, flat_nodes([f for f, _ in per_block]), cells, boxes, block_boxes
-        ),
+        grid=SamplingGrid(blocks, flat_nodes([f for f, _ in per_block]), cells, boxes, block_boxes),
         n_cells=int(blocks.offset[-1]),
         cell_volume=blocks.volume[cells],
         nubar=float(nu * sigma_mean),
@@ -383,7 +381,9 @@ def resample(
     first = grids[0]
     meta = {
         "source": str(first.meta.get("source", "")),
-        "block": [g.meta.get("block", b) for b, g in enumerate(grids)] if multi else first.meta.get("block", 0),
+        "block": [g.meta.get("block", b) for b, g in enumerate(grids)]
+        if multi
+        else first.meta.get("block", 0),
         "scalar": scalar_name,
         "parameters": {**asdict(params), "target_points": target_points, "max_points": max_points},
         "seed": seed,
@@ -391,9 +391,7 @@ def resample(
         "grid_dims": [list(g.dims) for g in grids] if multi else list(first.dims),
         "volume": union_volume(prep.grid.blocks, seed) if multi else float(prep.cell_volume.sum()),
         "bounds": list(union_bounds(grids)),
-        "scalar_range": [
-            float(min(v.min() for v in values)), float(max(v.max() for v in values))
-        ],
+        "scalar_range": [float(min(v.min() for v in values)), float(max(v.max() for v in values))],
         "version": _version(),
         "generator": "curvisplat",
     }
