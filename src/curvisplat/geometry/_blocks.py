@@ -230,3 +230,43 @@ def mark_overlaps(blocks, boxes, overlap) -> None:
                 ):
                     found = True
         overlap[g] = found
+
+
+@kernel
+def pair_ratios(blocks) -> np.ndarray:
+    """(B, B) float64: for blocks ``a`` and ``b`` that overlap, the geometric mean, over
+    the cells of either whose centre lies in a cell of the other, of the volume of
+    ``b``'s cell over ``a``'s (so ``r[b, a] = 1 / r[a, b]``); NaN where they do not
+    overlap. Only cells a finer cell of another block may overlap are looked at."""
+    nb = blocks.lattice.shape[0]
+    total = np.zeros((nb, nb))
+    count = np.zeros((nb, nb))
+    p = np.empty(3)
+    uvw = np.empty(3)
+    q = np.empty(3)
+    jac = np.empty((3, 3))
+    for g in range(blocks.overlap.size):
+        if not blocks.overlap[g] or blocks.volume[g] <= 0.0:
+            continue
+        b, ci, cj, ck = cell_of(blocks, g)
+        n, si, sj = node_base(blocks.node_offset, blocks.dims, b, ci, cj, ck)
+        for a in range(3):
+            p[a] = 0.0
+            for corner in range(8):
+                r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
+                p[a] += 0.125 * blocks.nodes[r, a]
+        other = finest(blocks, p, np.inf, np.iinfo(np.int64).max, b, uvw, q, jac)
+        if other < 0 or blocks.volume[other] <= 0.0:
+            continue
+        ob = blocks.cell_block[other]
+        lr = np.log(blocks.volume[other] / blocks.volume[g])
+        total[b, ob] += lr
+        count[b, ob] += 1.0
+        total[ob, b] -= lr
+        count[ob, b] += 1.0
+    out = np.full((nb, nb), np.nan)
+    for a in range(nb):
+        for c in range(nb):
+            if count[a, c] > 0:
+                out[a, c] = np.exp(total[a, c] / count[a, c])
+    return out

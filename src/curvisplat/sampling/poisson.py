@@ -71,6 +71,7 @@ class _Prepared:
     cell_volume: np.ndarray  # (C,) of the cells to sample
     nubar: float
     rmin: float
+    block_order: list[list[tuple[int, int]]]  # groups of blocks' rows of grid.cells, in order
 
 
 def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) -> _Prepared:
@@ -110,7 +111,80 @@ def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) 
         cell_volume=blocks.volume[cells],
         nubar=float(nu * sigma_mean),
         rmin=1e-7 * diag,
+        block_order=_finest_first(blocks, cells),
     )
+
+
+#: blocks whose cells, where they overlap, differ less than this in volume are sampled
+#: together (like one grid); a block this much finer than a neighbour goes before it
+SIMILAR = 2.0
+
+
+def _finest_first(blocks, cells: np.ndarray) -> list[list[tuple[int, int]]]:
+    """The order of sampling: groups of blocks, each group's blocks (as ranges of rows of
+    ``cells``) sampled together, the groups one after the other.
+
+    Where two blocks overlap, the median ratio of their cells' volumes there decides:
+    within :data:`SIMILAR` they join one group (abutting blocks that share node layers:
+    sampled as one grid, the shared cells once); else the finer block's group goes first,
+    so that its points fill the overlap up to its edge before the coarser block's larger
+    extents could shut them out there (the ownership rule keeps the coarser block's darts
+    out of the finer cells either way)."""
+    from ..geometry._blocks import pair_ratios
+
+    n_blocks = blocks.lattice.shape[0]
+    owner = blocks.cell_block[cells]
+    rows = {}
+    for b in range(n_blocks):
+        where = np.nonzero(owner == b)[0]
+        if where.size:
+            rows[b] = (int(where[0]), int(where[-1]) + 1)
+    if n_blocks == 1:
+        return [[rows[0]]]
+    ratios = pair_ratios(blocks)  # (B, B): median volume of b's cells over a's, where they meet
+    group = list(range(n_blocks))
+
+    def root(b: int) -> int:
+        while group[b] != b:
+            b = group[b]
+        return b
+
+    for a in range(n_blocks):
+        for b in range(n_blocks):
+            r = ratios[a, b]
+            if np.isfinite(r) and 1.0 / SIMILAR <= r <= SIMILAR:
+                group[root(a)] = root(b)
+    members: dict[int, list[int]] = {}
+    for b in rows:
+        members.setdefault(root(b), []).append(b)
+
+    # a group before another when one of its blocks is finer than one of the other's
+    # where they overlap; then by their median cell volume
+    def fineness(g: int) -> float:
+        return float(np.median(np.concatenate(
+            [blocks.volume[cells[rows[b][0] : rows[b][1]]] for b in members[g]]
+        )))  # fmt: skip
+
+    order = sorted(members, key=fineness)
+    ordered: list[int] = []
+    pending = list(order)
+    while pending:
+        for g in pending:
+            blocked = any(
+                ratios[a, b] > SIMILAR  # a block of another pending group is finer than b
+                for h in pending
+                if h != g
+                for a in members[h]
+                for b in members[g]
+                if np.isfinite(ratios[a, b])
+            )
+            if not blocked:
+                break
+        else:
+            g = pending[0]  # a cycle of finer-than: by median volume
+        ordered.append(g)
+        pending.remove(g)
+    return [[rows[b] for b in sorted(members[g])] for g in ordered]
 
 
 def _rate(prep: _Prepared, lam: float, linear: bool, ratio: float):
@@ -157,9 +231,8 @@ def _run(
         lists = _lists.new_lists(prep.n_cells, chunks)
         scratch = _darts.new_scratch(prep.n_cells)
         misses = np.zeros(ncell, dtype=np.int64)
-        active = np.arange(ncell, dtype=np.int64)
         covered = np.zeros(ncell, dtype=np.bool_)
-        state = np.array([0, 0, ncell], dtype=np.int64)  # points, darts, active cells
+        state = np.zeros(3, dtype=np.int64)  # points, darts, active cells
         limit = min(cap, stop_at)
         _darts.seed_rng(params.seed)
         bar = _bar(progress, int(expect))
@@ -167,23 +240,33 @@ def _run(
         def overflowed() -> bool:
             return bool(lists.state[_lists.OVERFLOWED])  # noqa: B023
 
-        while state[_darts.N_ACTIVE] > 0 and state[_darts.N_POINTS] < limit and not overflowed():
-            before = state[_darts.N_POINTS]
-            _darts.dart_passes(
-                prep.grid, rate, out, lists, scratch, misses, active, covered, state,
-                params.max_misses, limit, 4,
-            )  # fmt: skip
-            bar.update(int(state[_darts.N_POINTS] - before))
-        step = max(1, ncell // 20)
-        for first in range(0, ncell, step):
-            if state[_darts.N_POINTS] >= limit or overflowed():
-                break
-            before = state[_darts.N_POINTS]
-            _darts.gap_fill(
-                prep.grid, rate, out, lists, scratch, covered, state, params.fill, FILL_MOST,
-                first, min(ncell, first + step), limit,
-            )  # fmt: skip
-            bar.update(int(state[_darts.N_POINTS] - before))
+        # block after block, the finest first: where blocks overlap, the finer block's
+        # points are then in place before a coarser block's larger extents could shut
+        # them out near its edge (the ownership rule keeps the coarser block's darts out
+        # of the finer cells either way)
+        for ranges in prep.block_order:
+            active = np.concatenate([np.arange(lo, hi, dtype=np.int64) for lo, hi in ranges])
+            state[_darts.N_ACTIVE] = active.size
+            while (
+                state[_darts.N_ACTIVE] > 0 and state[_darts.N_POINTS] < limit and not overflowed()
+            ):
+                before = state[_darts.N_POINTS]
+                _darts.dart_passes(
+                    prep.grid, rate, out, lists, scratch, misses, active, covered, state,
+                    params.max_misses, limit, 4,
+                )  # fmt: skip
+                bar.update(int(state[_darts.N_POINTS] - before))
+            for lo, hi in ranges:
+                step = max(1, (hi - lo) // 20)
+                for first in range(lo, hi, step):
+                    if state[_darts.N_POINTS] >= limit or overflowed():
+                        break
+                    before = state[_darts.N_POINTS]
+                    _darts.gap_fill(
+                        prep.grid, rate, out, lists, scratch, covered, state, params.fill,
+                        FILL_MOST, first, min(hi, first + step), limit,
+                    )  # fmt: skip
+                    bar.update(int(state[_darts.N_POINTS] - before))
         bar.close()
         n = int(state[_darts.N_POINTS])
         if overflowed():

@@ -1,0 +1,226 @@
+"""Multi-block and overset grids: the union of the blocks' valid cells, sampled once.
+
+Both cases are cut from the blunt fin, so the ideal answer is the single grid's: four
+abutting blocks sharing a cell layer at each cut, and a background with a hole cut plus a
+2-fold refined block over it (midpoint subdivision reproduces the trilinear interpolant
+exactly)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import curvisplat as cs
+from curvisplat.geometry import all_cells, block_set, cell_volumes, locate_points
+from curvisplat.splatting.renderer import grid_mask
+
+VIEWS = [(-110, 55, False), (30, 20, False), (-60, 35, True), (160, -25, True)]
+
+
+@pytest.fixture(scope="module")
+def split(blunt_fin):
+    blocks = cs.datasets.blunt_fin_blocks(blunt_fin)
+    return blocks, cs.resample(blocks)
+
+
+@pytest.fixture(scope="module")
+def overset(blunt_fin):
+    blocks = cs.datasets.blunt_fin_overset(blunt_fin)
+    return blocks, cs.resample(blocks)
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a - b) ** 2))
+    return float("inf") if mse == 0 else 10 * np.log10(1.0 / mse)
+
+
+def over(img: np.ndarray, background: float) -> np.ndarray:
+    return img[..., :3] + (1.0 - img[..., 3:4]) * background
+
+
+def test_the_split_blocks_hold_the_single_grid(blunt_fin):
+    blocks = cs.datasets.blunt_fin_blocks(blunt_fin)
+    assert [b.dims for b in blocks] == [(22, 18, 32), (22, 16, 32), (20, 18, 32), (20, 16, 32)]
+    np.testing.assert_array_equal(blocks[3].points, blunt_fin.points[20:, 16:])
+    np.testing.assert_array_equal(blocks[1].field("density"), blunt_fin.field("density")[:22, 16:])
+
+
+def test_refinement_reproduces_the_interpolant(blunt_fin):
+    fine = cs.datasets.refine(blunt_fin, (9, 3, 2), (27, 17, 17))
+    rng = np.random.default_rng(0)
+    cells = np.stack([rng.integers(0, d - 1, 500) for d in fine.dims], axis=1)
+    uvw = rng.random((500, 3))
+    at = (cells + uvw) / 2.0 + np.array([9, 3, 2])  # the same points in coarse lattice units
+    coarse_cells = np.minimum(np.floor(at).astype(int), np.array(blunt_fin.dims) - 2)
+    for name in ("points", "density"):
+        mine = fine.points if name == "points" else fine.field(name)
+        theirs = blunt_fin.points if name == "points" else blunt_fin.field(name)
+        np.testing.assert_allclose(
+            cs.geometry.trilinear(mine, cells, uvw),
+            cs.geometry.trilinear(theirs, coarse_cells, at - coarse_cells),
+            rtol=1e-12,
+            atol=1e-12,
+        )
+
+
+@pytest.mark.parametrize("case", ["split", "overset"])
+def test_the_union_locates_like_the_single_grid(blunt_fin, case):
+    """Every point of the single grid lies in the union, in a cell whose interpolant gives
+    the single grid's value; points outside are outside."""
+    blocks = getattr(cs.datasets, f"blunt_fin_{'blocks' if case == 'split' else 'overset'}")(
+        blunt_fin
+    )
+    pts = cs.geometry.uniform_points(blunt_fin.points, blunt_fin.cells(), 3000, seed=2)
+    owner, lid, uvw = locate_points(block_set(blocks), pts)
+    assert np.all(owner >= 0)
+    values = np.empty(len(pts))
+    for b, g in enumerate(blocks):
+        mine = owner == b
+        ni, nj = g.dims[0] - 1, g.dims[1] - 1
+        cells = np.stack([lid[mine] % ni, (lid[mine] // ni) % nj, lid[mine] // (ni * nj)], axis=1)
+        values[mine] = cs.geometry.trilinear(g.field("density"), cells, uvw[mine])
+    _, l1, u1 = locate_points(block_set([blunt_fin]), pts)
+    ni, nj = 39, 31
+    cells = np.stack([l1 % ni, (l1 // ni) % nj, l1 // (ni * nj)], axis=1)
+    truth = cs.geometry.trilinear(blunt_fin.field("density"), cells, u1)
+    np.testing.assert_allclose(values, truth, rtol=1e-9)
+    if case == "overset":  # the finer block owns every point of its cells
+        fine = blocks[1]
+        inner = cs.geometry.uniform_points(fine.points, fine.cells(), 2000, seed=3)
+        assert np.all(locate_points(block_set(blocks), inner)[0] == 1)
+    far = np.array([[0.0, -1.0, 1.0], [20.0, 4.0, 2.0], [0.0, 2.0, -0.5]])
+    assert np.all(locate_points(block_set(blocks), far)[0] == -1)
+
+
+@pytest.mark.parametrize("case", ["split", "overset"])
+def test_the_union_boundary_is_the_single_grids(blunt_fin, case, request):
+    _, splats = request.getfixturevalue(case)
+    for az, el, persp in VIEWS[:2]:
+        cam = cs.Camera.orbit(blunt_fin.bounds, 96, 80, azimuth=az, elevation=el, perspective=persp)
+        union = grid_mask((splats.boundary_points, splats.boundary_quads), cam)
+        single = grid_mask(blunt_fin.boundary_surface(), cam)
+        assert np.mean(union != single) < 0.002  # a pixel or two on the silhouette's edge
+
+
+@pytest.mark.parametrize("case", ["split", "overset"])
+def test_one_poisson_set_covers_the_union(blunt_fin, case, request):
+    blocks, splats = request.getfixturevalue(case)
+    assert splats.poisson_violations() == 0
+    assert splats.coverage(blocks, n=100_000) >= 0.9985
+    assert splats.sphere_blocks.dtype == np.int32 and splats.ellipsoid_blocks.dtype == np.int32
+    assert set(np.unique(splats.blocks())) == set(range(len(blocks)))
+    assert splats.meta["volume"] == pytest.approx(
+        cell_volumes(blunt_fin.points, all_cells(blunt_fin.dims)).sum(), rel=0.01
+    )
+
+
+def test_no_point_lies_in_a_hidden_cell(overset):
+    """IBLANK 0 hides every cell with such a corner; the fringe (-1) is valid."""
+    blocks, splats = overset
+    back = splats.blocks() == 0
+    cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells])[back]
+    hidden = blocks[0].cell_blanked()
+    assert not hidden[cells[:, 0], cells[:, 1], cells[:, 2]].any()
+    assert hidden.sum() > 1000
+    assert (blocks[1].iblank == -1).sum() > 0 and not blocks[1].cell_blanked().any()
+
+
+def _lattice_cells(blunt_fin, centers):
+    owner, lid, _ = locate_points(block_set([blunt_fin]), centers)
+    lid = lid[owner >= 0]
+    return np.stack([lid % 39, (lid // 39) % 31, lid // (39 * 31)], axis=1)
+
+
+def _layer_density(blunt_fin, cells, axis, layer):
+    volume = cell_volumes(blunt_fin.points, all_cells(blunt_fin.dims))
+    volume = volume.reshape(31, 31, 39).transpose(2, 1, 0)
+    counts = np.zeros((39, 31, 31))
+    np.add.at(counts, tuple(cells.T), 1)
+    return np.take(counts, layer, axis=axis).sum() / np.take(volume, layer, axis=axis).sum()
+
+
+def test_the_shared_layers_are_sampled_once(blunt_fin, split, fin_splats):
+    """The cell layers two blocks share hold as many points per volume as the single
+    grid's sampling puts there (double counting would double it)."""
+    _, splats = split
+    mine = _lattice_cells(blunt_fin, splats.centers())
+    single = _lattice_cells(blunt_fin, fin_splats.centers())
+    for axis, layer in ((0, 20), (1, 16)):
+        ours = _layer_density(blunt_fin, mine, axis, layer)
+        theirs = _layer_density(blunt_fin, single, axis, layer)
+        assert ours == pytest.approx(theirs, rel=0.1)
+
+
+def test_the_overlap_shell_is_sampled_by_the_finer_block_alone(blunt_fin, overset):
+    """Where both blocks are valid the refined block's points fill the shell at the
+    density it gives on its own, and the background adds none."""
+    blocks, splats = overset
+    fine = blocks[1]
+    alone = cs.resample(fine, weights=False)
+    shell = ~blocks[0].cell_blanked()  # coarse cells valid in the background ...
+    lo = [r[0] for r in cs.datasets.OVERSET_REFINED]
+    hi = [r[1] for r in cs.datasets.OVERSET_REFINED]
+    inside = np.zeros_like(shell)
+    inside[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]] = True
+    shell &= inside  # ... and covered by the refined block
+    volume = cell_volumes(blunt_fin.points, all_cells(blunt_fin.dims)).reshape(31, 31, 39)
+    volume = volume.transpose(2, 1, 0)
+    assert shell.sum() > 500
+
+    def density(centers, block_of=None):
+        cells = _lattice_cells(blunt_fin, centers)
+        ok = shell[cells[:, 0], cells[:, 1], cells[:, 2]]
+        return ok.sum() / volume[shell].sum(), ok
+
+    ours, ok = density(splats.centers())
+    theirs, _ = density(alone.centers())
+    assert ours == pytest.approx(theirs, rel=0.1)
+    owner = splats.blocks()[_in_grid(blunt_fin, splats.centers())]
+    assert np.mean(owner[ok] == 1) > 0.97  # the background left the shell to the finer block
+
+
+def _in_grid(blunt_fin, centers):
+    return locate_points(block_set([blunt_fin]), centers)[0] >= 0
+
+
+@pytest.mark.parametrize("case", ["split", "overset"])
+def test_the_ray_cast_of_the_union_is_the_single_grids(blunt_fin, case, request):
+    blocks, _ = request.getfixturevalue(case)
+    for az, el, persp in VIEWS[::3]:
+        cam = cs.Camera.orbit(blunt_fin.bounds, 48, 40, azimuth=az, elevation=el, perspective=persp)
+        a, b = cs.raycast(blunt_fin, "density", cam), cs.raycast(blocks, "density", cam)
+        assert psnr(a[..., :3], b[..., :3]) >= 60 and psnr(over(a, 1), over(b, 1)) >= 60
+
+
+@pytest.mark.parametrize("case", ["split", "overset"])
+def test_the_splat_render_of_the_union_is_as_close_as_the_single_grids_own(
+    blunt_fin, fin_splats, case, request
+):
+    """Against the single grid's render: over black >= 40 dB; over white as close as the
+    single grid resampled with another seed comes to it (the splatter's own noise)."""
+    _, splats = request.getfixturevalue(case)
+    other_seed = cs.resample(blunt_fin, seed=1)
+    for az, el, persp in VIEWS[::3]:
+        cam = cs.Camera.orbit(blunt_fin.bounds, 64, 64, azimuth=az, elevation=el, perspective=persp)
+        single, ours, again = (cs.render(s, cam) for s in (fin_splats, splats, other_seed))
+        assert psnr(single[..., :3], ours[..., :3]) >= 40
+        assert psnr(over(single, 1), over(ours, 1)) >= psnr(over(single, 1), over(again, 1)) - 1.0
+
+
+def test_revalue_takes_each_point_from_its_block(blunt_fin, split):
+    blocks, splats = split
+    again = splats.revalue(blocks, "pressure")
+    _, lid, uvw = locate_points(block_set([blunt_fin]), splats.centers())
+    ni, nj = 39, 31
+    cells = np.stack([lid % ni, (lid // ni) % nj, lid // (ni * nj)], axis=1)
+    truth = cs.geometry.trilinear(blunt_fin.field("pressure"), cells, uvw)
+    # (float32 offsets and centres: values agree to about 1e-5 where the shock is steep)
+    np.testing.assert_allclose(again.values(), truth, rtol=1e-4, atol=1e-6)
+
+
+def test_a_multi_block_set_saves_and_loads_its_blocks(split, tmp_path):
+    _, splats = split
+    splats.save(tmp_path / "s.npz")
+    back = cs.SplatSet.load(tmp_path / "s.npz")
+    np.testing.assert_array_equal(back.blocks(), splats.blocks())
+    assert back.meta["grid_dims"] == splats.meta["grid_dims"]
