@@ -120,7 +120,9 @@ def test_an_unknown_field_is_a_field_error(name):
 
 
 @fast
-@given(st.one_of(st.text(max_size=5), st.integers(), st.just(None), st.just([]), st.just([GRID, 3])))
+@given(
+    st.one_of(st.text(max_size=5), st.integers(), st.just(None), st.just([]), st.just([GRID, 3]))
+)
 def test_a_grid_argument_that_is_no_grid_is_a_grid_error(thing):
     with pytest.raises(cs.GridError):
         cs.resample(thing, "density")

@@ -79,9 +79,14 @@ def test_shipped_entries_are_portable_and_complete():
         f for f in (PACKAGE / "prebuilt").iterdir() if f.is_dir() and f.name != "__pycache__"
     ]
     assert folders, "no shipped kernels: run tools/build_prebuilt.py"
+    current = set(prebuilt.kernel_modules()) - set(STALE)
+
+    def fresh(folder: Path, path: Path) -> bool:  # stale entries may name types gone since
+        return f"curvisplat.{folder.name}.{path.name.split('.')[0]}" in current
+
     for folder in folders:
         named = set()
-        for index in folder.glob("*.nbi"):
+        for index in filter(lambda i: fresh(folder, i), folder.glob("*.nbi")):
             version, _, keys = nc.read_index(index)
             assert version == INFO["numba"]
             assert keys
@@ -92,7 +97,7 @@ def test_shipped_entries_are_portable_and_complete():
             )
         for name in named:
             assert (folder / name).is_file()
-        assert {p.name for p in folder.glob("*.nbc")} == named, folder
+        assert {p.name for p in folder.glob("*.nbc") if fresh(folder, p)} == named, folder
 
 
 def _stamp_of(index: Path) -> object:

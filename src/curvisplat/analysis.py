@@ -192,7 +192,9 @@ def grid_summary(grid: CurvilinearGrid) -> dict:
     -------
     dict
         Keys ``dims``, ``bounds``, ``points``, ``cells``, ``fields``, ``vectors``,
-        ``iblank``, ``blanked_points``, ``quality``.
+        ``iblank``, ``blanked_points``, ``blanked_cells``, ``quality``, and ``name`` (a
+        zone's or block's name in its file, or None) and ``cell_averaged`` (the fields
+        the file gave at cell centres, averaged to the nodes).
     """
     scalars, vectors = {}, []
     with np.errstate(all="ignore"):
@@ -212,5 +214,8 @@ def grid_summary(grid: CurvilinearGrid) -> dict:
         "vectors": vectors,
         "iblank": grid.iblank is not None,
         "blanked_points": blanked,
+        "blanked_cells": int(np.count_nonzero(grid.cell_blanked())),
         "quality": cell_quality(grid).as_dict(),
+        "name": grid.meta.get("block_name"),
+        "cell_averaged": list(grid.meta.get("cell_averaged", [])),
     }

@@ -37,9 +37,12 @@ def _file_digest(path: str | os.PathLike[str]) -> str:
 
 
 def cache_key(
-    files: list[str | os.PathLike[str] | None], block: int, scalar: str, params: dict[str, Any]
+    files: list[str | os.PathLike[str] | None],
+    block: int | list[int],
+    scalar: str,
+    params: dict[str, Any],
 ) -> str:
-    """A hex key for these input files (by content), block, scalar and parameters."""
+    """A hex key for these input files (by content), blocks, scalar and parameters."""
     from . import __version__
 
     doc = {
@@ -55,7 +58,7 @@ def cache_key(
 def cached_resample(
     grid_loader,
     files: list[str | os.PathLike[str] | None],
-    block: int,
+    block: int | list[int],
     scalar: str,
     params: dict[str, Any],
     progress: bool = False,
@@ -66,11 +69,11 @@ def cached_resample(
     Parameters
     ----------
     grid_loader : callable
-        Returns the grid (called only on a cache miss).
+        Returns the grid or the list of blocks (called only on a cache miss).
     files : list of paths
         The files the grid is read from (grid, Q, F).
     block, scalar, params
-        What else decides the sampling (``params`` as keywords of :func:`resample`).
+        What else decides the sampling (``block``: the block numbers used) (``params`` as keywords of :func:`resample`).
     on_miss : callable, optional
         Called (no arguments) just before resampling, on a cache miss.
 

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from . import prebuilt
 from .camera import DEFAULT_AZIMUTH, DEFAULT_ELEVATION, DEFAULT_SIZE, Camera
 from .errors import CurvisplatError
-from .grid import CurvilinearGrid
+from .grid import CurvilinearGrid, union_bounds
 
 
 def _add_input(p: argparse.ArgumentParser) -> None:
@@ -43,7 +43,11 @@ def load_blocks(args: argparse.Namespace) -> list[CurvilinearGrid]:
 
 def _add_field(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scalar", help="field to render (default: density)")
-    p.add_argument("--block", type=int, default=0, help="block of a multi-block file (default 0)")
+    p.add_argument(
+        "--blocks",
+        help="blocks of a multi-block file to use, as 0,2,... (default: all, as one grid)",
+    )
+    p.add_argument("--block", type=int, help="one block of a multi-block file (as --blocks N)")
 
 
 def _add_splat_input(p: argparse.ArgumentParser) -> None:
@@ -94,14 +98,34 @@ def input_files(args: argparse.Namespace) -> list:
     return [args.file, args.q, getattr(args, "f", None)]
 
 
-def pick_block(args: argparse.Namespace) -> CurvilinearGrid:
-    """The block of the input named by ``--block``."""
-    from .errors import CurvisplatError
+def block_numbers(args: argparse.Namespace, count: int) -> list[int]:
+    """The blocks ``--block`` or ``--blocks`` name (all when neither does)."""
+    if args.block is not None and args.blocks is not None:
+        raise CurvisplatError("give --block or --blocks, not both")
+    if args.block is not None:
+        chosen = [args.block]
+    elif args.blocks is not None:
+        try:
+            chosen = [int(v) for v in args.blocks.split(",")]
+        except ValueError:
+            raise CurvisplatError(
+                f"--blocks must be numbers as 0,2,..., got {args.blocks!r}"
+            ) from None
+    else:
+        return list(range(count))
+    for b in chosen:
+        if not 0 <= b < count:
+            raise CurvisplatError(f"block {b}: the file has {count} block(s), 0 .. {count - 1}")
+    if len(set(chosen)) != len(chosen):
+        raise CurvisplatError(f"--blocks names a block twice: {args.blocks}")
+    return chosen
 
+
+def pick_blocks(args: argparse.Namespace) -> tuple[list[CurvilinearGrid], list[int]]:
+    """The blocks of the input that ``--block`` / ``--blocks`` name, and their numbers."""
     blocks = load_blocks(args)
-    if not 0 <= args.block < len(blocks):
-        raise CurvisplatError(f"--block {args.block}: the file has {len(blocks)} block(s)")
-    return blocks[args.block]
+    chosen = block_numbers(args, len(blocks))
+    return [blocks[b] for b in chosen], chosen
 
 
 def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: bool = False):
@@ -125,14 +149,15 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
                 f" file, or resample it with --scalar {args.scalar}"
             )
         return splats, "splat file"
-    grid = pick_block(args)  # read once here: bad input fails before any sampling
-    scalar = grid.field_name(args.scalar)
-    grid.scalar(scalar)  # an unknown field fails now, with the list of known ones
+    grids, chosen = pick_blocks(args)  # read once here: bad input fails before any sampling
+    scalar = grids[0].field_name(args.scalar)
+    for g in grids:  # an unknown field fails now, with the list of known ones
+        g.scalar(scalar)
     with Alongside(warm_renderer) as helper:
         splats, hit = cached_resample(
-            lambda: grid,
+            lambda: grids,
             input_files(args),
-            args.block,
+            chosen,
             scalar,
             sampling_params(args),
             progress,
@@ -154,10 +179,19 @@ def cmd_info(args: argparse.Namespace) -> int:
     for b, s in enumerate(summary["blocks"]):
         i, j, k = s["dims"]
         x0, x1, y0, y1, z0, z1 = s["bounds"]
-        print(f"block {b}: {i} x {j} x {k} = {s['points']} points, {s['cells']} cells")
+        name = f" ({s['name']})" if s["name"] else ""
+        print(f"block {b}{name}: {i} x {j} x {k} = {s['points']} points, {s['cells']} cells")
         print(f"  bounds  x {x0:.6g} .. {x1:.6g}  y {y0:.6g} .. {y1:.6g}  z {z0:.6g} .. {z1:.6g}")
-        iblank = f"yes ({s['blanked_points']} blanked points)" if s["iblank"] else "no"
+        iblank = "no"
+        if s["iblank"]:
+            iblank = (
+                f"yes ({s['blanked_points']} blanked points, {s['blanked_cells']} cells hidden)"
+            )
         print(f"  iblank  {iblank}")
+        if s["cell_averaged"]:
+            print(
+                f"  cell-centred in the file, averaged to the nodes: {', '.join(s['cell_averaged'])}"
+            )
         width = max((len(n) for n in s["fields"]), default=0)
         for name, (lo, hi) in s["fields"].items():
             rng = "no finite value" if lo is None else f"{lo:.6g} .. {hi:.6g}"
@@ -179,16 +213,17 @@ def cmd_resample(args: argparse.Namespace) -> int:
 
     from .sampling import resample
 
-    grid = pick_block(args)
+    grids, _ = pick_blocks(args)
     t0 = time.perf_counter()
     splats = resample(
-        grid, grid.field_name(args.scalar), progress=not args.quiet, **sampling_params(args)
+        grids, grids[0].field_name(args.scalar), progress=not args.quiet, **sampling_params(args)
     )
     seconds = time.perf_counter() - t0
-    coverage = splats.coverage(grid, n=100_000)
+    coverage = splats.coverage(grids, n=100_000)
     splats.save(args.output)
+    blocks = f" from {len(grids)} blocks" if len(grids) > 1 else ""
     print(
-        f"{args.output}: {splats.n_spheres} spheres, {splats.n_ellipsoids} ellipsoids, "
+        f"{args.output}: {splats.n_spheres} spheres, {splats.n_ellipsoids} ellipsoids{blocks}, "
         f"{seconds:.2f} s, coverage {100 * coverage:.2f} %"
     )
     return 0
@@ -358,9 +393,9 @@ def cmd_raycast(args: argparse.Namespace) -> int:
     background = parse_background(args.background)
     tf = make_tf(args)
     _size(args)
-    grid = pick_block(args)
-    camera = make_camera(args, grid.bounds)
-    rgba = raycast(grid, grid.field_name(args.scalar), camera, tf, step=args.step)
+    grids, _ = pick_blocks(args)
+    camera = make_camera(args, union_bounds(grids))
+    rgba = raycast(grids, grids[0].field_name(args.scalar), camera, tf, step=args.step)
     if args.raw:
         save_raw(rgba, args.raw)
     save_png(rgba, args.output, background)

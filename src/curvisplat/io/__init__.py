@@ -6,7 +6,9 @@ file                      recognised by
 curvisplat grid .npz      zip magic ``PK``, a ``points`` array
 curvisplat splat set      zip magic ``PK``, a ``sphere_centers`` array (not a grid)
 VTK XML ``.vts``          ``<?xml`` / ``<VTKFile`` at the start
+VTK XML ``.vtm``          the same, with ``type="vtkMultiBlockDataSet"``
 legacy VTK ``.vtk``       ``# vtk DataFile`` at the start
+CGNS (HDF5 storage)       the HDF5 signature (an ADF file is recognised and refused)
 PLOT3D (any variant)      anything else (see :mod:`curvisplat.io.plot3d`)
 ========================  ============================================
 """
@@ -19,9 +21,10 @@ from typing import Any
 
 from ..errors import FileFormatError, GridError, ParameterError, located
 from ..grid import CurvilinearGrid
+from .cgns import is_cgns, read_cgns
 from .npz import read_npz, write_npz
 from .plot3d import Plot3DFormat, read_plot3d, read_plot3d_format, write_plot3d
-from .vtkio import from_vtk, is_vtk_grid, read_vtk
+from .vtkio import from_vtk, from_vtk_multiblock, is_vtk_grid, is_vtk_multiblock, read_vtk, read_vtm
 
 __all__ = [
     "Plot3DFormat",
@@ -31,18 +34,21 @@ __all__ = [
     "from_vtk",
     "read",
     "read_blocks",
+    "read_cgns",
     "read_npz",
     "read_plot3d",
     "read_plot3d_format",
     "read_vtk",
+    "read_vtm",
     "write_npz",
     "write_plot3d",
 ]
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
-    """``"npz"`` (a grid), ``"splats"`` (a saved splat set), ``"vts"``, ``"vtk"`` or
-    ``"plot3d"``, from the file's first bytes (and, for a zip, its member names)."""
+    """``"npz"`` (a grid), ``"splats"`` (a saved splat set), ``"vts"``, ``"vtm"``,
+    ``"vtk"``, ``"cgns"`` or ``"plot3d"``, from the file's first bytes (and, for a zip,
+    its member names)."""
     p = Path(path)
     try:
         with open(p, "rb") as fh:
@@ -55,10 +61,18 @@ def detect_format(path: str | os.PathLike[str]) -> str:
             "splats" if _npz_holds(p, "sphere_centers") and not _npz_holds(p, "points") else "npz"
         )
     if stripped.startswith((b"<?xml", b"<VTKFile")):
-        return "vts"
+        return "vtm" if b"vtkMultiBlockDataSet" in head + _more(p) else "vts"
     if head.startswith(b"# vtk DataFile"):
         return "vtk"
+    if is_cgns(head):
+        return "cgns"
     return "plot3d"
+
+
+def _more(path: Path, size: int = 512) -> bytes:
+    """The first ``size`` bytes of a file (enough for an XML header)."""
+    with open(path, "rb") as fh:
+        return fh.read(size)
 
 
 def _npz_holds(path: Path, key: str) -> bool:
@@ -88,7 +102,7 @@ def read_blocks(
         Grid file.
     q : path-like, optional
         PLOT3D solution file for a PLOT3D grid.
-    format : {"plot3d", "npz", "vts", "vtk"}, optional
+    format : {"plot3d", "npz", "vts", "vtk", "vtm", "cgns"}, optional
         Skip detection.
     **options
         Passed to :func:`read_plot3d` (``f``, ``function_names``, ``gamma``, layout
@@ -105,6 +119,10 @@ def read_blocks(
         return read_npz(path)
     if kind in ("vts", "vtk"):
         return read_vtk(path)
+    if kind == "vtm":
+        return read_vtm(path)
+    if kind == "cgns":
+        return read_cgns(path)
     if kind == "plot3d":
         return read_plot3d(path, q, **options)
     raise ParameterError(f"unknown format {format!r}; choose from plot3d, npz, vts, vtk")
@@ -155,8 +173,8 @@ def as_grid(obj: Any) -> CurvilinearGrid:
 
 def as_blocks(obj: Any) -> list[CurvilinearGrid]:
     """The blocks of what the API accepts as a (multi-block) grid: a grid, a list or
-    tuple of grids (as :func:`read_blocks` returns), or a pyvista or VTK structured
-    grid, each converted by :func:`as_grid`.
+    tuple of grids (as :func:`read_blocks` returns), a pyvista or VTK structured grid
+    (:func:`as_grid`), or a pyvista.MultiBlock / vtkMultiBlockDataSet of them.
 
     Raises
     ------
@@ -167,4 +185,6 @@ def as_blocks(obj: Any) -> list[CurvilinearGrid]:
         if not obj:
             raise GridError("a multi-block grid needs at least one block")
         return [as_grid(g) for g in obj]
+    if is_vtk_multiblock(obj):
+        return from_vtk_multiblock(obj)
     return [as_grid(obj)]

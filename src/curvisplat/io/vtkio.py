@@ -1,5 +1,7 @@
-"""VTK structured grids: XML ``.vts``, legacy ``.vtk`` and in-memory vtkStructuredGrid or
-pyvista.StructuredGrid objects. Needs the optional extra ``curvisplat[vtk]``.
+"""VTK structured grids: XML ``.vts``, legacy ``.vtk``, XML multi-block ``.vtm`` files of
+structured grids, and in-memory vtkStructuredGrid / pyvista.StructuredGrid objects and
+vtkMultiBlockDataSet / pyvista.MultiBlock collections of them. Needs the optional extra
+``curvisplat[vtk]``.
 
 Point-data array names are turned to snake case (``StagnationEnergy`` becomes
 ``stagnation_energy``) so that fields are named alike whatever file they came from.
@@ -26,6 +28,63 @@ def _vtk() -> Any:
             "reading VTK files needs the vtk extra: pip install 'curvisplat[vtk]'"
         ) from None
     return vtk, numpy_support
+
+
+def is_vtk_multiblock(obj: Any) -> bool:
+    """Is ``obj`` a vtkMultiBlockDataSet (a pyvista.MultiBlock is one)?"""
+    import sys
+
+    if "vtkmodules" not in sys.modules:
+        return False
+    from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet
+
+    return isinstance(obj, vtkMultiBlockDataSet)
+
+
+def from_vtk_multiblock(
+    dataset: Any, source: str = "<vtkMultiBlockDataSet>"
+) -> list[CurvilinearGrid]:
+    """The structured grids of a vtkMultiBlockDataSet (or pyvista.MultiBlock), nested
+    collections flattened depth first; empty blocks skipped.
+
+    Raises
+    ------
+    GridError
+        When a block is another kind of dataset (an unstructured grid, a polydata), or
+        there is no block.
+    """
+    vtk, _ = _vtk()
+    grids: list[CurvilinearGrid] = []
+
+    def walk(node: Any, path: str) -> None:
+        for b in range(node.GetNumberOfBlocks()):
+            child = node.GetBlock(b)
+            name = (
+                path + "/" + str(node.GetMetaData(b).Get(vtk.vtkCompositeDataSet.NAME()) or b)
+                if node.HasMetaData(b)
+                else f"{path}/{b}"
+            )
+            if child is None:
+                continue
+            if isinstance(child, vtk.vtkMultiBlockDataSet):
+                walk(child, name)
+            elif isinstance(child, vtk.vtkStructuredGrid):
+                if child.GetNumberOfPoints() == 0:
+                    continue
+                grid = from_vtk(child, f"{source}{name}")
+                grid.meta.update(
+                    {"source": source, "block": len(grids), "block_name": name.lstrip("/")}
+                )
+                grids.append(grid)
+            else:
+                raise GridError(
+                    f"{source}{name}: a {type(child).__name__} block; only structured grids are read"
+                )
+
+    walk(dataset, "")
+    if not grids:
+        raise GridError(f"{source}: holds no structured grid")
+    return grids
 
 
 def is_vtk_grid(obj: Any) -> bool:
@@ -82,6 +141,28 @@ def from_vtk(dataset: Any, source: str = "<vtkStructuredGrid>") -> CurvilinearGr
         return CurvilinearGrid(points, fields, iblank, {"source": source})
     except GridError as exc:
         raise GridError(located(source, str(exc))) from None
+
+
+def read_vtm(path: str | os.PathLike[str]) -> list[CurvilinearGrid]:
+    """Read a ``.vtm`` XML multi-block file of structured grids (its ``.vts`` pieces beside
+    it): one grid per block, in the file's order."""
+    vtk, _ = _vtk()
+    p = Path(path)
+    reader = vtk.vtkXMLMultiBlockDataReader()
+    if not reader.CanReadFile(str(p)):
+        raise FileFormatError(located(p, "not a VTK XML multi-block (.vtm) file"))
+    out_window = vtk.vtkOutputWindow()
+    out_window.SetGlobalWarningDisplay(0)
+    reader.SetFileName(str(p))
+    reader.Update()
+    out_window.SetGlobalWarningDisplay(1)
+    data = reader.GetOutput()
+    if data is None:
+        raise FileFormatError(located(p, "holds no multi-block data set"))
+    try:
+        return from_vtk_multiblock(data, str(p))
+    except GridError as exc:
+        raise FileFormatError(str(exc)) from None
 
 
 def read_vtk(path: str | os.PathLike[str]) -> list[CurvilinearGrid]:
