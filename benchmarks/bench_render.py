@@ -45,18 +45,24 @@ def main() -> None:
     upper_half = cs.TransferFunction(
         default_tf.rgb_points, np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.5]]), relative=True
     )
-    cases = [("default", default_tf, RenderOptions())]
+    cases = [("blunt fin", splats, "default", default_tf, RenderOptions())]
     if not args.quick:
         cases += [
-            ("lower half transparent", upper_half, RenderOptions()),
-            ("paper mode", default_tf, RenderOptions.paper()),
+            ("blunt fin", splats, "lower half transparent", upper_half, RenderOptions()),
+            ("blunt fin", splats, "paper mode", default_tf, RenderOptions.paper()),
         ]
+        # multi-block sets are one set of splats: one depth sort, whatever the blocks
+        for name, blocks in (
+            ("blunt fin, 4 blocks", cs.datasets.blunt_fin_blocks(grid)),
+            ("blunt fin, overset 2 blocks", cs.datasets.blunt_fin_overset(grid)),
+        ):
+            cases.append((name, cs.resample(blocks), "default", default_tf, RenderOptions()))
     rows = []
     for threads in args.threads:
         for size in args.sizes:
-            for name, tf, options in cases:
+            for data_set, case_splats, name, tf, options in cases:
                 opts = RenderOptions(**{**options.__dict__, "threads": threads})
-                renderer = SplatRenderer(splats, tf, opts)
+                renderer = SplatRenderer(case_splats, tf, opts)
                 renderer.render(cs.Camera.orbit(grid.bounds, size, size, azimuth=0, elevation=20))
                 total, stages = [], []
                 for f in range(args.frames):
@@ -77,7 +83,7 @@ def main() -> None:
                 split = [statistics.median(s[i] for s in stages) for i in range(5)]
                 rows.append(
                     [
-                        "blunt fin",
+                        data_set,
                         name,
                         renderer.timings.visible,
                         f"{size} x {size}",

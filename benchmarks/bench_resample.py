@@ -5,7 +5,10 @@ alone (``weights=False``) and with the per-point weights (the default), each the
 min and max of the repeats after a jit warm-up, coverage (100,000 uniform points),
 bytes per point of the saved file (with weights and the boundary surface), the
 ellipsoids' share of the points and, on the blunt fin, the share of the ellipsoids that
-lie within 0.5 length units (the fin's half-thickness) of the fin or the plate.
+lie within 0.5 length units (the fin's half-thickness) of the fin or the plate. The
+multi-block rows are the blunt fin cut into 4 blocks sharing a cell layer at each cut,
+and an overset pair (a background with a hole cut and a 2-fold refined block over it),
+resampled as the union of their valid cells.
 
     python benchmarks/bench_resample.py [--repeats 3] [--threads 1 2]
 """
@@ -41,6 +44,8 @@ def main() -> None:
         ("blunt fin", fin, "density", {"lam": 0.5}),
         ("blunt fin", fin, "density", {"ratio_threshold": 15.0, "target_points": 85_000}),
         ("sheared shell 40x40x20", sheared_shell(), "front", {}),
+        ("blunt fin, 4 blocks", cs.datasets.blunt_fin_blocks(fin), "density", {}),
+        ("blunt fin, overset 2 blocks", cs.datasets.blunt_fin_overset(fin), "density", {}),
     ]
     cs.resample(fin, "density", lam=0.3, progress=False)  # jit warm-up (weights too)
     rows = []
@@ -67,7 +72,7 @@ def main() -> None:
             if p["target_points"]:
                 shown += f" target={p['target_points']}"
             near = "-"
-            if grid is fin:
+            if grid is fin or isinstance(grid, list):
                 walls = cs.datasets.blunt_fin_wall_distance(s.ellipsoid_centers, fin)
                 near = f"{100 * np.mean(walls < 0.5):.1f} %"
             rows.append(
