@@ -89,3 +89,26 @@ def test_cell_blanked_marks_cells_touching_a_zero():
     blanked = g.cell_blanked()
     assert blanked.shape == (3, 3, 3)
     assert blanked[0, 0, 0] and blanked.sum() == 1
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.tuples(st.integers(2, 5), st.integers(2, 5), st.integers(2, 5)),
+    st.integers(0, 2**32 - 1),
+)
+def test_lattice_volumes_equal_the_gathered_cell_volumes(dims, seed):
+    from curvisplat.geometry.cells import all_cells, cell_volumes, lattice_volumes
+
+    rng = np.random.default_rng(seed)
+    pts = curved_grid(dims).points + rng.normal(scale=0.02, size=(*dims, 3))
+    fast = lattice_volumes(pts)
+    assert fast.shape == (int(np.prod(np.array(dims) - 1)),)
+    # the same sums in the same order: bit for bit
+    np.testing.assert_array_equal(fast, cell_volumes(pts, all_cells(dims)))
+
+
+def test_lattice_volumes_of_a_box_are_its_cells():
+    g = box_grid((4, 3, 5), lengths=(3.0, 1.0, 2.0))
+    from curvisplat.geometry.cells import lattice_volumes
+
+    np.testing.assert_allclose(lattice_volumes(g.points), 3.0 / 3 * 1.0 / 2 * 2.0 / 4, rtol=1e-12)

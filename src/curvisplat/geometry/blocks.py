@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .cells import all_cells, cell_boxes, cell_volumes
+from .cells import cell_boxes, lattice_volumes
 
 
 class BlockSet(NamedTuple):
@@ -72,7 +72,7 @@ def block_set(grids: Sequence) -> BlockSet:
     cell_block = np.repeat(np.arange(len(grids), dtype=np.int32), counts)
     boxes = np.concatenate([cell_boxes(p) for p in points])
     blanked = np.concatenate([g.cell_blanked().transpose(2, 1, 0).ravel() for g in grids])
-    volume = np.concatenate([cell_volumes(p, all_cells(p.shape[:3])) for p in points])
+    volume = np.concatenate([lattice_volumes(p) for p in points])
     from . import _bvh
 
     ids = np.nonzero(~blanked)[0]

@@ -159,6 +159,39 @@ def cell_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return np.abs(vol) / 8.0
 
 
+def lattice_volumes(points: np.ndarray) -> np.ndarray:
+    """Physical volume of every lattice cell, in lattice id order: the same sums as
+    :func:`cell_volumes` over all cells (bit for bit), on the lattice's corner slices
+    rather than gathered corners.
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float
+
+    Returns
+    -------
+    ((I-1) (J-1) (K-1),) float64, world units cubed
+    """
+    ni, nj, nk = (d - 1 for d in points.shape[:3])
+    corners = [
+        points[di : ni + di, dj : nj + dj, dk : nk + dk].astype(np.float64)
+        for di, dj, dk in CORNERS
+    ]
+    vol = np.zeros((ni, nj, nk))
+    for u in _GAUSS:
+        for v in _GAUSS:
+            for w in _GAUSS:
+                cols = []
+                for a in range(3):
+                    weights = corner_weights(np.array([[u, v, w]]), axis=a)[0]
+                    col = corners[0] * weights[0]
+                    for c in range(1, 8):
+                        col = col + corners[c] * weights[c]
+                    cols.append(col)
+                vol += det3(np.stack(cols, axis=-1))
+    return np.ascontiguousarray((np.abs(vol) / 8.0).transpose(2, 1, 0).ravel())
+
+
 def cell_boxes(points: np.ndarray) -> np.ndarray:
     """Axis-aligned bounding box of every lattice cell, in lattice id order.
 

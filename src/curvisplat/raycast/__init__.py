@@ -1,11 +1,12 @@
 """The reference ray caster: the volume rendering integral of CONTRACT.md on the
-trilinear (isoparametric) interpolant of a curvilinear grid.
+trilinear (isoparametric) interpolant of a curvilinear grid, or of the union of a
+multi-block grid's valid cells (each point taken from the finest cell holding it).
 
 Each pixel's ray is clipped to the grid's bounding box and cut into segments of length
 ``step`` (default: a thousandth of the box diagonal); the integrand is taken at each
 segment's ends (the transfer function pre-integrated between them), located by Newton
 inversion of the trilinear map in the previous sample's cell or a neighbour it points
-to, else through a bin grid of cell bounding boxes (:mod:`curvisplat.geometry.locate`).
+to, else among the cells whose boxes hold the point (:mod:`curvisplat.geometry.blocks`).
 Outside the grid and in blanked cells the extinction is 0.
 
 The numba kernels are imported on first use, so that importing :mod:`curvisplat` does

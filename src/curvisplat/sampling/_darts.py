@@ -16,7 +16,7 @@ import numpy as np
 from .._jit import inline, kernel
 from ..geometry._blocks import cell_of, finest
 from ..geometry._extents import inside_extent
-from ..geometry._trilinear import map_point, node_base
+from ..geometry._trilinear import map_point
 from ._lists import EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
@@ -30,6 +30,8 @@ class SamplingGrid(NamedTuple):
     blocks: object  #: :class:`curvisplat.geometry.BlockSet` (flat nodes, global cell ids)
     fields: np.ndarray  #: (nodes, NODE_FIELDS) float64 flat like the nodes, see :mod:`._rate`
     cells: np.ndarray  #: (C,) int64 global ids of the cells to sample (the valid ones)
+    rows: np.ndarray  #: (C,) int64 the node row of each such cell's corner (i, j, k)
+    strides: np.ndarray  #: (C, 2) int64 its block's node strides (si, sj)
     cell_boxes: np.ndarray  #: (cells, 6) float64 every cell's box, by global id
     block_boxes: np.ndarray  #: (B, 6) float64 every block's box
 
@@ -80,8 +82,10 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     blocks = grid.blocks
     b, i, j, k = cell_of(blocks, g)
     s = scratch
-    row, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, k)
-    val = interpolate_fields(grid.fields, row, si, sj, u, v, w, s.jp, s.sp, s.gp)
+    val = interpolate_fields(
+        grid.fields, grid.rows[c], grid.strides[c, 0], grid.strides[c, 1], u, v, w, s.jp, s.sp,
+        s.gp,
+    )  # fmt: skip
     sphere = local_extent(s.jp, s.sp, s.gp, rate, s.axes)
     store_extent(n, p, s.axes, sphere, out)
     out.values[n] = val
@@ -98,7 +102,7 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     )  # fmt: skip
 
 
-@inline
+@kernel
 def _owned(grid: SamplingGrid, g, p, scratch: Scratch) -> bool:
     """Does cell ``g`` own the point ``p`` it holds (no finer valid cell of another block
     holds it: :mod:`curvisplat.geometry.blocks`)?"""
@@ -113,14 +117,14 @@ def _owned(grid: SamplingGrid, g, p, scratch: Scratch) -> bool:
 def _cell_within(c: int, k: int, grid: SamplingGrid, out: Extents, q) -> bool:
     """Do all 8 corners of cell ``c`` lie well inside extent ``k`` (shrunk by 3 % so a
     slightly curved cell between them is covered too)?"""
-    blocks = grid.blocks
-    b, i, j, kk = cell_of(blocks, grid.cells[c])
-    n, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, kk)
+    nodes = grid.blocks.nodes
+    centers, minv, rb = out.centers, out.minv, out.rb
+    n, si, sj = grid.rows[c], grid.strides[c, 0], grid.strides[c, 1]
     for corner in range(8):
         r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
         for a in range(3):
-            q[a] = blocks.nodes[r, a]
-        if not inside_extent(q, k, out.centers, out.minv, out.rb, 0.97):
+            q[a] = nodes[r, a]
+        if not inside_extent(q, k, centers, minv, rb, 0.97):
             return False
     return True
 
@@ -139,7 +143,11 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     overflow.
     """
     n, darts, n_active = state[N_POINTS], state[N_DARTS], state[N_ACTIVE]
-    blocks, cells = grid.blocks, grid.cells
+    # the bundles' arrays taken out once: a namedtuple's field read in a loop costs a
+    # reference count each time
+    nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
+    overlap = grid.blocks.overlap
+    centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     q = np.empty(3)
     p = np.empty(3)
     for _ in range(max_passes):
@@ -158,11 +166,9 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
             darts += 1
             u, v, w = np.random.random(), np.random.random(), np.random.random()
             g = cells[c]
-            b, i, j, k = cell_of(blocks, g)
-            row, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, k)
-            map_point(blocks.nodes, row, si, sj, u, v, w, p)
-            hit = list_find(p, g, out.centers, out.minv, out.rb, lists, rate.slack)
-            if hit < 0 and _owned(grid, g, p, scratch):
+            map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
+            hit = list_find(p, g, centers, minv, rb, lists, slack)
+            if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
                 _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                 n += 1
                 misses[c] = 0
@@ -183,9 +189,7 @@ def _centre_extent(c, grid: SamplingGrid, rate: RateParams, scratch: Scratch) ->
     """The Jacobian (``scratch.jp``) and the local extent's axes (``scratch.axes``) at the
     centre of cell ``c``."""
     s = scratch
-    blocks = grid.blocks
-    b, i, j, k = cell_of(blocks, grid.cells[c])
-    row, si, sj = node_base(blocks.node_offset, blocks.dims, b, i, j, k)
+    row, si, sj = grid.rows[c], grid.strides[c, 0], grid.strides[c, 1]
     interpolate_fields(grid.fields, row, si, sj, 0.5, 0.5, 0.5, s.jp, s.sp, s.gp)
     local_extent(s.jp, s.sp, s.gp, rate, s.axes)
 
@@ -216,7 +220,8 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     first tested against the extent that held the previous one, then against the one
     that held its neighbour in the previous row, before the cell's list."""
     n, darts = state[N_POINTS], state[N_DARTS]
-    blocks, cells = grid.blocks, grid.cells
+    nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
+    overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     counts = np.empty(3, dtype=np.int64)
     p = np.empty(3)
@@ -226,8 +231,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
             continue
         _fill_counts(c, grid, rate, beta, most, counts, scratch)
         g = cells[c]
-        blk, i, j, k = cell_of(blocks, g)
-        row, si, sj = node_base(blocks.node_offset, blocks.dims, blk, i, j, k)
+        row, si, sj = rows[c], strides[c, 0], strides[c, 1]
         hint = -1
         prev[:] = -1
         for a in range(counts[0]):
@@ -240,7 +244,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     u = (a + np.random.random()) / counts[0]
                     v = (b + np.random.random()) / counts[1]
                     w = (d + np.random.random()) / counts[2]
-                    map_point(blocks.nodes, row, si, sj, u, v, w, p)
+                    map_point(nodes, row, si, sj, u, v, w, p)
                     if hint >= 0 and inside_extent(p, hint, centers, minv, rb, slack):
                         hit = hint
                     elif prev[d] >= 0 and inside_extent(p, prev[d], centers, minv, rb, slack):
@@ -248,7 +252,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     else:
                         hit = list_find(p, g, centers, minv, rb, lists, slack)
                     if hit < 0:
-                        if not _owned(grid, g, p, scratch):
+                        if overlap[g] and not _owned(grid, g, p, scratch):
                             continue  # another block's finer cell owns it
                         _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                         hit = n

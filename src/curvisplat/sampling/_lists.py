@@ -92,64 +92,62 @@ def new_lists(n_cells: int, n_chunks: int) -> CellLists:
 def _list_add(lid, k, centers, half, lists) -> None:
     """Enter extent ``k`` in cell ``lid``'s list (sets OVERFLOWED when the pool
     of chunks is used up: the caller grows it and starts again)."""
-    h = lists.heads[lid]
-    if h == EMPTY or lists.fill[h] == CHUNK:
-        if lists.state[USED] >= lists.ids.shape[0]:
-            lists.state[OVERFLOWED] = 1
+    heads, ids, boxes, fill, nxt, state = (
+        lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt, lists.state
+    )  # fmt: skip
+    h = heads[lid]
+    if h == EMPTY or fill[h] == CHUNK:
+        if state[USED] >= ids.shape[0]:
+            state[OVERFLOWED] = 1
             return
-        c = lists.state[USED]
-        lists.state[USED] += 1
-        lists.nxt[c] = h
-        lists.heads[lid] = c
+        c = state[USED]
+        state[USED] += 1
+        nxt[c] = h
+        heads[lid] = c
         h = c
-    e = lists.fill[h]
-    lists.fill[h] = e + 1
-    lists.ids[h, e] = k
+    e = fill[h]
+    fill[h] = e + 1
+    ids[h, e] = k
     for a in range(3):
-        lists.boxes[h, e, a] = centers[k, a]
+        boxes[h, e, a] = centers[k, a]
         # padded against the float32 rounding of the centre (half an ulp, 6e-8 of it)
         # and of the half width itself
-        lists.boxes[h, e, 3 + a] = half[k, a] * 1.001 + abs(centers[k, a]) * 2.5e-7 + 1e-30
+        boxes[h, e, 3 + a] = half[k, a] * 1.001 + abs(centers[k, a]) * 2.5e-7 + 1e-30
 
 
 @inline
 def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
     """An extent in cell ``lid``'s list that holds ``p`` (grown by ``slack``), or -1."""
     x, y, z = p[0], p[1], p[2]
-    boxes = lists.boxes
-    h = lists.heads[lid]
+    heads, ids, boxes, fill, nxt = lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt
+    h = heads[lid]
     while h != EMPTY:
-        for e in range(lists.fill[h]):
+        for e in range(fill[h]):
             if (
                 abs(x - boxes[h, e, 0]) < boxes[h, e, 3] * slack
                 and abs(y - boxes[h, e, 1]) < boxes[h, e, 4] * slack
                 and abs(z - boxes[h, e, 2]) < boxes[h, e, 5] * slack
             ):
-                k = lists.ids[h, e]
+                k = ids[h, e]
                 if inside_extent(p, k, centers, minv, rb, slack):
                     return k
-        h = lists.nxt[h]
+        h = nxt[h]
     return -1
 
 
 @inline
-def _meets(k, g, centers, minv, half, cell_boxes, blocks) -> bool:
-    """Can extent ``k`` overlap global cell ``g``? First the two bounding boxes; then the
-    cell's 8 corners mapped to the extent's unit-ball coordinates: the cell lies in the
-    convex hull of its corners, so if the box around the mapped corners misses the unit
-    ball, so does the cell."""
+def _meets(k, g, n, si, sj, centers, minv, half, cell_boxes, nodes) -> bool:
+    """Can extent ``k`` overlap global cell ``g``, whose corner (i, j, k) is node row
+    ``n`` of ``nodes`` and whose block's node strides are ``si``, ``sj``? First the two
+    bounding boxes; then the cell's 8 corners mapped to the extent's unit-ball
+    coordinates: the cell lies in the convex hull of its corners, so if the box around
+    the mapped corners misses the unit ball, so does the cell."""
     for a in range(3):
         if (
             centers[k, a] + half[k, a] < cell_boxes[g, a]
             or centers[k, a] - half[k, a] > cell_boxes[g, 3 + a]
         ):
             return False
-    b = blocks.cell_block[g]
-    lid = g - blocks.offset[b]
-    ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
-    n, si, sj = node_base(blocks.node_offset, blocks.dims, b, lid % ni, (lid // ni) % nj,
-                          lid // (ni * nj))  # fmt: skip
-    nodes = blocks.nodes
     lo0, lo1, lo2 = np.inf, np.inf, np.inf
     hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
     for corner in range(8):
@@ -189,6 +187,11 @@ def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, 
     b = blocks.cell_block[g]
     first = blocks.offset[b]
     ni, nj, nk = blocks.lattice[b, 0], blocks.lattice[b, 1], blocks.lattice[b, 2]
+    # the arrays taken out of the block set once, outside the walk (a field read in the
+    # loop costs a reference count each time)
+    nodes, node0 = blocks.nodes, blocks.node_offset[b]
+    sj = blocks.dims[b, 2]
+    si = blocks.dims[b, 1] * sj
     queue[0] = g
     stamp[g] = k
     head, tail = 0, 1
@@ -200,24 +203,25 @@ def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, 
         ci = lid % ni
         cj = (lid // ni) % nj
         ck = lid // (ni * nj)
+        row = node0 + ci * si + cj * sj + ck
         for face in range(6):
             a, step = face >> 1, 2 * (face & 1) - 1
             if a == 0:
                 if not 0 <= ci + step < ni:
                     continue
-                nb = cur + step
+                nb, nrow = cur + step, row + step * si
             elif a == 1:
                 if not 0 <= cj + step < nj:
                     continue
-                nb = cur + step * ni
+                nb, nrow = cur + step * ni, row + step * sj
             else:
                 if not 0 <= ck + step < nk:
                     continue
-                nb = cur + step * ni * nj
+                nb, nrow = cur + step * ni * nj, row + step
             if stamp[nb] == k:
                 continue
             stamp[nb] = k
-            if _meets(k, nb, centers, minv, half, cell_boxes, blocks):
+            if _meets(k, nb, nrow, si, sj, centers, minv, half, cell_boxes, nodes):
                 queue[tail] = nb
                 tail += 1
     if block_boxes.shape[0] > 1:
@@ -259,7 +263,12 @@ def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_box
         if blocks.cell_block[g2] == b or stamp[g2] == k:
             continue
         stamp[g2] = k
-        if _meets(k, g2, centers, minv, half, cell_boxes, blocks):
+        b2 = blocks.cell_block[g2]
+        lid = g2 - blocks.offset[b2]
+        ni, nj = blocks.lattice[b2, 0], blocks.lattice[b2, 1]
+        n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, lid % ni, (lid // ni) % nj,
+                              lid // (ni * nj))  # fmt: skip
+        if _meets(k, g2, n, si, sj, centers, minv, half, cell_boxes, blocks.nodes):
             _list_add(g2, k, centers, half, lists)
 
 

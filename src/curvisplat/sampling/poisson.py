@@ -105,8 +105,17 @@ def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) 
     sigma_mean = float(
         sum(sig.sum() for _, sig in per_block) / sum(sig.size for _, sig in per_block)
     )
+    rows, strides = _cell_rows(blocks, cells)
     return _Prepared(
-        grid=SamplingGrid(blocks, flat_nodes([f for f, _ in per_block]), cells, boxes, block_boxes),
+        grid=SamplingGrid(
+            blocks,
+            flat_nodes([f for f, _ in per_block]),
+            cells,
+            rows,
+            strides,
+            boxes,
+            block_boxes,
+        ),
         n_cells=int(blocks.offset[-1]),
         cell_volume=blocks.volume[cells],
         nubar=float(nu * sigma_mean),
@@ -118,6 +127,19 @@ def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) 
 #: blocks whose cells, where they overlap, differ less than this in volume are sampled
 #: together (like one grid); a block this much finer than a neighbour goes before it
 SIMILAR = 2.0
+
+
+def _cell_rows(blocks, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per global cell id in ``cells``: the node row of its corner (i, j, k) and its
+    block's node strides (si, sj), as the dart kernels read them."""
+    b = blocks.cell_block[cells].astype(np.int64)
+    lid = cells - blocks.offset[b]
+    ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
+    i, j, k = lid % ni, (lid // ni) % nj, lid // (ni * nj)
+    sj = blocks.dims[b, 2]
+    si = blocks.dims[b, 1] * sj
+    rows = blocks.node_offset[b] + i * si + j * sj + k
+    return np.ascontiguousarray(rows), np.ascontiguousarray(np.stack([si, sj], axis=1))
 
 
 def _finest_first(blocks, cells: np.ndarray) -> list[list[tuple[int, int]]]:
@@ -499,7 +521,9 @@ def resample(
         meta=meta,
     )
     # the sampler's per-cell extent lists serve the weights too (no second build)
-    return kernel_weights(splats, grids, lists=lists) if weights else splats
+    return (
+        kernel_weights(splats, grids, lists=lists, blocks=prep.grid.blocks) if weights else splats
+    )
 
 
 def union_volume(blocks, seed: int = 0, per_block: int = 20_000) -> float:

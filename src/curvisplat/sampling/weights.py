@@ -29,6 +29,7 @@ def kernel_weights(
     samples: int = 16,
     seed: int = 0,
     lists=None,
+    blocks=None,
 ) -> SplatSet:
     """The set with per-point kernel weights and inside fractions (module docstring).
 
@@ -45,6 +46,8 @@ def kernel_weights(
     lists : _lists.CellLists, optional
         The per-cell extent lists the sampler built (extents numbered in acceptance
         order), instead of building them again.
+    blocks : curvisplat.geometry.BlockSet, optional
+        The block set of ``grid``, where the caller has built it already.
 
     Returns
     -------
@@ -73,7 +76,8 @@ def kernel_weights(
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
     point_blocks = splats.blocks()[order]
-    blocks = block_set(grids)
+    if blocks is None:
+        blocks = block_set(grids)
     ni = blocks.lattice[point_blocks, 0]
     nj = blocks.lattice[point_blocks, 1]
     start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
