@@ -109,8 +109,10 @@ def test_one_poisson_set_covers_the_union(blunt_fin, case, request):
     assert splats.coverage(blocks, n=100_000) >= 0.9985
     assert splats.sphere_blocks.dtype == np.int32 and splats.ellipsoid_blocks.dtype == np.int32
     assert set(np.unique(splats.blocks())) == set(range(len(blocks)))
+    # the union is the single grid: its volume, to the Monte Carlo error of the cells
+    # that blocks may share (about 1e-4 here)
     assert splats.meta["volume"] == pytest.approx(
-        cell_volumes(blunt_fin.points, all_cells(blunt_fin.dims)).sum(), rel=0.01
+        cell_volumes(blunt_fin.points, all_cells(blunt_fin.dims)).sum(), rel=1e-3
     )
 
 

@@ -527,25 +527,35 @@ def resample(
 
 
 def union_volume(blocks, seed: int = 0, per_block: int = 20_000) -> float:
-    """The volume of the union of a multi-block grid's valid cells: each block's volume
-    times the share of points uniform in it that it owns (Monte Carlo, ``per_block``
-    points a block; exact where blocks do not overlap)."""
-    from ..geometry import locate_points, uniform_points
+    """The volume of the union of a multi-block grid's valid cells (world units cubed).
 
+    A block's cells that no finer cell of another block can overlap count whole; each
+    cell it may share counts the mean of ``|det J| * [the block owns the point]`` over
+    points uniform in (u, v, w) (Monte Carlo, about ``per_block`` points a block, at
+    least one a cell; exact where blocks do not overlap).
+    """
+    from ..geometry import det_jacobian, locate_points, trilinear
+
+    rng = np.random.default_rng(seed)
     total = 0.0
     for b in range(blocks.lattice.shape[0]):
         first, last = int(blocks.offset[b]), int(blocks.offset[b + 1])
-        valid = np.nonzero(~blocks.blanked[first:last])[0]
-        volume = float(blocks.volume[first:last][valid].sum())
-        if not blocks.overlap[first:last].any():
-            total += volume
+        valid = ~blocks.blanked[first:last]
+        shared = valid & blocks.overlap[first:last]
+        total += float(blocks.volume[first:last][valid & ~shared].sum())
+        if not shared.any():
             continue
+        ids = np.nonzero(shared)[0]
+        each = max(1, per_block // ids.size)
         ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
-        cells = np.stack([valid % ni, (valid // ni) % nj, valid // (ni * nj)], axis=1)
+        cells = np.stack([ids % ni, (ids // ni) % nj, ids // (ni * nj)], axis=1)
+        cells = np.repeat(cells, each, axis=0)
+        uvw = rng.random((cells.shape[0], 3))
         nodes = blocks.nodes[blocks.node_offset[b] : blocks.node_offset[b + 1]]
-        pts = uniform_points(nodes.reshape(*blocks.dims[b], 3), cells, per_block, seed)
-        owner, _, _ = locate_points(blocks, pts)
-        total += volume * float(np.mean(owner == b))
+        nodes = nodes.reshape(*blocks.dims[b], 3)
+        det = np.abs(det_jacobian(nodes, cells, uvw))
+        owner, _, _ = locate_points(blocks, trilinear(nodes, cells, uvw))
+        total += float(det[owner == b].sum()) / each
     return total
 
 
