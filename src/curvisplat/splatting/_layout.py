@@ -5,7 +5,8 @@ A projected splat is one 64-byte record (one cache line; see :func:`records`): f
 centre x, y (pixels); conic qa, qb, qc (``q = qa dx^2 + 2 qb dx dy + qc dy^2``, inside
 for q < 1); optical-depth amplitude; colour r, g, b; depth of the kernel's centre along
 the ray through the centre, its change per pixel in x and y, and 1 / (sqrt(2) sigma_z)
-for its spread along the ray (eye depth units); CUT_REACH over that; and its bounding
+for its spread along the ray (eye depth units); the geometric amplitude (the optical
+one with unit extinction: what the kernel adds to its ray's kernel sum); and its bounding
 box (inclusive pixels) as two int32 words, x0 | x1 << 16 and y0 | y1 << 16 (x0 > x1 when
 the splat is not drawn; 16 bits suffice, as a camera has at most 32768 pixels a side).
 """
@@ -21,7 +22,7 @@ TILE_H = 16  #: tile height, pixels
 
 RECORD = 16
 R_X, R_Y, R_QA, R_QB, R_QC, R_AMP, R_R, R_G, R_B, R_DEPTH, R_DGX, R_DGY, R_DSI = range(13)
-R_REACH, R_BOX_X, R_BOX_Y = 13, 14, 15
+R_GEO, R_BOX_X, R_BOX_Y = 13, 14, 15
 NOT_DRAWN = 1  # the box word x0 = 1, x1 = 0
 
 FAR = np.float32(1e30)  #: hull depth of a pixel whose ray misses the grid

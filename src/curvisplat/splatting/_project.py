@@ -13,7 +13,6 @@ from .._jit import fast_inline, fast_parallel_kernel
 from ..kernels import SIGMA
 from ._camera import eye_clip, jacobian_row, pixel
 from ._layout import (
-    CUT_REACH,
     NOT_DRAWN,
     R_AMP,
     R_B,
@@ -24,11 +23,11 @@ from ._layout import (
     R_DGY,
     R_DSI,
     R_G,
+    R_GEO,
     R_QA,
     R_QB,
     R_QC,
     R_R,
-    R_REACH,
     R_X,
     R_Y,
 )
@@ -36,7 +35,7 @@ from ._layout import (
 
 @fast_inline
 def _write_record(out, words, n, sx, sy, s00, s01, s11, half_chord, dgx, dgy, cz, depth, scale,
-                  rgb, lowpass, width, height):  # fmt: skip
+                  geo, rgb, lowpass, width, height):  # fmt: skip
     """Record ``n`` (see ``RECORD``) of a splat centred at pixel (sx, sy) whose projected
     extent has second moments s00, s01, s11 (pixels^2) before the low-pass filter.
     Branch-free (a degenerate extent or an empty box is marked not drawn), so that the
@@ -50,13 +49,14 @@ def _write_record(out, words, n, sx, sy, s00, s01, s11, half_chord, dgx, dgy, cz
     out[n, R_DGY] = dgy
     spread_z = math.sqrt(2.0) * SIGMA * half_chord * cz  # sqrt(2) sigma, eye depth
     out[n, R_DSI] = 1.0 / spread_z
-    out[n, R_REACH] = CUT_REACH * spread_z
     out[n, R_X] = sx
     out[n, R_Y] = sy
     out[n, R_QA] = s11 * inv
     out[n, R_QB] = -s01 * inv
     out[n, R_QC] = s00 * inv
-    out[n, R_AMP] = scale * half_chord * math.sqrt(max(det0, 0.0) * inv)
+    keep = half_chord * math.sqrt(max(det0, 0.0) * inv)  # the low-pass keeps the integral
+    out[n, R_AMP] = scale * keep
+    out[n, R_GEO] = geo * keep
     out[n, R_R] = rgb[n, 0]
     out[n, R_G] = rgb[n, 1]
     out[n, R_B] = rgb[n, 2]
@@ -78,6 +78,7 @@ def project(
     axes: np.ndarray,
     radius: np.ndarray,
     scale: np.ndarray,
+    geo: np.ndarray,
     colour: np.ndarray,
     n_spheres: int,
     view: np.ndarray,
@@ -97,6 +98,7 @@ def project(
     axes : (N, 3, 3) orthogonal semi-axis vectors (rows), world units
     radius : (N,) sphere radius, or 0 for an ellipsoid (then ``axes`` is used)
     scale : (N,) optical depth per unit of the footprint's chord (tau times weight)
+    geo : (N,) the same with unit extinction (the weight alone)
     colour : (N, 3) RGB
     n_spheres : int
         The splats before this one are all spheres.
@@ -132,7 +134,7 @@ def project(
         r2 = rad * rad
         _write_record(
             out, words, n, sx, sy, r2 * jj00, r2 * jj01, r2 * jj11, rad, 0.0, 0.0, 1.0, -e2,
-            scale[n], colour, lowpass, width, height,
+            scale[n], geo[n], colour, lowpass, width, height,
         )  # fmt: skip
     for n in prange(first, centers.shape[0]):
         e0, e1, e2, w = eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
@@ -147,7 +149,7 @@ def project(
         if half_chord > 0.0:
             _write_record(
                 out, words, n, sx, sy, s00, s01, s11, half_chord, dgx, dgy, cz, -e2,
-                scale[n], colour, lowpass, width, height,
+                scale[n], geo[n], colour, lowpass, width, height,
             )  # fmt: skip
 
 

@@ -2,8 +2,12 @@
 to back.
 
 Each TILE_W x TILE_H tile is composited in a flat buffer of planes (transmittance T, R,
-G, B, and the hull's near and far depth) with every pixel stopped once its
-transmittance drops below ``t_min``. A splat's row inside its ellipse is covered by
+G, B, the hull's near and far depth, and the kernel sum D: the optical depth the kernels
+would give the ray at unit extinction) with every pixel stopped once its transmittance
+drops below ``t_min``. With ray normalisation, each pixel's optical depths are then scaled
+by s = L / D, L the length of its ray inside the grid, so that the kernels sum to one
+along every ray: exactly (T becomes T^s) for the transmittance, and for the colour as if
+it were one colour along the ray (premultiplied colour times (1 - T^s) / (1 - T)). A splat's row inside its ellipse is covered by
 blocks of LANES pixels, each one fixed-length, branch-free loop (masks, polynomial exp
 and alpha, :mod:`._simd`), so that each block is a handful of 8-lane vector
 instructions; lanes past the ellipse's span add exactly nothing.
@@ -27,6 +31,7 @@ from numba import prange
 from .._jit import fast_inline, fast_parallel_kernel, inline
 from ..kernels import KERNEL_CODES
 from ._layout import (
+    CUT_REACH,
     FAR,
     R_AMP,
     R_B,
@@ -35,11 +40,11 @@ from ._layout import (
     R_DGY,
     R_DSI,
     R_G,
+    R_GEO,
     R_QA,
     R_QB,
     R_QC,
     R_R,
-    R_REACH,
     R_X,
     R_Y,
     TILE_H,
@@ -63,7 +68,11 @@ from ._simd import (
 
 LANES = 8  # pixels per block: one AVX2 float32 vector
 ROW = TILE_W + LANES  # a tile buffer row, padded so a block may run past the tile
-PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, and the hull's near, far depth
+PLANE = TILE_H * ROW  # the buffer holds planes T, R, G, B, the hull's near, far depth, D
+PLANES = 7
+#: the range of a pixel's ray-normalisation factor L / D (beyond it the kernels are too
+#: few along the ray to say what they should sum to)
+SCALE_MIN, SCALE_MAX = 0.25, 4.0
 RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart)
 
 TENT, TABLE, GAUSS = KERNEL_CODES["tent"], KERNEL_CODES["tent-table"], KERNEL_CODES["gaussian"]
@@ -76,6 +85,35 @@ class Hull(NamedTuple):
     far: np.ndarray  #: (H, W) float32, below ``near`` where the ray misses the grid
 
 
+class RayScale(NamedTuple):
+    """How the pixels' rays are normalised: ``on``; under perspective, the projection's
+    ``p00, p02, p11, p12`` (a pixel's ray then runs ``sqrt(1 + tx^2 + ty^2)`` world
+    units per unit of eye depth, ``tx = (ndc_x + p02) / p00``, likewise y); the image
+    size, pixels."""
+
+    on: bool
+    perspective: bool
+    p00: float
+    p02: float
+    p11: float
+    p12: float
+    width: int
+    height: int
+
+
+@inline
+def _ray_scale(ray: RayScale, px, py, depth_span, kernels) -> float:
+    """Pixel (px, py)'s normalisation factor L / D in [SCALE_MIN, SCALE_MAX]: L the
+    world length of its ray between the hull's near and far depth (``depth_span`` eye
+    depth units), D its kernel sum."""
+    length = float(depth_span)
+    if ray.perspective:
+        tx = ((2.0 * (px + 0.5) / ray.width - 1.0) + ray.p02) / ray.p00
+        ty = ((1.0 - 2.0 * (py + 0.5) / ray.height) + ray.p12) / ray.p11
+        length *= math.sqrt(1.0 + tx * tx + ty * ty)
+    return min(max(length / kernels, SCALE_MIN), SCALE_MAX)
+
+
 class Row(NamedTuple):
     """A splat's conic on one tile row: ``q = qa dx^2 + b dx + c`` at x offset ``dx``
     from its centre, and the kernel's peak depth at dx = 0."""
@@ -86,12 +124,14 @@ class Row(NamedTuple):
 
 
 class Splat(NamedTuple):
-    """What a block needs of a splat: the conic's ``qa``, the amplitude, the colour,
-    the stopping transmittance, the peak depth's change per pixel in x, and
-    ``si = 1 / (sqrt(2) sigma)`` of its spread along the ray."""
+    """What a block needs of a splat: the conic's ``qa``, the geometric amplitude and
+    the extinction (optical over geometric amplitude), the colour, the stopping
+    transmittance, the peak depth's change per pixel in x, and ``si = 1 / (sqrt(2)
+    sigma)`` of its spread along the ray."""
 
     qa: np.float32
-    amp: np.float32
+    geo: np.float32
+    ext: np.float32
     r: np.float32
     g: np.float32
     b: np.float32
@@ -156,13 +196,14 @@ def _block(footprint, cut, alpha, buf, o, dx0, row: Row, splat: Splat, table) ->
         x = np.uint64(o) + np.uint64(i)  # unsigned: no wraparound test, it vectorises
         q = splat.qa * dx * dx + row.b * dx + row.c
         t = buf[x]
-        od = cut(
-            splat.amp * footprint(min(max(q, ZERO32), ONE32), table),
+        geo = cut(
+            splat.geo * footprint(min(max(q, ZERO32), ONE32), table),
             buf, x, row.z0 + splat.gx * dx, splat.si,
         )  # fmt: skip
-        od = od * F32((q < ONE32) * (t > splat.t_min))  # branch-free mask
-        d = t * alpha(od)
+        geo = geo * F32((q < ONE32) * (t > splat.t_min))  # branch-free mask
+        d = t * alpha(geo * splat.ext)
         buf[x] = t - d
+        buf[x + np.uint64(6 * PLANE)] += geo
         buf[x + np.uint64(PLANE)] += d * splat.r
         buf[x + np.uint64(2 * PLANE)] += d * splat.g
         buf[x + np.uint64(3 * PLANE)] += d * splat.b
@@ -182,17 +223,17 @@ def _opaque(buf, tw, th, t_min) -> bool:
 
 @fast_inline
 def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_min, image,
-          peak, table) -> None:  # fmt: skip
+          peak, table, ray: RayScale) -> None:  # fmt: skip
     """Rasterise tile ``t`` with the function ``footprint`` (``peak`` its value at the
     centre) into ``image``; ``rec`` holds the splat records (the tile's list in ``items``
-    is in drawing order)."""
+    is in drawing order); ``ray`` says whether and how to normalise each pixel's ray."""
     near, far = hull.near, hull.far
     words = rec.view(np.int32)
     px0 = (t % tiles_x) * TILE_W
     py0 = (t // tiles_x) * TILE_H
     tw = min(TILE_W, width - px0)
     th = min(TILE_H, height - py0)
-    buf = np.zeros(6 * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far
+    buf = np.zeros(PLANES * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far, D
     # per row and aligned 8-pixel block: the deepest entry and the shallowest exit of
     # the pixels whose ray meets the grid (a kernel between them needs no cutting)
     nblocks = ROW // LANES
@@ -233,7 +274,9 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
         a_n = rec[n, R_AMP]
         small = a_n * peak < F32(SMALL_OD)
         zc, gx, gy, si = rec[n, R_DEPTH], rec[n, R_DGX], rec[n, R_DGY], rec[n, R_DSI]
-        spread = rec[n, R_REACH]  # see CUT_REACH
+        spread = F32(CUT_REACH) / si  # see CUT_REACH
+        g_n = rec[n, R_GEO]
+        ext = a_n / g_n if g_n > ZERO32 else ZERO32
         step = F32(LANES - 1) * gx
         # most kernels lie between the hull's depths all over the tile: no block checks
         dx_far = max(abs(bx0 - cx), abs(bx1 + LANES - 1 - cx))  # the farthest lane
@@ -241,7 +284,7 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
         reach = abs(gx) * F32(dx_far) + abs(gy) * F32(dy_far) + spread
         inner = zc - reach >= tile_near and zc + reach <= tile_far
         qa32 = F32(qa)
-        splat = Splat(qa32, a_n, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, gx, si)
+        splat = Splat(qa32, g_n, ext, rec[n, R_R], rec[n, R_G], rec[n, R_B], tmin, gx, si)
         # a box at most one block wide: each row is one block from the box's left (the
         # mask leaves out what is outside the ellipse), no span to compute
         narrow = bx1 - bx0 < LANES
@@ -298,11 +341,19 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
-            live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
-            image[py0 + y, px0 + x, 0] = buf[o + PLANE]
-            image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE]
-            image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE]
-            image[py0 + y, px0 + x, 3] = (ONE32 - buf[o]) if live else ZERO32
+            zn, zf = near[py0 + y, px0 + x], far[py0 + y, px0 + x]
+            live = zn <= zf
+            trans, colour = buf[o], ONE32
+            kernels = buf[o + 6 * PLANE]
+            if ray.on and live and kernels > ZERO32 and trans < ONE32:
+                s = _ray_scale(ray, px0 + x, py0 + y, zf - zn, kernels)
+                scaled = math.exp(s * math.log(trans)) if trans > ZERO32 else 0.0
+                colour = F32((1.0 - scaled) / (1.0 - trans))
+                trans = F32(scaled)
+            image[py0 + y, px0 + x, 0] = buf[o + PLANE] * colour
+            image[py0 + y, px0 + x, 1] = buf[o + 2 * PLANE] * colour
+            image[py0 + y, px0 + x, 2] = buf[o + 3 * PLANE] * colour
+            image[py0 + y, px0 + x, 3] = (ONE32 - trans) if live else ZERO32
 
 
 # One compiled rasteriser per kernel, each inlining the tile function with that kernel's
@@ -310,24 +361,27 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
 
 
 @fast_parallel_kernel
-def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
+def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
+                    ray):  # fmt: skip
     for t in prange(offsets.size - 1):
         _tile(_fp_tent, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              ONE32, table)  # fmt: skip
+              ONE32, table, ray)  # fmt: skip
 
 
 @fast_parallel_kernel
-def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
+def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
+                     ray):  # fmt: skip
     for t in prange(offsets.size - 1):
         _tile(fp_table, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              table[0], table)  # fmt: skip
+              table[0], table, ray)  # fmt: skip
 
 
 @fast_parallel_kernel
-def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image):
+def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
+                     ray):  # fmt: skip
     for t in prange(offsets.size - 1):
         _tile(_fp_gauss, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              GP32, table)  # fmt: skip
+              GP32, table, ray)  # fmt: skip
 
 
 _RASTERISERS = {TENT: _rasterise_tent, TABLE: _rasterise_table, GAUSS: _rasterise_gauss}
@@ -345,6 +399,7 @@ def rasterise(
     table: np.ndarray,
     t_min: float,
     image: np.ndarray,
+    ray: RayScale | None = None,
 ) -> None:
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
     RGBA, in parallel over tiles.
@@ -363,5 +418,11 @@ def rasterise(
     table : (K,) float32 footprint at evenly spaced impact parameters b in [0, 1]
     t_min : a pixel stops compositing once its transmittance is below this
     image : (H, W, 4) float32, written in place
+    ray : RayScale, optional
+        Whether and how to normalise each pixel's ray (default: not).
     """
-    _RASTERISERS[kernel](offsets, items, rec, hull, width, height, tiles_x, table, t_min, image)
+    if ray is None:
+        ray = RayScale(False, False, 1.0, 0.0, 1.0, 0.0, width, height)
+    _RASTERISERS[kernel](
+        offsets, items, rec, hull, width, height, tiles_x, table, t_min, image, ray
+    )

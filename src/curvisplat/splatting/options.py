@@ -46,6 +46,15 @@ class RenderOptions:
         an image the data has detail at the pixel scale, which the filter would blur).
     t_min : float, default: 1e-4
         A pixel stops compositing once its transmittance is below this.
+    ray_normalise : bool, default: True
+        Scale each pixel's optical depths so that its kernels sum to one along its ray:
+        by L / D, L the length of the ray inside the grid and D what the kernels give it
+        at unit extinction (in [0.25, 4]). The kernels of irregular points overlap
+        unevenly, a grain at the scale of the kernels along every ray and a seam at the
+        grid's boundary; this takes it out (the colour as if the ray had one colour, so
+        premultiplied colour times (1 - T^s) / (1 - T)). Needs the cut at the grid's
+        boundary (``clip_to_grid`` and a set with its boundary surface); every kernel is
+        then drawn, transparent ones too (they take their share of the ray).
     clip_to_grid : bool, default: True
         Optical depth is zero outside the grid: with the boundary surface a resampled
         set carries, leave empty every pixel whose ray misses the grid, and keep of each
@@ -64,6 +73,7 @@ class RenderOptions:
     lowpass: float = 1.0
     postfilter: float = 0.6
     t_min: float = 1e-4
+    ray_normalise: bool = True
     clip_to_grid: bool = True
     threads: int | None = None
 
@@ -83,6 +93,9 @@ class RenderOptions:
         ):
             if not isinstance(value, int | float | np.number) or not lo <= value <= hi:
                 raise ParameterError(f"{name} must be a number in {lo:g} .. {hi:g}, got {value!r}")
+        for name in ("ray_normalise", "clip_to_grid"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ParameterError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.threads is not None and (
             not isinstance(self.threads, int | np.integer) or self.threads < 1
         ):
@@ -100,6 +113,7 @@ class RenderOptions:
             normalisation="paper",
             lowpass=0.0,
             postfilter=0.0,
+            ray_normalise=False,
             clip_to_grid=False,
         )
 

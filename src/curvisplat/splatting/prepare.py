@@ -134,12 +134,15 @@ class PreparedSplats:
     index: np.ndarray  # (K,) positions in the full set (spheres then ellipsoids)
     n_spheres: int  # the kept spheres, rows 0 .. n_spheres - 1
     scale_uncut: np.ndarray  # (K,) ``scale`` for frames that cut nothing at the boundary
+    geo: np.ndarray  # (K,) float32 the amplitude (``scale`` at unit extinction)
+    geo_uncut: np.ndarray  # (K,) likewise for frames that cut nothing
     axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
 
 
-def prepare(geometry: SplatGeometry, tf: TransferFunction) -> PreparedSplats:
+def prepare(geometry: SplatGeometry, tf: TransferFunction, keep_all: bool = False) -> PreparedSplats:
     """Colour, extinction and amplitude per splat for a resolved transfer function;
-    transparent splats dropped (the geometry's arrays used as they are when none is)."""
+    transparent splats dropped (the geometry's arrays used as they are when none is),
+    unless ``keep_all`` (ray normalisation needs every kernel's share of each ray)."""
     from ._shade import shade
 
     g = geometry
@@ -163,7 +166,7 @@ def prepare(geometry: SplatGeometry, tf: TransferFunction) -> PreparedSplats:
         scale_uncut,
         visible,
     )
-    every = visible_count == n
+    every = visible_count == n or keep_all
     keep = np.arange(n) if every else np.nonzero(visible)[0]
 
     def kept(a: np.ndarray) -> np.ndarray:
@@ -182,5 +185,7 @@ def prepare(geometry: SplatGeometry, tf: TransferFunction) -> PreparedSplats:
         index=keep,
         n_spheres=int(np.count_nonzero(keep < g.n_spheres)),
         scale_uncut=kept(scale_uncut),
+        geo=kept(g.amplitude.astype(_F32)),
+        geo_uncut=kept(g.amplitude_uncut.astype(_F32)),
         axis_orders=orders,
     )

@@ -96,6 +96,18 @@ def grid_mask(boundary: tuple[np.ndarray, np.ndarray] | None, camera: Camera) ->
     return (hull.near <= hull.far).astype(np.uint8)
 
 
+def ray_scale(camera: Camera, on: bool):
+    """The rasteriser's :class:`._raster.RayScale` for ``camera``; ``on``: normalise
+    each pixel's ray (:attr:`RenderOptions.ray_normalise`)."""
+    from ._raster import RayScale
+
+    p = camera.projection_matrix
+    return RayScale(
+        bool(on), bool(camera.perspective), float(p[0, 0]), float(p[0, 2]), float(p[1, 1]),
+        float(p[1, 2]), int(camera.width), int(camera.height),
+    )  # fmt: skip
+
+
 def axis_order(prepared: PreparedSplats, camera: Camera) -> np.ndarray:
     """The paper's order: the presorted list along the world axis closest to the view
     direction, walked from the eye's side."""
@@ -162,7 +174,9 @@ class SplatRenderer:
 
         require(tf, TransferFunction, "tf", "a TransferFunction")
         self.tf = resolve_tf(self.splats, tf)
-        self.prepared = prepare(self.geometry, self.tf)
+        # normalised rays need every kernel's share of them, transparent ones too
+        keep_all = self.options.ray_normalise and self._boundary is not None
+        self.prepared = prepare(self.geometry, self.tf, keep_all)
         n = self.prepared.centers.shape[0]
         self._records = self._all_records[:n]
         self._depth = self._all_depth[:n]
@@ -188,12 +202,14 @@ class SplatRenderer:
         hull, cut = grid_hull(self._boundary, camera, self._hull)
         self._hull = hull
         scale = prep.scale if cut else prep.scale_uncut
+        geo = prep.geo if cut else prep.geo_uncut
         records, depth = self._records, self._depth
         _project.project(
             prep.centers,
             prep.axes,
             prep.radius,
             scale,
+            geo,
             prep.colour,
             prep.n_spheres,
             camera.view_matrix,
@@ -239,6 +255,7 @@ class SplatRenderer:
             self._table32,
             opt.t_min,
             target,
+            ray_scale(camera, opt.ray_normalise and cut),
         )
         t4 = time.perf_counter()
         if sigma > 0:
