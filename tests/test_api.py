@@ -119,9 +119,16 @@ def test_set_transfer_function_is_a_new_renderer(fin_splats):
     first = r.render(cam)
     r.set_transfer_function(hidden)
     np.testing.assert_array_equal(r.render(cam), SplatRenderer(fin_splats, hidden).render(cam))
-    assert r.prepared.centers.shape[0] < fin_splats.n_points  # the hidden ones dropped
+    # Ray normalisation needs every kernel's geometric depth, the transparent ones too.
+    assert r.prepared.centers.shape[0] == fin_splats.n_points
     r.set_transfer_function(cs.TransferFunction.default())
     np.testing.assert_array_equal(r.render(cam), first)
+    plain = SplatRenderer(fin_splats, options=cs.RenderOptions(ray_normalise=False))
+    plain.set_transfer_function(hidden)
+    assert plain.prepared.centers.shape[0] < fin_splats.n_points  # the hidden ones dropped
+    np.testing.assert_array_equal(
+        plain.render(cam), SplatRenderer(fin_splats, hidden, options=plain.options).render(cam)
+    )
 
 
 def test_the_library_is_quiet_unless_asked(capsys):

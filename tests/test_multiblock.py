@@ -195,18 +195,14 @@ def test_the_ray_cast_of_the_union_is_the_single_grids(blunt_fin, case, request)
 
 
 @pytest.mark.parametrize("case", ["split", "overset"])
-def test_the_splat_render_of_the_union_is_as_close_as_the_single_grids_own(
-    blunt_fin, fin_splats, case, request
-):
-    """Against the single grid's render: over black >= 40 dB; over white as close as the
-    single grid resampled with another seed comes to it (the splatter's own noise)."""
+def test_the_splat_render_of_the_union_is_the_single_grids(blunt_fin, fin_splats, case, request):
+    """Against the single grid's render: >= 40 dB over black and over white."""
     _, splats = request.getfixturevalue(case)
-    other_seed = cs.resample(blunt_fin, seed=1)
     for az, el, persp in VIEWS[::3]:
         cam = cs.Camera.orbit(blunt_fin.bounds, 64, 64, azimuth=az, elevation=el, perspective=persp)
-        single, ours, again = (cs.render(s, cam) for s in (fin_splats, splats, other_seed))
+        single, ours = cs.render(fin_splats, cam), cs.render(splats, cam)
         assert psnr(single[..., :3], ours[..., :3]) >= 40
-        assert psnr(over(single, 1), over(ours, 1)) >= psnr(over(single, 1), over(again, 1)) - 1.0
+        assert psnr(over(single, 1), over(ours, 1)) >= 40
 
 
 def test_revalue_takes_each_point_from_its_block(blunt_fin, split):

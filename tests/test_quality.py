@@ -49,14 +49,18 @@ def test_the_default_beats_the_papers_method(fin_and_splats, az, el, persp):
     assert ours["psnr"] >= paper["psnr"] + 14.0
 
 
-def test_the_image_filter_brings_a_larger_image_closer(fin_and_splats):
+def test_the_image_filter_brings_a_larger_unnormalised_image_closer(fin_and_splats):
     # at 128 x 128 the grid spans enough pixels for the filter to act (at 64 x 64 it is
     # all but off); measured: 44.01 -> 44.10 dB, SSIM 0.9909 -> 0.9913
     grid, splats = fin_and_splats
     cam = cs.Camera.orbit(grid.bounds, 128, 128, azimuth=-110, elevation=55)
     truth = cs.raycast(grid, "density", cam)[..., :3].astype(float)
-    off = cs.render(splats, cam, options=cs.RenderOptions(postfilter=0.0))
-    on = metrics(truth, cs.render(splats, cam)[..., :3].astype(float))
-    off = metrics(truth, off[..., :3].astype(float))
+    plain = cs.RenderOptions(ray_normalise=False)
+    filtered = cs.RenderOptions(ray_normalise=False, postfilter=0.6)
+    off = metrics(truth, cs.render(splats, cam, options=plain)[..., :3].astype(float))
+    on = metrics(truth, cs.render(splats, cam, options=filtered)[..., :3].astype(float))
     assert on["psnr"] > off["psnr"] + 0.03 and on["ssim"] > off["ssim"]
     assert on["psnr"] >= 43.5 and on["ssim"] >= 0.99
+    # ray normalisation takes out far more of the ripple than the filter did
+    ours = metrics(truth, cs.render(splats, cam)[..., :3].astype(float))
+    assert ours["psnr"] >= on["psnr"] + 8.0 and ours["ssim"] >= 0.999

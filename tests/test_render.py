@@ -291,7 +291,8 @@ def test_clipping_leaves_pixels_off_the_grid_empty_and_matches_reference(perspec
     )  # fmt: skip
     tf = cs.TransferFunction.default()
     cam = cs.Camera.orbit(g.bounds, 64, 48, azimuth=40, elevation=30, perspective=perspective)
-    clipped = cs.render(splats, cam, tf, RenderOptions(postfilter=0.0))
+    plain = RenderOptions(postfilter=0.0, ray_normalise=False)
+    clipped = cs.render(splats, cam, tf, plain)
     unclipped = cs.render(splats, cam, tf, RenderOptions(postfilter=0.0, clip_to_grid=False))
     from curvisplat.splatting.reference import silhouette_reference
 
@@ -302,12 +303,17 @@ def test_clipping_leaves_pixels_off_the_grid_empty_and_matches_reference(perspec
     # stops, transmittance t_min = 1e-4), and does remove some
     assert np.all(clipped[..., 3] <= unclipped[..., 3] + 1e-4)
     assert (unclipped[..., 3] - clipped[..., 3])[inside].max() > 0.01
-    # and with the default image filter, over the pixels inside only
-    filtered = cs.render(splats, cam, tf)
+    # and with the image filter, over the pixels inside only
+    with_filter = RenderOptions(postfilter=0.6)
+    filtered = cs.render(splats, cam, tf, with_filter)
     assert np.all(filtered[~inside] == 0)
-    np.testing.assert_allclose(filtered, render_reference(splats, cam, tf), atol=1e-5)
+    np.testing.assert_allclose(filtered, render_reference(splats, cam, tf, with_filter), atol=1e-5)
+    np.testing.assert_allclose(clipped, render_reference(splats, cam, tf, plain), atol=1e-5)
+    normalised = RenderOptions(postfilter=0.0)
     np.testing.assert_allclose(
-        clipped, render_reference(splats, cam, tf, RenderOptions(postfilter=0.0)), atol=1e-5
+        cs.render(splats, cam, tf, normalised),
+        render_reference(splats, cam, tf, normalised),
+        atol=1e-5,
     )
 
 
@@ -323,7 +329,7 @@ def test_a_kernel_on_the_grid_face_keeps_the_half_inside():
         np.zeros(0), boundary_points=pts, boundary_quads=quads,
     )  # fmt: skip
     cam = cs.Camera.orbit((-1.2, 1.2, -1.2, 1.2, -3.0, 0.0), 48, 48, azimuth=0.0, elevation=90.0)
-    opts = RenderOptions(lowpass=0.0, postfilter=0.0)
+    opts = RenderOptions(lowpass=0.0, postfilter=0.0, ray_normalise=False)
     cut = cs.render(splats, cam, CONST_TF, opts)[..., 3].astype(float)
     uncut = RenderOptions(lowpass=0.0, postfilter=0.0, clip_to_grid=False)
     full = cs.render(splats, cam, CONST_TF, uncut)

@@ -277,8 +277,13 @@ def _add_view(p: argparse.ArgumentParser) -> None:
     o.add_argument(
         "--postfilter",
         type=float,
-        default=0.6,
-        help="image filter over the grid's pixels, standard deviation in pixels (default 0.6, 0 off)",
+        default=0.0,
+        help="image filter over the grid's pixels, standard deviation in pixels (default 0, off)",
+    )
+    o.add_argument(
+        "--no-ray-normalise",
+        action="store_true",
+        help="do not scale each ray's optical depths so that its kernels sum to one",
     )
     o.add_argument(
         "--paper",
@@ -343,7 +348,9 @@ def render_options(args: argparse.Namespace):
 
     if args.paper:
         return RenderOptions.paper()
-    return RenderOptions(kernel=args.kernel, postfilter=args.postfilter)
+    return RenderOptions(
+        kernel=args.kernel, postfilter=args.postfilter, ray_normalise=not args.no_ray_normalise
+    )
 
 
 def cmd_render(args: argparse.Namespace) -> int:

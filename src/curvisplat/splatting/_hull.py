@@ -1,5 +1,16 @@
 """Numba kernels of the grid's hull: per pixel, the eye depths where its ray enters and
-last leaves the grid, from the grid's boundary triangles drawn with depth."""
+last leaves the grid, and the length of the ray inside it, from the grid's boundary
+triangles drawn with depth.
+
+The length is the sum of the depths where the ray leaves the grid less those where it
+enters: each boundary triangle adds its depth with the sign of its facing in the image
+(the boundary quads are wound alike, outwards or all inwards). A pixel must then be
+counted by exactly one of two triangles that share an edge through its centre: the
+edge functions are evaluated with the edge's end points in one canonical order (so the
+two triangles see exactly opposite values) and a centre on the edge belongs to the
+triangle on its +x side (+y for a horizontal edge). A pixel whose crossings do not
+balance (a surface that is not closed, or wound both ways) falls back to far - near.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +19,7 @@ import math
 import numpy as np
 from numba import prange
 
-from .._jit import fast_kernel, parallel_kernel
+from .._jit import fast_kernel, inline, kernel, parallel_kernel
 from ._camera import eye_clip, pixel
 from ._layout import FAR
 
@@ -41,10 +52,27 @@ def _hull_setup(points, quads, view, proj, width, height, perspective):
     return px, rows_lo, rows_hi, ok
 
 
-@fast_kernel
-def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, near, far):
+@inline
+def _owns(sign, p0, p1, q0, q1, x, y) -> bool:
+    """Does the triangle of screen orientation ``sign`` (+1 or -1) hold pixel centre
+    (x, y) on the side of its edge p -> q (the edge's end points taken in canonical
+    order, so that the triangle across the edge sees exactly the opposite value)?"""
+    if p0 > q0 or (p0 == q0 and p1 > q1):
+        p0, p1, q0, q1 = q0, q1, p0, p1
+        sign = -sign
+    e = sign * ((q0 - p0) * (y - p1) - (q1 - p1) * (x - p0))
+    if e != 0.0:
+        return e > 0.0
+    nx, ny = -sign * (q1 - p1), sign * (q0 - p0)  # the inside normal: on the edge, +x wins
+    return nx > 0.0 or (nx == 0.0 and ny > 0.0)
+
+
+@kernel  # not fastmath: the edge functions must come out exactly alike
+def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, near, far,
+               length, crossings):  # fmt: skip
     """Band ``band`` of HULL_BANDS of the hull's image rows: reset, then every boundary
-    triangle that reaches it drawn with depth (see :func:`hull_depth`)."""
+    triangle that reaches it drawn with depth, then each pixel's inside length (see
+    :func:`hull_depth`); ``crossings`` (H, W, 2) int32 scratch."""
     rows = (height + HULL_BANDS - 1) // HULL_BANDS
     r0 = band * rows
     r1 = min(height, r0 + rows) - 1
@@ -52,6 +80,9 @@ def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, ne
         for x in range(width):
             near[y, x] = FAR
             far[y, x] = -FAR
+            length[y, x] = 0.0
+            crossings[y, x, 0] = 0
+            crossings[y, x, 1] = 0
     for tq in range(rows_lo.size):
         y0 = max(r0, rows_lo[tq])
         y1 = min(r1, rows_hi[tq])
@@ -66,6 +97,7 @@ def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, ne
         if area == 0.0:
             continue
         inv = 1.0 / area
+        sign = 1.0 if area > 0.0 else -1.0
         tol = -1e-9  # edges inclusive, with a little slack for rounding
         bx0 = max(0, math.ceil(min(ax, bx, cx)))
         bx1 = min(width - 1, math.floor(max(ax, bx, cx)))
@@ -98,6 +130,20 @@ def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, ne
                         z = 1.0 / z
                     near[y, x] = min(near[y, x], z)
                     far[y, x] = max(far[y, x], z)
+                    if (
+                        _owns(sign, ax, ay, bx, by, x, y)
+                        and _owns(sign, bx, by, cx, cy, x, y)
+                        and _owns(sign, cx, cy, ax, ay, x, y)
+                    ):
+                        length[y, x] += sign * z
+                        crossings[y, x, 0] += 1
+                        crossings[y, x, 1] += int(sign)
+    for y in range(r0, r1 + 1):
+        for x in range(width):
+            if crossings[y, x, 0] > 0 and crossings[y, x, 1] == 0:
+                length[y, x] = abs(length[y, x])
+            else:
+                length[y, x] = max(far[y, x] - near[y, x], 0.0)
 
 
 @parallel_kernel
@@ -111,13 +157,16 @@ def hull_depth(
     perspective: bool,
     near: np.ndarray,
     far: np.ndarray,
+    length: np.ndarray,
+    crossings: np.ndarray,
 ) -> bool:
     """Per pixel, the eye depths at which its ray first enters and last leaves the grid:
     the least and greatest depth of the boundary triangles (quads split in two) whose
     projection holds the pixel centre (edges included; depth interpolated linearly in
     the image, in 1 / depth under perspective), written into ``near`` and ``far`` (H, W)
-    float32; pixels whose ray misses the grid get FAR and -FAR. Returns False, with
-    them untouched, when a boundary node is at or behind the eye (the camera is in or
+    float32; pixels whose ray misses the grid get FAR and -FAR. ``length`` (H, W)
+    float32 gets the eye depth the ray spends inside the grid (the module docstring;
+    ``crossings`` (H, W, 2) int32 is scratch). Returns False, with them untouched, when a boundary node is at or behind the eye (the camera is in or
     at the grid: no clipping then). The setup is serial, the bands of rows parallel
     (one parallel region: it compiles in a fraction of the time of four).
 
@@ -130,5 +179,6 @@ def hull_depth(
     if not ok:
         return False
     for band in prange(HULL_BANDS):
-        _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, near, far)
+        _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, near, far,
+                   length, crossings)  # fmt: skip
     return True

@@ -79,10 +79,12 @@ TENT, TABLE, GAUSS = KERNEL_CODES["tent"], KERNEL_CODES["tent-table"], KERNEL_CO
 
 
 class Hull(NamedTuple):
-    """Per pixel, the eye depths where its ray first enters and last leaves the grid."""
+    """Per pixel, the eye depths where its ray first enters and last leaves the grid,
+    and the eye depth it spends inside."""
 
     near: np.ndarray  #: (H, W) float32
     far: np.ndarray  #: (H, W) float32, below ``near`` where the ray misses the grid
+    length: np.ndarray  #: (H, W) float32, ``far - near`` less the gaps between
 
 
 class RayScale(NamedTuple):
@@ -341,12 +343,11 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
-            zn, zf = near[py0 + y, px0 + x], far[py0 + y, px0 + x]
-            live = zn <= zf
+            live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
             trans, colour = buf[o], ONE32
             kernels = buf[o + 6 * PLANE]
             if ray.on and live and kernels > ZERO32 and trans < ONE32:
-                s = _ray_scale(ray, px0 + x, py0 + y, zf - zn, kernels)
+                s = _ray_scale(ray, px0 + x, py0 + y, hull.length[py0 + y, px0 + x], kernels)
                 scaled = math.exp(s * math.log(trans)) if trans > ZERO32 else 0.0
                 colour = F32((1.0 - scaled) / (1.0 - trans))
                 trans = F32(scaled)

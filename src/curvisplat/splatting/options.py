@@ -37,11 +37,13 @@ class RenderOptions:
         kernel (sigma 0.5 of the extent) adds a Gaussian of variance lowpass / 4 px^2.
         4.0 is EWA's unit-variance filter: smoother, and slower, as the many sub-pixel
         splats grow.
-    postfilter : float, default: 0.6
+    postfilter : float, default: 0.0
         Standard deviation, in pixels, of a Gaussian filter applied to the image over
         the pixels whose ray meets the grid (normalised there, so the silhouette stays
         sharp and nothing bleeds outside; 0 turns it off). It suppresses the finest part
-        of the splats' reconstruction ripple. At full strength once the grid covers
+        of the splats' reconstruction ripple; with ``ray_normalise`` there is little
+        left to suppress and it blurs more than it smooths, so it is off by default
+        (0.6 suits ``ray_normalise=False``). At full strength once the grid covers
         ``FILTER_SPAN`` x ``FILTER_SPAN`` pixels, proportionally weaker below (in so small
         an image the data has detail at the pixel scale, which the filter would blur).
     t_min : float, default: 1e-4
@@ -71,7 +73,7 @@ class RenderOptions:
     order: str = "depth"
     normalisation: str = "weights"
     lowpass: float = 1.0
-    postfilter: float = 0.6
+    postfilter: float = 0.0
     t_min: float = 1e-4
     ray_normalise: bool = True
     clip_to_grid: bool = True

@@ -139,7 +139,9 @@ class PreparedSplats:
     axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
 
 
-def prepare(geometry: SplatGeometry, tf: TransferFunction, keep_all: bool = False) -> PreparedSplats:
+def prepare(
+    geometry: SplatGeometry, tf: TransferFunction, keep_all: bool = False
+) -> PreparedSplats:
     """Colour, extinction and amplitude per splat for a resolved transfer function;
     transparent splats dropped (the geometry's arrays used as they are when none is),
     unless ``keep_all`` (ray normalisation needs every kernel's share of each ray)."""

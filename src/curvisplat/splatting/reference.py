@@ -33,11 +33,16 @@ def render_reference(
     hull = None
     if options.clip_to_grid and splats.boundary_points is not None:
         hull = hull_reference(splats.boundary_points, splats.boundary_quads, camera)
+    inside = None
+    if hull is not None and options.ray_normalise:
+        inside = inside_length_reference(splats.boundary_points, splats.boundary_quads, camera)
     weight = amplitude_weights(splats, options, cut=hull is not None)
-    keep = tau > 0
+    normalise = options.ray_normalise and hull is not None
+    keep = np.ones(tau.shape, dtype=bool) if normalise else tau > 0
     centers = splats.centers()[keep]
     axes = splats.axes()[keep]
     scale = (tau * weight)[keep]
+    geo_scale = weight[keep]
     colour = tf.colour(values[keep])
     width, height = camera.width, camera.height
     view, proj = camera.view_matrix, camera.projection_matrix
@@ -67,6 +72,7 @@ def render_reference(
     dad = np.einsum("ni,nij,nj->n", d, a_eye, d)
     half_chord = 1.0 / np.sqrt(dad)
     amp = scale * half_chord * np.sqrt(np.maximum(det0, 0) / det)
+    geo = geo_scale * half_chord * np.sqrt(np.maximum(det0, 0) / det)
     depth = -eye[:, 2]
     if hull is not None:
         # the kernel's depth on the ray through a pixel offset: the eye offset across the
@@ -81,6 +87,7 @@ def render_reference(
 
     trans = np.ones((height, width))
     rgb = np.zeros((height, width, 3))
+    kernels = np.zeros((height, width))  # what the kernels give each ray at unit extinction
     order = np.argsort(depth.astype(np.float32), kind="stable")
     for n in order:
         if w[n] <= 1e-12:
@@ -106,6 +113,9 @@ def render_reference(
         new = tr * np.exp(-np.where(live, amp[n] * f, 0.0))
         rgb[y0 : y1 + 1, x0 : x1 + 1] += (tr - new)[..., None] * colour[n]
         trans[y0 : y1 + 1, x0 : x1 + 1] = new
+        kernels[y0 : y1 + 1, x0 : x1 + 1] += np.where(live, geo[n] * f, 0.0)
+    if normalise:
+        trans, rgb = _normalised_rays(trans, rgb, kernels, hull, inside, camera)
     out = np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
     live = np.ones((height, width), dtype=bool) if hull is None else hull[0] <= hull[1]
     out *= live[..., None]
@@ -113,6 +123,30 @@ def render_reference(
     if sigma > 0:
         out = post_filter_reference(out, live, sigma)
     return out
+
+
+def _normalised_rays(trans, rgb, kernels, hull, inside, camera):
+    """Each pixel's transmittance and colour with its optical depths scaled by L / D
+    (:attr:`RenderOptions.ray_normalise`): L the world length of its ray inside the grid
+    (``inside`` eye depth, stretched along the ray's direction found through the
+    inverse projection)."""
+    from ._raster import SCALE_MAX, SCALE_MIN
+
+    near, far = hull
+    h, w = trans.shape
+    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+    ndc = np.stack([2 * xs / w - 1, 1 - 2 * ys / h, np.ones_like(xs), np.ones_like(xs)], -1)
+    stretch = np.ones((h, w))
+    if camera.perspective:  # the ray through each pixel, in eye space, per unit depth
+        eye = ndc @ np.linalg.inv(camera.projection_matrix).T
+        d = eye[..., :3] / eye[..., 3:4]
+        stretch = np.linalg.norm(d / -d[..., 2:3], axis=-1)
+    live = (near <= far) & (kernels > 0) & (trans < 1)
+    length = np.where(live, inside * stretch, 0.0)
+    s = np.clip(length / np.where(live, kernels, 1.0), SCALE_MIN, SCALE_MAX)
+    scaled = np.where(live, trans**s, trans)
+    ratio = np.where(live, (1 - scaled) / np.where(live, 1 - trans, 1.0), 1.0)
+    return scaled, rgb * ratio[..., None]
 
 
 def post_filter_reference(image: np.ndarray, live: np.ndarray, sigma: float) -> np.ndarray:
@@ -142,6 +176,21 @@ def hull_reference(
     holding each pixel centre (edges included; interpolated in 1 / depth under
     perspective), inf and -inf where none does; None when a node is at or behind the
     eye."""
+    hits = _triangle_depths(points, quads, camera)
+    if hits is None:
+        return None
+    near = np.full((camera.height, camera.width), np.inf)
+    far = np.full((camera.height, camera.width), -np.inf)
+    for where, z in hits:
+        np.minimum.at(near, where, z)
+        np.maximum.at(far, where, z)
+    return near, far
+
+
+def _triangle_depths(points: np.ndarray, quads: np.ndarray, camera: Camera):
+    """Per boundary triangle (quads split in two), the pixel centres it holds (edges
+    included) as (rows, columns) and its eye depth at each; None when a node is at or
+    behind the eye."""
     hom = np.concatenate([points, np.ones((points.shape[0], 1))], axis=1)
     eye = hom @ camera.view_matrix.T
     clip = hom @ (camera.projection_matrix @ camera.view_matrix).T
@@ -153,8 +202,7 @@ def hull_reference(
         axis=1,
     )
     zq = 1.0 / -eye[:, 2] if camera.perspective else -eye[:, 2]
-    near = np.full((camera.height, camera.width), np.inf)
-    far = np.full((camera.height, camera.width), -np.inf)
+    out = []
     for tri in np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]):
         v = px[tri]  # (3, 2)
         lo = np.maximum(np.ceil(v.min(axis=0)).astype(int), 0)
@@ -172,10 +220,36 @@ def hull_reference(
         hit = (st[0] >= -eps) & (st[1] >= -eps) & (st[0] + st[1] <= 1 + eps)
         z = zq[tri[0]] * (1 - st[0] - st[1]) + zq[tri[1]] * st[0] + zq[tri[2]] * st[1]
         z = 1.0 / z[hit] if camera.perspective else z[hit]
-        where = (ys.ravel()[hit], xs.ravel()[hit])
-        np.minimum.at(near, where, z)
-        np.maximum.at(far, where, z)
-    return near, far
+        out.append(((ys.ravel()[hit], xs.ravel()[hit]), z))
+    return out
+
+
+def inside_length_reference(
+    points: np.ndarray, quads: np.ndarray, camera: Camera
+) -> np.ndarray | None:
+    """(H, W): the eye depth each pixel's ray spends inside the closed boundary surface,
+    found without the quads' winding: the depths of every triangle holding the pixel
+    centre, sorted, the repeats of a centre on a shared edge merged, and paired as entry
+    and exit; far - near where they do not pair up. None when a node is at or behind
+    the eye."""
+    hull = hull_reference(points, quads, camera)
+    if hull is None:
+        return None
+    crossings: dict[tuple[int, int], list[float]] = {}
+    for (ys, xs), z in _triangle_depths(points, quads, camera):
+        for y, x, d in zip(ys.tolist(), xs.tolist(), z.tolist(), strict=True):
+            crossings.setdefault((y, x), []).append(d)
+    near, far = hull
+    out = np.where(near <= far, far - near, 0.0)
+    for (y, x), depths in crossings.items():
+        depths.sort()
+        merged = [depths[0]]
+        for d in depths[1:]:
+            if d - merged[-1] > 1e-7 * max(1.0, abs(d)):
+                merged.append(d)
+        if len(merged) % 2 == 0:
+            out[y, x] = sum(merged[1::2]) - sum(merged[0::2])
+    return out
 
 
 def silhouette_reference(

@@ -28,37 +28,43 @@ FILTER_SPAN = 128  # pixels across the grid (square root of its area) for the fu
 def grid_hull(
     boundary: tuple[np.ndarray, np.ndarray] | None,
     camera: Camera,
-    out: tuple[np.ndarray, np.ndarray] | None = None,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ):
     """(hull, cut): per pixel, the (H, W) float32 eye depths where its ray first enters
     and last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is
-    given, near > far where the ray misses it (a :class:`._raster.Hull`), and True.
+    given, near > far where the ray misses it, and the eye depth it spends inside (a
+    :class:`._raster.Hull`), and True.
     Without a boundary, or with the eye at or inside the grid, every ray counts as
-    inside everywhere and ``cut`` is False (nothing is cut). ``out``: (near, far) arrays
-    of the image's shape to reuse."""
+    inside everywhere and ``cut`` is False (nothing is cut). ``out``: (near, far, length)
+    arrays of the image's shape to reuse."""
     from ._hull import hull_depth
     from ._layout import FAR
     from ._raster import Hull
 
     shape = (camera.height, camera.width)
     if out is None or out[0].shape != shape:
-        out = (np.empty(shape, dtype=np.float32), np.empty(shape, dtype=np.float32))
-    near, far = out
-    if boundary is not None and hull_depth(
-        boundary[0],
-        boundary[1],
-        camera.view_matrix,
-        camera.projection_matrix,
-        camera.width,
-        camera.height,
-        camera.perspective,
-        near,
-        far,
-    ):
-        return Hull(near, far), True
+        out = tuple(np.empty(shape, dtype=np.float32) for _ in range(3))
+    near, far, length = out[0], out[1], out[2]
+    if boundary is not None:
+        crossings = np.empty((*shape, 2), dtype=np.int32)
+        if hull_depth(
+            boundary[0],
+            boundary[1],
+            camera.view_matrix,
+            camera.projection_matrix,
+            camera.width,
+            camera.height,
+            camera.perspective,
+            near,
+            far,
+            length,
+            crossings,
+        ):
+            return Hull(near, far, length), True
     near.fill(-FAR)
     far.fill(FAR)
-    return Hull(near, far), False
+    length.fill(2 * FAR)
+    return Hull(near, far, length), False
 
 
 def filter_sigma(postfilter: float, live_pixels: int) -> float:

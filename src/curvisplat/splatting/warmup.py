@@ -49,7 +49,7 @@ def warm_up(image_filter: bool = True) -> None:
         boundary_quads=boundary_quads,
         meta={"volume": 1.0},
     )
-    options = RenderOptions() if image_filter else RenderOptions(postfilter=0.0)
+    options = RenderOptions(postfilter=0.6 if image_filter else 0.0)
     render(splats, Camera.orbit(grid.bounds, 160, 160), TransferFunction.default(), options)
 
 
