@@ -415,16 +415,22 @@ def cmd_raycast(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .compare import load_image, metrics, save_diff
+    from .compare import compare_images, load_rgba, over, save_diff
 
-    a, b = load_image(args.a), load_image(args.b)
-    result = metrics(a, b)
+    a, b = load_rgba(args.a), load_rgba(args.b)
+    result = compare_images(a, b, args.background)
     if args.diff:
-        save_diff(a, b, args.diff)
+        grey = 1.0 if args.background == "white" else 0.0
+        save_diff(over(a, grey), over(b, grey), args.diff)
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"RMSE {result['rmse']:.6g}  PSNR {result['psnr']:.2f} dB  SSIM {result['ssim']:.5f}")
+        print(
+            f"{args.background if args.background != 'both' else 'worse of black and white'}: "
+            f"RMSE {result['rmse']:.6g}  PSNR {result['psnr']:.2f} dB  SSIM {result['ssim']:.5f}"
+            f"  (black {result['psnr_black']:.2f} dB, white {result['psnr_white']:.2f} dB,"
+            f" alpha {result['psnr_alpha']:.2f} dB)"
+        )
     return 0
 
 
@@ -498,11 +504,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--raw", help="also write the raw float32 RGBA image (.npy)")
     p.set_defaults(func=cmd_raycast)
 
-    p = sub.add_parser("compare", help="RMSE, PSNR and SSIM between two images (.npy or PNG)")
+    p = sub.add_parser(
+        "compare", help="RMSE, PSNR and SSIM between two images (.npy or PNG), over black and white"
+    )
     p.add_argument("a", help="first image")
     p.add_argument("b", help="second image")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--diff", help="write a difference image (PNG)")
+    p.add_argument(
+        "--background",
+        choices=["black", "white", "both"],
+        default="both",
+        help="composite the RMSE, PSNR and SSIM describe (default both: the worse of the two)",
+    )
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("animate", help="render a turntable to a GIF or MP4")
