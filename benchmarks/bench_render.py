@@ -4,7 +4,11 @@ For each case: 30 frames (after a warm-up frame) with the camera turning 5 degre
 frame about the blunt fin, orthographic; prints median, min and max milliseconds per
 frame and the median split into project, sort, bin, rasterise and the image filter.
 
-A second table compares, in the same run and at each thread count, a kept renderer's
+A second table compares, interleaved frame by frame at each size and thread count, the
+default frame (ray normalisation) with the frame before it (``ray_normalise=False`` and
+the 0.6 px image filter, the default until then): ratio of each pair, median, min, max.
+
+A third table compares, in the same run and at each thread count, a kept renderer's
 frame at 512 x 512 with a one-shot ``cs.render`` (which prepares the set every call) and
 with ``SplatRenderer.set_transfer_function`` (alternating two colormaps, one of them
 hiding the lower half of the range), interleaved so that the host's load falls on all
@@ -39,6 +43,7 @@ def main() -> None:
     import curvisplat as cs
     from curvisplat.splatting import RenderOptions, SplatRenderer
 
+    BEFORE = RenderOptions(ray_normalise=False, postfilter=0.6)  # the default until issue 16
     grid = cs.datasets.blunt_fin()
     splats = cs.resample(grid, "density", progress=False)
     default_tf = cs.TransferFunction.default()
@@ -49,6 +54,8 @@ def main() -> None:
     if not args.quick:
         cases += [
             ("blunt fin", splats, "lower half transparent", upper_half, RenderOptions()),
+            ("blunt fin", splats, "before ray normalisation", default_tf, BEFORE),
+            ("blunt fin", splats, "lower half transparent, before", upper_half, BEFORE),
             ("blunt fin", splats, "paper mode", default_tf, RenderOptions.paper()),
         ]
         # multi-block sets are one set of splats: one depth sort, whatever the blocks
@@ -94,6 +101,35 @@ def main() -> None:
                         " / ".join(f"{v:.1f}" for v in split),
                     ]
                 )
+    ratio_rows = []
+    for threads in args.threads:
+        for size in args.sizes:
+            pair = [
+                SplatRenderer(splats, default_tf, RenderOptions(threads=threads)),
+                SplatRenderer(
+                    splats, default_tf, RenderOptions(**{**BEFORE.__dict__, "threads": threads})
+                ),
+            ]
+            ms: list[list[float]] = [[], []]
+            for f in range(args.frames + 1):
+                cam = cs.Camera.orbit(grid.bounds, size, size, azimuth=5.0 * f, elevation=20)
+                for i in (f % 2, 1 - f % 2):  # alternate which goes first
+                    t0 = time.perf_counter()
+                    pair[i].render(cam)
+                    if f:
+                        ms[i].append(1e3 * (time.perf_counter() - t0))
+            ratios = [a / b for a, b in zip(ms[0], ms[1], strict=True)]
+            ratio_rows.append(
+                [
+                    f"{size} x {size}",
+                    threads,
+                    f"{statistics.median(ms[0]):.1f}",
+                    f"{statistics.median(ms[1]):.1f}",
+                    f"{statistics.median(ratios):.2f}",
+                    f"{min(ratios):.2f}",
+                    f"{max(ratios):.2f}",
+                ]
+            )
     api_rows = []
     for threads in args.threads:
         opts = RenderOptions(threads=threads)
@@ -149,6 +185,13 @@ def main() -> None:
                 "project / sort / bin / rasterise / filter ms",
             ],
             rows,
+        )
+    )
+    print("\nblunt fin, the default frame against the one before ray normalisation, interleaved")
+    print(
+        table(
+            ["image", "threads", "default ms", "before ms", "ratio", "min ratio", "max ratio"],
+            ratio_rows,
         )
     )
     print("\nblunt fin, 512 x 512, interleaved in one loop; ratio: median over the kept frame's")
