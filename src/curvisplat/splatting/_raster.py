@@ -261,6 +261,14 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     tmin = F32(t_min)
     last = offsets[t + 1]
     first = offsets[t] if any_live else last  # a tile off the grid draws nothing
+    if ray.on:  # transparent kernels are drawn for their share of D, but a tile that
+        visible = False  # holds nothing else stays empty whatever its D: skip it
+        for k in range(first, last):
+            if rec[items[k], R_AMP] > ZERO32:
+                visible = True
+                break
+        if not visible:
+            first = last
     for k in range(first, last):
         if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
             prefetch_row(rec, items[k + RASTER_PREFETCH])
