@@ -102,6 +102,17 @@ def test_resample_then_render_a_splat_file(tmp_path, small_grid, capsys, cache):
         == 0
     )
     np.testing.assert_array_equal(np.load(tmp_path / "c.npy"), raw)
+    # the render is the library's, with its options: ray normalisation by default
+    camera = cs.Camera.load(tmp_path / "cam.json")
+    np.testing.assert_array_equal(raw, cs.render(splats, camera))
+    argv = ["render", str(tmp_path / "s.npz"), "-o", str(tmp_path / "p.png")]
+    argv += ["--camera", str(tmp_path / "cam.json"), "--raw", str(tmp_path / "p.npy")]
+    assert main([*argv, "--no-ray-normalise", "--postfilter", "0.6"]) == 0
+    plain = cs.RenderOptions(ray_normalise=False, postfilter=0.6)
+    np.testing.assert_array_equal(
+        np.load(tmp_path / "p.npy"), cs.render(splats, camera, options=plain)
+    )
+    assert np.abs(np.load(tmp_path / "p.npy") - raw).max() > 1e-3
 
 
 def test_render_a_grid_uses_the_cache(tmp_path, small_grid, capsys, cache):
