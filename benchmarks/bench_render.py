@@ -8,7 +8,12 @@ A second table compares, interleaved frame by frame at each size and thread coun
 default frame (ray normalisation) with the frame before it (``ray_normalise=False`` and
 the 0.6 px image filter, the default until then): ratio of each pair, median, min, max.
 
-A third table compares, in the same run and at each thread count, a kept renderer's
+A peer table measures VTK's projected tetrahedra (``vtkProjectedTetrahedraMapper``,
+offscreen through EGL: Mesa's llvmpipe on a CPU-only machine, all its threads) on the
+same grid, view, transfer function and image size, interleaved frame by frame with our
+kept renderer's frame at 512 x 512, and prints the ratio (``--no-vtk`` skips it).
+
+A fourth table compares, in the same run and at each thread count, a kept renderer's
 frame at 512 x 512 with a one-shot ``cs.render`` (which prepares the set every call) and
 with ``SplatRenderer.set_transfer_function`` (alternating two colormaps, one of them
 hiding the lower half of the range), interleaved so that the host's load falls on all
@@ -36,6 +41,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--sizes", type=int, nargs="+", default=[300, 512, 1024])
     parser.add_argument("--quick", action="store_true", help="only the default case")
+    parser.add_argument("--no-vtk", action="store_true", help="skip VTK's projected tetrahedra")
+    parser.add_argument("--vtk-frames", type=int, default=10)
     args = parser.parse_args()
 
     import numpy as np
@@ -130,6 +137,39 @@ def main() -> None:
                     f"{max(ratios):.2f}",
                 ]
             )
+    peer_rows, peer_note = [], ""
+    if not args.no_vtk:
+        try:
+            from _vtk_peer import ProjectedTetrahedra
+
+            peer = ProjectedTetrahedra(grid, "density", default_tf, 512, 512)
+        except Exception as exc:  # no vtk, or no EGL: say so and go on
+            peer, peer_note = None, f"VTK's projected tetrahedra skipped: {exc}"
+        if peer is not None:
+            peer_note = f"{peer.n_tets} tetrahedra, {peer.window_type}"
+            for threads in args.threads:
+                ours_r = SplatRenderer(splats, default_tf, RenderOptions(threads=threads))
+                ours_ms, vtk_ms = [], []
+                for f in range(args.vtk_frames + 1):
+                    cam = cs.Camera.orbit(grid.bounds, 512, 512, azimuth=5.0 * f, elevation=20)
+                    t0 = time.perf_counter()
+                    ours_r.render(cam)
+                    t1 = time.perf_counter()
+                    seconds = peer.render(cam)
+                    if f:
+                        ours_ms.append(1e3 * (t1 - t0))
+                        vtk_ms.append(1e3 * seconds)
+                ratios = [v / o for v, o in zip(vtk_ms, ours_ms, strict=True)]
+                peer_rows.append(
+                    [
+                        threads,
+                        f"{statistics.median(ours_ms):.1f}",
+                        f"{statistics.median(vtk_ms):.0f}",
+                        f"{min(vtk_ms):.0f}-{max(vtk_ms):.0f}",
+                        f"{statistics.median(ratios):.1f}",
+                        f"{min(ratios):.1f}-{max(ratios):.1f}",
+                    ]
+                )
     api_rows = []
     for threads in args.threads:
         opts = RenderOptions(threads=threads)
@@ -194,6 +234,17 @@ def main() -> None:
             ratio_rows,
         )
     )
+    if peer_note:
+        print(
+            f"\nblunt fin, 512 x 512, against VTK's projected tetrahedra ({peer_note}), interleaved"
+        )
+    if peer_rows:
+        print(
+            table(
+                ["our threads", "ours ms", "VTK ms", "VTK min-max", "VTK / ours", "min-max"],
+                peer_rows,
+            )
+        )
     print("\nblunt fin, 512 x 512, interleaved in one loop; ratio: median over the kept frame's")
     print(
         table(["operation", "threads", "median ms", "min ms", "max ms", "x kept frame"], api_rows)
