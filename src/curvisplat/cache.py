@@ -28,6 +28,11 @@ def cache_dir() -> Path:
     return Path(user_cache_dir("curvisplat")) / "splats"
 
 
+#: what a cached set holds; raised when resample's output gains keys (2: the
+#: hierarchical order), so that older entries are not used
+CACHE_LAYOUT = 2
+
+
 def _file_digest(path: str | os.PathLike[str]) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -51,6 +56,7 @@ def cache_key(
         "scalar": scalar,
         "params": params,
         "version": __version__,
+        "layout": CACHE_LAYOUT,
     }
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:32]
 

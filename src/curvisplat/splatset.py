@@ -30,6 +30,12 @@ with the fraction of each kernel's mass inside the grid (``sphere_inside``,
 ``boundary_quads`` (Q, 4) int32 node indices), with which the renderer leaves every
 pixel whose ray misses the grid empty and cuts kernels where rays leave it, as the
 volume rendering integral has no optical depth outside the grid.
+
+A set in hierarchical order (:func:`curvisplat.sampling.hierarchical_order`, which
+``resample`` applies) holds each point's place in it (``sphere_prefix_rank`` (N,),
+``ellipsoid_prefix_rank`` (M,), int64): every prefix of that order is a coarser Poisson
+set (:meth:`SplatSet.prefix`), and ``meta["levels"]`` gives the prefix sizes that are
+exact ones.
 """
 
 from __future__ import annotations
@@ -73,6 +79,8 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "ellipsoid_weights": ("M",),
     "sphere_inside": ("N",),
     "ellipsoid_inside": ("M",),
+    "sphere_prefix_rank": ("N",),
+    "ellipsoid_prefix_rank": ("M",),
     "boundary_points": ("B", "3"),
     "boundary_quads": ("Q", "4"),
 }
@@ -91,6 +99,8 @@ _INT_KEYS = (
     "ellipsoid_rank",
     "sphere_blocks",
     "ellipsoid_blocks",
+    "sphere_prefix_rank",
+    "ellipsoid_prefix_rank",
     "boundary_quads",
 )
 
@@ -169,6 +179,8 @@ class SplatSet:
     ellipsoid_weights: np.ndarray | None = None
     sphere_inside: np.ndarray | None = None
     ellipsoid_inside: np.ndarray | None = None
+    sphere_prefix_rank: np.ndarray | None = None
+    ellipsoid_prefix_rank: np.ndarray | None = None
     boundary_points: np.ndarray | None = None
     boundary_quads: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
@@ -248,6 +260,63 @@ class SplatSet:
         """(N + M,) fraction of each kernel's mass inside the grid, or None when not
         computed (:func:`curvisplat.sampling.kernel_weights` computes it)."""
         return _joined(self.sphere_inside, self.ellipsoid_inside)
+
+    def prefix_order(self) -> np.ndarray | None:
+        """(N + M,) indices into [spheres, ellipsoids] in hierarchical order, coarsest
+        level first; None for a set without it."""
+        if self.sphere_prefix_rank is None or self.ellipsoid_prefix_rank is None:
+            return None
+        ranks = np.concatenate([self.sphere_prefix_rank, self.ellipsoid_prefix_rank])
+        return np.argsort(ranks, kind="stable")
+
+    def prefix(self, n: int) -> SplatSet:
+        """The first ``n`` points of the hierarchical order as a set of its own, every
+        kernel grown by (N + M over n)^(1/3) and its weight by N + M over n, so that the
+        coarser set's kernels cover the volume as the whole set's do.
+
+        Raises
+        ------
+        ParameterError
+            For a set without a hierarchical order, or ``n`` not in 1 .. N + M.
+        """
+        from .errors import ParameterError
+
+        order = self.prefix_order()
+        if order is None:
+            raise ParameterError(
+                "this splat set has no hierarchical order (resample it again, or use "
+                "curvisplat.sampling.hierarchical_order)"
+            )
+        if (
+            isinstance(n, bool)
+            or not isinstance(n, int | np.integer)
+            or not 1 <= n <= self.n_points
+        ):
+            raise ParameterError(f"a prefix holds 1 .. {self.n_points} points, got {n!r}")
+        n = int(n)
+        if n == self.n_points:
+            return self
+        keep = np.sort(order[:n])  # storage order within spheres and ellipsoids
+        sph, ell = keep[keep < self.n_spheres], keep[keep >= self.n_spheres] - self.n_spheres
+        grow = (self.n_points / n) ** (1.0 / 3.0)
+        arrays: dict[str, Any] = {}
+        for key, a in self._arrays().items():
+            if key.startswith("boundary_"):
+                arrays[key] = a
+            elif key.startswith("sphere_"):
+                arrays[key] = a[sph]
+            else:
+                arrays[key] = a[ell]
+        arrays["sphere_radii"] = arrays["sphere_radii"] * grow
+        arrays["ellipsoid_axes"] = arrays["ellipsoid_axes"] * grow
+        for key in ("sphere_weights", "ellipsoid_weights"):
+            if key in arrays:
+                arrays[key] = arrays[key] * grow**3
+        for key in ("sphere_prefix_rank", "ellipsoid_prefix_rank"):
+            arrays.pop(key)  # a prefix of a prefix would need the levels redone
+        meta = {**self.meta, "prefix_of": self.n_points, "kernel_growth": grow}
+        meta.pop("levels", None)
+        return SplatSet(**arrays, meta=meta)
 
     def axes(self) -> np.ndarray:
         """(N + M, 3, 3) float64 semi-axis vectors (rows), spheres as r times identity."""

@@ -1,11 +1,19 @@
 """Poisson sphere/ellipsoid resampling of curvilinear grids (ALGORITHM.md sections 1-4):
 dart throwing and gap filling (:mod:`.poisson`), then the per-point kernel weights
-(:mod:`.weights`). Numba kernels live in the underscored modules: the local rate and
+(:mod:`.weights`), then the hierarchical order (:mod:`.levels`). Numba kernels live in the underscored modules: the local rate and
 extent (``_rate``), the per-cell extent lists (``_lists``), the darts (``_darts``) and the
 weights (``_weights``).
 """
 
+from .levels import hierarchical_order
 from .poisson import MOST_POINTS, SamplingParameters, node_grid_size, resample
 from .weights import kernel_weights
 
-__all__ = ["MOST_POINTS", "SamplingParameters", "kernel_weights", "node_grid_size", "resample"]
+__all__ = [
+    "MOST_POINTS",
+    "SamplingParameters",
+    "hierarchical_order",
+    "kernel_weights",
+    "node_grid_size",
+    "resample",
+]

@@ -400,6 +400,7 @@ def resample(
     max_points: int | None = None,
     seed: int = 0,
     weights: bool = True,
+    hierarchy: bool = True,
     progress: bool = False,
 ) -> SplatSet:
     """Resample a grid with Poisson sphere/ellipsoid points.
@@ -438,6 +439,10 @@ def resample(
         Also compute per-point kernel weights (:func:`curvisplat.sampling.kernel_weights`,
         from the sampler's own extent lists), with which the renderer makes overlapping
         kernels sum to about one.
+    hierarchy : bool, default: True
+        Also put the points in hierarchical order
+        (:func:`curvisplat.sampling.hierarchical_order`): every prefix a coarser
+        Poisson set, which ``SplatRenderer.render(camera, budget=n)`` draws.
     progress : bool, default: False
         Show a progress bar on stderr.
 
@@ -454,6 +459,7 @@ def resample(
     """
     from ..geometry.boundary import union_boundary
     from ..io import as_blocks
+    from .levels import hierarchical_order
     from .weights import kernel_weights
 
     grids = as_blocks(grid)
@@ -461,6 +467,7 @@ def resample(
         lam, nu, ratio_threshold, variance_mode, max_misses, fill, target_points, max_points,
         seed, weights,
     )  # fmt: skip
+    require(hierarchy, bool | np.bool_, "hierarchy", "True or False")
     per_block = scalar if isinstance(scalar, list | tuple) else [scalar] * len(grids)
     if len(per_block) != len(grids):
         raise FieldError(f"{len(per_block)} scalar arrays for {len(grids)} blocks")
@@ -521,9 +528,9 @@ def resample(
         meta=meta,
     )
     # the sampler's per-cell extent lists serve the weights too (no second build)
-    return (
-        kernel_weights(splats, grids, lists=lists, blocks=prep.grid.blocks) if weights else splats
-    )
+    if weights:
+        splats = kernel_weights(splats, grids, lists=lists, blocks=prep.grid.blocks)
+    return hierarchical_order(splats) if hierarchy else splats
 
 
 def union_volume(blocks, seed: int = 0, per_block: int = 20_000) -> float:

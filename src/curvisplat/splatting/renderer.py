@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..camera import Camera
-from ..errors import require
+from ..errors import ParameterError, require
 from ..kernels import KERNEL_CODES, tent_table
 from ..splatset import SplatSet
 from ..transfer import TransferFunction
@@ -166,12 +166,22 @@ class SplatRenderer:
         self._boundary = None
         self._hull = None  # the last frame's hull depth images, reused
         self._raster = None  # the last frame's image before the image filter, reused
+        self._coarse: tuple[int, SplatRenderer] | None = None  # (budget, its renderer)
         if self.options.clip_to_grid and splats.boundary_points is not None:
             self._boundary = (
                 np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
                 np.ascontiguousarray(splats.boundary_quads, dtype=np.int32),
             )
         self.set_transfer_function(TransferFunction.default() if tf is None else tf)
+
+    def _coarse_renderer(self, budget: int) -> SplatRenderer:
+        """The renderer of the set's first ``budget`` points (the last one is kept)."""
+        if self._coarse is None or self._coarse[0] != budget:
+            self._coarse = (
+                budget,
+                SplatRenderer(self.splats.prefix(budget), self.tf, self.options),
+            )
+        return self._coarse[1]
 
     def set_transfer_function(self, tf: TransferFunction) -> None:
         """Use ``tf`` from the next frame on: only the splats' colours, extinctions and
@@ -180,6 +190,8 @@ class SplatRenderer:
 
         require(tf, TransferFunction, "tf", "a TransferFunction")
         self.tf = resolve_tf(self.splats, tf)
+        if self._coarse is not None:
+            self._coarse[1].set_transfer_function(self.tf)
         # normalised rays need every kernel's share of them, transparent ones too
         keep_all = self.options.ray_normalise and self._boundary is not None
         self.prepared = prepare(self.geometry, self.tf, keep_all)
@@ -189,9 +201,15 @@ class SplatRenderer:
         s = self._all_sort
         self._sort_buffers = SortBuffers(s.keys[:n], s.tmp[:n], s.order[:n], s.count)
 
-    def render(self, camera: Camera | None = None) -> np.ndarray:
+    def render(self, camera: Camera | None = None, budget: int | None = None) -> np.ndarray:
         """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md; without a
-        camera, :meth:`Camera.default_view` of the set's bounds."""
+        camera, :meth:`Camera.default_view` of the set's bounds.
+
+        ``budget``: draw only the first ``budget`` points of the set's hierarchical
+        order, a coarser Poisson set with its kernels grown to cover the volume
+        (:meth:`SplatSet.prefix`): for a quick frame while the view moves. The renderer
+        of the last budget is kept, so repeated frames at one budget cost only the
+        frame. None, or at least the set's size: every point."""
         import numba
 
         from . import _bin, _filter, _project, _raster, _sort
@@ -199,6 +217,14 @@ class SplatRenderer:
         if camera is None:
             camera = Camera.default_view(self.splats.bounds)
         require(camera, Camera, "camera", "a Camera")
+        if budget is not None:
+            if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or budget < 1:
+                raise ParameterError(f"budget must be a positive number of points, got {budget!r}")
+            if budget < self.splats.n_points:
+                coarse = self._coarse_renderer(int(budget))
+                image = coarse.render(camera)
+                self.timings = coarse.timings
+                return image
         opt, prep = self.options, self.prepared
         if opt.threads is not None:
             numba.set_num_threads(max(1, min(opt.threads, numba.config.NUMBA_NUM_THREADS)))

@@ -1,0 +1,103 @@
+"""The hierarchical order of a splat set, after the paper's "hierarchical sampling ...
+by increasing lambda successively": its points ordered so that every prefix is a
+coarser Poisson set whose enlarged kernels cover the volume.
+
+Level 0 is the set. Level l + 1 is dart throwing over level l's points in their
+acceptance order with every extent grown by :data:`LEVEL_FACTOR` (2^(1/3), so each
+level keeps about half the points below it): a point is kept unless it lies inside the
+grown extent of a point kept before it. Level l is then a Poisson set of extents grown
+by LEVEL_FACTOR^l, and maximal among the points of level l - 1. The order puts the
+coarsest level first and, within a level, the points in a seeded random order, so that
+any prefix is a whole coarse level plus a uniform thinning of the next.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.extents import _hash_base, bounding_radii, unit_ball_maps
+
+#: how much each level grows the extents: about half the points of the level below
+LEVEL_FACTOR = 2.0 ** (1.0 / 3.0)
+#: no coarser level once a level holds fewer points than this
+SMALLEST_LEVEL = 256
+
+
+def point_levels(centers: np.ndarray, axes: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """(N,) int8: each point's level, the coarsest level that holds it.
+
+    Parameters
+    ----------
+    centers : (N, 3) float
+    axes : (N, 3, 3) float
+        Semi-axis vectors (rows) of the extents.
+    order : (N,) int
+        The set's acceptance order (indices).
+    """
+    from ..geometry import _extents as hx
+    from . import _levels
+
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    minv = np.ascontiguousarray(unit_ball_maps(axes))
+    rb = np.ascontiguousarray(bounding_radii(axes))
+    level = np.zeros(centers.shape[0], dtype=np.int8)
+    candidates = np.ascontiguousarray(order, dtype=np.int64)
+    lv = 0
+    while candidates.size >= 2 * SMALLEST_LEVEL and lv < 60:
+        factor = LEVEL_FACTOR ** (lv + 1)
+        grown = rb * factor
+        index = hx.new_index(candidates.size, _hash_base(centers[candidates], grown[candidates]))
+        keep = _levels.select_level(candidates, centers, minv, rb, grown, factor, index)
+        if not keep.any() or keep.all():
+            break
+        candidates = candidates[keep]
+        lv += 1
+        level[candidates] = lv
+    return level
+
+
+def prefix_ranks(level: np.ndarray, seed: int = 0) -> np.ndarray:
+    """(N,) int64: each point's place in the hierarchical order, coarsest level first,
+    a random order (``seed``) within each level."""
+    rng = np.random.default_rng([seed, 0x1E7E15])
+    shuffle = rng.permutation(level.size)
+    order = np.lexsort((shuffle, -level.astype(np.int64)))
+    ranks = np.empty(level.size, dtype=np.int64)
+    ranks[order] = np.arange(level.size)
+    return ranks
+
+
+def level_sizes(level: np.ndarray) -> list[int]:
+    """Points in each level, finest (the whole set) first: the prefixes of the
+    hierarchical order that are exact Poisson sets (level l's grown by LEVEL_FACTOR^l)."""
+    top = int(level.max()) if level.size else 0
+    return [int(np.count_nonzero(level >= lv)) for lv in range(top + 1)]
+
+
+def hierarchical_order(splats, seed: int | None = None):
+    """``splats`` with its hierarchical order: the keys ``sphere_prefix_rank`` and
+    ``ellipsoid_prefix_rank`` (each point's place in the order) and ``meta["levels"]``
+    (:func:`level_sizes`, with ``meta["level_factor"]``).
+
+    Parameters
+    ----------
+    splats : SplatSet
+    seed : int, optional
+        Seed of the order within each level; default the set's own (``meta["seed"]``).
+
+    Returns
+    -------
+    SplatSet
+    """
+    from dataclasses import replace
+
+    from ..errors import require
+    from ..splatset import SplatSet
+
+    require(splats, SplatSet, "splats", "a SplatSet")
+    seed = int(splats.meta.get("seed", 0)) if seed is None else seed
+    level = point_levels(splats.centers(), splats.axes(), splats.order())
+    ranks = prefix_ranks(level, seed)
+    n = splats.n_spheres
+    meta = {**splats.meta, "levels": level_sizes(level), "level_factor": LEVEL_FACTOR}
+    return replace(splats, sphere_prefix_rank=ranks[:n], ellipsoid_prefix_rank=ranks[n:], meta=meta)

@@ -1,0 +1,145 @@
+"""The hierarchical order: every level a coarser Poisson set that covers the volume,
+prefixes as sets of their own, and budget renders against the full render."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import brute_force_violations, curved_grid
+
+import curvisplat as cs
+from curvisplat.sampling import hierarchical_order
+from curvisplat.sampling.levels import LEVEL_FACTOR
+from curvisplat.splatting import SplatRenderer
+
+
+@pytest.fixture(scope="module")
+def shell():
+    g = curved_grid((17, 13, 9))
+    g = g.with_fields(density=g.points[..., 0] + 0.3 * g.points[..., 2] ** 2)
+    return g, cs.resample(g, "density", lam=1.2)
+
+
+def level_set(splats: cs.SplatSet, level: int) -> cs.SplatSet:
+    """The points of ``level`` and coarser, in acceptance order, extents grown by
+    LEVEL_FACTOR**level (what the order claims each level is)."""
+    size = splats.meta["levels"][level]
+    keep = np.sort(splats.prefix_order()[:size])
+    n = splats.n_spheres
+    sph, ell = keep[keep < n], keep[keep >= n] - n
+    f = LEVEL_FACTOR**level
+    return cs.SplatSet(
+        splats.sphere_centers[sph], splats.sphere_radii[sph] * f, splats.sphere_values[sph],
+        splats.ellipsoid_centers[ell], splats.ellipsoid_axes[ell] * f,
+        splats.ellipsoid_values[ell], sphere_rank=splats.sphere_rank[sph],
+        ellipsoid_rank=splats.ellipsoid_rank[ell],
+    )  # fmt: skip
+
+
+def test_every_level_is_a_poisson_set_of_its_grown_extents(shell):
+    _, splats = shell
+    sizes = splats.meta["levels"]
+    assert len(sizes) >= 3 and sizes[0] == splats.n_points
+    for lv in range(1, len(sizes)):
+        assert sizes[lv] <= 0.6 * sizes[lv - 1]  # each level at most about half the last
+        coarse = level_set(splats, lv)
+        assert brute_force_violations(coarse) == 0
+        # and it is tight: the same points with extents grown a step more are not
+        grown = level_set(splats, lv)
+        bigger = cs.SplatSet(
+            grown.sphere_centers, grown.sphere_radii * 1.3, grown.sphere_values,
+            grown.ellipsoid_centers, grown.ellipsoid_axes * 1.3, grown.ellipsoid_values,
+            sphere_rank=grown.sphere_rank, ellipsoid_rank=grown.ellipsoid_rank,
+        )  # fmt: skip
+        assert brute_force_violations(bigger) > 0
+
+
+def test_every_level_covers_the_volume_with_its_extents_a_little_grown(shell):
+    grid, splats = shell
+    for lv in range(1, len(splats.meta["levels"])):
+        s = level_set(splats, lv)
+        wider = cs.SplatSet(
+            s.sphere_centers, s.sphere_radii * 1.3, s.sphere_values,
+            s.ellipsoid_centers, s.ellipsoid_axes * 1.3, s.ellipsoid_values,
+        )  # fmt: skip
+        assert wider.coverage(grid, n=20_000) >= 0.995
+
+
+def test_the_order_is_a_seeded_permutation(shell):
+    grid, splats = shell
+    order = splats.prefix_order()
+    np.testing.assert_array_equal(np.sort(order), np.arange(splats.n_points))
+    again = cs.resample(grid, "density", lam=1.2)
+    np.testing.assert_array_equal(again.prefix_order(), order)
+    other = hierarchical_order(splats, seed=5).prefix_order()
+    assert not np.array_equal(other, order)
+    sizes = splats.meta["levels"]  # the levels do not depend on the seed
+    np.testing.assert_array_equal(np.sort(other[: sizes[1]]), np.sort(order[: sizes[1]]))
+
+
+def test_a_prefix_is_a_set_with_grown_kernels(shell, tmp_path):
+    _, splats = shell
+    n = splats.n_points // 5
+    p = splats.prefix(n)
+    assert p.n_points == n
+    grow = (splats.n_points / n) ** (1 / 3)
+    first = np.sort(splats.prefix_order()[:n])
+    radii = np.concatenate(
+        [splats.sphere_radii, np.linalg.norm(splats.ellipsoid_axes[:, 0], axis=1)]
+    )
+    np.testing.assert_allclose(
+        np.concatenate([p.sphere_radii, np.linalg.norm(p.ellipsoid_axes[:, 0], axis=1)]),
+        radii[first] * grow, rtol=1e-6,
+    )  # fmt: skip
+    np.testing.assert_allclose(p.weights(), splats.weights()[first] * grow**3, rtol=1e-6)
+    assert splats.prefix(splats.n_points) is splats
+    for bad in (0, splats.n_points + 1, 2.5, True):
+        with pytest.raises(cs.ParameterError):
+            splats.prefix(bad)
+    plain = cs.resample(shell[0], "density", lam=1.2, hierarchy=False)
+    assert plain.prefix_order() is None
+    with pytest.raises(cs.ParameterError, match="hierarchical order"):
+        plain.prefix(10)
+    splats.save(tmp_path / "s.npz")
+    back = cs.SplatSet.load(tmp_path / "s.npz")
+    np.testing.assert_array_equal(back.prefix_order(), splats.prefix_order())
+    assert back.meta["levels"] == splats.meta["levels"]
+
+
+VIEWS = [(-110, 55, False), (160, -25, True)]
+
+
+@pytest.mark.parametrize("az, el, persp", VIEWS)
+def test_an_eighth_of_the_points_stays_close_to_the_full_render(fin_splats, az, el, persp):
+    """Measured at 512 x 512 (bench_budget.py): 48-52 dB over black, 44-48 over white."""
+    r = SplatRenderer(fin_splats)
+    cam = cs.Camera.orbit(
+        fin_splats.meta["bounds"], 128, 128, azimuth=az, elevation=el, perspective=persp
+    )
+    full = r.render(cam)
+    coarse = r.render(cam, budget=fin_splats.n_points // 8)
+    assert r.timings.visible == fin_splats.n_points // 8
+    mse = np.mean((full - coarse) ** 2, axis=(0, 1))
+    assert 10 * np.log10(1 / mse[:3].mean()) >= 40
+    white = np.mean(((full[..., :3] - full[..., 3:]) - (coarse[..., :3] - coarse[..., 3:])) ** 2)
+    assert 10 * np.log10(1 / white) >= 38
+
+
+def test_a_budget_at_or_above_the_size_is_the_full_render_and_a_bad_one_is_refused(fin_splats):
+    r = SplatRenderer(fin_splats)
+    cam = cs.Camera.orbit(fin_splats.meta["bounds"], 48, 40)
+    np.testing.assert_array_equal(r.render(cam, budget=fin_splats.n_points), r.render(cam))
+    for bad in (0, -3, 1.5, True):
+        with pytest.raises(cs.ParameterError, match="budget"):
+            r.render(cam, budget=bad)
+
+
+def test_a_budget_renderer_follows_the_transfer_function(fin_splats):
+    cam = cs.Camera.orbit(fin_splats.meta["bounds"], 48, 40)
+    tf = cs.TransferFunction.from_colormap("viridis")
+    r = SplatRenderer(fin_splats)
+    r.render(cam, budget=5000)
+    r.set_transfer_function(tf)
+    np.testing.assert_array_equal(
+        r.render(cam, budget=5000), SplatRenderer(fin_splats, tf).render(cam, budget=5000)
+    )
