@@ -58,3 +58,27 @@ def sheared_shell(dims: tuple[int, int, int] = (40, 40, 20)):
     theta = 1.5 * j + 0.3 * k
     pts = np.stack([r * np.cos(theta), r * np.sin(theta), 1.0 * k + 0.4 * j], axis=-1)
     return cs.CurvilinearGrid(pts, {"front": 1.0 + np.tanh((theta - 0.8) * 25)})
+
+
+def warped_grid(n: int, dtype=None):
+    """A synthetic n x n x n warped grid of the kind CFD codes write: cells clustered
+    geometrically toward the wall z = 0 (the first cell 1/1000 of the height), the
+    lattice sheared and waved, and a field ``density`` with a thin shear layer (a tanh
+    of width 0.02) over a smooth background."""
+    import numpy as np
+
+    import curvisplat as cs
+
+    s = np.linspace(0.0, 1.0, n)
+    beta = np.log(1000.0 / n) if n < 1000 else 1.0  # first spacing ~ 1/1000
+    z = np.expm1(beta * s) / np.expm1(beta)
+    i, j, k = np.meshgrid(s, s, z, indexing="ij")
+    x = i + 0.15 * np.sin(np.pi * j) * k
+    y = j + 0.1 * np.sin(2 * np.pi * i) * (1 - k)
+    zz = 0.6 * k + 0.05 * np.sin(2 * np.pi * i) * np.sin(np.pi * j)
+    layer = np.tanh((zz - 0.25 - 0.03 * np.sin(3 * np.pi * x)) / 0.02)
+    density = 1.0 + 0.3 * layer + 0.1 * np.cos(2 * np.pi * x) * y
+    pts = np.stack([x, y, zz], axis=-1)
+    if dtype is not None:
+        pts, density = pts.astype(dtype), density.astype(dtype)
+    return cs.CurvilinearGrid(pts, {"density": density})

@@ -1,0 +1,124 @@
+"""Big grids: resampling and rendering synthetic warped grids from 64^3 nodes up.
+
+Each size runs in its own process (so that its peak memory is its own): the grid is
+built (``_common.warped_grid``: cells clustered toward a wall, a thin shear layer), then
+resampled at ``target_points`` (default: one point per node) with the default
+parameters. Printed per size: nodes, points, seconds for the sampling, the weights and
+the hierarchical order, peak RSS of the whole process, peak bytes per point beyond the
+grid, and a 1024 x 1024 frame's ms in full and at a budget of 1/8 (median of 5).
+
+    python benchmarks/bench_scale.py [--sizes 64 96 128] [--points-per-node 1.0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import machine, table
+
+
+def one(n: int, per_node: float, threads: int | None) -> dict:
+    import resource
+    import statistics
+    import time
+
+    import numba
+
+    import curvisplat as cs
+    from curvisplat.sampling import hierarchical_order, kernel_weights
+    from curvisplat.splatting import RenderOptions, SplatRenderer
+
+    if threads:
+        numba.set_num_threads(threads)
+    warm = cs.resample(cs.datasets.blunt_fin(), lam=0.3)  # compile outside the timings
+    SplatRenderer(warm).render(cs.Camera.orbit(warm.bounds, 64, 64), budget=warm.n_points // 8)
+    from _common import warped_grid
+
+    grid = warped_grid(n)
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    target = int(per_node * n**3)
+    t0 = time.perf_counter()
+    splats = cs.resample(grid, "density", target_points=target, weights=False, hierarchy=False)
+    t1 = time.perf_counter()
+    splats = kernel_weights(splats, grid)
+    t2 = time.perf_counter()
+    splats = hierarchical_order(splats)
+    t3 = time.perf_counter()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    r = SplatRenderer(splats, options=RenderOptions(threads=threads))
+    frames = {}
+    for name, budget in (("full", None), ("eighth", splats.n_points // 8)):
+        ms = []
+        for f in range(6):
+            cam = cs.Camera.orbit(grid.bounds, 1024, 1024, azimuth=30 + 5 * f, elevation=25)
+            t = time.perf_counter()
+            r.render(cam, budget=budget)
+            if f:
+                ms.append(1e3 * (time.perf_counter() - t))
+        frames[name] = statistics.median(ms)
+    return {
+        "n": n,
+        "nodes": n**3,
+        "points": splats.n_points,
+        "lam": splats.meta["parameters"]["lam"],
+        "sampling": t1 - t0,
+        "weights": t2 - t1,
+        "order": t3 - t2,
+        "peak": peak,
+        "per_point": (peak - base) / splats.n_points,
+        "frame": frames["full"],
+        "frame_eighth": frames["eighth"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[64, 96, 128])
+    parser.add_argument("--points-per-node", type=float, default=1.0)
+    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(one(args.one, args.points_per_node, args.threads)))
+        return
+    rows = []
+    for n in args.sizes:
+        cmd = [sys.executable, __file__, "--one", str(n), "--points-per-node"]
+        cmd += [str(args.points_per_node)] + (
+            ["--threads", str(args.threads)] if args.threads else []
+        )
+        out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if out.returncode:
+            rows.append([f"{n}^3", "failed: " + out.stderr.strip().splitlines()[-1]] + [""] * 9)
+            continue
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        rows.append(
+            [
+                f"{n}^3",
+                f"{r['nodes']:,}",
+                f"{r['points']:,}",
+                f"{r['lam']:.3f}",
+                f"{r['sampling']:.1f}",
+                f"{r['weights']:.1f}",
+                f"{r['order']:.2f}",
+                f"{r['points'] / (r['sampling'] + r['weights']) / 1e3:.0f}",
+                f"{r['peak'] / 2**30:.2f}",
+                f"{r['per_point']:.0f}",
+                f"{r['frame']:.0f} / {r['frame_eighth']:.0f}",
+            ]
+        )
+        print(f"  {n}^3 done", file=sys.stderr, flush=True)
+    print(f"big grids, {machine()}, threads {args.threads or 'all'}")
+    header = ["grid", "nodes", "points", "lam", "sampling s", "weights s", "order s"]
+    header += ["k points/s", "peak GB", "peak B/point", "1024 frame ms (full / 1/8)"]
+    print(table(header, rows))
+
+
+if __name__ == "__main__":
+    main()
