@@ -1,16 +1,18 @@
 """Benchmark of Poisson sphere/ellipsoid resampling.
 
 Prints a table of data set, parameters, spheres, ellipsoids, seconds of the sampling
-alone (``weights=False``) and with the per-point weights (the default), each the median,
+alone (``weights=False, hierarchy=False``), with the per-point weights, and with the
+hierarchical order too (the default), each the median,
 min and max of the repeats after a jit warm-up, coverage (100,000 uniform points),
 bytes per point of the saved file (with weights and the boundary surface), the
 ellipsoids' share of the points and, on the blunt fin, the share of the ellipsoids that
 lie within 0.5 length units (the fin's half-thickness) of the fin or the plate. The
 multi-block rows are the blunt fin cut into 4 blocks sharing a cell layer at each cut,
-and an overset pair (a background with a hole cut and a 2-fold refined block over it),
-resampled as the union of their valid cells.
+an overset pair (a background with a hole cut and a 2-fold refined block over it),
+resampled as the union of their valid cells, and two blunt fins apart (blocks that
+cannot meet, sampled in parallel threads).
 
-    python benchmarks/bench_resample.py [--repeats 3] [--threads 1 2]
+    python benchmarks/bench_resample.py [--repeats 3] [--threads 1 2] [--only "blunt fin"]
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--only", help="only the data sets whose name holds this text")
     args = parser.parse_args()
 
     import numba
@@ -38,6 +41,9 @@ def main() -> None:
     import curvisplat as cs
 
     fin = cs.datasets.blunt_fin()
+    # a second fin 40 units along x (the fin spans about 13): blocks that cannot meet,
+    # sampled in parallel threads
+    far = cs.CurvilinearGrid(fin.points + np.array([40.0, 0.0, 0.0]), dict(fin.fields))
     cases = [
         ("blunt fin", fin, "density", {}),
         ("blunt fin", fin, "density", {"variance_mode": "linear", "target_points": 85_000}),
@@ -46,7 +52,10 @@ def main() -> None:
         ("sheared shell 40x40x20", sheared_shell(), "front", {}),
         ("blunt fin, 4 blocks", cs.datasets.blunt_fin_blocks(fin), "density", {}),
         ("blunt fin, overset 2 blocks", cs.datasets.blunt_fin_overset(fin), "density", {}),
+        ("two blunt fins apart", [fin, far], "density", {}),
     ]
+    if args.only:
+        cases = [c for c in cases if args.only in c[0]]
     cs.resample(fin, "density", lam=0.3, progress=False)  # jit warm-up (weights too)
     rows = []
     for threads in args.threads:
@@ -54,11 +63,14 @@ def main() -> None:
         for name, grid, scalar, params in cases:
             result = {}
 
-            def run(weights, grid=grid, scalar=scalar, params=params, result=result):
-                result["s"] = cs.resample(grid, scalar, progress=False, weights=weights, **params)
+            def run(weights, order, grid=grid, scalar=scalar, params=params, result=result):
+                result["s"] = cs.resample(
+                    grid, scalar, progress=False, weights=weights, hierarchy=order, **params
+                )
 
-            plain = stats(timed(lambda: run(False), args.repeats))
-            weighted = stats(timed(lambda: run(True), args.repeats))
+            plain = stats(timed(lambda: run(False, False), args.repeats))
+            weighted = stats(timed(lambda: run(True, False), args.repeats))
+            default = stats(timed(lambda: run(True, True), args.repeats))
             s = result["s"]
             cov = s.coverage(grid, n=100_000)
             with tempfile.TemporaryDirectory() as d:
@@ -72,7 +84,7 @@ def main() -> None:
             if p["target_points"]:
                 shown += f" target={p['target_points']}"
             near = "-"
-            if grid is fin or isinstance(grid, list):
+            if name.startswith("blunt fin"):
                 walls = cs.datasets.blunt_fin_wall_distance(s.ellipsoid_centers, fin)
                 near = f"{100 * np.mean(walls < 0.5):.1f} %"
             rows.append(
@@ -84,6 +96,7 @@ def main() -> None:
                     s.n_ellipsoids,
                     "{:.2f} ({:.2f}-{:.2f})".format(*plain),
                     "{:.2f} ({:.2f}-{:.2f})".format(*weighted),
+                    "{:.2f} ({:.2f}-{:.2f})".format(*default),
                     f"{100 * cov:.2f} %",
                     f"{size / s.n_points:.0f}",
                     f"{100 * s.n_ellipsoids / s.n_points:.1f} %",
@@ -101,6 +114,7 @@ def main() -> None:
                 "ellipsoids",
                 "sampling s",
                 "with weights s",
+                "+ hierarchical order (default) s",
                 "coverage",
                 "bytes/point",
                 "ellipsoid share",

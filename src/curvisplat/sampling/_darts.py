@@ -275,3 +275,18 @@ def extent_volume_integral(grid: SamplingGrid, rate: RateParams, cell_volume, sc
             vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
         total += cell_volume[c] / vol
     return total
+
+
+@kernel
+def cell_extent_radii(grid: SamplingGrid, rate: RateParams, scratch) -> np.ndarray:
+    """(C,) float64: the bounding radius (longest semi-axis) of the local extent at the
+    centre of each cell to sample, world units."""
+    axes = scratch.axes
+    out = np.empty(grid.cells.shape[0])
+    for c in range(grid.cells.shape[0]):
+        _centre_extent(c, grid, rate, scratch)
+        big = 0.0
+        for a in range(3):
+            big = max(big, axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
+        out[c] = np.sqrt(big)
+    return out

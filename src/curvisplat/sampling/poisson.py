@@ -223,17 +223,73 @@ def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float) ->
     return PACKING * _darts.extent_volume_integral(prep.grid, rate, prep.cell_volume, scratch)
 
 
+def _components(prep: _Prepared, rate) -> list[list[int]]:
+    """The sampling groups (indices into ``prep.block_order``) split into components
+    that cannot meet: no extent of one can reach a cell of another, because their
+    blocks' boxes, grown by twice the largest local extent in each block, do not
+    overlap. Each component keeps the groups' order; components are ordered by their
+    first group."""
+    from . import _darts
+
+    groups = prep.block_order
+    if len(groups) == 1:
+        return [[0]]
+    blocks = prep.grid.blocks
+    radii = _darts.cell_extent_radii(prep.grid, rate, _darts.new_scratch(1))
+    owner = blocks.cell_block[prep.grid.cells]
+    n_blocks = blocks.lattice.shape[0]
+    reach = np.zeros(n_blocks)
+    np.maximum.at(reach, owner, radii)
+    boxes = prep.grid.block_boxes.copy()  # (B, 6): lows then highs
+    boxes[:, :3] -= 2.0 * reach[:, None]
+    boxes[:, 3:] += 2.0 * reach[:, None]
+    group_of = np.full(n_blocks, -1)
+    for g, ranges in enumerate(groups):
+        for lo, _ in ranges:
+            group_of[owner[lo]] = g
+    parent = list(range(len(groups)))
+
+    def root(g: int) -> int:
+        while parent[g] != g:
+            g = parent[g]
+        return g
+
+    for a in range(n_blocks):
+        for b in range(a + 1, n_blocks):
+            if group_of[a] < 0 or group_of[b] < 0:
+                continue
+            if np.all(boxes[a, :3] <= boxes[b, 3:]) and np.all(boxes[b, :3] <= boxes[a, 3:]):
+                parent[root(group_of[a])] = root(group_of[b])
+    members: dict[int, list[int]] = {}
+    for g in range(len(groups)):
+        members.setdefault(root(g), []).append(g)
+    return sorted(members.values())
+
+
+def _component_seed(seed: int, k: int) -> int:
+    """The seed of the k-th independent component: the run's own for the first, a
+    derived one for each other (whatever the number of threads)."""
+    if k == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+
+
 def _run(
     prep: _Prepared,
     params: SamplingParameters,
     max_points: int | None,
     progress: bool,
 ) -> tuple[dict[str, np.ndarray], int, object]:
-    """One sampling at fixed lambda. Arrays are sized from the predicted count and, if
-    they or the per-cell lists fill up, grown and the run started again from the seed
-    (so the result does not depend on the first guess). Returns the points' arrays, the
-    number of darts thrown and the per-cell extent lists."""
-    from . import _darts, _lists
+    """One sampling at fixed lambda. Groups of blocks that cannot meet
+    (:func:`_components`) are sampled in parallel threads, each with its own seed and
+    structures, and their points concatenated in order; the rest one group after the
+    other. Returns the points' arrays, the number of darts thrown and the per-cell
+    extent lists (None when sampled in parallel parts: their extents are numbered per
+    part)."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    import numba
 
     linear = params.variance_mode == "linear"
     expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
@@ -243,21 +299,65 @@ def _run(
             f" {MOST_POINTS:,} resample makes unless max_points allows it (each point needs"
             " about 0.3 kB while sampling); lower lam, or give target_points or max_points"
         )
+    rate = _rate(prep, params.lam, linear, params.ratio_threshold)
+    parts = _components(prep, rate) if max_points is None else [list(range(len(prep.block_order)))]
+    bar = _bar(progress, int(expect))
+    if len(parts) == 1:
+        arrays, darts, lists = _sample(prep, params, rate, prep.block_order, params.seed,
+                                       expect, max_points, bar)  # fmt: skip
+        bar.close()
+        return arrays, darts, lists
+    lock = threading.Lock()
+
+    class _Shared:
+        def update(self, n: int) -> None:
+            with lock:
+                bar.update(n)
+
     ncell = prep.grid.cells.shape[0]
+
+    def one(k: int):
+        groups = [prep.block_order[g] for g in parts[k]]
+        cells = sum(hi - lo for ranges in groups for lo, hi in ranges)
+        return _sample(prep, params, rate, groups, _component_seed(params.seed, k),
+                       expect * cells / ncell, None, _Shared())  # fmt: skip
+
+    with ThreadPoolExecutor(max_workers=max(1, min(len(parts), numba.get_num_threads()))) as pool:
+        results = list(pool.map(one, range(len(parts))))
+    bar.close()
+    arrays = {name: np.concatenate([r[0][name] for r in results]) for name in results[0][0]}
+    return arrays, int(sum(r[1] for r in results)), None
+
+
+def _sample(
+    prep: _Prepared,
+    params: SamplingParameters,
+    rate,
+    groups: list[list[tuple[int, int]]],
+    seed: int,
+    expect: float,
+    max_points: int | None,
+    bar,
+) -> tuple[dict[str, np.ndarray], int, object]:
+    """Sample ``groups`` (ranges of rows of ``prep.grid.cells``) one after the other with
+    one set of structures and one random stream (``seed``). Arrays are sized from the
+    predicted count ``expect`` and, if they or the per-cell lists fill up, grown and the
+    run started again from the seed (so the result does not depend on the first guess)."""
+    from . import _darts, _lists
+
+    ncell = sum(hi - lo for ranges in groups for lo, hi in ranges)
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))
     chunks = int(max(4096, 2 * prep.n_cells + 2 * cap))
-    rate = _rate(prep, params.lam, linear, params.ratio_threshold)
     while True:
         out = _lists.new_extents(cap)
         lists = _lists.new_lists(prep.n_cells, chunks)
         scratch = _darts.new_scratch(prep.n_cells)
-        misses = np.zeros(ncell, dtype=np.int64)
-        covered = np.zeros(ncell, dtype=np.bool_)
+        misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int64)
+        covered = np.zeros(prep.grid.cells.shape[0], dtype=np.bool_)
         state = np.zeros(3, dtype=np.int64)  # points, darts, active cells
         limit = min(cap, stop_at)
-        _darts.seed_rng(params.seed)
-        bar = _bar(progress, int(expect))
+        _darts.seed_rng(seed)
 
         def overflowed() -> bool:
             return bool(lists.state[_lists.OVERFLOWED])  # noqa: B023
@@ -266,7 +366,7 @@ def _run(
         # points are then in place before a coarser block's larger extents could shut
         # them out near its edge (the ownership rule keeps the coarser block's darts out
         # of the finer cells either way)
-        for ranges in prep.block_order:
+        for ranges in groups:
             active = np.concatenate([np.arange(lo, hi, dtype=np.int64) for lo, hi in ranges])
             state[_darts.N_ACTIVE] = active.size
             while (
@@ -289,7 +389,6 @@ def _run(
                         FILL_MOST, first, min(hi, first + step), limit,
                     )  # fmt: skip
                     bar.update(int(state[_darts.N_POINTS] - before))
-        bar.close()
         n = int(state[_darts.N_POINTS])
         if overflowed():
             chunks *= 2
