@@ -1,12 +1,69 @@
-"""Numba kernel of the hierarchical order (:mod:`.levels`): one coarser Poisson level
-picked from the one below it."""
+"""Numba kernels of the hierarchical order (:mod:`.levels`): one coarser Poisson level
+picked from the one below it.
+
+Kept extents enter a multi-level spatial hash (:mod:`curvisplat.geometry._extents`) by
+their axis-aligned box, on the level whose cell is at least twice the box's middle half
+width: a thin ellipsoid then sits on a fine level in a few more cells, instead of on the
+coarse level of its longest axis, where every point near it would walk past it (the
+spheres and ellipsoids of the blunt fin together: 0.33 s a level entered by the longest
+axis, against 0.07 s and 0.04 s for the spheres and the ellipsoids alone).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .._jit import kernel
-from ..geometry._extents import HashIndex, index_find, index_insert
+from ..geometry._extents import HashIndex, _bucket, index_find, level_of
+
+
+@kernel
+def _middle(half: np.ndarray, k: int) -> float:
+    a, b, c = half[k, 0], half[k, 1], half[k, 2]
+    return max(min(a, b), min(max(a, b), c))
+
+
+@kernel
+def box_entries(candidates: np.ndarray, centers: np.ndarray, half: np.ndarray, hbase: float) -> int:
+    """How many hash entries :func:`insert_box` makes for all of ``candidates``."""
+    total = 0
+    for i in range(candidates.shape[0]):
+        k = candidates[i]
+        h = hbase * 2.0 ** level_of(_middle(half, k), hbase)
+        cells = 1
+        for a in range(3):
+            lo = int(np.floor((centers[k, a] - half[k, a]) / h))
+            hi = int(np.floor((centers[k, a] + half[k, a]) / h))
+            cells *= hi - lo + 1
+        total += cells
+    return total
+
+
+@kernel
+def insert_box(k: int, centers: np.ndarray, half: np.ndarray, index: HashIndex) -> None:
+    """Enter extent ``k`` (axis-aligned half widths ``half[k]``) in every cell of its
+    level that its box touches."""
+    heads, ent_ext, ent_next, level_count, used = (
+        index.heads, index.entry_extent, index.entry_next, index.level_count, index.used
+    )  # fmt: skip
+    lv = level_of(_middle(half, k), index.hbase)
+    h = index.hbase * 2.0**lv
+    mask = heads.size - 1
+    lo = np.empty(3, dtype=np.int64)
+    hi = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        lo[a] = int(np.floor((centers[k, a] - half[k, a]) / h))
+        hi[a] = int(np.floor((centers[k, a] + half[k, a]) / h))
+    for ix in range(lo[0], hi[0] + 1):
+        for iy in range(lo[1], hi[1] + 1):
+            for iz in range(lo[2], hi[2] + 1):
+                b = _bucket(lv, ix, iy, iz, mask)
+                e = used[0]
+                used[0] += 1
+                ent_ext[e] = k
+                ent_next[e] = heads[b]
+                heads[b] = e
+    level_count[lv] += 1
 
 
 @kernel
@@ -15,7 +72,7 @@ def select_level(
     centers: np.ndarray,
     minv: np.ndarray,
     rb: np.ndarray,
-    rb_grown: np.ndarray,
+    half_grown: np.ndarray,
     factor: float,
     index: HashIndex,
 ) -> np.ndarray:
@@ -24,9 +81,9 @@ def select_level(
     unless its centre lies inside the grown extent of one kept before it.
 
     ``centers`` (N, 3), ``minv`` (N, 3, 3), ``rb`` (N,): the extents' centres, unit-ball
-    maps and bounding radii; ``rb_grown`` the radii times ``factor``, with which kept
-    extents enter ``index``, an empty hash index whose finest cell is below the
-    smallest of them."""
+    maps and bounding radii; ``half_grown`` (N, 3) their axis-aligned half widths times
+    ``factor``, with which kept extents enter ``index``, an empty hash index with room
+    for :func:`box_entries` entries."""
     n = centers.shape[0]
     keep = np.zeros(candidates.shape[0], dtype=np.bool_)
     for i in range(candidates.shape[0]):
@@ -35,5 +92,5 @@ def select_level(
         # extents are stored, so any it finds was kept before this one
         if index_find(centers[p], centers, minv, rb, index, n, factor) < 0:
             keep[i] = True
-            index_insert(p, centers, rb_grown, index)
+            insert_box(p, centers, half_grown, index)
     return keep

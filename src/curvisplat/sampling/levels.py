@@ -43,10 +43,22 @@ def point_levels(centers: np.ndarray, axes: np.ndarray, order: np.ndarray) -> np
     level = np.zeros(centers.shape[0], dtype=np.int8)
     candidates = np.ascontiguousarray(order, dtype=np.int64)
     lv = 0
+    ax = np.asarray(axes, dtype=np.float64)
+    half = np.sqrt(np.einsum("nab,nab->nb", ax, ax))  # (N, 3) axis-aligned half widths
     while candidates.size >= 2 * SMALLEST_LEVEL and lv < 60:
         factor = LEVEL_FACTOR ** (lv + 1)
-        grown = rb * factor
-        index = hx.new_index(candidates.size, _hash_base(centers[candidates], grown[candidates]))
+        grown = np.ascontiguousarray(half * factor)
+        hbase = _hash_base(centers[candidates], np.median(grown[candidates], axis=1))
+        entries = _levels.box_entries(candidates, centers, grown, hbase)
+        bits = max(10, int(np.ceil(np.log2(max(2, candidates.size)))) + 2)
+        index = hx.HashIndex(
+            float(hbase),
+            np.full(1 << bits, hx.EMPTY, dtype=np.int32),
+            np.full(entries, hx.EMPTY, dtype=np.int32),
+            np.full(entries, hx.EMPTY, dtype=np.int32),
+            np.zeros(hx.N_LEVELS, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+        )
         keep = _levels.select_level(candidates, centers, minv, rb, grown, factor, index)
         if not keep.any() or keep.all():
             break
