@@ -81,21 +81,26 @@ def new_index(capacity: int, hbase: float) -> HashIndex:
 @kernel
 def index_insert(k: int, centers: np.ndarray, rb: np.ndarray, index: HashIndex) -> None:
     """Add extent ``k`` to the hash index."""
-    hbase, heads, ent_ext, ent_next, level_count, used = (
-        index.hbase, index.heads, index.entry_extent, index.entry_next, index.level_count,
-        index.used,
+    index_insert_box(k, centers, rb[k], rb[k], rb[k], level_of(rb[k], index.hbase), index)
+
+
+@kernel
+def index_insert_box(
+    k: int, centers: np.ndarray, hx: float, hy: float, hz: float, lv: int, index: HashIndex
+) -> None:
+    """Enter extent ``k`` on level ``lv`` in every cell its axis-aligned box (half widths
+    ``hx``, ``hy``, ``hz`` about its centre) touches."""
+    heads, ent_ext, ent_next, level_count, used = (
+        index.heads, index.entry_extent, index.entry_next, index.level_count, index.used
     )  # fmt: skip
-    lv = level_of(rb[k], hbase)
-    h = hbase * 2.0**lv
+    h = index.hbase * 2.0**lv
     mask = heads.size - 1
-    lo = np.empty(3, dtype=np.int64)
-    hi = np.empty(3, dtype=np.int64)
-    for a in range(3):
-        lo[a] = int(np.floor((centers[k, a] - rb[k]) / h))
-        hi[a] = int(np.floor((centers[k, a] + rb[k]) / h))
-    for ix in range(lo[0], hi[0] + 1):
-        for iy in range(lo[1], hi[1] + 1):
-            for iz in range(lo[2], hi[2] + 1):
+    x0, x1 = int(np.floor((centers[k, 0] - hx) / h)), int(np.floor((centers[k, 0] + hx) / h))
+    y0, y1 = int(np.floor((centers[k, 1] - hy) / h)), int(np.floor((centers[k, 1] + hy) / h))
+    z0, z1 = int(np.floor((centers[k, 2] - hz) / h)), int(np.floor((centers[k, 2] + hz) / h))
+    for ix in range(x0, x1 + 1):
+        for iy in range(y0, y1 + 1):
+            for iz in range(z0, z1 + 1):
                 b = _bucket(lv, ix, iy, iz, mask)
                 e = used[0]
                 used[0] += 1

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from ..geometry._extents import HashIndex, _bucket, index_find, level_of
+from ..geometry._extents import HashIndex, index_find, index_insert_box, level_of
 
 
 @kernel
@@ -41,29 +41,10 @@ def box_entries(candidates: np.ndarray, centers: np.ndarray, half: np.ndarray, h
 
 @kernel
 def insert_box(k: int, centers: np.ndarray, half: np.ndarray, index: HashIndex) -> None:
-    """Enter extent ``k`` (axis-aligned half widths ``half[k]``) in every cell of its
-    level that its box touches."""
-    heads, ent_ext, ent_next, level_count, used = (
-        index.heads, index.entry_extent, index.entry_next, index.level_count, index.used
-    )  # fmt: skip
+    """Enter extent ``k`` (axis-aligned half widths ``half[k]``) in every cell that its
+    box touches on the level of its middle half width."""
     lv = level_of(_middle(half, k), index.hbase)
-    h = index.hbase * 2.0**lv
-    mask = heads.size - 1
-    lo = np.empty(3, dtype=np.int64)
-    hi = np.empty(3, dtype=np.int64)
-    for a in range(3):
-        lo[a] = int(np.floor((centers[k, a] - half[k, a]) / h))
-        hi[a] = int(np.floor((centers[k, a] + half[k, a]) / h))
-    for ix in range(lo[0], hi[0] + 1):
-        for iy in range(lo[1], hi[1] + 1):
-            for iz in range(lo[2], hi[2] + 1):
-                b = _bucket(lv, ix, iy, iz, mask)
-                e = used[0]
-                used[0] += 1
-                ent_ext[e] = k
-                ent_next[e] = heads[b]
-                heads[b] = e
-    level_count[lv] += 1
+    index_insert_box(k, centers, half[k, 0], half[k, 1], half[k, 2], lv, index)
 
 
 @kernel
