@@ -408,10 +408,9 @@ def test_warm_up_compiles_what_a_real_frame_uses():
 
     kernels = [
         _project.project, _sort.radix_argsort, _bin.bin_tiles, _hull.hull_depth,
-        _raster._rasterise_gauss, _filter.live_pixels, _filter.post_filter,
+        _raster._rasterise_gauss,
     ]  # fmt: skip
     warm_up(image_filter=False)  # as the command line's helper process
-    warm_up_filter()  # as its main process, after resampling
     before = [set(f.signatures) for f in kernels]
     assert all(before)
     g = curved_grid()
@@ -420,6 +419,12 @@ def test_warm_up_compiles_what_a_real_frame_uses():
     cam = cs.Camera.orbit(g.bounds, 200, 150, azimuth=30, elevation=20)
     assert np.any(cs.render(splats, cam)[..., 3] > 0)
     assert [set(f.signatures) for f in kernels] == before
+    # and the image filter, which the default frame does not use, when asked for
+    filters = [_filter.live_pixels, _filter.post_filter]
+    warm_up_filter()
+    before = [set(f.signatures) for f in filters]
+    cs.render(splats, cam, options=cs.RenderOptions(postfilter=0.6))
+    assert [set(f.signatures) for f in filters] == before
 
 
 def test_the_rasterisers_erf_is_within_2e6_of_math_erf():

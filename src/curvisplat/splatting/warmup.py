@@ -7,9 +7,9 @@ kernels, resample, then compile the renderer's kernels, all on one core. The com
 instead starts ``python -m curvisplat.splatting.warmup`` when it has to resample: that
 process renders a tiny splat set, so the renderer's kernels compile on the other core
 while the main process compiles and runs the sampling, and the first frame then loads
-them from numba's cache. The renderer's kernels take longer to compile than the
-sampling's, so the helper leaves out the image filter's, which the main process
-compiles (:func:`warm_up_filter`) once it has resampled. With the cache already warm it
+them from numba's cache. The helper leaves out the image filter's kernels: the default
+frame does not filter (``RenderOptions.postfilter`` is 0 since ray normalisation), and
+:func:`warm_up_filter` compiles them for a caller that asks for the filter. With the cache already warm it
 only loads them (about a second of the other core). Any failure here only costs the
 main process its own compilation.
 """
@@ -101,8 +101,7 @@ def finish(process: subprocess.Popen | None, timeout: float = 120.0) -> None:
 class Alongside:
     """A context for a resampling during which the renderer's kernels compile in a
     helper process (:func:`start`, when :meth:`start` is called: on a cache miss), and
-    after which the image filter's compile here (:func:`warm_up_filter`) and the helper
-    is waited for. Nothing happens when ``enabled`` is False or the shipped kernels are
+    after which the helper is waited for. Nothing happens when ``enabled`` is False or the shipped kernels are
     in numba's cache (:func:`curvisplat.prebuilt.ready`). An exception in the block
     stops the helper at once.
 
@@ -134,7 +133,6 @@ class Alongside:
         if self.process is None:
             return
         if kind is None:
-            warm_up_filter()  # the helper leaves the image filter to this process
             finish(self.process)
         else:
             finish(self.process, timeout=0.0)  # stopped at once
