@@ -18,22 +18,23 @@ def kernel_profile(r2, gaussian, sigma):
 
 
 @parallel_kernel
-def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, sigma, visit):
-    """Per extent, the mean over its pattern points (N, S, 3) of its Shepard share
-    h_i / sum_j h_j (h the kernel of unit-ball radius), the extents holding a point
-    taken from its cell's list (:class:`._lists.CellLists`); points with
-    ``pattern_lid`` -1 (outside) own nothing. ``visit`` (N,): the order to take the
-    extents in (by cell, so that neighbours in it read the same lists from cache).
+def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, sigma, own_ids):
+    """For each of n extents, the mean over its pattern points (n, S, 3) of its Shepard
+    share h_i / sum_j h_j (h the kernel of unit-ball radius), the extents holding a
+    point taken from its cell's list (:class:`._lists.CellLists`); points with
+    ``pattern_lid`` -1 (outside) own nothing. ``own_ids`` (n,): each row's extent (an
+    index into ``centers`` (N, 3) and ``minv`` (N, 3, 3)); rows are best in cell order,
+    so that neighbouring rows read the same lists from cache.
 
     Returns
     -------
-    (N,) float64
+    (n,) float64
     """
     heads, ids, boxes, fill, nxt = lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt
     n, ns = pattern_lid.shape[0], pattern_lid.shape[1]
     out = np.zeros(n)
-    for t in prange(n):
-        i = visit[t]
+    for i in prange(n):
+        me = own_ids[i]
         acc = 0.0
         for s in range(ns):
             lid = pattern_lid[i, s]
@@ -62,7 +63,7 @@ def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, si
                     if r2 < 1.0:
                         v = kernel_profile(r2, gaussian, sigma)
                         total += v
-                        if k == i:
+                        if k == me:
                             own = v
                 h = nxt[h]
             if total > 0.0:

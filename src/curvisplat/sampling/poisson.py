@@ -433,6 +433,7 @@ def _lam_for_target(
     history: list[tuple[float, int]] = []
     for _ in range(12):
         params = SamplingParameters(**{**asdict(base), "lam": float(lam)})
+        result = lists = None  # the last run's arrays go before the next one allocates
         result, darts, lists = _run(prep, params, None, progress)
         n = result["rb"].shape[0]
         if abs(n - target) <= 0.05 * target:

@@ -21,6 +21,9 @@ from ..geometry.blocks import block_set
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
+#: points whose pattern is located and weighed at a time (bounds the memory)
+WEIGHT_CHUNK = 65_536
+
 
 def kernel_weights(
     splats: SplatSet,
@@ -95,21 +98,29 @@ def kernel_weights(
         if lists.state[_lists.OVERFLOWED]:  # again with more room
             lists = None
             chunks *= 2
-    world = np.ascontiguousarray(centers[:, None, :] + pattern @ axes)  # (N, S, 3)
-    hints = np.repeat(np.column_stack([point_blocks, cells]), samples, axis=0)
-    owner, lid, _ = locate_points(blocks, world.reshape(-1, 3), hints)
-    lid = np.where(owner >= 0, blocks.offset[np.maximum(owner, 0)] + lid, -1)
+    # in chunks of points taken in cell order (neighbours read the same lists from
+    # cache), so that the pattern points' arrays stay small whatever the set's size
     by_cell = np.argsort(start, kind="stable")
     gaussian = kernel == "gaussian"
-    frac = _weights.owned_fractions(
-        centers, minv, lists, lid.reshape(-1, samples), world, gaussian, SIGMA, by_cell
-    )
+    h = profile(kernel, radius * radius)
+    frac = np.empty(centers.shape[0])
+    inside_sorted = np.empty(centers.shape[0])
+    for lo in range(0, centers.shape[0], WEIGHT_CHUNK):
+        rows = np.ascontiguousarray(by_cell[lo : lo + WEIGHT_CHUNK])
+        world = np.ascontiguousarray(centers[rows, None, :] + pattern @ axes[rows])  # (n, S, 3)
+        hints = np.repeat(np.column_stack([point_blocks[rows], cells[rows]]), samples, axis=0)
+        owner, lid, _ = locate_points(blocks, world.reshape(-1, 3), hints)
+        lid = np.where(owner >= 0, blocks.offset[np.maximum(owner, 0)] + lid, -1)
+        lid = lid.reshape(-1, samples)
+        frac[rows] = _weights.owned_fractions(
+            centers, minv, lists, lid, world, gaussian, SIGMA, rows.astype(np.int64)
+        )
+        # the kernel's mass inside the grid: its values at the pattern points inside
+        inside_sorted[rows] = ((lid >= 0) * h).sum(axis=1) / h.sum()
     owned = np.empty(splats.n_points)
     owned[order] = frac * extent_volumes(axes)
-    # the kernel's mass inside the grid: its values at the pattern points inside
-    h = profile(kernel, radius * radius)
     inside = np.empty(splats.n_points)
-    inside[order] = ((lid.reshape(-1, samples) >= 0) * h).sum(axis=1) / h.sum()
+    inside[order] = inside_sorted
     n = splats.n_spheres
     meta = {**splats.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}
     return replace(
