@@ -77,13 +77,18 @@ def new_extents(capacity: int) -> Extents:
 
 
 def new_lists(n_cells: int, n_chunks: int) -> CellLists:
-    """Empty per-cell lists for ``n_cells`` cells with a pool of ``n_chunks`` chunks."""
+    """Empty per-cell lists for ``n_cells`` cells with a pool of ``n_chunks`` chunks.
+
+    A chunk's ids, boxes and link are written when it is taken from the pool and read
+    only up to its fill, so the pool is left uninitialised (``np.empty``; the fill
+    counts are zeros from ``calloc``): the pages of the chunks a run does not use are
+    never touched and cost no memory."""
     return CellLists(
         np.full(n_cells, EMPTY, dtype=np.int32),
-        np.full((n_chunks, CHUNK), EMPTY, dtype=np.int32),
-        np.zeros((n_chunks, CHUNK, 6), dtype=np.float32),
+        np.empty((n_chunks, CHUNK), dtype=np.int32),
+        np.empty((n_chunks, CHUNK, 6), dtype=np.float32),
         np.zeros(n_chunks, dtype=np.int32),
-        np.full(n_chunks, EMPTY, dtype=np.int32),
+        np.empty(n_chunks, dtype=np.int32),
         np.zeros(2, dtype=np.int64),
     )
 
