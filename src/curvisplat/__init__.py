@@ -46,6 +46,7 @@ from .transfer import TransferFunction
 if TYPE_CHECKING:
     from .sampling import kernel_weights, resample
     from .splatting import RenderOptions, SplatRenderer, render
+    from .viewer.app import view
 
 _LAZY = {
     "kernel_weights": "sampling",
@@ -53,6 +54,7 @@ _LAZY = {
     "render": "splatting",
     "RenderOptions": "splatting",
     "SplatRenderer": "splatting",
+    "view": "viewer.app",
 }
 
 
@@ -106,6 +108,7 @@ __all__ = [
     "save_png",
     "save_raw",
     "scalar_variance",
+    "view",
     "write_npz",
     "write_plot3d",
 ]

@@ -458,6 +458,48 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    import ipaddress
+
+    from .errors import ParameterError
+    from .image import parse_background
+    from .viewer import ViewerSession, require_trame
+
+    require_trame()  # before any resampling
+    if not 0 <= args.port <= 65535:
+        raise ParameterError(f"--port must be in 0 .. 65535, got {args.port}")
+    if args.background not in ("black", "white"):
+        parse_background(args.background)  # a bad colour gets the usual message
+        raise ParameterError("the viewer's background is black or white")
+    tf = make_tf(args)
+    options = render_options(args)
+    splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
+    grids = None
+    if args.file is None or _is_grid_file(args.file):
+        grids, _ = pick_blocks(args)
+    session = ViewerSession(splats, grids, tf, args.background, options)
+    try:
+        loopback = ipaddress.ip_address(args.host).is_loopback
+    except ValueError:
+        loopback = args.host == "localhost"
+    if not loopback:
+        print(
+            f"curvisplat view: warning: listening on {args.host}, not loopback: anyone who"
+            " can reach this machine can see the data",
+            file=sys.stderr,
+        )
+    from .viewer.app import serve
+
+    serve(session, args.host, args.port, open_browser=not args.no_browser)
+    return 0
+
+
+def _is_grid_file(path: str) -> bool:
+    from .io import detect_format
+
+    return detect_format(path) != "splats"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(
@@ -527,6 +569,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_animate)
+
+    p = sub.add_parser("view", help="the interactive viewer in the browser (extra: view)")
+    _add_splat_input(p)
+    t = p.add_argument_group("transfer function")
+    t.add_argument("--tf", help="ParaView-style transfer function file (JSON)")
+    t.add_argument("--cmap", help="matplotlib colormap name (default: blue to red)")
+    t.add_argument("--opacity", help="opacity control points as x:a,x:a,... (fractions)")
+    t.add_argument("--unit-distance", type=float, help="opacity unit distance, world units")
+    o = p.add_argument_group("server")
+    o.add_argument("--port", type=int, default=8080, help="port to listen on (default 8080)")
+    o.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1, this machine only)",
+    )
+    o.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    o.add_argument("--background", default="black", help="black or white (default black)")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_view, kernel="gaussian", postfilter=0.0, no_ray_normalise=False,
+                   paper=False)  # fmt: skip
     return parser
 
 
