@@ -60,9 +60,9 @@ class ViewerProcess:
         env = dict(os.environ)
         if cache_dir is not None:
             env["CURVISPLAT_CACHE_DIR"] = str(cache_dir)
+        command = [sys.executable, "-m", "curvisplat", "view", "--no-browser", "--quiet"]
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "curvisplat", "view", "--no-browser", "--quiet",
-             "--port", str(self.port), *args],  # fmt: skip
+            [*command, "--port", str(self.port), *args],
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,

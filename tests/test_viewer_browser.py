@@ -7,10 +7,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import browser
 import numpy as np
 import pytest
-
-import browser
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(browser.skip_reason() is not None,
                                                    reason=str(browser.skip_reason()))]  # fmt: skip
@@ -132,7 +131,7 @@ def test_field_switch_revalues_without_resampling(page):
     browser.wait_still(page)
     assert _state(page, "n_points") == n
     assert _state(page, "field") == "pressure"
-    lo, hi = _state(page, "scalar_range")
+    lo, _ = _state(page, "scalar_range")
     assert _state(page, "color_nodes")[0][0] == pytest.approx(lo)
     assert np.abs(browser.view_pixels(page).astype(int) - before).mean() > 1.0
 

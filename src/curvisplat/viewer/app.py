@@ -41,12 +41,12 @@ def build(session: ViewerSession, title: str = "curvisplat"):
 
     The server is not started: :func:`serve` runs it, or in Jupyter displaying the
     layout does."""
+    import os
+
     from trame.app import get_server
     from trame.ui.vuetify3 import SinglePageWithDrawerLayout
     from trame.widgets import color_opacity_editor, html, rca
     from trame.widgets import vuetify3 as v3
-
-    import os
 
     os.environ.setdefault("TRAME_ARGS", "")  # the server reads no command line of its own
     server = get_server(f"curvisplat-{next(_NAMES)}", client_type="vue3")
