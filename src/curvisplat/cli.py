@@ -477,7 +477,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     grids = None
     if args.file is None or _is_grid_file(args.file):
         grids, _ = pick_blocks(args)
-    session = ViewerSession(splats, grids, tf, args.background, options)
+    if not args.frame_budget > 0:
+        raise ParameterError(f"--frame-budget must be > 0 ms, got {args.frame_budget}")
+    session = ViewerSession(splats, grids, tf, args.background, options, args.frame_budget)
     try:
         loopback = ipaddress.ip_address(args.host).is_loopback
     except ValueError:
@@ -585,6 +587,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="address to listen on (default 127.0.0.1, this machine only)",
     )
     o.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    o.add_argument(
+        "--frame-budget",
+        type=float,
+        default=33.0,
+        help="ms a frame may take while the view moves before coarser frames are drawn "
+        "(default 33)",
+    )
     o.add_argument("--background", default="black", help="black or white (default black)")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_view, kernel="gaussian", postfilter=0.0, no_ray_normalise=False,

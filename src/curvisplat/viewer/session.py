@@ -128,9 +128,10 @@ class ViewerSession:
     background : str, default: "black"
     options : RenderOptions, optional
         As ``curvisplat render`` takes them; default its defaults.
-    frame_budget_ms : float, default: 50
-        While the view moves and full frames take longer than this, coarser frames
-        are drawn (the first points of the hierarchical order, then a smaller image).
+    frame_budget_ms : float, default: 33
+        While the view moves and a full frame with its encoding takes longer than this,
+        coarser frames are drawn (the first points of the hierarchical order, then a
+        smaller image).
     """
 
     def __init__(
@@ -140,7 +141,7 @@ class ViewerSession:
         tf: TransferFunction | None = None,
         background: str = "black",
         options=None,
-        frame_budget_ms: float = 50.0,
+        frame_budget_ms: float = 33.0,
     ) -> None:
         from ..splatting import RenderOptions
 
@@ -151,8 +152,10 @@ class ViewerSession:
         self.navigator = Navigator(splats.bounds)
         self.background = "black"
         self.set_background(background)
-        self.full_ms: float | None = None  # the last full frame's cost
-        self.coarse_ms: float | None = None  # the last coarse frame's cost
+        self.full_ms: float | None = None  # the last full frame's cost, ms
+        self.coarse_ms: float | None = None  # the last coarse frame's cost, ms
+        self.encode_ms = 0.0  # the last moving frame's encoding, ms
+        self._drag_level: tuple[int | None, float] | None = None  # (budget, scale)
         self._all = splats  # every block's points, for the field in use
         self.visible = sorted({int(b) for b in np.unique(splats.blocks())})
         self.blocks = list(self.visible)
@@ -319,19 +322,35 @@ class ViewerSession:
     # ------------------------------------------------------------------ frames
 
     def plan(self, width: int, height: int, interactive: bool = False) -> FramePlan:
-        """What the next frame draws at ``width`` x ``height``. ``interactive``: the view
-        is moving, so when full frames are slower than the frame budget draw a coarser
-        level (1/8 of the points), and when that is still too slow a half-size image."""
+        """What the next frame draws at ``width`` x ``height``.
+
+        ``interactive``: the view is moving. At the first such frame of a drag the
+        level is chosen for the whole drag (no flicker between levels): when the last
+        full frame and its encoding took longer than the frame budget, 1/8 of the
+        points (the hierarchical order's coarser level); when that too was slower, or
+        the set has no hierarchical order, a half-size image as well. A still frame
+        ends the drag."""
         width, height = check_size(width, height)
-        budget, scale = None, 1.0
-        n = self.splats.n_points
-        if interactive and self.full_ms is not None and self.full_ms > self.frame_budget_ms:
-            if self.splats.prefix_order() is not None and n >= 64:
-                budget = n // 8
-            if budget is None or (self.coarse_ms or 0.0) > self.frame_budget_ms:
-                scale = 0.5
+        if not interactive:
+            self._drag_level = None
+            return FramePlan(self.navigator.camera(width, height), None, 1.0)
+        if self._drag_level is None:
+            self._drag_level = self._moving_level()
+        budget, scale = self._drag_level
         w, h = max(1, round(width * scale)), max(1, round(height * scale))
         return FramePlan(self.navigator.camera(w, h), budget, scale)
+
+    def _moving_level(self) -> tuple[int | None, float]:
+        """(budget, scale) of the frames of a drag."""
+        cost = self.full_ms
+        if cost is None or cost + self.encode_ms <= self.frame_budget_ms:
+            return None, 1.0
+        n = self.splats.n_points
+        if self.splats.prefix_order() is None or n < 64:
+            return None, 0.5
+        if self.coarse_ms is not None and self.coarse_ms + self.encode_ms > self.frame_budget_ms:
+            return n // 8, 0.5
+        return n // 8, 1.0
 
     def draw(self, plan: FramePlan) -> Frame:
         """Render a planned frame (from any thread)."""

@@ -199,6 +199,9 @@ class FrameStream:
 
     def _draw(self, plan, moving: bool) -> tuple[Frame, bytes, str]:
         frame = self.session.draw(plan)
-        if moving:
-            return frame, jpeg_bytes(frame.rgb, MOVING_QUALITY), "image/jpeg"
-        return frame, png_bytes(frame.rgb, compress_level=1), "image/png"
+        if not moving:
+            return frame, png_bytes(frame.rgb, compress_level=1), "image/png"
+        t0 = time.perf_counter()
+        content = jpeg_bytes(frame.rgb, MOVING_QUALITY)
+        self.session.encode_ms = 1e3 * (time.perf_counter() - t0) / max(plan.scale**2, 1e-3)
+        return frame, content, "image/jpeg"
