@@ -114,6 +114,8 @@ def session(blunt_fin, fin_splats):
 
 def test_session_rejects_malformed_messages_and_keeps_its_state(session):
     tf, field, bg = session.tf, session.field, session.background
+    nan_camera = {"width": 10, "height": 10, "view_matrix": [[float("nan")] * 4] * 4}
+    nan_camera["projection_matrix"] = np.eye(4).tolist()
     bad = [
         (session.set_field, ("no-such-field",)),
         (session.set_field, (3,)),
@@ -129,17 +131,7 @@ def test_session_rejects_malformed_messages_and_keeps_its_state(session):
         (session.set_visible_blocks, ([],)),
         (session.handle_view, ("sideways",)),
         (session.set_camera, ({"width": 10},)),
-        (
-            session.set_camera,
-            (
-                {
-                    "width": 10,
-                    "height": 10,
-                    "view_matrix": [[float("nan")] * 4] * 4,
-                    "projection_matrix": np.eye(4).tolist(),
-                },
-            ),
-        ),  # fmt: skip
+        (session.set_camera, (nan_camera,)),
         (session.screenshot, (0, 10)),
         (session.camera_file, (10, 9000)),
     ]
