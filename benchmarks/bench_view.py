@@ -80,9 +80,7 @@ def drag_round(page, box: dict, seconds: float) -> tuple[float, float]:
     last_move = page.evaluate("window.__moveTimes[window.__moveTimes.length - 1]")
     page.mouse.up()
     browser.wait_still(page)
-    frames = page.evaluate(
-        f"window.__frameTimes.filter(t => t > {t_start} && t <= {t_end}).length"
-    )
+    frames = page.evaluate(f"window.__frameTimes.filter(t => t > {t_start} && t <= {t_end}).length")
     moves = page.evaluate(f"window.__moveTimes.filter(t => t > {t_start} && t <= {t_end}).length")
     still = page.evaluate("window.__frameTimes[window.__frameTimes.length - 1]")
     span = (t_end - t_start) / 1e3

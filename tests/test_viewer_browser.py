@@ -66,7 +66,11 @@ def test_listens_on_loopback_only(viewer):
     assert set(addresses) <= loopback, addresses
 
 
-def test_page_shows_a_frame_of_the_data(page):
+def test_page_shows_a_frame_of_the_data(page, tmp_path):
+    import os
+
+    # the README's picture of the viewer is this page (CURVISPLAT_VIEWER_SHOT=docs/viewer.png)
+    page.screenshot(path=os.environ.get("CURVISPLAT_VIEWER_SHOT") or tmp_path / "viewer.png")
     pixels = browser.view_pixels(page)
     assert pixels.shape[0] > 100 and pixels.shape[1] > 100
     lit = (pixels.max(axis=2) > 30).mean()
@@ -200,3 +204,42 @@ def test_malformed_messages_leave_the_server_up(page, viewer):
     page.mouse.move(x + 40, y, steps=4)
     page.mouse.up()
     browser.wait_frames(page, frames)
+
+
+def test_view_in_a_running_event_loop_serves_the_page_inline(fin_splats):
+    """What Jupyter does: with the kernel's event loop running, cs.view starts the server
+    in the background and returns the layout, whose cell output is an iframe of it."""
+    import asyncio
+    import threading
+
+    import curvisplat as cs
+
+    ready, stop, out = threading.Event(), threading.Event(), {}
+
+    def kernel():
+        async def cell():
+            layout = cs.view(fin_splats)
+            await layout.ready
+            out["url"] = f"http://127.0.0.1:{layout.server.port}/"
+            out["html"] = layout._jupyter_content()
+            ready.set()
+            while not stop.is_set():
+                await asyncio.sleep(0.05)
+            await layout.server.stop()
+
+        asyncio.run(cell())
+
+    thread = threading.Thread(target=kernel, daemon=True)
+    thread.start()
+    try:
+        assert ready.wait(60)
+        assert "<iframe" in out["html"] and str(out["url"].split(":")[-1].strip("/")) in out["html"]
+        with browser.chromium() as page:
+            page.goto(out["url"])
+            browser.wait_frames(page, 0, timeout_ms=30_000)
+            browser.wait_still(page)
+            assert (browser.view_pixels(page).max(axis=2) > 30).mean() > 0.05
+    finally:
+        stop.set()
+        thread.join(20)
+    assert not thread.is_alive()

@@ -416,9 +416,12 @@ def view(
     except RuntimeError:
         serve(session, host, port or 8080, open_browser=True)
         return None
+    import threading
+
     server, layout, _ = build(session)
     server.start(
         exec_mode="task",
+        thread=threading.current_thread() is not threading.main_thread(),  # no signals there
         host=host,
         port=port,
         open_browser=False,
