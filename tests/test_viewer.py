@@ -255,3 +255,28 @@ def test_view_command_fails_before_serving(tmp_path, capsys):
     assert "--port" in capsys.readouterr().err
     assert main(["view", "--no-browser", "--scalar", "nope"]) == 2
     assert "nope" in capsys.readouterr().err
+
+
+def test_hiding_a_block_draws_only_the_others_inside_their_outline():
+    from dataclasses import replace
+
+    from helpers import box_grid
+
+    blocks = []
+    for b, x0 in enumerate((0.0, 1.5)):
+        g = box_grid((6, 6, 6), origin=(x0, 0.0, 0.0))
+        x = g.points[..., 0]
+        blocks.append(replace(g, fields={"density": 1.0 + x + b}))
+    splats = cs.resample(blocks, "density", lam=0.6)
+    session = ViewerSession(splats, blocks)
+    assert session.blocks == [0, 1]
+    both = session.render(64, 48).rgb.astype(int)
+    session.set_visible_blocks([1])
+    shown = session.splats
+    assert set(np.unique(shown.blocks())) == {1}
+    assert shown.n_points == int((splats.blocks() == 1).sum())
+    assert shown.boundary_points[:, 0].min() == pytest.approx(1.5)  # block 1's outline only
+    one = session.render(64, 48).rgb.astype(int)
+    assert np.abs(one - both).mean() > 1.0
+    session.set_visible_blocks([0, 1])
+    assert session.splats is session._all
