@@ -36,6 +36,7 @@ from .io import (
     read,
     read_blocks,
     read_plot3d,
+    read_series,
     write_npz,
     write_plot3d,
 )
@@ -103,6 +104,7 @@ __all__ = [
     "read",
     "read_blocks",
     "read_plot3d",
+    "read_series",
     "render",
     "resample",
     "save_png",

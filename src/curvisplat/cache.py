@@ -69,6 +69,8 @@ def cached_resample(
     params: dict[str, Any],
     progress: bool = False,
     on_miss: Callable[[], None] | None = None,
+    extra_key: dict[str, Any] | None = None,
+    more_options: Callable[[], dict[str, Any]] | None = None,
 ) -> tuple[SplatSet, bool]:
     """The splat set of a grid file, from the cache or freshly resampled (then cached).
 
@@ -82,6 +84,11 @@ def cached_resample(
         What else decides the sampling (``block``: the block numbers used) (``params`` as keywords of :func:`resample`).
     on_miss : callable, optional
         Called (no arguments) just before resampling, on a cache miss.
+    extra_key : dict, optional
+        More of what decides the sampling, JSON-able (a series' adaptation).
+    more_options : callable, optional
+        Returns more keywords of :func:`resample` (arrays such as a series' variance),
+        called only on a cache miss; what decides them belongs in ``extra_key``.
 
     Returns
     -------
@@ -91,7 +98,8 @@ def cached_resample(
     from .sampling import resample
 
     use = os.environ.get("CURVISPLAT_NO_CACHE", "") not in ("1", "true", "yes")
-    path = cache_dir() / f"{cache_key(files, block, scalar, params)}.npz"
+    key_params = params if not extra_key else {**params, "extra": extra_key}
+    path = cache_dir() / f"{cache_key(files, block, scalar, key_params)}.npz"
     if use and path.exists():
         try:
             return SplatSet.load(path), True
@@ -99,7 +107,8 @@ def cached_resample(
             path.unlink(missing_ok=True)  # a damaged entry: resample
     if on_miss is not None:
         on_miss()
-    splats = resample(grid_loader(), scalar, progress=progress, **params)
+    more = more_options() if more_options is not None else {}
+    splats = resample(grid_loader(), scalar, progress=progress, **params, **more)
     if use:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

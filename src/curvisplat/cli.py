@@ -434,14 +434,145 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _series_inputs(args: argparse.Namespace) -> tuple[str | None, list[str]]:
+    """(grid file, step files) of ``animate``'s inputs: FILE... and --q STEP...; the
+    grid file None for the bundled blunt fin."""
+    from .io.series import expand
+
+    files = expand(args.files or [])
+    steps = expand(args.q or [])
+    if args.f and steps:
+        raise CurvisplatError("give --q or --f solution files, not both")
+    steps = steps or expand(args.f or [])
+    if not files:
+        return None, steps
+    return files[0], files[1:] + steps
+
+
+def _is_series(grid_file: str | None, steps: list[str]) -> bool:
+    return (
+        len(steps) > 1
+        or (grid_file is not None and grid_file.lower().endswith(".pvd"))
+        or (grid_file is not None and len(steps) == 1 and not _is_plot3d(grid_file))
+    )
+
+
+def _is_plot3d(path: str) -> bool:
+    from .io import detect_format
+
+    return detect_format(path) == "plot3d"
+
+
+def parse_range(text: str) -> str | tuple[float, float]:
+    """``--range``: "series", "step" or "LO,HI"."""
+    if text in ("series", "step"):
+        return text
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise CurvisplatError(f"--range must be series, step or LO,HI, got {text!r}") from None
+    import math
+
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise CurvisplatError(f"--range needs finite LO < HI, got {text!r}")
+    return lo, hi
+
+
+def load_series(args: argparse.Namespace, grid_file: str | None, steps: list[str]):
+    """(splats, steps restricted to the chosen blocks, scalar name): a series resampled
+    once (through the cache, keyed on every file), adapting to the maximum variance over
+    the steps or to step ``--adapt-step``."""
+    from .analysis import scalar_variance
+    from .cache import cached_resample
+    from .datasets import blunt_fin_paths
+    from .io.series import read_series, series_variance
+
+    if grid_file is None:
+        grid_file = str(blunt_fin_paths()[0])
+    grids, series = read_series(grid_file, steps, function_files=bool(args.f))
+    chosen = block_numbers(args, len(grids))
+    scalar = grids[0].field_name(args.scalar)
+    for g in grids:
+        g.scalar(scalar)  # an unknown field fails now
+    n = len(series)
+    k = args.adapt_step
+    if k is not None and not 0 <= k < n:
+        raise CurvisplatError(f"--adapt-step {k}: the series has {n} steps, 0 .. {n - 1}")
+    steps_used = _Chosen(series, chosen)
+    for i in range(n):  # every step read once now: a bad one fails before any sampling
+        steps_used[i]
+
+    def variance() -> dict:
+        if k is not None:
+            return {"variance": [scalar_variance(g.scalar(scalar)) for g in steps_used[k]]}
+        return {"variance": series_variance(series, scalar, chosen)}
+
+    files = [grid_file, *series.files] if series.grid_file else list(series.files)
+    splats, _ = cached_resample(
+        lambda: steps_used[k or 0],
+        files,
+        chosen,
+        scalar,
+        sampling_params(args),
+        not args.quiet,
+        extra_key={"series": "max" if k is None else k},
+        more_options=variance,
+    )
+    return splats, steps_used, scalar
+
+
+class _Chosen:
+    """A series' steps with only the chosen blocks."""
+
+    def __init__(self, series, chosen: list[int]) -> None:
+        self.series, self.chosen = series, chosen
+
+    def __len__(self) -> int:
+        return len(self.series)
+
+    def __getitem__(self, i: int):
+        step = self.series[i]
+        return [step[b] for b in self.chosen]
+
+
 def cmd_animate(args: argparse.Namespace) -> int:
-    from .animate import write_turntable
+    from .animate import FrameSink, check_animation_path, write_series, write_turntable
     from .image import parse_background
 
     parse_background(args.background)
     tf = make_tf(args)
     _size(args)
     options = render_options(args)
+    check_animation_path(args.output)
+    value_range = parse_range(args.range)
+    sink = FrameSink(args.background, args.frames_dir, args.raw_dir)
+    grid_file, steps = _series_inputs(args)
+    if _is_series(grid_file, steps):
+        splats, series, scalar = load_series(args, grid_file, steps)
+        camera = make_camera(args, splats.bounds) if args.camera else None
+        turn = args.turn or 0.0
+        write_series(
+            splats,
+            series,
+            scalar,
+            tf,
+            options,
+            args.output,
+            camera_for=lambda k: (
+                camera or make_camera(args, splats.bounds, azimuth=args.azimuth + turn * k)
+            ),
+            value_range=value_range,
+            sink=sink,
+            fps=args.fps,
+            progress=not args.quiet,
+        )
+        print(f"{args.output}: {len(series)} steps")
+        return 0
+    if args.adapt_step is not None:
+        raise CurvisplatError("--adapt-step needs a series (several --q files, or a .pvd)")
+    args.file = grid_file
+    solution = steps[0] if steps else None
+    args.q, args.f = (None, solution) if args.f else (solution, None)
     splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
     write_turntable(
         splats,
@@ -453,6 +584,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
         background=args.background,
         fps=args.fps,
         progress=not args.quiet,
+        sink=sink,
     )
     print(f"{args.output}: {args.frames} frames")
     return 0
@@ -563,12 +695,39 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser("animate", help="render a turntable to a GIF or MP4")
-    _add_splat_input(p)
+    p = sub.add_parser(
+        "animate", help="animate a time series, or turn the camera around one solution"
+    )
+    p.add_argument(
+        "files",
+        nargs="*",
+        help="grid file (PLOT3D, .vts, ...), a .pvd collection, or several .vts files of one "
+        "grid; default: the bundled blunt fin",
+    )
+    p.add_argument(
+        "--q", nargs="+", help="PLOT3D solution files, one per step (a quoted glob works)"
+    )
+    p.add_argument("--f", nargs="+", help="PLOT3D function files, one per step")
+    _add_sampling(p)
     _add_view(p)
     p.add_argument("-o", "--output", required=True, help="GIF or MP4 to write")
-    p.add_argument("--frames", type=int, default=72, help="frames in a full turn (default 72)")
+    p.add_argument(
+        "--frames", type=int, default=72, help="frames in a full turn of one solution (default 72)"
+    )
     p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    p.add_argument("--turn", type=float, help="degrees the camera turns per step of a series")
+    p.add_argument(
+        "--range",
+        default="series",
+        help="what the colours span: series (the default: fixed over every step), step, or LO,HI",
+    )
+    p.add_argument(
+        "--adapt-step",
+        type=int,
+        help="sample for this step's variance (default: the maximum over the steps)",
+    )
+    p.add_argument("--frames-dir", help="also write frame_0000.png ... into this folder")
+    p.add_argument("--raw-dir", help="also write frame_0000.npy ... (raw images) into this folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_animate)
 

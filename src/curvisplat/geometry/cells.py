@@ -75,7 +75,32 @@ def trilinear(values: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndar
     (N,) or (N, C) float64
     """
     cells = np.asarray(cells, dtype=np.int64)
+    values = np.asarray(values)
+    if values.ndim == 3:
+        return _trilinear_scalar(values, cells, np.asarray(uvw, dtype=np.float64))
     return _corner_sum(values, cells, corner_weights(uvw))
+
+
+def _trilinear_scalar(values: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
+    """:func:`trilinear` of one scalar: the 8 corners gathered from the flat array, then
+    seven lerps (u, then v, then w), the same sum as the corner weights' to rounding."""
+    flat = values.reshape(-1)
+    _, nj, nk = values.shape
+    si, sj = nj * nk, nk
+    base = (cells[:, 0] * nj + cells[:, 1]) * nk + cells[:, 2]
+    u, v, w = uvw[:, 0], uvw[:, 1], uvw[:, 2]
+
+    def at(offset: int) -> np.ndarray:
+        return flat.take(base + offset).astype(np.float64, copy=False)
+
+    def lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+        return a + (b - a) * t
+
+    c00 = lerp(at(0), at(si), u)
+    c10 = lerp(at(sj), at(si + sj), u)
+    c01 = lerp(at(1), at(si + 1), u)
+    c11 = lerp(at(sj + 1), at(si + sj + 1), u)
+    return lerp(lerp(c00, c10, v), lerp(c01, c11, v), w)
 
 
 def trilinear_jacobian(points: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:

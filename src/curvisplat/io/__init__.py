@@ -24,10 +24,12 @@ from ..grid import CurvilinearGrid
 from .cgns import is_cgns, read_cgns
 from .npz import read_npz, write_npz
 from .plot3d import Plot3DFormat, read_plot3d, read_plot3d_format, write_plot3d
+from .series import Series, read_series, series_variance
 from .vtkio import from_vtk, from_vtk_multiblock, is_vtk_grid, is_vtk_multiblock, read_vtk, read_vtm
 
 __all__ = [
     "Plot3DFormat",
+    "Series",
     "as_blocks",
     "as_grid",
     "detect_format",
@@ -38,8 +40,10 @@ __all__ = [
     "read_npz",
     "read_plot3d",
     "read_plot3d_format",
+    "read_series",
     "read_vtk",
     "read_vtm",
+    "series_variance",
     "write_npz",
     "write_plot3d",
 ]

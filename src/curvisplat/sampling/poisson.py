@@ -74,7 +74,12 @@ class _Prepared:
     block_order: list[list[tuple[int, int]]]  # groups of blocks' rows of grid.cells, in order
 
 
-def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) -> _Prepared:
+def _prepare(
+    grids: list[CurvilinearGrid],
+    values: list[np.ndarray],
+    nu: float,
+    variances: list[np.ndarray] | None = None,
+) -> _Prepared:
     """Per block, the node fields the rate needs (in parallel: numpy releases the
     interpreter), then the kernels' view of them all."""
     from concurrent.futures import ThreadPoolExecutor
@@ -83,17 +88,18 @@ def _prepare(grids: list[CurvilinearGrid], values: list[np.ndarray], nu: float) 
     from ._darts import SamplingGrid
     from ._rate import node_fields
 
-    def fields_of(block: tuple[CurvilinearGrid, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        grid, v = block
+    def fields_of(block: tuple) -> tuple[np.ndarray, np.ndarray]:
+        grid, v, given = block
         points = np.ascontiguousarray(grid.points)
-        sigma = scalar_variance(v)
+        sigma = scalar_variance(v) if given is None else given
         return node_fields(jacobian(points), node_grid_size(points), sigma, v), sigma
 
+    given = variances if variances is not None else [None] * len(grids)
     if len(grids) > 1:
         with ThreadPoolExecutor(max_workers=min(len(grids), 8)) as pool:
-            per_block = list(pool.map(fields_of, zip(grids, values, strict=True)))
+            per_block = list(pool.map(fields_of, zip(grids, values, given, strict=True)))
     else:
-        per_block = [fields_of((grids[0], values[0]))]
+        per_block = [fields_of((grids[0], values[0], given[0]))]
     blocks = block_set(grids)
     cells = np.nonzero(~blocks.blanked)[0].astype(np.int64)
     if cells.shape[0] == 0:
@@ -501,6 +507,7 @@ def resample(
     seed: int = 0,
     weights: bool = True,
     hierarchy: bool = True,
+    variance: np.ndarray | list[np.ndarray] | None = None,
     progress: bool = False,
 ) -> SplatSet:
     """Resample a grid with Poisson sphere/ellipsoid points.
@@ -543,6 +550,11 @@ def resample(
         Also put the points in hierarchical order
         (:func:`curvisplat.sampling.hierarchical_order`): every prefix a coarser
         Poisson set, which ``SplatRenderer.render(camera, budget=n)`` draws.
+    variance : (I, J, K, 3) array, or one per block, optional
+        The per-dimension scalar variance that raises the rate, in place of the
+        scalar's own (:func:`curvisplat.analysis.scalar_variance`): for a time series,
+        the maximum over its steps (:func:`curvisplat.io.series.series_variance`), so
+        that one set serves every step.
     progress : bool, default: False
         Show a progress bar on stderr.
 
@@ -577,7 +589,18 @@ def resample(
     for v in values:
         if not np.all(np.isfinite(v)):
             raise FieldError(f"scalar {scalar_name!r} has NaN or infinite values")
-    prep = _prepare(grids, values, nu)
+    variances = None
+    if variance is not None:
+        variances = list(variance) if isinstance(variance, list | tuple) else [variance]
+        if len(variances) != len(grids):
+            raise FieldError(f"{len(variances)} variance arrays for {len(grids)} blocks")
+        variances = [np.asarray(s, dtype=np.float64) for s in variances]
+        for g, s in zip(grids, variances, strict=True):
+            if s.shape != (*g.dims, 3) or not np.all(np.isfinite(s)) or np.any(s < 0):
+                raise FieldError(
+                    f"variance must be finite, >= 0 and of shape {(*g.dims, 3)}, got {s.shape}"
+                )
+    prep = _prepare(grids, values, nu, variances)
     params = SamplingParameters(lam, nu, ratio_threshold, variance_mode, max_misses, fill, seed)
     if target_points is not None:
         params, result, darts, lists = _lam_for_target(prep, int(target_points), params, progress)

@@ -201,6 +201,33 @@ class SplatRenderer:
         s = self._all_sort
         self._sort_buffers = SortBuffers(s.keys[:n], s.tmp[:n], s.order[:n], s.count)
 
+    def set_values(self, splats: SplatSet, tf: TransferFunction | None = None) -> None:
+        """Draw ``splats`` from the next frame on: the same points with other values
+        (:meth:`SplatSet.revalue`: a time step, another field), with ``tf`` (default the
+        current transfer function). Only colours and extinctions are prepared again.
+
+        Raises
+        ------
+        ParameterError
+            When ``splats`` does not hold the same number of spheres and ellipsoids.
+        """
+        from dataclasses import replace
+
+        require(splats, SplatSet, "splats", "a SplatSet (SplatSet.revalue of the drawn set)")
+        if (splats.n_spheres, splats.n_ellipsoids) != (
+            self.splats.n_spheres,
+            self.splats.n_ellipsoids,
+        ):
+            raise ParameterError(
+                "set_values needs the same points with other values (SplatSet.revalue): "
+                f"{splats.n_spheres} + {splats.n_ellipsoids} splats for "
+                f"{self.splats.n_spheres} + {self.splats.n_ellipsoids}"
+            )
+        self.splats = splats
+        self.geometry = replace(self.geometry, values=splats.values())
+        self._coarse = None
+        self.set_transfer_function(self.tf if tf is None else tf)
+
     def render(self, camera: Camera | None = None, budget: int | None = None) -> np.ndarray:
         """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md; without a
         camera, :meth:`Camera.default_view` of the set's bounds.
