@@ -290,6 +290,15 @@ def _add_view(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the paper's method (tent table, axis lists, no normalisation)",
     )
+    o.add_argument(
+        "--shade",
+        action="store_true",
+        help="Blinn-Phong shading with a headlight, the scalar's gradient as the normal",
+    )
+    o.add_argument(
+        "--shading",
+        help="the shading's AMBIENT,DIFFUSE,SPECULAR,SHININESS (default 0.3,0.7,0.2,20)",
+    )
 
 
 def _size(args: argparse.Namespace) -> tuple[int, int]:
@@ -343,14 +352,45 @@ def make_tf(args: argparse.Namespace):
     return tf
 
 
+def shading_model(args: argparse.Namespace):
+    """The shading model the arguments name (the defaults without ``--shading``)."""
+    from .shading import Shading
+
+    text = getattr(args, "shading", None)
+    return Shading.parse(text) if text else Shading()
+
+
 def render_options(args: argparse.Namespace):
+    from dataclasses import replace
+
     from .splatting import RenderOptions
 
+    shade = bool(getattr(args, "shade", False))
     if args.paper:
-        return RenderOptions.paper()
+        return replace(RenderOptions.paper(), shade=shade, shading=shading_model(args))
     return RenderOptions(
-        kernel=args.kernel, postfilter=args.postfilter, ray_normalise=not args.no_ray_normalise
+        kernel=args.kernel,
+        postfilter=args.postfilter,
+        ray_normalise=not args.no_ray_normalise,
+        shade=shade,
+        shading=shading_model(args),
     )
+
+
+def gradients_for(args: argparse.Namespace, splats, blocks=None):
+    """The set with its gradients for shading: from the grid (``blocks``, else the
+    input's), or as a splat file saved them."""
+    from .sampling import with_gradients
+
+    if splats.gradients() is not None:
+        return splats
+    if blocks is None:
+        if args.file is not None and not _is_grid_file(args.file):
+            raise CurvisplatError(
+                f"{args.file}: this splat set holds no gradients for --shade; give the grid file"
+            )
+        blocks, _ = pick_blocks(args)
+    return with_gradients(splats, blocks, splats.meta.get("scalar"))
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -367,6 +407,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     _size(args)
     options = render_options(args)
     splats, origin = load_splats(args, progress=not args.quiet, warm_renderer=True)
+    if options.shade:
+        splats = gradients_for(args, splats)
     camera = camera or make_camera(args, splats.bounds)
     renderer = SplatRenderer(splats, tf, options)
     rgba = renderer.render(camera)
@@ -402,7 +444,15 @@ def cmd_raycast(args: argparse.Namespace) -> int:
     _size(args)
     grids, _ = pick_blocks(args)
     camera = make_camera(args, union_bounds(grids))
-    rgba = raycast(grids, grids[0].field_name(args.scalar), camera, tf, step=args.step)
+    rgba = raycast(
+        grids,
+        grids[0].field_name(args.scalar),
+        camera,
+        tf,
+        step=args.step,
+        shade=args.shade,
+        shading=shading_model(args),
+    )
     if args.raw:
         save_raw(rgba, args.raw)
     save_png(rgba, args.output, background)
@@ -549,6 +599,10 @@ def cmd_animate(args: argparse.Namespace) -> int:
     grid_file, steps = _series_inputs(args)
     if _is_series(grid_file, steps):
         splats, series, scalar = load_series(args, grid_file, steps)
+        if options.shade:
+            from .sampling import with_gradients
+
+            splats = with_gradients(splats, series[args.adapt_step or 0], scalar)
         camera = make_camera(args, splats.bounds) if args.camera else None
         turn = args.turn or 0.0
         write_series(
@@ -574,6 +628,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
     solution = steps[0] if steps else None
     args.q, args.f = (None, solution) if args.f else (solution, None)
     splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
+    if options.shade:
+        splats = gradients_for(args, splats)
     write_turntable(
         splats,
         tf,
@@ -756,7 +812,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--background", default="black", help="black or white (default black)")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_view, kernel="gaussian", postfilter=0.0, no_ray_normalise=False,
-                   paper=False)  # fmt: skip
+                   paper=False, shade=False)  # fmt: skip
     return parser
 
 

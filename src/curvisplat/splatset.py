@@ -36,6 +36,11 @@ A set in hierarchical order (:func:`curvisplat.sampling.hierarchical_order`, whi
 ``ellipsoid_prefix_rank`` (M,), int64): every prefix of that order is a coarser Poisson
 set (:meth:`SplatSet.prefix`), and ``meta["levels"]`` gives the prefix sizes that are
 exact ones.
+
+A set made ready for shading (:func:`curvisplat.sampling.with_gradients`) holds the
+scalar's world-space gradient at each point (``sphere_gradients`` (N, 3),
+``ellipsoid_gradients`` (M, 3), scalar units per world unit), which
+:meth:`SplatSet.revalue` keeps in step with the values.
 """
 
 from __future__ import annotations
@@ -51,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SplatFileError, located
-from .geometry import ExtentIndex, trilinear, unit_ball_maps
+from .geometry import ExtentIndex, trilinear, trilinear_gradient, unit_ball_maps
 from .geometry import bounding_radii as _bounding_radii
 from .grid import CurvilinearGrid
 from .io.npz import load_arrays
@@ -81,6 +86,8 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "ellipsoid_inside": ("M",),
     "sphere_prefix_rank": ("N",),
     "ellipsoid_prefix_rank": ("M",),
+    "sphere_gradients": ("N", "3"),
+    "ellipsoid_gradients": ("M", "3"),
     "boundary_points": ("B", "3"),
     "boundary_quads": ("Q", "4"),
 }
@@ -181,6 +188,8 @@ class SplatSet:
     ellipsoid_inside: np.ndarray | None = None
     sphere_prefix_rank: np.ndarray | None = None
     ellipsoid_prefix_rank: np.ndarray | None = None
+    sphere_gradients: np.ndarray | None = None
+    ellipsoid_gradients: np.ndarray | None = None
     boundary_points: np.ndarray | None = None
     boundary_quads: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
@@ -255,6 +264,13 @@ class SplatSet:
     def weights(self) -> np.ndarray | None:
         """(N + M,) per-point kernel weights (volume units) or None when not computed."""
         return _joined(self.sphere_weights, self.ellipsoid_weights)
+
+    def gradients(self) -> np.ndarray | None:
+        """(N + M, 3) float64 the scalar's gradient at each point, or None when not
+        computed (:func:`curvisplat.sampling.with_gradients`)."""
+        if self.sphere_gradients is None or self.ellipsoid_gradients is None:
+            return None
+        return np.concatenate([self.sphere_gradients, self.ellipsoid_gradients]).astype(np.float64)
 
     def inside_fractions(self) -> np.ndarray | None:
         """(N + M,) fraction of each kernel's mass inside the grid, or None when not
@@ -405,6 +421,8 @@ class SplatSet:
                 f" {len(grids)}"
             )
         new = np.empty(self.n_points)
+        shaded = self.sphere_gradients is not None and self.ellipsoid_gradients is not None
+        grads = np.empty((self.n_points, 3)) if shaded else None
         ranges, name = [], "<array>"
         for b, (g, v) in enumerate(zip(grids, per_block, strict=True)):
             values, name = g.scalar_values(v)
@@ -412,15 +430,24 @@ class SplatSet:
             if np.any(cells[mine].max(axis=0, initial=0) > np.array(g.dims) - 2):
                 raise SplatFileError("the splat set's cells do not fit this grid's dims")
             new[mine] = trilinear(values, cells[mine], uvw[mine])
+            if grads is not None:
+                grads[mine] = trilinear_gradient(values, g.points, cells[mine], uvw[mine])
             ranges.append(_finite_range(values))
         known = [r for r in ranges if r is not None]
         scalar_range = [min(r[0] for r in known), max(r[1] for r in known)] if known else None
         meta = {**self.meta, "scalar": name, "scalar_range": scalar_range}
+        more = {}
+        if grads is not None:
+            more = {
+                "sphere_gradients": grads[: self.n_spheres],
+                "ellipsoid_gradients": grads[self.n_spheres :],
+            }
         return replace(
             self,
             sphere_values=new[: self.n_spheres],
             ellipsoid_values=new[self.n_spheres :],
             meta=meta,
+            **more,
         )
 
     # -------------------------------------------------------------- files

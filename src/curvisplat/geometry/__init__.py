@@ -17,6 +17,7 @@ from .cells import (
     det3,
     det_jacobian,
     trilinear,
+    trilinear_gradient,
     trilinear_jacobian,
     uniform_points,
 )
@@ -37,6 +38,7 @@ __all__ = [
     "extent_volumes",
     "locate_points",
     "trilinear",
+    "trilinear_gradient",
     "trilinear_jacobian",
     "uniform_points",
     "union_boundary",

@@ -122,6 +122,34 @@ def det3(m) -> float:
 
 
 @kernel
+def world_gradient(values, nodes, n, si, sj, u, v, w, q, jac, out) -> None:
+    """World-space gradient of a flat node scalar (rows,) at (u, v, w) of the cell at row
+    ``n``, into ``out`` (3,): the computational gradient through the inverse transposed
+    Jacobian (zero where the map is singular); ``q`` (3,), ``jac`` (3, 3) are scratch.
+    The numba twin of :func:`curvisplat.geometry.trilinear_gradient`."""
+    c000, c100, c010, c110, c001, c101, c011, c111 = value_corners(values, n, si, sj)
+    g0, g1, g2 = cell_gradient(c000, c100, c010, c110, c001, c101, c011, c111, u, v, w)
+    map_frame(nodes, n, si, sj, u, v, w, q, jac)
+    det = det3(jac)
+    big = 0.0
+    for a in range(3):
+        for b in range(3):
+            big = max(big, abs(jac[a, b]))
+    if abs(det) <= 1e-12 * big * big * big:
+        out[0] = out[1] = out[2] = 0.0
+        return
+    # grad = C g / det, C the cofactor matrix of the Jacobian
+    for r in range(3):
+        r1, r2 = (r + 1) % 3, (r + 2) % 3
+        acc = 0.0
+        for c in range(3):
+            c1, c2 = (c + 1) % 3, (c + 2) % 3
+            cof = jac[r1, c1] * jac[r2, c2] - jac[r1, c2] * jac[r2, c1]
+            acc += cof * (g0 if c == 0 else g1 if c == 1 else g2)
+        out[r] = acc / det
+
+
+@kernel
 def invert(nodes, n, si, sj, p, uvw, q, jac) -> bool:
     """Newton inversion of the trilinear map of the cell at row ``n`` at world point
     ``p``: ``uvw`` (3,) holds the start and receives the result; ``q`` (3,) and ``jac``

@@ -123,6 +123,47 @@ def trilinear_jacobian(points: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -
     return np.stack(cols, axis=-1)
 
 
+def trilinear_gradient(
+    values: np.ndarray, points: np.ndarray, cells: np.ndarray, uvw: np.ndarray
+) -> np.ndarray:
+    """World-space gradient of the trilinear interpolant of a scalar inside cells: the
+    computational gradient through the inverse transposed Jacobian of the map.
+
+    Parameters
+    ----------
+    values : (I, J, K) float
+        Node values.
+    points : (I, J, K, 3) float
+        Node positions.
+    cells : (N, 3) int
+    uvw : (N, 3) float
+
+    Returns
+    -------
+    (N, 3) float64
+        Scalar units per world unit; zero where the map is singular (a collapsed cell).
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    g = np.stack(
+        [_corner_sum(values, cells, corner_weights(uvw, axis=a)) for a in range(3)], axis=-1
+    )
+    jac = trilinear_jacobian(points, cells, uvw)  # (N, 3, 3): column a = d x / d offset a
+    # solve J^T grad = g with the adjugate: grad = adj(J^T) g / det(J)
+    det = det3(jac)
+    a = jac
+    adj_t = np.empty_like(a)  # adj(J^T) = adj(J)^T: the cofactor matrix of J
+    for r in range(3):
+        r1, r2 = (r + 1) % 3, (r + 2) % 3
+        for c in range(3):
+            c1, c2 = (c + 1) % 3, (c + 2) % 3
+            adj_t[:, r, c] = a[:, r1, c1] * a[:, r2, c2] - a[:, r1, c2] * a[:, r2, c1]
+    scale = np.abs(jac).max(axis=(1, 2)) ** 3
+    ok = np.abs(det) > 1e-12 * scale
+    out = np.einsum("nrc,nc->nr", adj_t, g) / np.where(ok, det, 1.0)[:, None]
+    out[~ok] = 0.0
+    return out
+
+
 def det3(m: np.ndarray) -> np.ndarray:
     """Determinants of (..., 3, 3) matrices in closed form (the triple product of the
     columns): much quicker than ``numpy.linalg.det`` for many small matrices.

@@ -22,6 +22,7 @@ from ..camera import Camera
 from ..errors import ParameterError, require
 from ..geometry.blocks import block_set, flat_nodes
 from ..grid import CurvilinearGrid, union_bounds
+from ..shading import Shading
 from ..transfer import TransferFunction
 
 __all__ = ["default_step", "raycast"]
@@ -41,6 +42,8 @@ def raycast(
     *,
     step: float | None = None,
     t_min: float = 1e-6,
+    shade: bool = False,
+    shading: Shading | None = None,
 ) -> np.ndarray:
     """Ray cast a grid's scalar field: (H, W, 4) float32 premultiplied RGBA.
 
@@ -58,6 +61,9 @@ def raycast(
         Segment length in world units (default :func:`default_step`).
     t_min : float, default: 1e-6
         A ray stops once its transmittance is below this.
+    shade : bool, default: False
+        Shade with ``shading`` (default :class:`~curvisplat.shading.Shading`), the
+        model the splatter uses, here at the middle of every integration segment.
     """
     from ..io import as_blocks
     from . import _kernels as k
@@ -109,6 +115,12 @@ def raycast(
         float(xs[0]), (xs.size - 1) / (xs[-1] - xs[0]) if xs[-1] > xs[0] else 0.0,
         float(dx), rgb, tau, tf_int,
     )  # fmt: skip
+    require(shade, bool | np.bool_, "shade", "True or False")
+    model = shading or Shading()
+    require(model, Shading, "shading", "a Shading")
+    params = np.array(
+        [model.ambient, model.diffuse, model.specular, model.shininess, model.gradient_opacity]
+    )
     k.cast(
         block_set(blocks),
         flat_nodes(values),
@@ -119,5 +131,7 @@ def raycast(
         tables,
         t_min,
         image,
+        bool(shade),
+        params,
     )
     return image.astype(np.float32)

@@ -15,7 +15,7 @@ from numba import prange
 
 from .._jit import inline, parallel_kernel
 from ..geometry._blocks import locate
-from ..geometry._trilinear import map_value, node_base
+from ..geometry._trilinear import map_value, node_base, world_gradient
 
 
 class TFTables(NamedTuple):
@@ -92,8 +92,25 @@ def _tf_integrals(sv, tf: TFTables, out) -> None:
         )
 
 
+@inline
+def _shade_at(blocks, scalars, where, uvw, d, q, jac, grad, shading):
+    """The shading of :mod:`curvisplat.shading` at a located point: (colour factor,
+    highlight, extinction factor) for ray direction ``d``; ``shading`` (5,) holds
+    ambient, diffuse, specular, shininess and gradient_opacity."""
+    n, si, sj = node_base(blocks.node_offset, blocks.dims, where[0], where[1], where[2], where[3])
+    u = min(max(uvw[0], 0.0), 1.0)
+    v = min(max(uvw[1], 0.0), 1.0)
+    w = min(max(uvw[2], 0.0), 1.0)
+    world_gradient(scalars, blocks.nodes, n, si, sj, u, v, w, q, jac, grad)
+    mag = math.sqrt(grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2])
+    c = abs(grad[0] * d[0] + grad[1] * d[1] + grad[2] * d[2]) / mag if mag > 0.0 else 1.0
+    fade = 1.0 if shading[4] <= 0.0 else min(1.0, mag / shading[4])
+    return shading[0] + shading[1] * c, shading[2] * c ** shading[3], fade
+
+
 @parallel_kernel
-def cast(blocks, scalars, origins, ends, box, step, tf: TFTables, t_min, image) -> None:
+def cast(blocks, scalars, origins, ends, box, step, tf: TFTables, t_min, image, shade,
+         shading) -> None:  # fmt: skip
     """Integrate every pixel's ray (CONTRACT.md) over segments of length ``step``; where
     the ray enters or leaves the grid (or blanked cells) within a segment, the crossing
     is bisected to 1e-12 of the segment. Over each segment's part inside the grid the
@@ -102,7 +119,8 @@ def cast(blocks, scalars, origins, ends, box, step, tf: TFTables, t_min, image) 
     colour the tau-weighted mean colour), so narrow features of the transfer function
     between samples are not missed. ``blocks``: the grid's
     :class:`~curvisplat.geometry.BlockSet`, ``scalars`` its nodes' values, flat like its
-    nodes (rows,)."""
+    nodes (rows,). ``shade``: each part's colour and extinction are shaded at its middle
+    (:func:`_shade_at`, ``shading`` its (5,) parameters)."""
     h, w = origins.shape[0], origins.shape[1]
     for row in prange(h):
         where = np.full(4, -1, dtype=np.int64)
@@ -113,6 +131,7 @@ def cast(blocks, scalars, origins, ends, box, step, tf: TFTables, t_min, image) 
         scratch = np.empty(3)
         ia = np.empty(4)
         ib = np.empty(4)
+        grad = np.empty(3)
         for col in range(w):
             o = origins[row, col]
             d = ends[row, col] - o
@@ -187,6 +206,18 @@ def cast(blocks, scalars, origins, ends, box, step, tf: TFTables, t_min, image) 
                         tau, col_r, col_g, col_b = _tf_at(0.5 * (s_a + s_b), tf)
                     if tau <= 0.0:
                         continue
+                    if shade and _inside_at(
+                        blocks, o, d, 0.5 * (lo_t + hi_t), p, where, uvw, q, jac, scratch
+                    ):
+                        factor, highlight, fade = _shade_at(
+                            blocks, scalars, where, uvw, d, q, jac, grad, shading
+                        )
+                        col_r = col_r * factor + highlight
+                        col_g = col_g * factor + highlight
+                        col_b = col_b * factor + highlight
+                        tau *= fade
+                        if tau <= 0.0:
+                            continue
                     alpha = 1.0 - math.exp(-tau * length_in)
                     wgt = trans * alpha
                     cr += wgt * col_r

@@ -3,12 +3,13 @@ went (:class:`Timings`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..kernels import KERNELS
+from ..shading import Shading
 
 ORDERS = ("depth", "axis")
 NORMALISATIONS = ("mass", "paper", "weights")
@@ -67,6 +68,12 @@ class RenderOptions:
         boundary, or when the eye is at or inside the grid.
     threads : int or None, default: None
         numba threads (None: all).
+    shade : bool, default: False
+        Shade each splat with :attr:`shading` (Blinn-Phong with a headlight, the
+        scalar's gradient as the normal: :mod:`curvisplat.shading`). The set needs its
+        gradients (:func:`curvisplat.sampling.with_gradients`).
+    shading : Shading, default: Shading()
+        The model's weights, used when ``shade``.
     """
 
     kernel: str = "gaussian"
@@ -78,6 +85,8 @@ class RenderOptions:
     ray_normalise: bool = True
     clip_to_grid: bool = True
     threads: int | None = None
+    shade: bool = False
+    shading: Shading = field(default_factory=Shading)
 
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
@@ -95,7 +104,9 @@ class RenderOptions:
         ):
             if not isinstance(value, int | float | np.number) or not lo <= value <= hi:
                 raise ParameterError(f"{name} must be a number in {lo:g} .. {hi:g}, got {value!r}")
-        for name in ("ray_normalise", "clip_to_grid"):
+        if not isinstance(self.shading, Shading):
+            raise ParameterError(f"shading must be a Shading, got {self.shading!r:.60}")
+        for name in ("ray_normalise", "clip_to_grid", "shade"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise ParameterError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.threads is not None and (

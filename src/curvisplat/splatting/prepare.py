@@ -90,6 +90,8 @@ class SplatGeometry:
     amplitude_uncut: np.ndarray  #: (N,) float64 the same for frames that cut nothing
     n_spheres: int
     axis_orders: tuple[np.ndarray, ...] = ()  #: (N,) int32 x up, x down, y up, ... (paper)
+    gradients: np.ndarray | None = None  #: (N, 3) float64 the scalar's, when shading
+    shading: object = None  #: the options' :class:`~curvisplat.shading.Shading` when shading
 
 
 def splat_geometry(splats: SplatSet, options: RenderOptions) -> SplatGeometry:
@@ -118,6 +120,8 @@ def splat_geometry(splats: SplatSet, options: RenderOptions) -> SplatGeometry:
         amplitude_uncut=amplitude_weights(splats, options, cut=False),
         n_spheres=ns,
         axis_orders=orders,
+        gradients=splats.gradients() if options.shade else None,
+        shading=options.shading if options.shade else None,
     )
 
 
@@ -137,6 +141,7 @@ class PreparedSplats:
     geo: np.ndarray  # (K,) float32 the amplitude (``scale`` at unit extinction)
     geo_uncut: np.ndarray  # (K,) likewise for frames that cut nothing
     axis_orders: list[np.ndarray] = field(default_factory=list)  # (x up, x down, y up, ...)
+    gradients: np.ndarray | None = None  # (K, 3) float64 the scalar's, when shading
 
 
 def prepare(
@@ -168,6 +173,10 @@ def prepare(
         scale_uncut,
         visible,
     )
+    if g.shading is not None and g.gradients is not None and g.shading.gradient_opacity > 0:
+        fade = g.shading.extinction_scale(g.gradients).astype(_F32)
+        scale *= fade
+        scale_uncut *= fade
     every = visible_count == n or keep_all
     keep = np.arange(n) if every else np.nonzero(visible)[0]
 
@@ -190,4 +199,5 @@ def prepare(
         geo=kept(g.amplitude.astype(_F32)),
         geo_uncut=kept(g.amplitude_uncut.astype(_F32)),
         axis_orders=orders,
+        gradients=None if g.gradients is None else kept(g.gradients),
     )

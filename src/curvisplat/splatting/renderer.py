@@ -122,6 +122,19 @@ def axis_order(prepared: PreparedSplats, camera: Camera) -> np.ndarray:
     return prepared.axis_orders[2 * a + (view_dir[a] <= 0)]
 
 
+def shaded_colours(prep: PreparedSplats, shading, camera: Camera) -> np.ndarray:
+    """(K, 3) float32 the kept splats' colours shaded for this camera's headlight: the
+    direction to the eye (orthographic: the view's back axis)."""
+    if camera.perspective:
+        light = camera.eye[None, :] - prep.centers.astype(np.float64)
+        light /= np.maximum(np.linalg.norm(light, axis=1), 1e-300)[:, None]
+    else:
+        back = camera.view_matrix[2, :3]
+        light = back / np.linalg.norm(back)
+    cosine = shading.cosines(prep.gradients, light)
+    return np.ascontiguousarray(shading.shade(prep.colour, cosine), dtype=np.float32)
+
+
 class SplatRenderer:
     """Renders one splat set repeatedly: any camera, and a transfer function that
     :meth:`set_transfer_function` changes without preparing the geometry again.
@@ -153,6 +166,11 @@ class SplatRenderer:
         if options is not None:
             require(options, RenderOptions, "options", "a RenderOptions")
         self.options = options or RenderOptions()
+        if self.options.shade and splats.gradients() is None:
+            raise ParameterError(
+                "shading needs the points' gradients: curvisplat.sampling.with_gradients("
+                "splats, grid)"
+            )
         self.splats = splats
         self.geometry = splat_geometry(splats, self.options)
         self.timings = Timings()
@@ -224,7 +242,10 @@ class SplatRenderer:
                 f"{self.splats.n_spheres} + {self.splats.n_ellipsoids}"
             )
         self.splats = splats
-        self.geometry = replace(self.geometry, values=splats.values())
+        gradients = splats.gradients() if self.options.shade else None
+        if self.options.shade and gradients is None:
+            raise ParameterError("shading needs the new set's gradients (with_gradients)")
+        self.geometry = replace(self.geometry, values=splats.values(), gradients=gradients)
         self._coarse = None
         self.set_transfer_function(self.tf if tf is None else tf)
 
@@ -263,13 +284,14 @@ class SplatRenderer:
         scale = prep.scale if cut else prep.scale_uncut
         geo = prep.geo if cut else prep.geo_uncut
         records, depth = self._records, self._depth
+        colour = prep.colour if not opt.shade else shaded_colours(prep, opt.shading, camera)
         _project.project(
             prep.centers,
             prep.axes,
             prep.radius,
             scale,
             geo,
-            prep.colour,
+            colour,
             prep.n_spheres,
             camera.view_matrix,
             camera.projection_matrix,
