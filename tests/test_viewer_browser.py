@@ -243,3 +243,46 @@ def test_view_in_a_running_event_loop_serves_the_page_inline(fin_splats):
         stop.set()
         thread.join(20)
     assert not thread.is_alive()
+
+
+def test_a_time_series_steps_and_plays(tmp_path_factory, blunt_fin):
+    from dataclasses import replace
+
+    from test_series import bubble_density
+
+    import curvisplat as cs
+
+    folder = tmp_path_factory.mktemp("viewseries")
+    qs = []
+    for k in range(4):
+        fields = {**blunt_fin.fields, "density": bubble_density(blunt_fin, k)}
+        cs.write_plot3d(folder / "fin.xyz", replace(blunt_fin, fields=fields),
+                        q=folder / f"sol_{k + 1}.q")  # fmt: skip
+        qs.append(str(folder / f"sol_{k + 1}.q"))
+    proc = browser.ViewerProcess([str(folder / "fin.xyz"), "--q", *qs], cache_dir=folder / "c")
+    try:
+        with browser.chromium() as page:
+            page.goto(proc.url)
+            browser.wait_frames(page, 0, timeout_ms=60_000)
+            browser.wait_still(page)
+            assert _state(page, "n_steps") == 4 and _state(page, "step") == 0
+            lo, hi = _state(page, "scalar_range")
+            first = browser.view_pixels(page).astype(int)
+            _set(page, "step", 3)
+            page.wait_for_timeout(300)
+            browser.wait_still(page)
+            assert _state(page, "scalar_range") == [lo, hi]  # the series' range, fixed
+            assert np.abs(browser.view_pixels(page).astype(int) - first).mean() > 0.5
+            _set(page, "step", 9)  # out of range: refused
+            page.wait_for_timeout(300)
+            assert _state(page, "step") == 3
+            page.locator(".play-button").click()
+            seen = set()
+            for _ in range(30):
+                page.wait_for_timeout(100)
+                seen.add(_state(page, "step"))
+            page.locator(".play-button").click()
+            assert len(seen) >= 3  # it played through the steps
+            assert proc.alive()
+    finally:
+        proc.stop()

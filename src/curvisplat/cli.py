@@ -661,13 +661,26 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise ParameterError("the viewer's background is black or white")
     tf = make_tf(args)
     options = render_options(args)
-    splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
-    grids = None
-    if args.file is None or _is_grid_file(args.file):
-        grids, _ = pick_blocks(args)
+    grid_file, steps = _series_inputs(args)
+    series = None
+    if _is_series(grid_file, steps):
+        splats, series, _ = load_series(args, grid_file, steps)
+        grids = None
+    else:
+        if args.adapt_step is not None:
+            raise CurvisplatError("--adapt-step needs a series (several --q files, or a .pvd)")
+        args.file = grid_file
+        solution = steps[0] if steps else None
+        args.q, args.f = (None, solution) if args.f else (solution, None)
+        splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
+        grids = None
+        if args.file is None or _is_grid_file(args.file):
+            grids, _ = pick_blocks(args)
     if not args.frame_budget > 0:
         raise ParameterError(f"--frame-budget must be > 0 ms, got {args.frame_budget}")
-    session = ViewerSession(splats, grids, tf, args.background, options, args.frame_budget)
+    session = ViewerSession(
+        splats, grids, tf, args.background, options, args.frame_budget, series=series
+    )
     try:
         loopback = ipaddress.ip_address(args.host).is_loopback
     except ValueError:
@@ -788,7 +801,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_animate)
 
     p = sub.add_parser("view", help="the interactive viewer in the browser (extra: view)")
-    _add_splat_input(p)
+    p.add_argument(
+        "files",
+        nargs="*",
+        help="grid file or splat set (.npz), a .pvd collection, or several .vts files of one "
+        "grid; default: the bundled blunt fin",
+    )
+    p.add_argument("--q", nargs="+", help="PLOT3D solution file(s); several make a time series")
+    p.add_argument("--f", nargs="+", help="PLOT3D function file(s), one per step")
+    p.add_argument("--adapt-step", type=int, help="a series' step to sample for (default: all)")
+    _add_sampling(p)
     t = p.add_argument_group("transfer function")
     t.add_argument("--tf", help="ParaView-style transfer function file (JSON)")
     t.add_argument("--cmap", help="matplotlib colormap name (default: blue to red)")

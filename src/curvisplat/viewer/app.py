@@ -7,13 +7,15 @@ State the page shares with the server (its names are the page's interface):
 (the editor's points, in the field's units), ``scalar_range``, ``histogram``,
 ``unit_distance``, ``background``, ``blocks``/``visible_blocks``, ``shot_width`` and
 ``shot_height``, and, set by the server after each frame, ``frames`` (a count),
-``frame_ms``, ``frame_kind`` and ``camera`` (the still frame's camera file object).
+``frame_ms``, ``frame_kind`` and ``camera`` (the still frame's camera file object);
+for a time series ``n_steps``, ``step`` and ``playing``.
 Triggers: ``view`` (reset or an axis view), ``set_camera`` (a camera file object),
 ``screenshot``, ``camera_file`` and ``tf_file`` (the files, for download).
 """
 
 from __future__ import annotations
 
+import asyncio
 import itertools
 import logging
 
@@ -23,6 +25,8 @@ from .stream import FrameStream
 
 LOG = logging.getLogger("curvisplat.view")
 AREA = "curvisplat-view"
+#: seconds between steps while a series plays
+PLAY_PERIOD_S = 0.25
 _NAMES = itertools.count()
 
 
@@ -99,6 +103,9 @@ def build(session: ViewerSession, title: str = "curvisplat"):
             "frame_kind": "",
             "camera": None,
             "last_error": "",
+            "n_steps": 0 if session.series is None else len(session.series),
+            "step": session.step,
+            "playing": False,
         }
     )
     publish_field()
@@ -172,6 +179,32 @@ def build(session: ViewerSession, title: str = "curvisplat"):
             state.visible_blocks = list(session.visible)
         state.n_points = session.splats.n_points
         stream.request()
+
+    @state.change("step")
+    def _step(step, **_):
+        try:
+            session.set_step(step)
+        except ViewerMessageError as exc:
+            reject(exc)
+            state.step = session.step
+            return
+        stream.request(moving=bool(state.playing))
+
+    player: dict[str, asyncio.Task | None] = {"task": None}
+
+    async def play() -> None:
+        while state.playing and state.n_steps > 1:
+            await asyncio.sleep(PLAY_PERIOD_S)
+            with state:
+                state.step = (session.step + 1) % state.n_steps
+
+    @state.change("playing")
+    def _playing(playing, **_):
+        task = player["task"]
+        if playing and (task is None or task.done()):
+            player["task"] = asyncio.get_running_loop().create_task(play())
+        elif not playing:
+            stream.request()  # the still frame of the step shown
 
     @ctrl.trigger("view")
     def _view(name):
@@ -277,6 +310,23 @@ def build(session: ViewerSession, title: str = "curvisplat"):
                     classes="save-tf ma-1",
                     click="utils.download('tf.json', trigger('tf_file'), 'application/json')",
                 )
+                with v3.VRow(v_if="n_steps > 1", dense=True, classes="align-center mt-1"):
+                    v3.VBtn(
+                        icon=("playing ? 'mdi-pause' : 'mdi-play'",),
+                        click="playing = !playing",
+                        density="compact",
+                        classes="play-button",
+                    )
+                    v3.VSlider(
+                        v_model_number=("step",),
+                        min=0,
+                        max=("n_steps - 1",),
+                        step=1,
+                        label=("`step ${step + 1} / ${n_steps}`",),
+                        hide_details=True,
+                        density="compact",
+                        classes="step-slider",
+                    )
                 html.Div("{{ n_points }} splats", classes="text-caption mt-2")
                 html.Div("{{ last_error }}", v_if="last_error",
                          classes="text-caption text-error")  # fmt: skip

@@ -128,6 +128,10 @@ class ViewerSession:
     background : str, default: "black"
     options : RenderOptions, optional
         As ``curvisplat render`` takes them; default its defaults.
+    series : sequence of lists of CurvilinearGrid, optional
+        The steps of a time series (each the blocks the set was resampled from, with
+        that step's fields): :meth:`set_step` revalues the points for another step.
+        The colours then span each field's range over every step.
     frame_budget_ms : float, default: 33
         While the view moves and a full frame with its encoding takes longer than this,
         coarser frames are drawn (the first points of the hierarchical order, then a
@@ -142,9 +146,15 @@ class ViewerSession:
         background: str = "black",
         options=None,
         frame_budget_ms: float = 33.0,
+        series=None,
     ) -> None:
         from ..splatting import RenderOptions
 
+        self.series = series
+        self.step = 0
+        self._series_ranges: dict[str, tuple[float, float]] = {}
+        if series is not None:
+            grids = list(series[0])
         self.grids = grids
         self.lock = threading.RLock()  # frames are drawn in a worker thread
         self.options = options or RenderOptions()
@@ -188,7 +198,16 @@ class ViewerSession:
 
     @property
     def scalar_range(self) -> tuple[float, float]:
-        """The field's (lo, hi) over the whole set."""
+        """The field's (lo, hi) over the whole set (of a series: over every step)."""
+        if self.series is not None and len(self.series) > 1:
+            if self.field not in self._series_ranges:
+                per = []
+                for k in range(len(self.series)):
+                    v = [g.scalar(g.field_name(self.field)) for g in self.series[k]]
+                    per.append((min(float(a.min()) for a in v), max(float(a.max()) for a in v)))
+                lo, hi = min(r[0] for r in per), max(r[1] for r in per)
+                self._series_ranges[self.field] = (lo, hi if hi > lo else lo + 1.0)
+            return self._series_ranges[self.field]
         rng = self._all.meta.get("scalar_range")
         if rng:
             lo, hi = float(rng[0]), float(rng[1])
@@ -234,6 +253,26 @@ class ViewerSession:
         self.field = name
         rgb = TransferFunction.from_colormap(self.preset, samples=PRESET_SAMPLES).rgb_points
         self._use(revalued, TransferFunction(rgb, opacity, self.unit_distance, relative=True))
+
+    def set_step(self, step: object) -> None:
+        """Show step ``step`` of the series: the points revalued at their computational
+        coordinates; the transfer function is kept (it spans the series' range)."""
+        n = 0 if self.series is None else len(self.series)
+        k = _number(step, "step")
+        if k != int(k) or not 0 <= k < n:
+            raise ViewerMessageError(f"step must be an integer in 0 .. {n - 1}, got {step!r:.40}")
+        k = int(k)
+        if k == self.step:
+            return
+        blocks = list(self.series[k])
+        revalued = self._all.revalue(blocks, self.field)
+        self.grids, self.step = blocks, k
+        if self.visible == self.blocks:
+            self._all = revalued
+            with self.lock:
+                self._renderer.set_values(revalued, self.tf)
+        else:
+            self._use(revalued, self.tf)
 
     # ------------------------------------------------------------------ mapping
 
