@@ -109,6 +109,8 @@ def cached_resample(
         on_miss()
     more = more_options() if more_options is not None else {}
     splats = resample(grid_loader(), scalar, progress=progress, **params, **more)
+    if not isinstance(splats, SplatSet):  # resampled on a Dask cluster
+        splats = splats.gather()
     if use:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

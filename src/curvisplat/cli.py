@@ -73,6 +73,12 @@ def _add_sampling(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_dask(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Dask (extra: dask)")
+    g.add_argument("--scheduler", help="resample on this running Dask scheduler (tcp://host:8786)")
+    g.add_argument("--workers", type=int, help="resample on a local cluster of N processes")
+
+
 def sampling_params(args: argparse.Namespace) -> dict:
     """Keywords of :func:`curvisplat.resample` given on the command line."""
     names = {
@@ -135,6 +141,8 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
     meanwhile (:class:`curvisplat.splatting.warmup.Alongside`). Returns (splats, origin)
     with origin "splat file", "cached splats" or "resampled".
     """
+    import contextlib
+
     from .cache import cached_resample
     from .io import detect_format
     from .splatset import SplatSet
@@ -153,7 +161,7 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
     scalar = grids[0].field_name(args.scalar)
     for g in grids:  # an unknown field fails now, with the list of known ones
         g.scalar(scalar)
-    with Alongside(warm_renderer) as helper:
+    with Alongside(warm_renderer) as helper, contextlib.ExitStack() as stack:
         splats, hit = cached_resample(
             lambda: grids,
             input_files(args),
@@ -162,8 +170,16 @@ def load_splats(args: argparse.Namespace, progress: bool = True, warm_renderer: 
             sampling_params(args),
             progress,
             helper.start,
+            more_options=lambda: _client_options(args, stack),
         )
     return splats, "cached splats" if hit else "resampled"
+
+
+def _client_options(args: argparse.Namespace, stack) -> dict:
+    """``{"client": ...}`` when ``--scheduler`` or ``--workers`` asks for Dask (the
+    cluster opened now, on a cache miss, and closed with ``stack``), else nothing."""
+    client = stack.enter_context(dask_client(args))
+    return {} if client is None else {"client": client}
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -208,6 +224,40 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def dask_client(args: argparse.Namespace):
+    """A context manager giving the Dask client ``--scheduler`` or ``--workers`` names
+    (a LocalCluster of processes, closed on exit), or None."""
+    import contextlib
+
+    address, workers = getattr(args, "scheduler", None), getattr(args, "workers", None)
+    if address is None and workers is None:
+        return contextlib.nullcontext(None)
+    if address is not None and workers is not None:
+        raise CurvisplatError("give --scheduler or --workers, not both")
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise CurvisplatError("Dask needs pip install 'curvisplat[dask]'") from None
+    if workers is not None and workers < 1:
+        raise CurvisplatError(f"--workers must be at least 1, got {workers}")
+
+    @contextlib.contextmanager
+    def connect():
+        if address is not None:
+            try:
+                client = Client(address, timeout="20s")
+            except (OSError, TimeoutError) as exc:
+                raise CurvisplatError(f"cannot reach the scheduler {address}: {exc}") from None
+            with client:
+                yield client
+            return
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=":0") as cluster, Client(cluster) as client:  # fmt: skip
+            yield client
+
+    return connect()
+
+
 def cmd_resample(args: argparse.Namespace) -> int:
     import time
 
@@ -215,9 +265,13 @@ def cmd_resample(args: argparse.Namespace) -> int:
 
     grids, _ = pick_blocks(args)
     t0 = time.perf_counter()
-    splats = resample(
-        grids, grids[0].field_name(args.scalar), progress=not args.quiet, **sampling_params(args)
-    )
+    with dask_client(args) as client:
+        if client is None:
+            splats = resample(grids, grids[0].field_name(args.scalar), progress=not args.quiet,
+                              **sampling_params(args))  # fmt: skip
+        else:
+            splats = resample(grids, grids[0].field_name(args.scalar), client=client,
+                              **sampling_params(args)).gather()  # fmt: skip
     seconds = time.perf_counter() - t0
     coverage = splats.coverage(grids, n=100_000)
     splats.save(args.output)
@@ -532,6 +586,8 @@ def load_series(args: argparse.Namespace, grid_file: str | None, steps: list[str
     """(splats, steps restricted to the chosen blocks, scalar name): a series resampled
     once (through the cache, keyed on every file), adapting to the maximum variance over
     the steps or to step ``--adapt-step``."""
+    import contextlib
+
     from .analysis import scalar_variance
     from .cache import cached_resample
     from .datasets import blunt_fin_paths
@@ -552,22 +608,27 @@ def load_series(args: argparse.Namespace, grid_file: str | None, steps: list[str
     for i in range(n):  # every step read once now: a bad one fails before any sampling
         steps_used[i]
 
+    stack = contextlib.ExitStack()
+
     def variance() -> dict:
         if k is not None:
-            return {"variance": [scalar_variance(g.scalar(scalar)) for g in steps_used[k]]}
-        return {"variance": series_variance(series, scalar, chosen)}
+            more = {"variance": [scalar_variance(g.scalar(scalar)) for g in steps_used[k]]}
+        else:
+            more = {"variance": series_variance(series, scalar, chosen)}
+        return {**more, **_client_options(args, stack)}
 
     files = [grid_file, *series.files] if series.grid_file else list(series.files)
-    splats, _ = cached_resample(
-        lambda: steps_used[k or 0],
-        files,
-        chosen,
-        scalar,
-        sampling_params(args),
-        not args.quiet,
-        extra_key={"series": "max" if k is None else k},
-        more_options=variance,
-    )
+    with stack:
+        splats, _ = cached_resample(
+            lambda: steps_used[k or 0],
+            files,
+            chosen,
+            scalar,
+            sampling_params(args),
+            not args.quiet,
+            extra_key={"series": "max" if k is None else k},
+            more_options=variance,
+        )
     return splats, steps_used, scalar
 
 
@@ -721,6 +782,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sampling(p)
     p.add_argument("-o", "--output", required=True, help="splat set to write (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_dask(p)
     p.set_defaults(func=cmd_resample)
 
     p = sub.add_parser("samples", help="draw sphere and ellipsoid centres (paper Plates 1a, 1b)")
@@ -738,6 +800,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--raw", help="also write the raw float32 RGBA image (.npy)")
     p.add_argument("--colorbar", action="store_true", help="draw the transfer function's legend")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_dask(p)
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("raycast", help="the exact reference: ray cast a grid to a PNG")
@@ -798,6 +861,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames-dir", help="also write frame_0000.png ... into this folder")
     p.add_argument("--raw-dir", help="also write frame_0000.npy ... (raw images) into this folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_dask(p)
     p.set_defaults(func=cmd_animate)
 
     p = sub.add_parser("view", help="the interactive viewer in the browser (extra: view)")

@@ -6,6 +6,7 @@ extent (``_rate``), the per-cell extent lists (``_lists``), the darts (``_darts`
 weights (``_weights``).
 """
 
+from .distributed import DistributedSplatSet
 from .gradients import with_gradients
 from .levels import hierarchical_order
 from .poisson import MOST_POINTS, SamplingParameters, node_grid_size, resample
@@ -13,6 +14,7 @@ from .weights import kernel_weights
 
 __all__ = [
     "MOST_POINTS",
+    "DistributedSplatSet",
     "SamplingParameters",
     "hierarchical_order",
     "kernel_weights",

@@ -19,7 +19,7 @@ node's other dimensions, so that a degenerate edge does not shrink the extents t
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -72,6 +72,7 @@ class _Prepared:
     nubar: float
     rmin: float
     block_order: list[list[tuple[int, int]]]  # groups of blocks' rows of grid.cells, in order
+    source: tuple = ()  # (grids, values, variances) the structures were made from
 
 
 def _prepare(
@@ -79,9 +80,12 @@ def _prepare(
     values: list[np.ndarray],
     nu: float,
     variances: list[np.ndarray] | None = None,
+    nubar: float | None = None,
+    rmin: float | None = None,
 ) -> _Prepared:
     """Per block, the node fields the rate needs (in parallel: numpy releases the
-    interpreter), then the kernels' view of them all."""
+    interpreter), then the kernels' view of them all. ``nubar`` and ``rmin``: the whole
+    grid's, when these blocks are a part of it (else their own)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from ..geometry.blocks import block_set, flat_nodes
@@ -124,9 +128,10 @@ def _prepare(
         ),
         n_cells=int(blocks.offset[-1]),
         cell_volume=blocks.volume[cells],
-        nubar=float(nu * sigma_mean),
-        rmin=1e-7 * diag,
+        nubar=float(nu * sigma_mean) if nubar is None else float(nubar),
+        rmin=1e-7 * diag if rmin is None else float(rmin),
         block_order=_finest_first(blocks, cells),
+        source=(grids, values, variances),
     )
 
 
@@ -285,10 +290,12 @@ def _run(
     params: SamplingParameters,
     max_points: int | None,
     progress: bool,
+    weigh: bool = True,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """One sampling at fixed lambda. Groups of blocks that cannot meet
     (:func:`_components`) are sampled in parallel threads, each with its own seed and
-    structures, and their points concatenated in order; the rest one group after the
+    structures of its own blocks only (:func:`sample_component`, weighed there when
+    ``weigh``), and their points concatenated in order; the rest one group after the
     other. Returns the points' arrays, the number of darts thrown and the per-cell
     extent lists (None when sampled in parallel parts: their extents are numbered per
     part)."""
@@ -320,19 +327,121 @@ def _run(
             with lock:
                 bar.update(n)
 
-    ncell = prep.grid.cells.shape[0]
-
-    def one(k: int):
-        groups = [prep.block_order[g] for g in parts[k]]
-        cells = sum(hi - lo for ranges in groups for lo, hi in ranges)
-        return _sample(prep, params, rate, groups, _component_seed(params.seed, k),
-                       expect * cells / ncell, None, _Shared())  # fmt: skip
-
+    tasks = component_tasks(prep, parts, params, expect, weigh)
     with ThreadPoolExecutor(max_workers=max(1, min(len(parts), numba.get_num_threads()))) as pool:
-        results = list(pool.map(one, range(len(parts))))
+        results = list(pool.map(lambda t: sample_component(*t, bar=_Shared()), tasks))
     bar.close()
+    return join_components(results)
+
+
+@dataclass
+class ComponentTask:
+    """What one part of a grid that no other part can meet needs for its sampling: its
+    blocks (the grid's block numbers ``block_ids``) and their scalar (and variance),
+    the whole grid's rate constants, and its seed (:func:`_component_seed`)."""
+
+    grids: list
+    values: list
+    variances: list | None
+    block_ids: np.ndarray
+    params: SamplingParameters
+    nubar: float
+    rmin: float
+    seed: int
+    expect: float
+    weigh: bool = True
+
+
+def component_tasks(prep: _Prepared, parts: list[list[int]], params: SamplingParameters,
+                    expect: float, weigh: bool = True) -> list[tuple]:  # fmt: skip
+    """The arguments of :func:`sample_component` for each part (``prep.source`` holds
+    the blocks and their fields)."""
+    grids, values, variances = prep.source
+    owner = prep.grid.blocks.cell_block[prep.grid.cells]
+    ncell = prep.grid.cells.shape[0]
+    out = []
+    for k, part in enumerate(parts):
+        ids = sorted({int(owner[lo]) for g in part for lo, _ in prep.block_order[g]})
+        cells = sum(hi - lo for g in part for lo, hi in prep.block_order[g])
+        task = ComponentTask(
+            [grids[b] for b in ids],
+            [values[b] for b in ids],
+            None if variances is None else [variances[b] for b in ids],
+            np.array(ids, dtype=np.int64),
+            params,
+            prep.nubar,
+            prep.rmin,
+            _component_seed(params.seed, k),
+            expect * cells / ncell,
+            weigh,
+        )
+        out.append((task,))
+    return out
+
+
+def sample_component(task: ComponentTask, bar=None) -> tuple[dict[str, np.ndarray], int]:
+    """Sample one part (:class:`ComponentTask`) with structures of its own blocks only,
+    and weigh its points from the sampler's extent lists: the part's points in
+    acceptance order, their block numbers in the whole grid, with ``weights`` and
+    ``inside`` rows. The same arguments give the same arrays in any process."""
+    from .weights import kernel_weights
+
+    prep = _prepare(task.grids, task.values, task.params.nu, task.variances,
+                    nubar=task.nubar, rmin=task.rmin)  # fmt: skip
+    p = task.params
+    rate = _rate(prep, p.lam, p.variance_mode == "linear", p.ratio_threshold)
+    arrays, darts, lists = _sample(prep, p, rate, prep.block_order, task.seed, task.expect, None,
+                                   bar or _NoBar())  # fmt: skip
+    if task.weigh:
+        part = _splat_set(arrays, multi=len(task.grids) > 1, boundary=None, meta={})
+        weighed = kernel_weights(part, task.grids, lists=lists, blocks=prep.grid.blocks)
+        sph = arrays["is_sphere"]
+        for key in ("weights", "inside"):
+            row = np.empty(sph.size, dtype=np.float32)
+            row[sph] = getattr(weighed, f"sphere_{key}")
+            row[~sph] = getattr(weighed, f"ellipsoid_{key}")
+            arrays[key] = row
+    arrays["blocks"] = task.block_ids[arrays["blocks"]].astype(np.int32)
+    return arrays, darts
+
+
+def join_components(results: list[tuple[dict[str, np.ndarray], int]]):
+    """The parts' arrays concatenated in order (acceptance order part after part), the
+    darts thrown, and no extent lists (each part's numbered its own extents)."""
     arrays = {name: np.concatenate([r[0][name] for r in results]) for name in results[0][0]}
     return arrays, int(sum(r[1] for r in results)), None
+
+
+def _splat_set(result: dict[str, np.ndarray], multi: bool, boundary, meta: dict) -> SplatSet:
+    """The SplatSet of the sampler's arrays (acceptance order), weights when present."""
+    sph = result["is_sphere"]
+    rank = np.arange(sph.size, dtype=np.int64)
+    blocks_of = result["blocks"]
+    more = {}
+    if "weights" in result:
+        for key in ("weights", "inside"):
+            more[f"sphere_{key}"] = result[key][sph]
+            more[f"ellipsoid_{key}"] = result[key][~sph]
+    return SplatSet(
+        sphere_centers=result["centers"][sph],
+        sphere_radii=result["axes"][sph][:, 0, 0],
+        sphere_values=result["values"][sph],
+        ellipsoid_centers=result["centers"][~sph],
+        ellipsoid_axes=result["axes"][~sph],
+        ellipsoid_values=result["values"][~sph],
+        sphere_cells=result["cells"][sph],
+        sphere_uvw=result["uvw"][sph],
+        sphere_rank=rank[sph],
+        ellipsoid_cells=result["cells"][~sph],
+        ellipsoid_uvw=result["uvw"][~sph],
+        ellipsoid_rank=rank[~sph],
+        sphere_blocks=blocks_of[sph] if multi else None,
+        ellipsoid_blocks=blocks_of[~sph] if multi else None,
+        boundary_points=None if boundary is None else boundary[0],
+        boundary_quads=None if boundary is None else boundary[1],
+        meta=meta,
+        **more,
+    )
 
 
 def _sample(
@@ -427,6 +536,7 @@ def _lam_for_target(
     target: int,
     base: SamplingParameters,
     progress: bool,
+    weigh: bool = True,
 ) -> tuple[SamplingParameters, dict[str, np.ndarray], int]:
     """Find lambda whose sampling holds ``target`` points within 5 %.
 
@@ -440,7 +550,7 @@ def _lam_for_target(
     for _ in range(12):
         params = SamplingParameters(**{**asdict(base), "lam": float(lam)})
         result = lists = None  # the last run's arrays go before the next one allocates
-        result, darts, lists = _run(prep, params, None, progress)
+        result, darts, lists = _run(prep, params, None, progress, weigh)
         n = result["rb"].shape[0]
         if abs(n - target) <= 0.05 * target:
             return params, result, darts, lists
@@ -509,6 +619,7 @@ def resample(
     hierarchy: bool = True,
     variance: np.ndarray | list[np.ndarray] | None = None,
     progress: bool = False,
+    client=None,
 ) -> SplatSet:
     """Resample a grid with Poisson sphere/ellipsoid points.
 
@@ -557,10 +668,16 @@ def resample(
         that one set serves every step.
     progress : bool, default: False
         Show a progress bar on stderr.
+    client : dask.distributed.Client, optional
+        Sample on a Dask cluster (extra ``curvisplat[dask]``): each part of the grid that
+        no other part can meet is one task, and the result is a
+        :class:`~curvisplat.sampling.distributed.DistributedSplatSet` whose parts stay
+        on the workers until gathered; it equals the set resampled here, whatever the
+        number of workers.
 
     Returns
     -------
-    SplatSet
+    SplatSet (DistributedSplatSet with ``client``)
 
     Raises
     ------
@@ -569,10 +686,7 @@ def resample(
     FieldError
         For an unknown field, or a scalar array of the wrong shape or not finite.
     """
-    from ..geometry.boundary import union_boundary
     from ..io import as_blocks
-    from .levels import hierarchical_order
-    from .weights import kernel_weights
 
     grids = as_blocks(grid)
     _check_parameters(
@@ -602,58 +716,91 @@ def resample(
                 )
     prep = _prepare(grids, values, nu, variances)
     params = SamplingParameters(lam, nu, ratio_threshold, variance_mode, max_misses, fill, seed)
+    finish = _Finish(grids, values, prep, scalar_name, target_points, max_points, weights,
+                     hierarchy)  # fmt: skip
+    if client is not None:
+        from .distributed import submit_parts
+
+        if target_points is not None or max_points is not None:
+            raise ParameterError("target_points and max_points are not offered with client= yet")
+        linear = params.variance_mode == "linear"
+        rate = _rate(prep, params.lam, linear, params.ratio_threshold)
+        expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
+        tasks = component_tasks(prep, _components(prep, rate), params, expect, weights)
+
+        def join(results):
+            return finish(params, *join_components(results))
+
+        return submit_parts(client, sample_component, [t for (t,) in tasks], join)
     if target_points is not None:
-        params, result, darts, lists = _lam_for_target(prep, int(target_points), params, progress)
+        params, result, darts, lists = _lam_for_target(
+            prep, int(target_points), params, progress, weights
+        )
     else:
-        result, darts, lists = _run(prep, params, max_points, progress)
-    sph = result["is_sphere"]
-    multi = len(grids) > 1
-    if multi or grids[0].iblank is not None:
-        boundary = union_boundary(prep.grid.blocks)
-    else:
-        boundary = grids[0].boundary_surface()
-    rank = np.arange(sph.size, dtype=np.int64)
-    first = grids[0]
-    meta = {
-        "source": str(first.meta.get("source", "")),
-        "block": [g.meta.get("block", b) for b, g in enumerate(grids)]
-        if multi
-        else first.meta.get("block", 0),
-        "scalar": scalar_name,
-        "parameters": {**asdict(params), "target_points": target_points, "max_points": max_points},
-        "seed": seed,
-        "darts": darts,
-        "grid_dims": [list(g.dims) for g in grids] if multi else list(first.dims),
-        "volume": union_volume(prep.grid.blocks, seed) if multi else float(prep.cell_volume.sum()),
-        "bounds": list(union_bounds(grids)),
-        "scalar_range": [float(min(v.min() for v in values)), float(max(v.max() for v in values))],
-        "version": _version(),
-        "generator": "curvisplat",
-    }
-    blocks_of = result["blocks"]
-    splats = SplatSet(
-        sphere_centers=result["centers"][sph],
-        sphere_radii=result["axes"][sph][:, 0, 0],
-        sphere_values=result["values"][sph],
-        ellipsoid_centers=result["centers"][~sph],
-        ellipsoid_axes=result["axes"][~sph],
-        ellipsoid_values=result["values"][~sph],
-        sphere_cells=result["cells"][sph],
-        sphere_uvw=result["uvw"][sph],
-        sphere_rank=rank[sph],
-        ellipsoid_cells=result["cells"][~sph],
-        ellipsoid_uvw=result["uvw"][~sph],
-        ellipsoid_rank=rank[~sph],
-        sphere_blocks=blocks_of[sph] if multi else None,
-        ellipsoid_blocks=blocks_of[~sph] if multi else None,
-        boundary_points=boundary[0],
-        boundary_quads=boundary[1],
-        meta=meta,
-    )
-    # the sampler's per-cell extent lists serve the weights too (no second build)
-    if weights:
-        splats = kernel_weights(splats, grids, lists=lists, blocks=prep.grid.blocks)
-    return hierarchical_order(splats) if hierarchy else splats
+        result, darts, lists = _run(prep, params, max_points, progress, weights)
+    return finish(params, result, darts, lists)
+
+
+@dataclass
+class _Finish:
+    """What makes the sampler's arrays a :class:`SplatSet`: the grid's boundary and
+    meta, the weights where the parts did not bring them, the hierarchical order."""
+
+    grids: list
+    values: list
+    prep: _Prepared
+    scalar_name: str
+    target_points: int | None
+    max_points: int | None
+    weights: bool
+    hierarchy: bool
+
+    def __call__(self, params: SamplingParameters, result, darts: int, lists) -> SplatSet:
+        from ..geometry.boundary import union_boundary
+        from .levels import hierarchical_order
+        from .weights import kernel_weights
+
+        grids, values, prep = self.grids, self.values, self.prep
+        multi = len(grids) > 1
+        if multi or grids[0].iblank is not None:
+            boundary = union_boundary(prep.grid.blocks)
+        else:
+            boundary = grids[0].boundary_surface()
+        first = grids[0]
+        meta = {
+            "source": str(first.meta.get("source", "")),
+            "block": [g.meta.get("block", b) for b, g in enumerate(grids)]
+            if multi
+            else first.meta.get("block", 0),
+            "scalar": self.scalar_name,
+            "parameters": {
+                **asdict(params),
+                "target_points": self.target_points,
+                "max_points": self.max_points,
+            },
+            "seed": params.seed,
+            "darts": darts,
+            "grid_dims": [list(g.dims) for g in grids] if multi else list(first.dims),
+            "volume": union_volume(prep.grid.blocks, params.seed)
+            if multi
+            else float(prep.cell_volume.sum()),
+            "bounds": list(union_bounds(grids)),
+            "scalar_range": [
+                float(min(v.min() for v in values)),
+                float(max(v.max() for v in values)),
+            ],
+            "version": _version(),
+            "generator": "curvisplat",
+        }
+        splats = _splat_set(result, multi, boundary, meta)
+        # the sampler's per-cell extent lists serve the weights too (no second build);
+        # parts sampled apart come weighed
+        if self.weights and "weights" not in result:
+            splats = kernel_weights(splats, grids, lists=lists, blocks=prep.grid.blocks)
+        elif not self.weights and "weights" in result:
+            splats = replace(splats, sphere_weights=None, ellipsoid_weights=None,
+                             sphere_inside=None, ellipsoid_inside=None)  # fmt: skip
+        return hierarchical_order(splats) if self.hierarchy else splats
 
 
 def union_volume(blocks, seed: int = 0, per_block: int = 20_000) -> float:

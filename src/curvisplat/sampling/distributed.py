@@ -1,0 +1,72 @@
+"""Resampling on a Dask cluster (extra ``curvisplat[dask]``).
+
+``resample(grid, scalar, client=client)`` splits the grid as the threads of one process
+do: into parts that no other part can meet (blocks whose boxes, grown by twice their
+largest extent, do not overlap; overlapping blocks stay in one part, so the overset rule
+holds unchanged), each sampled and weighed by :func:`..poisson.sample_component` with
+its own seed and structures of its own blocks only. Here each part is a Dask task that
+receives only its blocks. The parts stay on the workers (:class:`DistributedSplatSet`)
+until :meth:`DistributedSplatSet.gather` joins them in order, as one process does, so
+the set is the one-process set whatever the number of workers. A task lost with its
+worker is run again by Dask; the same arguments give the same arrays.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+
+from ..splatset import SplatSet
+
+
+def _on_worker(sample, task):
+    """``sample(task)`` (:func:`..poisson.sample_component`) on a worker, on the shipped
+    kernels when the worker has not started numba yet."""
+    from .. import prebuilt
+
+    prebuilt.activate()
+    return sample(task)
+
+
+class DistributedSplatSet:
+    """A splat set resampled on a Dask cluster: one future per part of the grid, kept on
+    the workers until :meth:`gather`.
+
+    Attributes
+    ----------
+    futures : list of dask.distributed.Future
+        Each part's arrays (points in acceptance order, weighed).
+    """
+
+    def __init__(self, client, futures: list, join) -> None:
+        self.client = client
+        self.futures = futures
+        self._join = join
+
+    @property
+    def n_parts(self) -> int:
+        """The number of parts (tasks)."""
+        return len(self.futures)
+
+    def __repr__(self) -> str:
+        done = sum(f.done() for f in self.futures)
+        return f"DistributedSplatSet({self.n_parts} parts, {done} done)"
+
+    def gather(self) -> SplatSet:
+        """The ordinary :class:`SplatSet`: the parts fetched and joined in order, with the
+        grid's boundary, meta and hierarchical order (the one-process set)."""
+        return self._join(self.client.gather(self.futures))
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the gathered set as the usual ``.npz``."""
+        self.gather().save(path)
+
+
+def submit_parts(client, sample, tasks: list, join) -> DistributedSplatSet:
+    """One task ``sample(task)`` per part; ``join(results)`` makes the gathered set."""
+    run = uuid.uuid4().hex[:12]
+    futures = [
+        client.submit(_on_worker, sample, task, key=f"curvisplat-part-{k}-{run}", pure=False)
+        for k, task in enumerate(tasks)
+    ]
+    return DistributedSplatSet(client, futures, join)

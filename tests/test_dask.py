@@ -1,0 +1,118 @@
+"""Resampling on a real Dask cluster: a LocalCluster of two worker processes, always
+closed, with bounded waits. The distributed set equals the one-process set (every
+array, bit for bit) on a multi-block case with an overlapping pair, whatever the number
+of workers, and a worker killed mid-task changes nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import curved_grid
+
+import curvisplat as cs
+from curvisplat.cli import main
+
+distributed = pytest.importorskip("dask.distributed")
+pytestmark = [
+    pytest.mark.slow,
+    # the cluster's own sockets and notices, not ours
+    pytest.mark.filterwarnings("ignore::ResourceWarning"),
+    pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning"),
+    pytest.mark.filterwarnings("ignore::UserWarning:distributed"),
+]
+WAIT_S = 180
+
+
+def shifted(grid: cs.CurvilinearGrid, dx: float) -> cs.CurvilinearGrid:
+    return cs.CurvilinearGrid(grid.points + np.array([dx, 0.0, 0.0]), dict(grid.fields))
+
+
+@pytest.fixture(scope="module")
+def blocks():
+    """Four blocks: an overlapping pair (one part: the overset rule needs both), and two
+    apart (a part each)."""
+    g = curved_grid((15, 12, 8))
+    g = g.with_fields(density=g.points[..., 0] + 0.3 * g.points[..., 2] ** 2)
+    return [g, shifted(g, 0.5), shifted(g, 6.0), shifted(g, 12.0)]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                  dashboard_address=":0") as c:  # fmt: skip
+        yield c
+
+
+@pytest.fixture(scope="module")
+def client(cluster):
+    with distributed.Client(cluster, timeout="60s") as c:
+        yield c
+
+
+def _gather(dset):
+    distributed.wait(dset.futures, timeout=WAIT_S)
+    return dset.gather()
+
+
+def assert_same(a: cs.SplatSet, b: cs.SplatSet) -> None:
+    keys_a, keys_b = set(a._arrays()), set(b._arrays())
+    assert keys_a == keys_b
+    for key in keys_a:
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+    for key in ("darts", "volume", "bounds", "scalar_range", "levels", "parameters"):
+        assert a.meta.get(key) == b.meta.get(key), key
+
+
+def test_the_distributed_set_is_the_one_process_set(blocks, client):
+    one = cs.resample(blocks, "density")
+    dset = cs.resample(blocks, "density", client=client)
+    assert isinstance(dset, cs.sampling.DistributedSplatSet)
+    assert dset.n_parts == 3  # the overlapping pair is one part
+    assert_same(_gather(dset), one)
+    assert one.poisson_violations() == 0
+
+
+def test_whatever_the_number_of_workers(blocks, client):
+    with distributed.LocalCluster(n_workers=1, processes=True, threads_per_worker=1,
+                                  dashboard_address=":0") as c1, distributed.Client(c1) as one:  # fmt: skip
+        single = _gather(cs.resample(blocks, "density", client=one, lam=0.6))
+    assert_same(single, _gather(cs.resample(blocks, "density", client=client, lam=0.6)))
+
+
+def test_save_writes_the_gathered_set(blocks, client, tmp_path):
+    dset = cs.resample(blocks[2:], "density", client=client, weights=False)
+    distributed.wait(dset.futures, timeout=WAIT_S)
+    dset.save(tmp_path / "parts.npz")
+    assert_same(cs.SplatSet.load(tmp_path / "parts.npz"), cs.resample(blocks[2:], "density",
+                                                                      weights=False))  # fmt: skip
+    with pytest.raises(cs.ParameterError, match="client"):
+        cs.resample(blocks, "density", client=client, target_points=1000)
+
+
+def test_a_worker_killed_mid_task_changes_nothing(client):
+    """Larger parts (each a few hundred ms), the first worker killed while they run:
+    Dask runs its tasks again on the worker the nanny restarts, or the other one."""
+    g = curved_grid((30, 24, 16))
+    g = g.with_fields(density=g.points[..., 0] + 0.3 * g.points[..., 2] ** 2)
+    parts = [g, shifted(g, 6.0), shifted(g, 12.0), shifted(g, 18.0)]
+    import os
+    import signal
+    import time
+
+    want = cs.resample(parts, "density")
+    pids = client.run(os.getpid)  # worker address -> process id
+    victim = sorted(pids)[0]
+    dset = cs.resample(parts, "density", client=client)
+    time.sleep(0.3)
+    os.kill(pids[victim], signal.SIGKILL)
+    assert_same(_gather(dset), want)
+    assert victim not in client.scheduler_info()["workers"]  # it did die (the nanny restarts it)
+
+
+def test_the_command_line_resamples_on_local_workers(tmp_path, capsys):
+    path = tmp_path / "fin.npz"
+    assert main(["resample", "--workers", "2", "-o", str(path), "--quiet"]) == 0
+    assert_same(cs.SplatSet.load(path), cs.resample(cs.datasets.blunt_fin(), "density"))
+    assert main(["resample", "--workers", "0", "-o", str(path), "--quiet"]) == 2
+    assert main(["resample", "--scheduler", "tcp://127.0.0.1:1", "-o", str(path), "--quiet"]) == 2
+    assert "scheduler" in capsys.readouterr().err
