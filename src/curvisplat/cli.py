@@ -252,7 +252,7 @@ def dask_client(args: argparse.Namespace):
                 yield client
             return
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=":0") as cluster, Client(cluster) as client:  # fmt: skip
+                          dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"}) as cluster, Client(cluster) as client:  # fmt: skip
             yield client
 
     return connect()

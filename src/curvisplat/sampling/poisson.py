@@ -402,7 +402,16 @@ def sample_component(task: ComponentTask, bar=None) -> tuple[dict[str, np.ndarra
             row[~sph] = getattr(weighed, f"ellipsoid_{key}")
             arrays[key] = row
     arrays["blocks"] = task.block_ids[arrays["blocks"]].astype(np.int32)
-    return arrays, darts
+    # what the set keeps, in its own precision: less to carry back from a worker
+    kept = {k: arrays[k] for k in _KEPT if k in arrays}
+    for k in ("centers", "axes", "values", "uvw"):
+        kept[k] = kept[k].astype(np.float32)
+    kept["cells"] = kept["cells"].astype(np.int32)
+    return kept, darts
+
+
+#: the sampler's arrays a splat set is made of (the rest serve the sampling only)
+_KEPT = ("centers", "axes", "is_sphere", "values", "blocks", "cells", "uvw", "weights", "inside")
 
 
 def join_components(results: list[tuple[dict[str, np.ndarray], int]]):
@@ -551,7 +560,7 @@ def _lam_for_target(
         params = SamplingParameters(**{**asdict(base), "lam": float(lam)})
         result = lists = None  # the last run's arrays go before the next one allocates
         result, darts, lists = _run(prep, params, None, progress, weigh)
-        n = result["rb"].shape[0]
+        n = result["is_sphere"].shape[0]
         if abs(n - target) <= 0.05 * target:
             return params, result, darts, lists
         history.append((np.log(lam), np.log(max(n, 1))))
