@@ -897,6 +897,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     o.add_argument("--background", default="black", help="black or white (default black)")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_dask(p)
     p.set_defaults(func=cmd_view, kernel="gaussian", postfilter=0.0, no_ray_normalise=False,
                    paper=False, shade=False)  # fmt: skip
     return parser
