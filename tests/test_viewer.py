@@ -183,6 +183,23 @@ def test_screenshot_is_rendered_at_its_size_and_equals_render(session, tmp_path)
     assert np.array_equal(shot, cs.image.to_rgb8(direct, "black"))
 
 
+def test_shading_in_the_viewer(session, fin_splats):
+    plain = session.render(64, 48).rgb.astype(int)
+    session.set_shade(True)
+    try:
+        assert session.splats.gradients() is not None
+        shaded = session.render(64, 48).rgb.astype(int)
+        assert np.abs(shaded - plain).mean() > 0.5
+        with pytest.raises(ViewerMessageError):
+            session.set_shade("yes")
+    finally:
+        session.set_shade(False)
+    assert np.array_equal(session.render(64, 48).rgb.astype(int), plain)
+    bare = ViewerSession(fin_splats)  # a splat file alone: no grid for gradients
+    with pytest.raises(ViewerMessageError, match="grid"):
+        bare.set_shade(True)
+
+
 def test_slow_frames_make_a_drag_coarser(session):
     session.full_ms, session.encode_ms = 1e3, 0.0
     plan = session.plan(100, 80, interactive=True)

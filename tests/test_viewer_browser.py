@@ -30,6 +30,7 @@ def page(viewer):
         page.goto(viewer.url)
         browser.wait_frames(page, 0, timeout_ms=60_000)
         _set(page, "field", "density")
+        _set(page, "shade", False)
         page.wait_for_timeout(200)
         lo, hi = _state(page, "scalar_range")
         _set(page, "opacity_nodes", [[lo, 0.0], [hi, 0.5]])
@@ -111,6 +112,18 @@ def test_wheel_zooms_and_axis_views_work(page):
     browser.wait_still(page)
     top = np.array(_state(page, "camera")["view_matrix"])
     assert np.allclose(top[2, :3], [0, 0, 1], atol=1e-9)  # looking down -z
+
+
+def test_the_shading_switch_changes_the_image(page):
+    before = browser.view_pixels(page).astype(int)
+    page.locator(".shade-switch input").check()
+    page.wait_for_timeout(300)
+    browser.wait_still(page)
+    assert _state(page, "shade") is True
+    assert np.abs(browser.view_pixels(page).astype(int) - before).mean() > 0.5
+    _set(page, "shade", False)
+    page.wait_for_timeout(300)
+    browser.wait_still(page)
 
 
 def test_opacity_edit_changes_the_image(page):

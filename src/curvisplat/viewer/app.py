@@ -5,7 +5,7 @@ trame-color-opacity-editor for the transfer function) around a
 State the page shares with the server (its names are the page's interface):
 ``field``/``fields``, ``preset``/``presets``, ``color_nodes`` and ``opacity_nodes``
 (the editor's points, in the field's units), ``scalar_range``, ``histogram``,
-``unit_distance``, ``background``, ``blocks``/``visible_blocks``, ``shot_width`` and
+``unit_distance``, ``background``, ``shade``, ``blocks``/``visible_blocks``, ``shot_width`` and
 ``shot_height``, and, set by the server after each frame, ``frames`` (a count),
 ``frame_ms``, ``frame_kind`` and ``camera`` (the still frame's camera file object);
 for a time series ``n_steps``, ``step`` and ``playing``.
@@ -106,6 +106,7 @@ def build(session: ViewerSession, title: str = "curvisplat"):
             "n_steps": 0 if session.series is None else len(session.series),
             "step": session.step,
             "playing": False,
+            "shade": session.options.shade,
         }
     )
     publish_field()
@@ -168,6 +169,16 @@ def build(session: ViewerSession, title: str = "curvisplat"):
         except ViewerMessageError as exc:
             reject(exc)
             state.background = session.background
+        stream.request()
+
+    @state.change("shade")
+    def _shade(shade, **_):
+        try:
+            session.set_shade(shade)
+        except ViewerMessageError as exc:
+            reject(exc)
+            state.shade = session.options.shade
+            return
         stream.request()
 
     @state.change("visible_blocks")
@@ -275,6 +286,14 @@ def build(session: ViewerSession, title: str = "curvisplat"):
                 v3.VTextField(label="opacity unit distance (world units)",
                               v_model=("unit_distance",), density="compact",
                               classes="unit-distance")  # fmt: skip
+                v3.VSwitch(
+                    label="shading (headlight)",
+                    v_model=("shade",),
+                    density="compact",
+                    hide_details=True,
+                    color="primary",
+                    classes="shade-switch",
+                )
                 v3.VSelect(
                     v_if="blocks.length > 1",
                     label="visible blocks",

@@ -308,6 +308,24 @@ class ViewerSession:
             self.tf = tf
             self._renderer.set_transfer_function(tf)
 
+    def set_shade(self, on: object) -> None:
+        """Shade with a headlight (:class:`~curvisplat.shading.Shading`, the render
+        options' model) or not; the points' gradients are taken from the grid once."""
+        from dataclasses import replace
+
+        if not isinstance(on, bool):
+            raise ViewerMessageError(f"shade must be true or false, got {on!r:.40}")
+        if on == self.options.shade:
+            return
+        if on and self._all.gradients() is None:
+            if not self.grids:
+                raise ViewerMessageError("shading needs the grid (this splat set has no gradients)")
+            from ..sampling import with_gradients
+
+            self._all = with_gradients(self._all, self.grids, self.field)
+        self.options = replace(self.options, shade=on)
+        self._use(self._all, self.tf)
+
     def set_background(self, name: object) -> None:
         """``"black"`` or ``"white"``."""
         if name not in ("black", "white"):
