@@ -632,6 +632,16 @@ def load_series(args: argparse.Namespace, grid_file: str | None, steps: list[str
     return splats, steps_used, scalar
 
 
+def one_solution(args: argparse.Namespace, grid_file: str | None, steps: list[str]) -> None:
+    """Set ``args.file``, ``args.q`` and ``args.f`` for inputs that are no series (one
+    grid and at most one solution), as the single-solution commands read them."""
+    if args.adapt_step is not None:
+        raise CurvisplatError("--adapt-step needs a series (several --q files, or a .pvd)")
+    args.file = grid_file
+    solution = steps[0] if steps else None
+    args.q, args.f = (None, solution) if args.f else (solution, None)
+
+
 class _Chosen:
     """A series' steps with only the chosen blocks."""
 
@@ -683,11 +693,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
         )
         print(f"{args.output}: {len(series)} steps")
         return 0
-    if args.adapt_step is not None:
-        raise CurvisplatError("--adapt-step needs a series (several --q files, or a .pvd)")
-    args.file = grid_file
-    solution = steps[0] if steps else None
-    args.q, args.f = (None, solution) if args.f else (solution, None)
+    one_solution(args, grid_file, steps)
     splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
     if options.shade:
         splats = gradients_for(args, splats)
@@ -728,11 +734,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         splats, series, _ = load_series(args, grid_file, steps)
         grids = None
     else:
-        if args.adapt_step is not None:
-            raise CurvisplatError("--adapt-step needs a series (several --q files, or a .pvd)")
-        args.file = grid_file
-        solution = steps[0] if steps else None
-        args.q, args.f = (None, solution) if args.f else (solution, None)
+        one_solution(args, grid_file, steps)
         splats, _ = load_splats(args, progress=not args.quiet, warm_renderer=True)
         grids = None
         if args.file is None or _is_grid_file(args.file):

@@ -394,6 +394,27 @@ class SplatSet:
 
     # -------------------------------------------------------------- other fields
 
+    def computational_coordinates(self, n_blocks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each point's cell (N + M, 3) int64, offsets in it (N + M, 3) float64 and block
+        (N + M,) int64, spheres first, for a grid of ``n_blocks`` blocks.
+
+        Raises
+        ------
+        SplatFileError
+            For a set without them, or points of more blocks than the grid has.
+        """
+        if self.sphere_cells is None or self.ellipsoid_cells is None:
+            raise SplatFileError("this splat set has no computational coordinates")
+        cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)
+        uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)
+        blocks = self.blocks()
+        if blocks.size and blocks.max() >= n_blocks:
+            raise SplatFileError(
+                f"the splat set's points come from {blocks.max() + 1} blocks, the grid has"
+                f" {n_blocks}"
+            )
+        return cells, uvw, blocks
+
     def revalue(self, grid, scalar: str | np.ndarray | list) -> SplatSet:
         """The same points and extents with values of another scalar of ``grid`` (a grid,
         or the list of blocks the set was resampled from), interpolated at each point's
@@ -407,19 +428,10 @@ class SplatSet:
         from .io import as_blocks
 
         grids = as_blocks(grid)
-        if self.sphere_cells is None or self.ellipsoid_cells is None:
-            raise SplatFileError("this splat set has no computational coordinates to revalue")
         per_block = scalar if isinstance(scalar, list | tuple) else [scalar] * len(grids)
         if len(per_block) != len(grids):
             raise SplatFileError(f"{len(per_block)} scalar arrays for {len(grids)} blocks")
-        cells = np.concatenate([self.sphere_cells, self.ellipsoid_cells]).astype(np.int64)
-        uvw = np.concatenate([self.sphere_uvw, self.ellipsoid_uvw]).astype(np.float64)
-        blocks = self.blocks()
-        if blocks.size and blocks.max() >= len(grids):
-            raise SplatFileError(
-                f"the splat set's points come from {blocks.max() + 1} blocks, the grid has"
-                f" {len(grids)}"
-            )
+        cells, uvw, blocks = self.computational_coordinates(len(grids))
         new = np.empty(self.n_points)
         shaded = self.sphere_gradients is not None and self.ellipsoid_gradients is not None
         grads = np.empty((self.n_points, 3)) if shaded else None

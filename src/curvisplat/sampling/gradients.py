@@ -30,15 +30,7 @@ def with_gradients(splats: SplatSet, grid, scalar: str | None = None) -> SplatSe
 
     grids = as_blocks(grid)
     name = scalar or splats.meta.get("scalar") or "density"
-    if splats.sphere_cells is None or splats.ellipsoid_cells is None:
-        raise SplatFileError("this splat set has no computational coordinates for gradients")
-    cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)
-    uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]).astype(np.float64)
-    blocks = splats.blocks()
-    if blocks.size and blocks.max() >= len(grids):
-        raise SplatFileError(
-            f"the points come from {blocks.max() + 1} blocks, the grid has {len(grids)}"
-        )
+    cells, uvw, blocks = splats.computational_coordinates(len(grids))
     out = np.zeros((splats.n_points, 3))
     for b, g in enumerate(grids):
         mine = blocks == b
