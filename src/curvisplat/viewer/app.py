@@ -111,22 +111,27 @@ def build(session: ViewerSession, title: str = "curvisplat"):
     )
     publish_field()
 
-    @state.change("field")
-    def _field(field, **_):
+    def checked(setter, value, key: str | None = None, current=None) -> bool:
+        """Give a client's ``value`` to a session setter; a malformed one is logged,
+        the state ``key`` set back to ``current()``, and False returned."""
         try:
-            session.set_field(field)
+            setter(value)
         except ViewerMessageError as exc:
             reject(exc)
+            if key is not None:
+                state[key] = current()
+            return False
+        return True
+
+    @state.change("field")
+    def _field(field, **_):
+        checked(session.set_field, field)
         publish_field()
         stream.request()
 
     @state.change("preset")
     def _preset(preset, **_):
-        try:
-            session.set_preset(preset)
-        except ViewerMessageError as exc:
-            reject(exc)
-            state.preset = session.preset
+        checked(session.set_preset, preset, "preset", lambda: session.preset)
         publish_tf()
         stream.request()
 
@@ -153,53 +158,30 @@ def build(session: ViewerSession, title: str = "curvisplat"):
         except (TypeError, ValueError):
             reject(ViewerMessageError(f"opacity unit distance must be a number: {unit_distance!r}"))
             return
-        if value == session.unit_distance:
-            return
-        try:
-            session.set_unit_distance(value)
-        except ViewerMessageError as exc:
-            reject(exc)
-            return
-        stream.request()
+        if value != session.unit_distance and checked(session.set_unit_distance, value):
+            stream.request()
 
     @state.change("background")
     def _background(background, **_):
-        try:
-            session.set_background(background)
-        except ViewerMessageError as exc:
-            reject(exc)
-            state.background = session.background
+        checked(session.set_background, background, "background", lambda: session.background)
         stream.request()
 
     @state.change("shade")
     def _shade(shade, **_):
-        try:
-            session.set_shade(shade)
-        except ViewerMessageError as exc:
-            reject(exc)
-            state.shade = session.options.shade
-            return
-        stream.request()
+        if checked(session.set_shade, shade, "shade", lambda: session.options.shade):
+            stream.request()
 
     @state.change("visible_blocks")
     def _blocks(visible_blocks, **_):
-        try:
-            session.set_visible_blocks(visible_blocks)
-        except ViewerMessageError as exc:
-            reject(exc)
-            state.visible_blocks = list(session.visible)
+        checked(session.set_visible_blocks, visible_blocks, "visible_blocks",
+                lambda: list(session.visible))  # fmt: skip
         state.n_points = session.splats.n_points
         stream.request()
 
     @state.change("step")
     def _step(step, **_):
-        try:
-            session.set_step(step)
-        except ViewerMessageError as exc:
-            reject(exc)
-            state.step = session.step
-            return
-        stream.request(moving=bool(state.playing))
+        if checked(session.set_step, step, "step", lambda: session.step):
+            stream.request(moving=bool(state.playing))
 
     player: dict[str, asyncio.Task | None] = {"task": None}
 
@@ -219,18 +201,12 @@ def build(session: ViewerSession, title: str = "curvisplat"):
 
     @ctrl.trigger("view")
     def _view(name):
-        try:
-            session.handle_view(name)
-        except ViewerMessageError as exc:
-            reject(exc)
+        checked(session.handle_view, name)
         stream.request()
 
     @ctrl.trigger("set_camera")
     def _set_camera(doc):
-        try:
-            session.set_camera(doc)
-        except ViewerMessageError as exc:
-            reject(exc)
+        checked(session.set_camera, doc)
         stream.request()
 
     def _guarded(make, *args):
