@@ -86,7 +86,13 @@ def test_save_writes_the_gathered_set(blocks, client, tmp_path):
     assert_same(cs.SplatSet.load(tmp_path / "parts.npz"), cs.resample(blocks[2:], "density",
                                                                       weights=False))  # fmt: skip
     with pytest.raises(cs.ParameterError, match="client"):
-        cs.resample(blocks, "density", client=client, target_points=1000)
+        cs.resample(blocks, "density", client=client, max_points=1000)
+
+
+def test_target_points_on_the_cluster_finds_the_same_set(blocks, client):
+    one = cs.resample(blocks, "density", target_points=3000)
+    assert abs(one.n_points - 3000) <= 150
+    assert_same(_gather(cs.resample(blocks, "density", client=client, target_points=3000)), one)
 
 
 def test_a_worker_killed_mid_task_changes_nothing(client):

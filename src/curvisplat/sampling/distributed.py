@@ -28,6 +28,11 @@ def _on_worker(sample, task):
     return sample(task)
 
 
+def _size(result) -> int:
+    """The number of points of a part's result (arrays, darts)."""
+    return int(result[0]["is_sphere"].shape[0])
+
+
 class DistributedSplatSet:
     """A splat set resampled on a Dask cluster: one future per part of the grid, kept on
     the workers until :meth:`gather`.
@@ -51,6 +56,11 @@ class DistributedSplatSet:
     def __repr__(self) -> str:
         done = sum(f.done() for f in self.futures)
         return f"DistributedSplatSet({self.n_parts} parts, {done} done)"
+
+    def counts(self) -> list[int]:
+        """Each part's number of points (only these numbers travel)."""
+        sizes = [self.client.submit(_size, f, pure=False) for f in self.futures]
+        return [int(n) for n in self.client.gather(sizes)]
 
     def gather(self) -> SplatSet:
         """The ordinary :class:`SplatSet`: the parts fetched and joined in order, with the

@@ -540,14 +540,10 @@ def _bar(progress: bool, total: int):
     return tqdm(total=total, unit="pt", desc="resampling", leave=False, dynamic_ncols=True)
 
 
-def _lam_for_target(
-    prep: _Prepared,
-    target: int,
-    base: SamplingParameters,
-    progress: bool,
-    weigh: bool = True,
-) -> tuple[SamplingParameters, dict[str, np.ndarray], int]:
-    """Find lambda whose sampling holds ``target`` points within 5 %.
+def _lam_for_target(prep: _Prepared, target: int, base: SamplingParameters, run):
+    """Find lambda whose sampling holds ``target`` points within 5 %: ``run(params)``
+    samples (unweighed) and returns (count, what the caller keeps of the run); returns
+    (params, that of the last run).
 
     The count grows like lambda cubed; the prediction from the extent volumes gives the
     first guess, then the measured counts correct it (secant steps in log-log).
@@ -558,11 +554,10 @@ def _lam_for_target(
     history: list[tuple[float, int]] = []
     for _ in range(12):
         params = SamplingParameters(**{**asdict(base), "lam": float(lam)})
-        result = lists = None  # the last run's arrays go before the next one allocates
-        result, darts, lists = _run(prep, params, None, progress, weigh)
-        n = result["is_sphere"].shape[0]
+        kept = None  # the last run's arrays go before the next one allocates
+        n, kept = run(params)
         if abs(n - target) <= 0.05 * target:
-            return params, result, darts, lists
+            return params, kept
         history.append((np.log(lam), np.log(max(n, 1))))
         if len(history) >= 2 and history[-1][1] != history[-2][1]:
             (x0, y0), (x1, y1) = history[-2], history[-1]
@@ -730,21 +725,33 @@ def resample(
     if client is not None:
         from .distributed import submit_parts
 
-        if target_points is not None or max_points is not None:
-            raise ParameterError("target_points and max_points are not offered with client= yet")
-        linear = params.variance_mode == "linear"
-        rate = _rate(prep, params.lam, linear, params.ratio_threshold)
-        expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
-        tasks = component_tasks(prep, _components(prep, rate), params, expect, weights)
+        if max_points is not None:
+            raise ParameterError("max_points is not offered with client= yet")
 
-        def join(results):
-            return finish(params, *join_components(results))
+        def submit(p: SamplingParameters, weigh: bool):
+            linear = p.variance_mode == "linear"
+            rate = _rate(prep, p.lam, linear, p.ratio_threshold)
+            expect = _expected_points(prep, p.lam, linear, p.ratio_threshold)
+            tasks = [t for (t,) in component_tasks(prep, _components(prep, rate), p, expect, weigh)]
+            return submit_parts(client, sample_component, tasks,
+                                lambda results: finish(p, *join_components(results)))  # fmt: skip
 
-        return submit_parts(client, sample_component, [t for (t,) in tasks], join)
+        if target_points is None:
+            return submit(params, weights)
+
+        def trial(p: SamplingParameters):
+            dset = submit(p, False)
+            return sum(dset.counts()), None
+
+        params, _ = _lam_for_target(prep, int(target_points), params, trial)
+        return submit(params, weights)  # the found lambda's set, weighed on the workers
     if target_points is not None:
-        params, result, darts, lists = _lam_for_target(
-            prep, int(target_points), params, progress, weights
-        )
+
+        def trial(p: SamplingParameters):
+            result, darts, lists = _run(prep, p, None, progress, False)
+            return result["is_sphere"].shape[0], (result, darts, lists)
+
+        params, (result, darts, lists) = _lam_for_target(prep, int(target_points), params, trial)
     else:
         result, darts, lists = _run(prep, params, max_points, progress, weights)
     return finish(params, result, darts, lists)
