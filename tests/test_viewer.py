@@ -183,6 +183,25 @@ def test_screenshot_is_rendered_at_its_size_and_equals_render(session, tmp_path)
     assert np.array_equal(shot, cs.image.to_rgb8(direct, "black"))
 
 
+def test_a_transfer_function_file_joins_the_presets(fin_splats, blunt_fin):
+    lo, hi = fin_splats.meta["scalar_range"]
+    tf = cs.TransferFunction(
+        np.array([[lo, 1, 0, 0], [0.5 * (lo + hi), 0, 1, 0], [hi, 0, 0, 1]]),
+        np.array([[lo, 0.0], [hi, 0.4]]),
+    )
+    s = ViewerSession(fin_splats, [blunt_fin], tf, tf_name="rgb")
+    assert s.presets[-1] == "rgb" and s.preset == "rgb"
+    assert np.allclose(s.tf.rgb_points, tf.rgb_points)
+    s.set_preset("viridis")
+    s.set_field("pressure")  # the file's colours spread over the new range
+    s.set_preset("rgb")
+    plo, phi = s.scalar_range
+    assert np.allclose(s.tf.rgb_points[:, 0], [plo, 0.5 * (plo + phi), phi])
+    assert np.allclose(s.tf.rgb_points[:, 1:], tf.rgb_points[:, 1:])
+    with pytest.raises(ViewerMessageError):
+        s.set_preset("no-such-map")
+
+
 def test_shading_in_the_viewer(session, fin_splats):
     plain = session.render(64, 48).rgb.astype(int)
     session.set_shade(True)

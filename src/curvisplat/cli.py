@@ -741,9 +741,12 @@ def cmd_view(args: argparse.Namespace) -> int:
             grids, _ = pick_blocks(args)
     if not args.frame_budget > 0:
         raise ParameterError(f"--frame-budget must be > 0 ms, got {args.frame_budget}")
+    from pathlib import Path
+
     session = ViewerSession(
-        splats, grids, tf, args.background, options, args.frame_budget, series=series
-    )
+        splats, grids, tf, args.background, options, args.frame_budget, series=series,
+        tf_name=Path(args.tf).stem if args.tf else None,
+    )  # fmt: skip
     try:
         loopback = ipaddress.ip_address(args.host).is_loopback
     except ValueError:

@@ -20,7 +20,7 @@ import itertools
 import logging
 
 from .navigation import AXIS_VIEWS
-from .session import PRESETS, Frame, ViewerMessageError, ViewerSession
+from .session import Frame, ViewerMessageError, ViewerSession
 from .stream import FrameStream
 
 LOG = logging.getLogger("curvisplat.view")
@@ -91,7 +91,7 @@ def build(session: ViewerSession, title: str = "curvisplat"):
     state.update(
         {
             "fields": session.fields,
-            "presets": list(PRESETS),
+            "presets": list(session.presets),
             "preset": session.preset,
             "background": session.background,
             "blocks": [{"title": f"block {b}", "value": b} for b in session.blocks],

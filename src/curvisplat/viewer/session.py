@@ -128,6 +128,9 @@ class ViewerSession:
     background : str, default: "black"
     options : RenderOptions, optional
         As ``curvisplat render`` takes them; default its defaults.
+    tf_name : str, optional
+        The name of ``tf`` (a ParaView-style file's): it joins the presets, its colours
+        spread over whichever field's range is shown.
     series : sequence of lists of CurvilinearGrid, optional
         The steps of a time series (each the blocks the set was resampled from, with
         that step's fields): :meth:`set_step` revalues the points for another step.
@@ -147,6 +150,7 @@ class ViewerSession:
         options=None,
         frame_budget_ms: float = 33.0,
         series=None,
+        tf_name: str | None = None,
     ) -> None:
         from ..splatting import RenderOptions
 
@@ -171,7 +175,18 @@ class ViewerSession:
         self.blocks = list(self.visible)
         self.field = str(splats.meta.get("scalar", "scalar"))
         self.fields = self._scalar_fields() or [self.field]
+        self.presets = list(PRESETS)
         self.preset = DEFAULT_COLORMAP
+        self._file_colours: dict[str, np.ndarray] = {}  # name -> (K, 4) x in [0, 1]
+        if tf is not None and tf_name:
+            rgb = tf.rgb_points.copy()
+            span = rgb[-1, 0] - rgb[0, 0]
+            if not tf.relative:
+                rgb[:, 0] = (rgb[:, 0] - rgb[0, 0]) / (span if span > 0 else 1.0)
+            name = tf_name if tf_name not in PRESETS else f"{tf_name} (file)"
+            self._file_colours[name] = rgb
+            self.presets.append(name)
+            self.preset = name
         self.unit_distance: float | None = None
         self._renderer = None
         self._use(splats, tf or TransferFunction.default())
@@ -251,8 +266,8 @@ class ViewerSession:
         opacity[:, 0] = (opacity[:, 0] - lo) / (hi - lo)  # the opacity's shape is kept
         revalued = self._all.revalue(self.grids, name)
         self.field = name
-        rgb = TransferFunction.from_colormap(self.preset, samples=PRESET_SAMPLES).rgb_points
-        self._use(revalued, TransferFunction(rgb, opacity, self.unit_distance, relative=True))
+        self._use(revalued, TransferFunction(self._preset_colours(self.preset), opacity,
+                                             self.unit_distance, relative=True))  # fmt: skip
 
     def set_step(self, step: object) -> None:
         """Show step ``step`` of the series: the points revalued at their computational
@@ -276,15 +291,20 @@ class ViewerSession:
 
     # ------------------------------------------------------------------ mapping
 
+    def _preset_colours(self, name: str) -> np.ndarray:
+        """(K, 4) colour points of a preset, x as fractions of the range."""
+        if name in self._file_colours:
+            return self._file_colours[name].copy()
+        return TransferFunction.from_colormap(name, samples=PRESET_SAMPLES).rgb_points
+
     def set_preset(self, name: object) -> None:
-        """Colours from a preset of :data:`PRESETS` over the field's range; the opacity
-        points stay."""
-        if not isinstance(name, str) or name not in PRESETS:
+        """Colours from one of :attr:`presets` (:data:`PRESETS` and the transfer-function
+        file's) over the field's range; the opacity points stay."""
+        if not isinstance(name, str) or name not in self.presets:
             raise ViewerMessageError(f"unknown colormap {name!r:.60}")
         lo, hi = self.scalar_range
-        rgb = (
-            TransferFunction.from_colormap(name, samples=PRESET_SAMPLES).resolve(lo, hi).rgb_points
-        )
+        rgb = self._preset_colours(name)
+        rgb[:, 0] = lo + rgb[:, 0] * (hi - lo)
         self.preset = name
         self._set_tf(TransferFunction(rgb, self.tf.opacity_points, self.unit_distance))
 
