@@ -11,12 +11,13 @@ sphere_values         (N,)        scalar at the centre (trilinear interpolation)
 ellipsoid_centers     (M, 3)
 ellipsoid_axes        (M, 3, 3)   ``axes[m, a]``: the a-th semi-axis vector
 ellipsoid_values      (M,)
-sphere_cells          (N, 3)      int32 computational cell (i, j, k) of the centre
+sphere_cells          (N, 3)      uint16 (int32 for lattices over 65,535 cells)
+                                  computational cell (i, j, k) of the centre
 sphere_uvw            (N, 3)      offsets (u, v, w) in that cell
-sphere_rank           (N,)        int64 acceptance order among all points
-ellipsoid_cells       (M, 3)      int32
+sphere_rank           (N,)        int32 acceptance order among all points
+ellipsoid_cells       (M, 3)      uint16 (or int32)
 ellipsoid_uvw         (M, 3)
-ellipsoid_rank        (M,)        int64
+ellipsoid_rank        (M,)        int32
 meta                  ()          JSON string: source, scalar, parameters, seed, version
 ====================  ==========  ===================================================
 
@@ -33,7 +34,7 @@ volume rendering integral has no optical depth outside the grid.
 
 A set in hierarchical order (:func:`curvisplat.sampling.hierarchical_order`, which
 ``resample`` applies) holds each point's place in it (``sphere_prefix_rank`` (N,),
-``ellipsoid_prefix_rank`` (M,), int64): every prefix of that order is a coarser Poisson
+``ellipsoid_prefix_rank`` (M,), int32): every prefix of that order is a coarser Poisson
 set (:meth:`SplatSet.prefix`), and ``meta["levels"]`` gives the prefix sizes that are
 exact ones.
 
@@ -165,7 +166,8 @@ class SplatSet:
     """Resampled points of a grid: spheres and ellipsoids with their values.
 
     Construct with :func:`curvisplat.resample` or :meth:`load`. Arrays are float32 (the
-    integer ones int32 / int64), spheres and ellipsoids each in acceptance order.
+    integer ones int32, the cells uint16 where they fit), spheres and ellipsoids each in
+    acceptance order.
     """
 
     sphere_centers: np.ndarray
@@ -198,9 +200,9 @@ class SplatSet:
         arrays = self._arrays()
         _check(arrays, "SplatSet")
         for key, a in arrays.items():
-            dtype = (
-                np.int64 if key.endswith("rank") else np.int32 if key in _INT_KEYS else np.float32
-            )
+            dtype = np.int32 if key in _INT_KEYS else np.float32
+            if key.endswith("_cells") and (a.size == 0 or (a.min() >= 0 and a.max() < 2**16)):
+                dtype = np.uint16  # 6 bytes a point; any lattice under 65,536 cells a side
             object.__setattr__(self, key, np.ascontiguousarray(a, dtype=dtype))
 
     def _arrays(self) -> dict[str, np.ndarray]:
