@@ -95,6 +95,57 @@ def test_target_points_on_the_cluster_finds_the_same_set(blocks, client):
     assert_same(_gather(cs.resample(blocks, "density", client=client, target_points=3000)), one)
 
 
+def test_the_composited_image_is_the_one_process_image(blocks, client):
+    """Four blocks (an overset pair), 8 regions on two workers, three views (one in
+    perspective, one through the stack of blocks): the client's composite equals the
+    one process render of the gathered set composited in the same regions, and only
+    region images came back per frame."""
+    from curvisplat.splatting.distributed import DistributedRenderer
+
+    dset = cs.resample(blocks, "density", client=client)
+    whole = _gather(dset)
+    tf = cs.TransferFunction.from_colormap("viridis", opacity=[(0.0, 0.0), (1.0, 0.9)])
+    options = cs.RenderOptions(regions=8)
+    one = cs.SplatRenderer(whole, tf, options)
+    plain = cs.SplatRenderer(whole, tf)
+    views = [
+        cs.Camera.orbit(whole.bounds.ravel(), 160, 120, azimuth=30, elevation=25),
+        cs.Camera.orbit(whole.bounds.ravel(), 160, 120, azimuth=95, elevation=-10),
+        cs.Camera.orbit(whole.bounds.ravel(), 150, 150, azimuth=200, elevation=40,
+                        perspective=True),
+    ]  # fmt: skip
+    with DistributedRenderer(dset, tf, options) as renderer:
+        assert renderer.regions.n_regions == 8
+        assert sum(renderer.region_sizes) == whole.n_points
+        assert min(renderer.region_sizes) > 0
+        for cam in views:
+            image = renderer.render(cam)
+            want = one.render(cam)
+            assert np.any(want[..., 3] > 0.2)
+            assert np.abs(image - want).max() <= 1e-4
+            # only H x W x 5 float32 region frames at most came back
+            assert 0 < renderer.bytes_last_frame <= 8 * cam.width * cam.height * 5 * 4
+            # one process's plain per-pixel depth order differs only near split planes
+            assert np.abs(image - plain.render(cam)).mean() < 2e-4
+        renderer.set_transfer_function(cs.TransferFunction.default())
+        cam = views[0]
+        got = renderer.render(cam)
+        one.set_transfer_function(cs.TransferFunction.default())
+        assert np.abs(got - one.render(cam)).max() <= 1e-4
+    # the one-shot call composites in 8 regions too
+    assert np.abs(cs.render(dset, cam) - one.render(cam)).max() <= 1e-4
+
+
+def test_distributed_rendering_refuses_what_it_cannot_do_alike(blocks, client):
+    dset = cs.resample(blocks[2:], "density", client=client, weights=False)
+    with pytest.raises(cs.ParameterError, match="weights"):
+        cs.render(dset)
+    with pytest.raises(cs.ParameterError, match="shading"):
+        cs.render(dset, options=cs.RenderOptions(shade=True, normalisation="paper"))
+    with pytest.raises(cs.ParameterError, match="power of two"):
+        cs.RenderOptions(regions=6)
+
+
 def test_a_worker_killed_mid_task_changes_nothing(client):
     """Larger parts (each a few hundred ms), the first worker killed while they run:
     Dask runs its tasks again on the worker the nanny restarts, or the other one."""

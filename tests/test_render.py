@@ -346,21 +346,34 @@ def test_a_kernel_on_the_grid_face_keeps_the_half_inside():
         elements=st.floats(-1e4, 1e4, width=32, allow_nan=False),
     )
 )
-def test_depth_sort_is_a_stable_order_of_the_depths(depths):
-    """The radix sort quantises depths to 2^-24 of their range: its order is a
-    permutation, non-decreasing to that resolution, the exact stable order when the
-    depths are that far apart, and stable among equal depths."""
+def test_depth_sort_is_the_exact_stable_order_of_the_depths(depths):
+    """The radix sort orders the float32 depths exactly: numpy's stable argsort."""
     from curvisplat.splatting import _sort
 
-    order = _sort.radix_argsort(depths, _sort.sort_buffers(depths.size)).copy()
-    assert np.array_equal(np.sort(order), np.arange(depths.size))
-    d = depths.astype(np.float64)[order]
-    resolution = (d.max() - d.min()) * 2.0**-24
-    assert np.all(np.diff(d) >= -resolution)
-    exact = np.argsort(depths, kind="stable")
-    gaps = np.diff(np.sort(depths.astype(np.float64)))
-    if gaps.size == 0 or np.all((gaps == 0) | (gaps > 2 * resolution)):
-        assert np.array_equal(order, exact)
+    none = np.empty(0, dtype=np.int32)
+    order = _sort.radix_argsort(depths, _sort.sort_buffers(depths.size), none).copy()
+    assert np.array_equal(order, np.argsort(depths, kind="stable"))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    hnp.arrays(np.float32, st.integers(1, 2000), elements=st.floats(-10, 10, width=32)),
+    st.integers(1, 9),
+    st.randoms(use_true_random=False),
+)
+def test_layered_depth_sort_is_layer_major_and_restricts_to_each_layer(depths, layers, rnd):
+    """With layers the order is layer-major, and within a layer it is the depth order of
+    that layer's depths alone (the order a machine holding only that region computes)."""
+    from curvisplat.splatting import _sort
+
+    layer = np.array([rnd.randrange(layers) for _ in range(depths.size)], dtype=np.int32)
+    order = _sort.radix_argsort(depths, _sort.sort_buffers(depths.size), layer).copy()
+    assert np.array_equal(order, np.lexsort((np.arange(depths.size), depths, layer)))
+    none = np.empty(0, dtype=np.int32)
+    for r in range(layers):
+        mine = np.nonzero(layer == r)[0]
+        alone = _sort.radix_argsort(depths[mine], _sort.sort_buffers(mine.size), none)
+        assert np.array_equal(order[layer[order] == r], mine[alone])
 
 
 @pytest.mark.parametrize("sigma", [0.6, 1.7])

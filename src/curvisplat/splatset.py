@@ -287,6 +287,42 @@ class SplatSet:
         ranks = np.concatenate([self.sphere_prefix_rank, self.ellipsoid_prefix_rank])
         return np.argsort(ranks, kind="stable")
 
+    def _subset_arrays(self, keep: np.ndarray) -> dict[str, Any]:
+        """The arrays of the points ``keep`` (ascending indices into [spheres,
+        ellipsoids]), the boundary surface kept whole."""
+        keep = np.asarray(keep, dtype=np.int64)
+        sph, ell = keep[keep < self.n_spheres], keep[keep >= self.n_spheres] - self.n_spheres
+        arrays: dict[str, Any] = {}
+        for key, a in self._arrays().items():
+            if key.startswith("boundary_"):
+                arrays[key] = a
+            elif key.startswith("sphere_"):
+                arrays[key] = a[sph]
+            else:
+                arrays[key] = a[ell]
+        return arrays
+
+    def subset(self, keep: np.ndarray) -> SplatSet:
+        """The points ``keep`` (N,) ascending indices into [spheres, ellipsoids] as a set
+        of their own, with this set's boundary surface and meta (its bounds and scalar
+        range, so that it renders as part of this set); without the hierarchical order.
+        """
+        keep = np.asarray(keep, dtype=np.int64)
+        if (
+            keep.ndim != 1
+            or np.any(np.diff(keep) <= 0)
+            or (keep.size and not 0 <= keep[0] <= keep[-1] < self.n_points)
+        ):
+            from .errors import ParameterError
+
+            raise ParameterError("subset takes ascending indices of distinct points of the set")
+        arrays = self._subset_arrays(keep)
+        for key in ("sphere_prefix_rank", "ellipsoid_prefix_rank"):
+            arrays.pop(key, None)
+        meta = dict(self.meta)
+        meta.pop("levels", None)
+        return SplatSet(**arrays, meta=meta)
+
     def prefix(self, n: int) -> SplatSet:
         """The first ``n`` points of the hierarchical order as a set of its own, every
         kernel grown by (N + M over n)^(1/3) and its weight by N + M over n, so that the
@@ -314,17 +350,8 @@ class SplatSet:
         n = int(n)
         if n == self.n_points:
             return self
-        keep = np.sort(order[:n])  # storage order within spheres and ellipsoids
-        sph, ell = keep[keep < self.n_spheres], keep[keep >= self.n_spheres] - self.n_spheres
+        arrays = self._subset_arrays(np.sort(order[:n]))
         grow = (self.n_points / n) ** (1.0 / 3.0)
-        arrays: dict[str, Any] = {}
-        for key, a in self._arrays().items():
-            if key.startswith("boundary_"):
-                arrays[key] = a
-            elif key.startswith("sphere_"):
-                arrays[key] = a[sph]
-            else:
-                arrays[key] = a[ell]
         arrays["sphere_radii"] = arrays["sphere_radii"] * grow
         arrays["ellipsoid_axes"] = arrays["ellipsoid_axes"] * grow
         for key in ("sphere_weights", "ellipsoid_weights"):

@@ -43,10 +43,23 @@ class DistributedSplatSet:
         Each part's arrays (points in acceptance order, weighed).
     """
 
-    def __init__(self, client, futures: list, join) -> None:
+    def __init__(self, client, futures: list, join, header=None, weighed: bool = True) -> None:
         self.client = client
         self.futures = futures
         self._join = join
+        self._header = header
+        self._header_value = None
+        self.weighed = weighed  #: whether the parts carry the kernel weights
+
+    def header(self):
+        """(multi, boundary, meta) of the set, computed here from the grid once: what a
+        part needs to render as part of the whole (the grid's boundary surface for the
+        hull, its bounds and scalar range)."""
+        if self._header_value is None:
+            if self._header is None:
+                raise RuntimeError("this DistributedSplatSet was made without its header")
+            self._header_value = self._header()
+        return self._header_value
 
     @property
     def n_parts(self) -> int:
@@ -72,11 +85,13 @@ class DistributedSplatSet:
         self.gather().save(path)
 
 
-def submit_parts(client, sample, tasks: list, join) -> DistributedSplatSet:
-    """One task ``sample(task)`` per part; ``join(results)`` makes the gathered set."""
+def submit_parts(client, sample, tasks: list, join, header=None, weighed: bool = True
+                 ) -> DistributedSplatSet:  # fmt: skip
+    """One task ``sample(task)`` per part; ``join(results)`` makes the gathered set,
+    ``header()`` its (multi, boundary, meta); ``weighed``: the parts bring weights."""
     run = uuid.uuid4().hex[:12]
     futures = [
         client.submit(_on_worker, sample, task, key=f"curvisplat-part-{k}-{run}", pure=False)
         for k, task in enumerate(tasks)
     ]
-    return DistributedSplatSet(client, futures, join)
+    return DistributedSplatSet(client, futures, join, header, weighed)

@@ -734,7 +734,8 @@ def resample(
             expect = _expected_points(prep, p.lam, linear, p.ratio_threshold)
             tasks = [t for (t,) in component_tasks(prep, _components(prep, rate), p, expect, weigh)]
             return submit_parts(client, sample_component, tasks,
-                                lambda results: finish(p, *join_components(results)))  # fmt: skip
+                                lambda results: finish(p, *join_components(results)),
+                                lambda: finish.header(p), weigh)  # fmt: skip
 
         if target_points is None:
             return submit(params, weights)
@@ -771,10 +772,10 @@ class _Finish:
     weights: bool
     hierarchy: bool
 
-    def __call__(self, params: SamplingParameters, result, darts: int, lists) -> SplatSet:
+    def header(self, params: SamplingParameters, darts: int = -1):
+        """(multi, boundary, meta): what the set holds besides its points, for these
+        parameters and ``darts`` thrown (-1: not known, for a part of the set)."""
         from ..geometry.boundary import union_boundary
-        from .levels import hierarchical_order
-        from .weights import kernel_weights
 
         grids, values, prep = self.grids, self.values, self.prep
         multi = len(grids) > 1
@@ -808,6 +809,14 @@ class _Finish:
             "version": _version(),
             "generator": "curvisplat",
         }
+        return multi, boundary, meta
+
+    def __call__(self, params: SamplingParameters, result, darts: int, lists) -> SplatSet:
+        from .levels import hierarchical_order
+        from .weights import kernel_weights
+
+        grids, prep = self.grids, self.prep
+        multi, boundary, meta = self.header(params, darts)
         splats = _splat_set(result, multi, boundary, meta)
         # the sampler's per-cell extent lists serve the weights too (no second build);
         # parts sampled apart come weighed

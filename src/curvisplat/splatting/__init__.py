@@ -6,8 +6,9 @@ set in the renderer's layout (geometry once, colours per transfer function),
 modules, and :mod:`.reference` is the plain-numpy twin the tests compare them with.
 """
 
+from .oneshot import render
 from .options import RenderOptions, Timings
 from .reference import render_reference
-from .renderer import SplatRenderer, render
+from .renderer import SplatRenderer
 
 __all__ = ["RenderOptions", "SplatRenderer", "Timings", "render", "render_reference"]

@@ -213,6 +213,25 @@ def _block(footprint, cut, alpha, buf, o, dx0, row: Row, splat: Splat, table) ->
 
 
 @inline
+def _fold(buf, acc, tw, th) -> None:
+    """Composite the region just drawn in ``buf`` (its planes T, R, G, B, D) behind the
+    regions before it in ``acc`` (the same planes): colour += T_acc * colour, T_acc *=
+    T, D_acc += D; then start ``buf`` afresh (T one where the ray meets the grid)."""
+    for y in range(th):
+        for x in range(tw):
+            o = y * ROW + x
+            t_acc = acc[o]
+            for c in range(1, 4):
+                acc[o + c * PLANE] += t_acc * buf[o + c * PLANE]
+                buf[o + c * PLANE] = ZERO32
+            acc[o] = t_acc * buf[o]
+            acc[o + 6 * PLANE] += buf[o + 6 * PLANE]
+            buf[o + 6 * PLANE] = ZERO32
+            live = buf[o + 4 * PLANE] <= buf[o + 5 * PLANE]
+            buf[o] = ONE32 if live else ZERO32
+
+
+@inline
 def _opaque(buf, tw, th, t_min) -> bool:
     """Whether every pixel of the tile has stopped (returns at the first one that has
     not, so that a mostly transparent tile costs almost nothing to check)."""
@@ -223,12 +242,29 @@ def _opaque(buf, tw, th, t_min) -> bool:
     return True
 
 
+class Layers(NamedTuple):
+    """How a frame is composited in regions (:mod:`.regions`): ``layer`` (N,) int32 the
+    front-to-back rank of each record's region (empty: one region), the tile lists then
+    region-major; ``raw``: write each pixel's unnormalised colour, transmittance and
+    kernel sum (an (H, W, 5) image) for compositing elsewhere; ``keep_clear``: draw the
+    transparent kernels of a tile that holds nothing else too (other regions may need
+    their share of the kernel sum)."""
+
+    layer: np.ndarray
+    raw: bool
+    keep_clear: bool
+
+
 @fast_inline
 def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_min, image,
-          peak, table, ray: RayScale) -> None:  # fmt: skip
+          peak, table, ray: RayScale, layers: Layers) -> None:  # fmt: skip
     """Rasterise tile ``t`` with the function ``footprint`` (``peak`` its value at the
     centre) into ``image``; ``rec`` holds the splat records (the tile's list in ``items``
-    is in drawing order); ``ray`` says whether and how to normalise each pixel's ray."""
+    is in drawing order); ``ray`` says whether and how to normalise each pixel's ray.
+
+    In regions (``layers``), each region's run of the tile's list is composited alone,
+    from full transmittance and stopping by its own, then behind the regions before it:
+    exactly what compositing the regions' raw images front to back gives."""
     near, far = hull.near, hull.far
     words = rec.view(np.int32)
     px0 = (t % tiles_x) * TILE_W
@@ -261,18 +297,33 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     tmin = F32(t_min)
     last = offsets[t + 1]
     first = offsets[t] if any_live else last  # a tile off the grid draws nothing
-    if ray.on:  # transparent kernels are drawn for their share of D, but a tile that
-        visible = False  # holds nothing else stays empty whatever its D: skip it
+    if ray.on and not layers.keep_clear:  # transparent kernels are drawn for their
+        visible = False  # share of D, but a tile that holds nothing else stays empty
         for k in range(first, last):
             if rec[items[k], R_AMP] > ZERO32:
                 visible = True
                 break
         if not visible:
             first = last
-    for k in range(first, last):
+    layer = layers.layer
+    layered = layer.size > 0
+    acc = buf[:0]
+    if layered:  # the regions composited so far: planes T, R, G, B, -, -, D
+        acc = np.zeros(PLANES * PLANE, dtype=np.float32)
+        for y in range(th):
+            for x in range(tw):
+                acc[y * ROW + x] = buf[y * ROW + x]
+    current = layer[items[first]] if layered and first < last else 0
+    start = first  # where the current region's run began
+    k = first
+    while k < last:
         if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
             prefetch_row(rec, items[k + RASTER_PREFETCH])
         n = items[k]
+        if layered and layer[n] != current:
+            _fold(buf, acc, tw, th)
+            current = layer[n]
+            start = k
         box_x0, box_x1, box_y0, box_y1 = box(words, n)
         y0 = max(box_y0, py0) - py0
         y1 = min(box_y1, py0 + th - 1) - py0
@@ -346,14 +397,27 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
                     _block(footprint, _cut_both, alpha_of, buf, o, dx0, row, splat, table)
                 else:
                     _block(footprint, _cut_none, alpha_of, buf, o, dx0, row, splat, table)
-        if (k - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
-            break  # every pixel of the tile is opaque
+        k += 1
+        if (k - 1 - start) % 32 == 31 and _opaque(buf, tw, th, tmin):
+            if not layered:
+                break  # every pixel of the tile is opaque
+            while k < last and layer[items[k]] == current:
+                k += 1  # every pixel is opaque in this region: on to the next one
+    if layered:
+        _fold(buf, acc, tw, th)
+        buf = acc
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
             live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
             trans, colour = buf[o], ONE32
             kernels = buf[o + 6 * PLANE]
+            if layers.raw:
+                for c in range(3):
+                    image[py0 + y, px0 + x, c] = buf[o + (c + 1) * PLANE]
+                image[py0 + y, px0 + x, 3] = trans
+                image[py0 + y, px0 + x, 4] = kernels
+                continue
             if ray.on and live and kernels > ZERO32 and trans < ONE32:
                 s = _ray_scale(ray, px0 + x, py0 + y, hull.length[py0 + y, px0 + x], kernels)
                 scaled = math.exp(s * math.log(trans)) if trans > ZERO32 else 0.0
@@ -371,26 +435,26 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
 
 @fast_parallel_kernel
 def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
-                    ray):  # fmt: skip
+                    ray, layers):  # fmt: skip
     for t in prange(offsets.size - 1):
         _tile(_fp_tent, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              ONE32, table, ray)  # fmt: skip
+              ONE32, table, ray, layers)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
-                     ray):  # fmt: skip
+                     ray, layers):  # fmt: skip
     for t in prange(offsets.size - 1):
         _tile(fp_table, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              table[0], table, ray)  # fmt: skip
+              table[0], table, ray, layers)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
-                     ray):  # fmt: skip
+                     ray, layers):  # fmt: skip
     for t in prange(offsets.size - 1):
         _tile(_fp_gauss, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              GP32, table, ray)  # fmt: skip
+              GP32, table, ray, layers)  # fmt: skip
 
 
 _RASTERISERS = {TENT: _rasterise_tent, TABLE: _rasterise_table, GAUSS: _rasterise_gauss}
@@ -409,6 +473,7 @@ def rasterise(
     t_min: float,
     image: np.ndarray,
     ray: RayScale | None = None,
+    layers: Layers | None = None,
 ) -> None:
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
     RGBA, in parallel over tiles.
@@ -429,9 +494,13 @@ def rasterise(
     image : (H, W, 4) float32, written in place
     ray : RayScale, optional
         Whether and how to normalise each pixel's ray (default: not).
+    layers : Layers, optional
+        Composite in regions, or write the raw planes (default: one region, RGBA).
     """
     if ray is None:
         ray = RayScale(False, False, 1.0, 0.0, 1.0, 0.0, width, height)
+    if layers is None:
+        layers = Layers(np.empty(0, dtype=np.int32), False, False)
     _RASTERISERS[kernel](
-        offsets, items, rec, hull, width, height, tiles_x, table, t_min, image, ray
+        offsets, items, rec, hull, width, height, tiles_x, table, t_min, image, ray, layers
     )

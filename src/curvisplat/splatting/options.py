@@ -74,6 +74,12 @@ class RenderOptions:
         gradients (:func:`curvisplat.sampling.with_gradients`).
     shading : Shading, default: Shading()
         The model's weights, used when ``shade``.
+    regions : int or None, default: None
+        Composite the frame in this many k-d tree regions of the centres (a power of
+        two, :mod:`curvisplat.splatting.regions`): each region's splats in depth order
+        and from full transmittance, the regions front to back. None: one process draws
+        one region; a set on a Dask cluster is drawn in 8, one per task. Give the same
+        number to both to compare them: they then give the same image.
     """
 
     kernel: str = "gaussian"
@@ -87,8 +93,15 @@ class RenderOptions:
     threads: int | None = None
     shade: bool = False
     shading: Shading = field(default_factory=Shading)
+    regions: int | None = None
 
     def __post_init__(self) -> None:
+        from .regions import check_regions
+
+        if self.regions is not None:
+            check_regions(self.regions)
+            if self.regions > 1 and self.order != "depth":
+                raise ParameterError('regions need order="depth"')
         if self.kernel not in KERNELS:
             raise ParameterError(f"kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
         for name, value, allowed in (

@@ -185,6 +185,13 @@ class SplatRenderer:
         self._hull = None  # the last frame's hull depth images, reused
         self._raster = None  # the last frame's image before the image filter, reused
         self._coarse: tuple[int, SplatRenderer] | None = None  # (budget, its renderer)
+        self.regions = None  # the k-d regions a frame is composited in, when more than one
+        self._leaf = np.empty(0, dtype=np.int32)  # each splat's region (geometry rows)
+        if (self.options.regions or 1) > 1:
+            from .regions import regions_of
+
+            self.regions = regions_of(self.geometry.centers, splats.bounds, self.options.regions)
+            self._leaf = self.regions.leaf_of(self.geometry.centers)
         if self.options.clip_to_grid and splats.boundary_points is not None:
             self._boundary = (
                 np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
@@ -218,6 +225,7 @@ class SplatRenderer:
         self._depth = self._all_depth[:n]
         s = self._all_sort
         self._sort_buffers = SortBuffers(s.keys[:n], s.tmp[:n], s.order[:n], s.count)
+        self._kept_leaf = self._leaf[self.prepared.index] if self.regions is not None else None
 
     def set_values(self, splats: SplatSet, tf: TransferFunction | None = None) -> None:
         """Draw ``splats`` from the next frame on: the same points with other values
@@ -249,6 +257,16 @@ class SplatRenderer:
         self._coarse = None
         self.set_transfer_function(self.tf if tf is None else tf)
 
+    def render_raw(self, camera: Camera) -> np.ndarray:
+        """(H, W, 5) float32 this set's unnormalised frame for compositing elsewhere:
+        per pixel the premultiplied colour R, G, B and the transmittance T, composited
+        from T = 1 (0 where the ray misses the grid) in depth order and stopped by its
+        own T, and the kernel sum D (:mod:`._raster`); transparent kernels are drawn
+        for their share of D wherever ray normalisation is on. The image filter is not
+        applied. A region of a set composited on a cluster (:mod:`.distributed`)."""
+        require(camera, Camera, "camera", "a Camera")
+        return self._frame(camera, raw=True)
+
     def render(self, camera: Camera | None = None, budget: int | None = None) -> np.ndarray:
         """The (H, W, 4) float32 premultiplied RGBA image of CONTRACT.md; without a
         camera, :meth:`Camera.default_view` of the set's bounds.
@@ -258,10 +276,6 @@ class SplatRenderer:
         (:meth:`SplatSet.prefix`): for a quick frame while the view moves. The renderer
         of the last budget is kept, so repeated frames at one budget cost only the
         frame. None, or at least the set's size: every point."""
-        import numba
-
-        from . import _bin, _filter, _project, _raster, _sort
-
         if camera is None:
             camera = Camera.default_view(self.splats.bounds)
         require(camera, Camera, "camera", "a Camera")
@@ -273,6 +287,14 @@ class SplatRenderer:
                 image = coarse.render(camera)
                 self.timings = coarse.timings
                 return image
+        return self._frame(camera, raw=False)
+
+    def _frame(self, camera: Camera, raw: bool) -> np.ndarray:
+        """The frame's stages: RGBA, or with ``raw`` the planes of :meth:`render_raw`."""
+        import numba
+
+        from . import _bin, _filter, _project, _raster, _sort
+
         opt, prep = self.options, self.prepared
         if opt.threads is not None:
             numba.set_num_threads(max(1, min(opt.threads, numba.config.NUMBA_NUM_THREADS)))
@@ -303,10 +325,13 @@ class SplatRenderer:
             depth,
         )
         t1 = time.perf_counter()
+        layer = np.empty(0, dtype=np.int32)
+        if self.regions is not None and not raw:
+            layer = self.regions.ranks(camera)[self._kept_leaf]
         order = (
             axis_order(prep, camera)
             if opt.order == "axis"
-            else _sort.radix_argsort(depth, self._sort_buffers)
+            else _sort.radix_argsort(depth, self._sort_buffers, layer)
         )
         t2 = time.perf_counter()
         tiles_x = -(-width // _raster.TILE_W)
@@ -316,9 +341,9 @@ class SplatRenderer:
         # the image filter reads the rasterised frame from a buffer kept between frames
         # and writes the returned image; every tile writes all its pixels
         sigma = 0.0
-        if opt.postfilter > 0:
+        if opt.postfilter > 0 and not raw:
             sigma = filter_sigma(opt.postfilter, _filter.live_pixels(hull.near, hull.far))
-        image = np.empty((height, width, 4), dtype=np.float32)
+        image = np.empty((height, width, 5 if raw else 4), dtype=np.float32)
         target = image
         if sigma > 0:
             if self._raster is None or self._raster.shape != image.shape:
@@ -337,6 +362,7 @@ class SplatRenderer:
             opt.t_min,
             target,
             ray_scale(camera, opt.ray_normalise and cut),
+            _raster.Layers(layer, raw, raw and opt.ray_normalise and cut),
         )
         t4 = time.perf_counter()
         if sigma > 0:
@@ -344,34 +370,3 @@ class SplatRenderer:
         t5 = time.perf_counter()
         self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
         return image
-
-
-def render(
-    splats: SplatSet,
-    camera: Camera | None = None,
-    tf: TransferFunction | None = None,
-    options: RenderOptions | None = None,
-) -> np.ndarray:
-    """Render a splat set: (H, W, 4) float32 premultiplied RGBA (CONTRACT.md).
-
-    Parameters
-    ----------
-    splats : SplatSet
-    camera : Camera, optional
-        Default :meth:`Camera.default_view` of ``splats.bounds``: the command line's
-        default view, 512 x 512.
-    tf : TransferFunction, optional
-        Default :meth:`TransferFunction.default` (blue to red, linear opacity ramp).
-    options : RenderOptions, optional
-
-    Returns
-    -------
-    (H, W, 4) float32
-        Colour premultiplied by alpha, and alpha = 1 - transmittance.
-
-    Notes
-    -----
-    To render several frames of one set, keep a :class:`SplatRenderer`: this prepares
-    the set each call.
-    """
-    return SplatRenderer(splats, tf, options).render(camera)

@@ -31,8 +31,8 @@ def warm_up(image_filter: bool = True) -> None:
     from ..grid import CurvilinearGrid
     from ..splatset import SplatSet
     from ..transfer import TransferFunction
+    from .oneshot import render
     from .options import RenderOptions
-    from .renderer import render
 
     axis = np.linspace(0.0, 1.0, 3)
     points = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
