@@ -98,16 +98,16 @@ def test_target_points_on_the_cluster_finds_the_same_set(blocks, client):
 def test_the_composited_image_is_the_one_process_image(blocks, client):
     """Four blocks (an overset pair), 8 regions on two workers, three views (one in
     perspective, one through the stack of blocks): the client's composite equals the
-    one process render of the gathered set composited in the same regions, and only
+    one-process render of the gathered set with the same (default) options, and only
     region images came back per frame."""
     from curvisplat.splatting.distributed import DistributedRenderer
 
     dset = cs.resample(blocks, "density", client=client)
     whole = _gather(dset)
     tf = cs.TransferFunction.from_colormap("viridis", opacity=[(0.0, 0.0), (1.0, 0.9)])
-    options = cs.RenderOptions(regions=8)
+    options = cs.RenderOptions()  # 8 regions
     one = cs.SplatRenderer(whole, tf, options)
-    plain = cs.SplatRenderer(whole, tf)
+    plain = cs.SplatRenderer(whole, tf, cs.RenderOptions(regions=1))
     views = [
         cs.Camera.orbit(whole.bounds.ravel(), 160, 120, azimuth=30, elevation=25),
         cs.Camera.orbit(whole.bounds.ravel(), 160, 120, azimuth=95, elevation=-10),
@@ -132,7 +132,7 @@ def test_the_composited_image_is_the_one_process_image(blocks, client):
         got = renderer.render(cam)
         one.set_transfer_function(cs.TransferFunction.default())
         assert np.abs(got - one.render(cam)).max() <= 1e-4
-    # the one-shot call composites in 8 regions too
+    # the one-shot call too
     assert np.abs(cs.render(dset, cam) - one.render(cam)).max() <= 1e-4
 
 

@@ -78,6 +78,7 @@ def test_regions_in_one_process_are_the_regions_composited_apart(splats, postfil
 
     tf = cs.TransferFunction.from_colormap("magma", opacity=[(0.0, 0.05), (1.0, 0.95)])
     options = cs.RenderOptions(regions=4, postfilter=postfilter)
+    alone = cs.RenderOptions(regions=1)
     one = cs.SplatRenderer(splats, tf, options)
     for cam in (
         cs.Camera.orbit(splats.bounds.ravel(), 96, 80, azimuth=40, elevation=30),
@@ -90,7 +91,7 @@ def test_regions_in_one_process_are_the_regions_composited_apart(splats, postfil
         planes, boxes, offset = [], [], 0
         for r in one.regions.front_to_back(cam):
             raw = cs.SplatRenderer(splats.subset(np.nonzero(leaf == r)[0]), tf,
-                                   cs.RenderOptions()).render_raw(cam)  # fmt: skip
+                                   alone).render_raw(cam)  # fmt: skip
             planes.append(raw.ravel())
             boxes.append((0, 0, raw.shape[0], raw.shape[1], offset))
             offset += raw.size
@@ -106,12 +107,11 @@ def test_regions_in_one_process_are_the_regions_composited_apart(splats, postfil
 
 def test_one_region_is_the_plain_frame_and_regions_stay_faithful(splats):
     cam = cs.Camera.orbit(splats.bounds.ravel(), 80, 64, azimuth=60, elevation=20)
-    plain = cs.render(splats, cam)
-    assert np.array_equal(cs.render(splats, cam, options=cs.RenderOptions(regions=1)), plain)
-    eight = cs.render(splats, cam, options=cs.RenderOptions(regions=8))
+    plain = cs.render(splats, cam, options=cs.RenderOptions(regions=1))
+    eight = cs.render(splats, cam)
+    assert np.array_equal(eight, cs.render(splats, cam, options=cs.RenderOptions(regions=8)))
     assert 0 < np.abs(eight - plain).max() < 0.02  # the order changes near split planes
     assert np.abs(eight - plain).mean() < 1e-3
-    with pytest.raises(cs.ParameterError, match="depth"):
-        cs.RenderOptions(regions=4, order="axis")
+    assert cs.SplatRenderer(splats, options=cs.RenderOptions(order="axis")).regions is None
     with pytest.raises(cs.ParameterError, match="ascending"):
         splats.subset(np.array([3, 1]))

@@ -29,7 +29,6 @@ from ..transfer import TransferFunction
 from .options import RenderOptions
 from .regions import KdRegions
 
-DEFAULT_REGIONS = 8
 _KEPT_RENDERERS = 64  # per worker process
 _renderers: dict[str, tuple[int, object]] = {}  # on a worker: token -> (tf version, renderer)
 
@@ -119,7 +118,7 @@ class DistributedRenderer:
     tf : TransferFunction, optional
         Default :meth:`TransferFunction.default`.
     options : RenderOptions, optional
-        ``regions`` (default 8) regions, one task each. Not offered: shading, the
+        Its ``regions`` (default 8) are the tasks of a frame. Not offered: shading, the
         paper's axis order, and kernel amplitudes from the whole set's volume (a set
         resampled without weights, or ``normalisation="mass"``).
 
@@ -153,8 +152,8 @@ class DistributedRenderer:
             )
         self.splats = splats
         self.client = client = splats.client
-        self.options = replace(options, regions=options.regions or DEFAULT_REGIONS)
-        self._region_options = replace(self.options, regions=None, postfilter=0.0)
+        self.options = options
+        self._region_options = replace(options, regions=1, postfilter=0.0)
         header = splats.header()
         self._header = header
         _, boundary, meta = header

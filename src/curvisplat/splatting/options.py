@@ -74,12 +74,16 @@ class RenderOptions:
         gradients (:func:`curvisplat.sampling.with_gradients`).
     shading : Shading, default: Shading()
         The model's weights, used when ``shade``.
-    regions : int or None, default: None
+    regions : int, default: 8
         Composite the frame in this many k-d tree regions of the centres (a power of
-        two, :mod:`curvisplat.splatting.regions`): each region's splats in depth order
-        and from full transmittance, the regions front to back. None: one process draws
-        one region; a set on a Dask cluster is drawn in 8, one per task. Give the same
-        number to both to compare them: they then give the same image.
+        two from 1 to 256, :mod:`curvisplat.splatting.regions`): each region's splats
+        in depth order and from full transmittance, the regions front to back, in the
+        tree's order for the view. A set on a Dask cluster is drawn so, one region per
+        task, and one process draws the same regions alike, so both give the same image
+        for the same options. ``order="axis"`` has none (the paper's one list per
+        axis). 1: one depth order for the whole set (it differs from 8
+        regions only near the split planes, by up to about 1 %, and is about 5 %
+        faster).
     """
 
     kernel: str = "gaussian"
@@ -93,15 +97,12 @@ class RenderOptions:
     threads: int | None = None
     shade: bool = False
     shading: Shading = field(default_factory=Shading)
-    regions: int | None = None
+    regions: int = 8
 
     def __post_init__(self) -> None:
         from .regions import check_regions
 
-        if self.regions is not None:
-            check_regions(self.regions)
-            if self.regions > 1 and self.order != "depth":
-                raise ParameterError('regions need order="depth"')
+        check_regions(self.regions)
         if self.kernel not in KERNELS:
             raise ParameterError(f"kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
         for name, value, allowed in (
@@ -141,6 +142,7 @@ class RenderOptions:
             postfilter=0.0,
             ray_normalise=False,
             clip_to_grid=False,
+            regions=1,
         )
 
 

@@ -16,6 +16,7 @@ from ..splatset import SplatSet
 from ..transfer import TransferFunction
 from .options import RenderOptions
 from .prepare import amplitude_weights, resolve_tf
+from .regions import regions_of
 from .renderer import filter_sigma
 
 
@@ -25,7 +26,8 @@ def render_reference(
     tf: TransferFunction | None = None,
     options: RenderOptions | None = None,
 ) -> np.ndarray:
-    """Render like :func:`curvisplat.render`, slowly: (H, W, 4) float64."""
+    """Render like :func:`curvisplat.render`, slowly: (H, W, 4) float64 (in the same
+    k-d regions, :mod:`.regions`, each composited alone, then front to back)."""
     options = options or RenderOptions()
     tf = resolve_tf(splats, tf or TransferFunction.default())
     values = splats.values()
@@ -83,12 +85,44 @@ def render_reference(
         offsets = np.linalg.solve(system, np.broadcast_to(np.eye(3)[:, :2], (len(u), 3, 2)))
         grad = -np.einsum("ni,nij,njk->nk", u, a_eye, offsets) / dad[:, None] * cz[:, None]
         spread = SIGMA * half_chord * cz  # sigma of the kernel along the ray, in depth
-        erf = np.vectorize(math.erf, otypes=[float])
+    else:
+        grad = spread = None
 
+    order = np.argsort(depth.astype(np.float32), kind="stable")
+    runs = [order]
+    if options.regions > 1 and options.order == "depth":
+        # k-d regions front to back, each composited alone from full transmittance
+        tree = regions_of(splats.centers(), splats.bounds, options.regions)
+        rank = tree.ranks(camera)[tree.leaf_of(splats.centers()[keep])][order]
+        runs = [order[rank == r] for r in range(tree.n_regions)]
+    trans = np.ones((height, width))
+    rgb = np.zeros((height, width, 3))
+    kernels = np.zeros((height, width))
+    for run in runs:
+        t, c, k = _composite_run(run, w, sigma2, sx, sy, conic, options, hull, depth, grad,
+                                 spread, amp, geo, colour, width, height)  # fmt: skip
+        rgb += trans[..., None] * c
+        trans = trans * t
+        kernels += k
+    if normalise:
+        trans, rgb = _normalised_rays(trans, rgb, kernels, hull, inside, camera)
+    out = np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
+    live = np.ones((height, width), dtype=bool) if hull is None else hull[0] <= hull[1]
+    out *= live[..., None]
+    sigma = filter_sigma(options.postfilter, int(live.sum()))
+    if sigma > 0:
+        out = post_filter_reference(out, live, sigma)
+    return out
+
+
+def _composite_run(order, w, sigma2, sx, sy, conic, options, hull, depth, grad, spread, amp,
+                   geo, colour, width, height):  # fmt: skip
+    """(transmittance, colour, kernel sum) of the splats ``order`` composited front to
+    back from full transmittance, each one over its whole bounding box."""
+    erf = np.vectorize(math.erf, otypes=[float])
     trans = np.ones((height, width))
     rgb = np.zeros((height, width, 3))
     kernels = np.zeros((height, width))  # what the kernels give each ray at unit extinction
-    order = np.argsort(depth.astype(np.float32), kind="stable")
     for n in order:
         if w[n] <= 1e-12:
             continue
@@ -114,15 +148,7 @@ def render_reference(
         rgb[y0 : y1 + 1, x0 : x1 + 1] += (tr - new)[..., None] * colour[n]
         trans[y0 : y1 + 1, x0 : x1 + 1] = new
         kernels[y0 : y1 + 1, x0 : x1 + 1] += np.where(live, geo[n] * f, 0.0)
-    if normalise:
-        trans, rgb = _normalised_rays(trans, rgb, kernels, hull, inside, camera)
-    out = np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
-    live = np.ones((height, width), dtype=bool) if hull is None else hull[0] <= hull[1]
-    out *= live[..., None]
-    sigma = filter_sigma(options.postfilter, int(live.sum()))
-    if sigma > 0:
-        out = post_filter_reference(out, live, sigma)
-    return out
+    return trans, rgb, kernels
 
 
 def _normalised_rays(trans, rgb, kernels, hull, inside, camera):

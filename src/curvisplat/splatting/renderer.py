@@ -187,7 +187,7 @@ class SplatRenderer:
         self._coarse: tuple[int, SplatRenderer] | None = None  # (budget, its renderer)
         self.regions = None  # the k-d regions a frame is composited in, when more than one
         self._leaf = np.empty(0, dtype=np.int32)  # each splat's region (geometry rows)
-        if (self.options.regions or 1) > 1:
+        if self.options.regions > 1 and self.options.order == "depth":
             from .regions import regions_of
 
             self.regions = regions_of(self.geometry.centers, splats.bounds, self.options.regions)
