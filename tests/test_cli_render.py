@@ -113,6 +113,9 @@ def test_resample_then_render_a_splat_file(tmp_path, small_grid, capsys, cache):
         np.load(tmp_path / "p.npy"), cs.render(splats, camera, options=plain)
     )
     assert np.abs(np.load(tmp_path / "p.npy") - raw).max() > 1e-3
+    assert main([*argv, "--regions", "1"]) == 0  # one depth order
+    one = cs.render(splats, camera, options=cs.RenderOptions(regions=1))
+    np.testing.assert_array_equal(np.load(tmp_path / "p.npy"), one)
 
 
 def test_render_a_grid_uses_the_cache(tmp_path, small_grid, capsys, cache):
@@ -183,6 +186,7 @@ def test_samples_and_animate(tmp_path, small_grid, cache):
         (["--size", "64", "--width", "10", "--height", "10"], "not both"),
         (["--cmap", "not-a-map"], "unknown colormap"),
         (["--postfilter", "-1"], "postfilter"),
+        (["--regions", "6"], "regions must be a power of two"),
         (["--size", "0"], "--size must be at least 1 pixel"),
         (["--raw", "/no/such/folder/x.npy"], "x.npy: cannot write: no folder /no/such/folder"),
     ],

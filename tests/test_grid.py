@@ -97,7 +97,14 @@ def test_cell_blanked_marks_cells_touching_a_zero():
     st.integers(0, 2**32 - 1),
 )
 def test_lattice_volumes_equal_the_gathered_cell_volumes(dims, seed):
-    from curvisplat.geometry.cells import all_cells, cell_volumes, lattice_volumes
+    from curvisplat.geometry.cells import (
+        all_cells,
+        cell_boxes,
+        cell_boxes_numpy,
+        cell_volumes,
+        lattice_volumes,
+        lattice_volumes_numpy,
+    )
 
     rng = np.random.default_rng(seed)
     pts = curved_grid(dims).points + rng.normal(scale=0.02, size=(*dims, 3))
@@ -105,6 +112,8 @@ def test_lattice_volumes_equal_the_gathered_cell_volumes(dims, seed):
     assert fast.shape == (int(np.prod(np.array(dims) - 1)),)
     # the same sums in the same order: bit for bit
     np.testing.assert_array_equal(fast, cell_volumes(pts, all_cells(dims)))
+    np.testing.assert_array_equal(fast, lattice_volumes_numpy(pts))
+    np.testing.assert_array_equal(cell_boxes(pts), cell_boxes_numpy(pts))
 
 
 def test_lattice_volumes_of_a_box_are_its_cells():

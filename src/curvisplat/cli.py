@@ -340,6 +340,13 @@ def _add_view(p: argparse.ArgumentParser) -> None:
         help="do not scale each ray's optical depths so that its kernels sum to one",
     )
     o.add_argument(
+        "--regions",
+        type=int,
+        default=8,
+        help="k-d tree regions the frame is composited in, a power of two (default 8, as "
+        "on a Dask cluster; 1: one depth order)",
+    )
+    o.add_argument(
         "--paper",
         action="store_true",
         help="the paper's method (tent table, axis lists, no normalisation)",
@@ -428,6 +435,7 @@ def render_options(args: argparse.Namespace):
         ray_normalise=not args.no_ray_normalise,
         shade=shade,
         shading=shading_model(args),
+        regions=args.regions,
     )
 
 
@@ -904,7 +912,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_dask(p)
     p.set_defaults(func=cmd_view, kernel="gaussian", postfilter=0.0, no_ray_normalise=False,
-                   paper=False, shade=False)  # fmt: skip
+                   paper=False, shade=False, regions=8)  # fmt: skip
     return parser
 
 

@@ -189,16 +189,19 @@ def locate_all(blocks, queries, where, uvws, lids) -> None:
 
 
 @parallel_kernel
-def mark_overlaps(blocks, boxes, overlap) -> None:
+def mark_overlaps(blocks, boxes, overlap, apart) -> None:
     """``overlap[g]`` = valid cell ``g``'s box (``boxes`` (N, 6), by global id) meets the
     box of a finer valid cell of another block (:func:`finer`): only there can another
-    block own a point of ``g``. (A separate argument: numba's parallel loops do not
-    write through arrays held in a namedtuple.)"""
+    block own a point of ``g``. ``apart`` (B,) bool: blocks whose box meets no other
+    block's, whose cells are left False without a search. (A separate argument:
+    numba's parallel loops do not write through arrays held in a namedtuple.)"""
     m = blocks.tree_cells.size
     for g in prange(boxes.shape[0]):
         if blocks.blanked[g]:
             continue
         b = blocks.cell_block[g]
+        if apart[b]:
+            continue
         vol = blocks.volume[g]
         lo0, lo1, lo2 = boxes[g, 0], boxes[g, 1], boxes[g, 2]
         hi0, hi1, hi2 = boxes[g, 3], boxes[g, 4], boxes[g, 5]

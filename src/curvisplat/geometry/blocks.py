@@ -59,8 +59,9 @@ def _nodes_box(boxes: np.ndarray) -> np.ndarray:
     return np.concatenate([boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)])
 
 
-def block_set(grids: Sequence) -> BlockSet:
-    """The :class:`BlockSet` of a list of :class:`~curvisplat.CurvilinearGrid` blocks."""
+def block_set(grids: Sequence, boxes: np.ndarray | None = None) -> BlockSet:
+    """The :class:`BlockSet` of a list of :class:`~curvisplat.CurvilinearGrid` blocks;
+    ``boxes``: their cells' :func:`cell_boxes`, concatenated, when already at hand."""
     from . import _blocks
 
     points = [np.ascontiguousarray(g.points, dtype=np.float64) for g in grids]
@@ -70,7 +71,8 @@ def block_set(grids: Sequence) -> BlockSet:
     offset = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     node_offset = np.concatenate([[0], np.cumsum(dims.prod(axis=1))]).astype(np.int64)
     cell_block = np.repeat(np.arange(len(grids), dtype=np.int32), counts)
-    boxes = np.concatenate([cell_boxes(p) for p in points])
+    if boxes is None:
+        boxes = np.concatenate([cell_boxes(p) for p in points])
     blanked = np.concatenate([g.cell_blanked().transpose(2, 1, 0).ravel() for g in grids])
     volume = np.concatenate([lattice_volumes(p) for p in points])
     from . import _bvh
@@ -88,5 +90,19 @@ def block_set(grids: Sequence) -> BlockSet:
         tree_nodes, _nodes_box(boxes[ids]),
     )  # fmt: skip
     if len(grids) > 1:
-        _blocks.mark_overlaps(blocks, boxes, blocks.overlap)
+        _blocks.mark_overlaps(blocks, boxes, blocks.overlap, _apart(boxes, offset))
     return blocks
+
+
+def _apart(boxes: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """(B,) bool: blocks whose cells' box (``boxes`` (N, 6) by global id, block b's at
+    ``offset[b]:offset[b + 1]``), grown by 1e-5 of its diagonal (more than the tree's
+    widening of its cells' boxes), meets no other block's."""
+    n_blocks = offset.size - 1
+    lo = np.array([boxes[offset[b] : offset[b + 1], :3].min(axis=0) for b in range(n_blocks)])
+    hi = np.array([boxes[offset[b] : offset[b + 1], 3:].max(axis=0) for b in range(n_blocks)])
+    grow = 1e-5 * np.linalg.norm(hi - lo, axis=1, keepdims=True) + 1e-300
+    lo, hi = lo - grow, hi + grow
+    meet = np.all((lo[:, None] <= hi[None]) & (lo[None] <= hi[:, None]), axis=2)
+    np.fill_diagonal(meet, False)
+    return ~meet.any(axis=1)

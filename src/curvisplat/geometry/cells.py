@@ -227,8 +227,33 @@ def cell_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
 
 def lattice_volumes(points: np.ndarray) -> np.ndarray:
     """Physical volume of every lattice cell, in lattice id order: the same sums as
-    :func:`cell_volumes` over all cells (bit for bit), on the lattice's corner slices
-    rather than gathered corners.
+    :func:`cell_volumes` over all cells (bit for bit), by a parallel numba kernel
+    (:func:`._lattice.lattice_volumes`; :func:`lattice_volumes_numpy` is its numpy
+    twin).
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float
+
+    Returns
+    -------
+    ((I-1) (J-1) (K-1),) float64, world units cubed
+    """
+    from . import _lattice
+
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    weights = np.array([
+        [corner_weights(np.array([[u, v, w]]), axis=a)[0] for a in range(3)]
+        for u in _GAUSS for v in _GAUSS for w in _GAUSS
+    ])  # fmt: skip
+    out = np.empty(int(np.prod([d - 1 for d in pts.shape[:3]])))
+    _lattice.lattice_volumes(pts, weights, out)
+    return out
+
+
+def lattice_volumes_numpy(points: np.ndarray) -> np.ndarray:
+    """:func:`lattice_volumes` in numpy: the same sums as :func:`cell_volumes`, on the
+    lattice's corner slices rather than gathered corners.
 
     Parameters
     ----------
@@ -259,7 +284,28 @@ def lattice_volumes(points: np.ndarray) -> np.ndarray:
 
 
 def cell_boxes(points: np.ndarray) -> np.ndarray:
-    """Axis-aligned bounding box of every lattice cell, in lattice id order.
+    """Axis-aligned bounding box of every lattice cell, in lattice id order (a parallel
+    numba kernel; :func:`cell_boxes_numpy` is its numpy twin).
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float
+
+    Returns
+    -------
+    ((I-1) (J-1) (K-1), 6) float64
+        ``(xmin, ymin, zmin, xmax, ymax, zmax)``; a cell lies in its corners' box.
+    """
+    from . import _lattice
+
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    out = np.empty((int(np.prod([d - 1 for d in pts.shape[:3]])), 6))
+    _lattice.cell_boxes(pts, out)
+    return out
+
+
+def cell_boxes_numpy(points: np.ndarray) -> np.ndarray:
+    """:func:`cell_boxes` in numpy: the bounding box of every lattice cell.
 
     Parameters
     ----------

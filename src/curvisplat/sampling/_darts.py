@@ -12,8 +12,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange
 
-from .._jit import inline, kernel
+from .._jit import inline, kernel, parallel_kernel
 from ..geometry._blocks import cell_of, finest
 from ..geometry._extents import inside_extent
 from ..geometry._trilinear import map_point
@@ -262,31 +263,64 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     state[N_POINTS], state[N_DARTS] = n, darts
 
 
+#: cells per chunk of the parallel per-cell loops below (fixed, so that their sums do
+#: not depend on the number of threads)
+CELL_CHUNK = 4096
+
+
 @kernel
 def extent_volume_integral(grid: SamplingGrid, rate: RateParams, cell_volume, scratch) -> float:
     """Sum over cells of (cell volume / extent volume at the cell centre): the number of
-    extents that would tile the grid, to predict a point count for a given lambda."""
-    axes = scratch.axes
+    extents that would tile the grid, to predict a point count for a given lambda (in
+    parallel over fixed chunks of cells, their sums added in order)."""
+    partial = _chunk_integrals(grid.fields, grid.rows, grid.strides, rate, cell_volume)
     total = 0.0
-    for c in range(grid.cells.shape[0]):
-        _centre_extent(c, grid, rate, scratch)
-        vol = 4.0 / 3.0 * np.pi
-        for a in range(3):
-            vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
-        total += cell_volume[c] / vol
+    for ch in range(partial.size):
+        total += partial[ch]
     return total
+
+
+@parallel_kernel
+def _chunk_integrals(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarray:
+    """Each chunk of cells' share of :func:`extent_volume_integral`."""
+    n = rows.shape[0]
+    chunks = (n + CELL_CHUNK - 1) // CELL_CHUNK
+    partial = np.zeros(chunks)
+    for ch in prange(chunks):
+        jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
+        total = 0.0
+        for c in range(ch * CELL_CHUNK, min(n, (ch + 1) * CELL_CHUNK)):
+            interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5,
+                               jp, sp, gp)  # fmt: skip
+            local_extent(jp, sp, gp, rate, axes)
+            vol = 4.0 / 3.0 * np.pi
+            for a in range(3):
+                vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
+            total += cell_volume[c] / vol
+        partial[ch] = total
+    return partial
 
 
 @kernel
 def cell_extent_radii(grid: SamplingGrid, rate: RateParams, scratch) -> np.ndarray:
     """(C,) float64: the bounding radius (longest semi-axis) of the local extent at the
-    centre of each cell to sample, world units."""
-    axes = scratch.axes
-    out = np.empty(grid.cells.shape[0])
-    for c in range(grid.cells.shape[0]):
-        _centre_extent(c, grid, rate, scratch)
-        big = 0.0
-        for a in range(3):
-            big = max(big, axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
-        out[c] = np.sqrt(big)
+    centre of each cell to sample, world units (in parallel over chunks of cells)."""
+    return _extent_radii(grid.fields, grid.rows, grid.strides, rate)
+
+
+@parallel_kernel
+def _extent_radii(fields, rows, strides, rate: RateParams) -> np.ndarray:
+    n = rows.shape[0]
+    out = np.empty(n)
+    chunks = (n + CELL_CHUNK - 1) // CELL_CHUNK
+    for ch in prange(chunks):
+        jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
+        for c in range(ch * CELL_CHUNK, min(n, (ch + 1) * CELL_CHUNK)):
+            interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5,
+                               jp, sp, gp)  # fmt: skip
+            local_extent(jp, sp, gp, rate, axes)
+            big = 0.0
+            for a in range(3):
+                big = max(big, axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
+            out[c] = np.sqrt(big)
     return out

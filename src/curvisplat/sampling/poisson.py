@@ -104,13 +104,13 @@ def _prepare(
             per_block = list(pool.map(fields_of, zip(grids, values, given, strict=True)))
     else:
         per_block = [fields_of((grids[0], values[0], given[0]))]
-    blocks = block_set(grids)
+    boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+    blocks = block_set(grids, boxes)
     cells = np.nonzero(~blocks.blanked)[0].astype(np.int64)
     if cells.shape[0] == 0:
         raise GridError("every cell of the grid is blanked: nothing to resample")
     bounds = np.asarray(union_bounds(grids))
     diag = float(np.linalg.norm(bounds[1::2] - bounds[0::2])) or 1.0
-    boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
     block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
     sigma_mean = float(
         sum(sig.sum() for _, sig in per_block) / sum(sig.size for _, sig in per_block)
