@@ -95,6 +95,37 @@ def test_target_points_on_the_cluster_finds_the_same_set(blocks, client):
     assert_same(_gather(cs.resample(blocks, "density", client=client, target_points=3000)), one)
 
 
+def test_blocks_read_on_the_workers_give_the_one_process_set(blocks, client, tmp_path):
+    """Blocks given as file references: the workers read them and the client plans
+    from their summaries. Blocks apart, a single block, and (read here instead, as
+    their cells must be side by side) an overlapping pair: each the one-process set."""
+    import pickle
+
+    apart = tmp_path / "apart.npz"
+    cs.write_npz(apart, [blocks[0], blocks[2], blocks[3]])
+    refs = cs.io.block_files(apart)
+    assert [r.block for r in refs] == [0, 1, 2]
+    assert len(pickle.dumps(refs)) < 2000  # what goes to the workers: names, not arrays
+    want = cs.resample(cs.io.read_blocks(apart), "density")
+    dset = cs.resample(refs, "density", client=client)
+    assert dset.n_parts == 3
+    assert_same(_gather(dset), want)
+    assert_same(cs.resample(refs, "density"), want)  # without a client: read here
+    single = tmp_path / "one.npz"
+    cs.write_npz(single, [blocks[0]])
+    assert_same(_gather(cs.resample(cs.io.block_files(single), "density", client=client,
+                                    lam=0.6)),
+                cs.resample(cs.io.read_blocks(single), "density", lam=0.6))  # fmt: skip
+    overset = tmp_path / "overset.npz"
+    cs.write_npz(overset, blocks)
+    assert_same(_gather(cs.resample(cs.io.block_files(overset), "density", client=client)),
+                cs.resample(cs.io.read_blocks(overset), "density"))  # fmt: skip
+    with pytest.raises(cs.ParameterError, match="target_points"):
+        cs.resample(refs, "density", client=client, target_points=2000)
+    with pytest.raises(cs.FieldError, match="pressure"):
+        _gather(cs.resample(refs, "pressure", client=client))
+
+
 def test_the_composited_image_is_the_one_process_image(blocks, client):
     """Four blocks (an overset pair), 8 regions on two workers, three views (one in
     perspective, one through the stack of blocks): the client's composite equals the

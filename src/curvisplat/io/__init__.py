@@ -21,6 +21,7 @@ from typing import Any
 
 from ..errors import FileFormatError, GridError, ParameterError, located
 from ..grid import CurvilinearGrid
+from .blockfile import BlockFile, block_files
 from .cgns import is_cgns, read_cgns
 from .npz import read_npz, write_npz
 from .plot3d import Plot3DFormat, read_plot3d, read_plot3d_format, write_plot3d
@@ -28,10 +29,12 @@ from .series import Series, read_series, series_variance
 from .vtkio import from_vtk, from_vtk_multiblock, is_vtk_grid, is_vtk_multiblock, read_vtk, read_vtm
 
 __all__ = [
+    "BlockFile",
     "Plot3DFormat",
     "Series",
     "as_blocks",
     "as_grid",
+    "block_files",
     "detect_format",
     "from_vtk",
     "read",

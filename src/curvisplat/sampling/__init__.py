@@ -7,9 +7,10 @@ weights (``_weights``).
 """
 
 from .distributed import DistributedSplatSet
+from .files import resample
 from .gradients import with_gradients
 from .levels import hierarchical_order
-from .poisson import MOST_POINTS, SamplingParameters, node_grid_size, resample
+from .poisson import MOST_POINTS, SamplingParameters, node_grid_size
 from .weights import kernel_weights
 
 __all__ = [

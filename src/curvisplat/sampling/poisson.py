@@ -384,8 +384,14 @@ def sample_component(task: ComponentTask, bar=None) -> tuple[dict[str, np.ndarra
     and weigh its points from the sampler's extent lists: the part's points in
     acceptance order, their block numbers in the whole grid, with ``weights`` and
     ``inside`` rows. The same arguments give the same arrays in any process."""
+    from ..io.blockfile import BlockFile
     from .weights import kernel_weights
 
+    grids, values = list(task.grids), list(task.values)
+    for i, g in enumerate(grids):
+        if isinstance(g, BlockFile):  # read here, on the worker
+            grids[i], values[i], _ = g.load_scalar(values[i])
+    task = replace(task, grids=grids, values=values)
     prep = _prepare(task.grids, task.values, task.params.nu, task.variances,
                     nubar=task.nubar, rmin=task.rmin)  # fmt: skip
     p = task.params
@@ -692,12 +698,12 @@ def resample(
     """
     from ..io import as_blocks
 
-    grids = as_blocks(grid)
     _check_parameters(
         lam, nu, ratio_threshold, variance_mode, max_misses, fill, target_points, max_points,
         seed, weights,
     )  # fmt: skip
     require(hierarchy, bool | np.bool_, "hierarchy", "True or False")
+    grids = as_blocks(grid)
     per_block = scalar if isinstance(scalar, list | tuple) else [scalar] * len(grids)
     if len(per_block) != len(grids):
         raise FieldError(f"{len(per_block)} scalar arrays for {len(grids)} blocks")
