@@ -13,7 +13,10 @@ offscreen through EGL: Mesa's llvmpipe on a CPU-only machine, all its threads) o
 same grid, view, transfer function and image size, interleaved frame by frame with our
 kept renderer's frame at 512 x 512, and prints the ratio (``--no-vtk`` skips it).
 
-A fourth table compares, in the same run and at each thread count, a kept renderer's
+A fourth table compares the default frame, composited in 8 k-d tree regions, with one
+depth order for the whole set (``regions=1``), interleaved likewise.
+
+A fifth table compares, in the same run and at each thread count, a kept renderer's
 frame at 512 x 512 with a one-shot ``cs.render`` (which prepares the set every call) and
 with ``SplatRenderer.set_transfer_function`` (alternating two colormaps, one of them
 hiding the lower half of the range), interleaved so that the host's load falls on all
@@ -108,35 +111,37 @@ def main() -> None:
                         " / ".join(f"{v:.1f}" for v in split),
                     ]
                 )
-    ratio_rows = []
-    for threads in args.threads:
-        for size in args.sizes:
-            pair = [
-                SplatRenderer(splats, default_tf, RenderOptions(threads=threads)),
-                SplatRenderer(
-                    splats, default_tf, RenderOptions(**{**BEFORE.__dict__, "threads": threads})
-                ),
-            ]
-            ms: list[list[float]] = [[], []]
-            for f in range(args.frames + 1):
-                cam = cs.Camera.orbit(grid.bounds, size, size, azimuth=5.0 * f, elevation=20)
-                for i in (f % 2, 1 - f % 2):  # alternate which goes first
-                    t0 = time.perf_counter()
-                    pair[i].render(cam)
-                    if f:
-                        ms[i].append(1e3 * (time.perf_counter() - t0))
-            ratios = [a / b for a, b in zip(ms[0], ms[1], strict=True)]
-            ratio_rows.append(
-                [
-                    f"{size} x {size}",
-                    threads,
-                    f"{statistics.median(ms[0]):.1f}",
-                    f"{statistics.median(ms[1]):.1f}",
-                    f"{statistics.median(ratios):.2f}",
-                    f"{min(ratios):.2f}",
-                    f"{max(ratios):.2f}",
+
+    def interleaved(other: RenderOptions) -> list[list[object]]:
+        """The default frame against ``other``'s, frame by frame, alternating which goes
+        first: a row per size and thread count."""
+        rows = []
+        for threads in args.threads:
+            for size in args.sizes:
+                pair = [
+                    SplatRenderer(splats, default_tf, RenderOptions(threads=threads)),
+                    SplatRenderer(
+                        splats, default_tf, RenderOptions(**{**other.__dict__, "threads": threads})
+                    ),
                 ]
-            )
+                ms: list[list[float]] = [[], []]
+                for f in range(args.frames + 1):
+                    cam = cs.Camera.orbit(grid.bounds, size, size, azimuth=5.0 * f, elevation=20)
+                    for i in (f % 2, 1 - f % 2):
+                        t0 = time.perf_counter()
+                        pair[i].render(cam)
+                        if f:
+                            ms[i].append(1e3 * (time.perf_counter() - t0))
+                ratios = [a / b for a, b in zip(ms[0], ms[1], strict=True)]
+                rows.append([
+                    f"{size} x {size}", threads, f"{statistics.median(ms[0]):.1f}",
+                    f"{statistics.median(ms[1]):.1f}", f"{statistics.median(ratios):.2f}",
+                    f"{min(ratios):.2f}", f"{max(ratios):.2f}",
+                ])  # fmt: skip
+        return rows
+
+    ratio_rows = interleaved(BEFORE)
+    region_rows = interleaved(RenderOptions(regions=1))
     peer_rows, peer_note = [], ""
     if not args.no_vtk:
         try:
@@ -234,6 +239,14 @@ def main() -> None:
             ratio_rows,
         )
     )
+    print("\nblunt fin, the default frame (8 k-d regions) against one depth order (regions=1)")
+    print(
+        table(
+            ["image", "threads", "8 regions ms", "1 region ms", "ratio", "min ratio",
+             "max ratio"],
+            region_rows,
+        )
+    )  # fmt: skip
     if peer_note:
         print(
             f"\nblunt fin, 512 x 512, against VTK's projected tetrahedra ({peer_note}), interleaved"
