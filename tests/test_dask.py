@@ -167,6 +167,22 @@ def test_the_composited_image_is_the_one_process_image(blocks, client):
     assert np.abs(cs.render(dset, cam) - one.render(cam)).max() <= 1e-4
 
 
+def test_a_set_of_few_points_renders_with_empty_regions(client):
+    """Five points in 8 regions: the empty regions send nothing, and the image is still
+    the one-process image."""
+    g = curved_grid((4, 3, 3))
+    g = g.with_fields(density=g.points[..., 0])
+    dset = cs.resample(g, "density", client=client, lam=0.15)
+    whole = _gather(dset)
+    assert whole.n_points < 8
+    cam = cs.Camera.orbit(whole.bounds.ravel(), 40, 30, azimuth=20, elevation=10)
+    from curvisplat.splatting.distributed import DistributedRenderer
+
+    with DistributedRenderer(dset) as renderer:
+        assert 0 in renderer.region_sizes
+        assert np.abs(renderer.render(cam) - cs.render(whole, cam)).max() <= 1e-4
+
+
 def test_distributed_rendering_refuses_what_it_cannot_do_alike(blocks, client):
     dset = cs.resample(blocks[2:], "density", client=client, weights=False)
     with pytest.raises(cs.ParameterError, match="weights"):

@@ -209,13 +209,18 @@ class DistributedRenderer:
         where = client.who_has(self._regions)
         frames = []
         for r, f in enumerate(self._regions):
+            if self.region_sizes[r] == 0:
+                frames.append(None)  # an empty region changes no pixel
+                continue
             workers = list(where.get(f.key, ()))
             frames.append(client.submit(
                 _render_region, f, f"{self._token}-{r}", self.tf, self._tf_version,
                 self._region_options, camera, pure=False, workers=workers or None, allow_other_workers=True,
             ))  # fmt: skip
         hull, cut = grid_hull(self._boundary, camera)
-        results = client.gather(frames)
+        got = iter(client.gather([f for f in frames if f is not None]))
+        empty = (0, 0, np.zeros((0, 0, 5), dtype=np.float32))
+        results = [empty if f is None else next(got) for f in frames]
         order = self.regions.front_to_back(camera)
         boxes = np.zeros((len(order), 5), dtype=np.int64)
         offset = 0

@@ -82,7 +82,7 @@ class RenderOptions:
         task, and one process draws the same regions alike, so both give the same image
         for the same options. ``order="axis"`` has none (the paper's one list per
         axis). 1: one depth order for the whole set (it differs from 8
-        regions only near the split planes, by up to about 1 %, and is about 5 %
+        regions only near the split planes, by up to about 1 %, and is 5-10 %
         faster).
     """
 
