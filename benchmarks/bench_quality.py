@@ -8,7 +8,8 @@ and for the steps in between (what each improvement buys): the Gaussian kernel w
 exact depth order and a low-pass filter (one normalisation for the whole set), then
 kernels cut at the grid's boundary, then per-point weights, then the image filter over
 the grid's pixels (the default before ray normalisation), then ray normalisation without
-the filter (the default).
+the filter, in one depth order for the whole set, and composited in 8 k-d tree regions
+(the default).
 
     python benchmarks/bench_quality.py [--sizes 256 512 1024] [--cache DIR]
 
@@ -57,7 +58,8 @@ def main() -> None:
         ("+ clip to grid", RenderOptions(normalisation="mass", **unnormalised)),
         ("+ weights", RenderOptions(**unnormalised)),
         ("+ image filter (old default)", RenderOptions(postfilter=0.6, **unnormalised)),
-        ("weights + ray normalisation (default)", RenderOptions()),
+        ("weights + ray normalisation, one depth order", RenderOptions(regions=1)),
+        ("weights + ray normalisation, 8 regions (default)", RenderOptions()),
     ]
     tf = cs.TransferFunction.default()
     rows = []
