@@ -183,6 +183,27 @@ def test_a_set_of_few_points_renders_with_empty_regions(client):
         assert np.abs(renderer.render(cam) - cs.render(whole, cam)).max() <= 1e-4
 
 
+def test_a_worker_killed_between_frames_changes_no_frame(blocks, client):
+    """A worker SIGKILLed after the first frame: Dask rebuilds its regions from their
+    lineage (the parts' tasks) and the next frame is still the one-process frame."""
+    import os
+    import signal
+    import time
+
+    from curvisplat.splatting.distributed import DistributedRenderer
+
+    dset = cs.resample(blocks, "density", client=client, lam=0.6)
+    whole = _gather(dset)
+    cam = cs.Camera.orbit(whole.bounds.ravel(), 120, 90, azimuth=50, elevation=30)
+    want = cs.render(whole, cam)
+    with DistributedRenderer(dset) as renderer:
+        assert np.abs(renderer.render(cam) - want).max() <= 1e-4
+        pids = client.run(os.getpid)
+        os.kill(pids[sorted(pids)[0]], signal.SIGKILL)
+        time.sleep(0.5)
+        assert np.abs(renderer.render(cam) - want).max() <= 1e-4
+
+
 def test_distributed_rendering_refuses_what_it_cannot_do_alike(blocks, client):
     dset = cs.resample(blocks[2:], "density", client=client, weights=False)
     with pytest.raises(cs.ParameterError, match="weights"):

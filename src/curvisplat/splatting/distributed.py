@@ -169,7 +169,8 @@ class DistributedRenderer:
 
         self.regions = KdRegions.build(bounds, self.options.regions, histograms)
         cuts = [client.submit(_cut, f, self.regions, pure=False) for f in parts]
-        header_future = client.scatter(header, broadcast=True)
+        # kept while the regions live: Dask rebuilds a region lost with its worker from it
+        self._header_future = header_future = client.scatter(header, broadcast=True)
         self._regions = []
         for r in range(self.regions.n_regions):
             pieces = [client.submit(_piece, c, r, pure=False) for c in cuts]
@@ -247,6 +248,7 @@ class DistributedRenderer:
             self.client.run(_forget, self._token)
         finally:
             self._regions = []
+            self._header_future = None
 
     def __enter__(self) -> DistributedRenderer:
         return self
