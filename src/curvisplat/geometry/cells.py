@@ -252,17 +252,9 @@ def lattice_volumes(points: np.ndarray) -> np.ndarray:
 
 
 def lattice_volumes_numpy(points: np.ndarray) -> np.ndarray:
-    """:func:`lattice_volumes` in numpy: the same sums as :func:`cell_volumes`, on the
-    lattice's corner slices rather than gathered corners.
-
-    Parameters
-    ----------
-    points : (I, J, K, 3) float
-
-    Returns
-    -------
-    ((I-1) (J-1) (K-1),) float64, world units cubed
-    """
+    """:func:`lattice_volumes` in numpy (the same sums as :func:`cell_volumes`, on the
+    lattice's corner slices rather than gathered corners): the reference the kernel is
+    tested against."""
     ni, nj, nk = (d - 1 for d in points.shape[:3])
     corners = [
         points[di : ni + di, dj : nj + dj, dk : nk + dk].astype(np.float64)
@@ -305,17 +297,8 @@ def cell_boxes(points: np.ndarray) -> np.ndarray:
 
 
 def cell_boxes_numpy(points: np.ndarray) -> np.ndarray:
-    """:func:`cell_boxes` in numpy: the bounding box of every lattice cell.
-
-    Parameters
-    ----------
-    points : (I, J, K, 3) float
-
-    Returns
-    -------
-    ((I-1) (J-1) (K-1), 6) float64
-        ``(xmin, ymin, zmin, xmax, ymax, zmax)``; a cell lies in its corners' box.
-    """
+    """:func:`cell_boxes` in numpy (the same arrays and shapes): the reference the
+    kernel is tested against."""
     ni, nj, nk = (d - 1 for d in points.shape[:3])
     corners = np.stack([points[di : ni + di, dj : nj + dj, dk : nk + dk] for di, dj, dk in CORNERS])
     lo = corners.min(axis=0).transpose(2, 1, 0, 3).reshape(-1, 3)
