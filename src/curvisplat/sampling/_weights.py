@@ -1,5 +1,5 @@
 """Numba kernels of the per-point kernel weights: each point's Shepard share of the
-volume its extent covers (see :mod:`.weights`)."""
+volume its extent covers, and the part of its kernel inside the grid (see :mod:`.weights`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,11 @@ import numpy as np
 from numba import prange
 
 from .._jit import inline, parallel_kernel
+from ..geometry._blocks import locate
 from ._lists import EMPTY
+
+#: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
+POINT_CHUNK = 256
 
 
 @inline
@@ -18,55 +22,83 @@ def kernel_profile(r2, gaussian, sigma):
 
 
 @parallel_kernel
-def owned_fractions(centers, minv, lists, pattern_lid, pattern_pts, gaussian, sigma, own_ids):
-    """For each of n extents, the mean over its pattern points (n, S, 3) of its Shepard
-    share h_i / sum_j h_j (h the kernel of unit-ball radius), the extents holding a
-    point taken from its cell's list (:class:`._lists.CellLists`); points with
-    ``pattern_lid`` -1 (outside) own nothing. ``own_ids`` (n,): each row's extent (an
-    index into ``centers`` (N, 3) and ``minv`` (N, 3, 3)); rows are best in cell order,
-    so that neighbouring rows read the same lists from cache.
+def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, rows, gaussian,
+                  sigma):  # fmt: skip
+    """For each extent ``rows[i]``: the mean over its S pattern points of its Shepard share
+    h_i / sum_j h_j (h the kernel of unit-ball radius), and the fraction of its kernel's
+    mass inside the grid, the kernel's values ``h`` (S,) at the pattern points inside.
+
+    A pattern point is ``centers[k] + pattern[s] @ axes[k]`` (``pattern`` (S, 3) in the
+    unit ball, ``axes`` (N, 3, 3) rows the semi-axes); it is located in the grid from
+    the extent's own cell, ``hints`` (N, 4) int64 (block, i, j, k); the extents holding
+    it come from its cell's list (:class:`._lists.CellLists`); a point outside the grid
+    owns nothing. ``rows`` (n,) int64 are best in cell order, so that neighbouring rows
+    read the same lists from cache.
 
     Returns
     -------
-    (n,) float64
+    frac, inside : (n,) float64
     """
     heads, ids, boxes, fill, nxt = lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt
-    n, ns = pattern_lid.shape[0], pattern_lid.shape[1]
-    out = np.zeros(n)
-    for i in prange(n):
-        me = own_ids[i]
-        acc = 0.0
-        for s in range(ns):
-            lid = pattern_lid[i, s]
-            if lid < 0:
-                continue
-            x, y, z = pattern_pts[i, s, 0], pattern_pts[i, s, 1], pattern_pts[i, s, 2]
-            total = 0.0
-            own = 0.0
-            h = heads[lid]
-            while h != EMPTY:
-                for e in range(fill[h]):
-                    if not (  # the list's own (padded) boxes first: no gathers for those
-                        abs(x - boxes[h, e, 0]) < boxes[h, e, 3]
-                        and abs(y - boxes[h, e, 1]) < boxes[h, e, 4]
-                        and abs(z - boxes[h, e, 2]) < boxes[h, e, 5]
-                    ):
-                        continue
-                    k = ids[h, e]
-                    dx = x - centers[k, 0]
-                    dy = y - centers[k, 1]
-                    dz = z - centers[k, 2]
-                    r2 = 0.0
-                    for a in range(3):
-                        u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
-                        r2 += u * u
-                    if r2 < 1.0:
-                        v = kernel_profile(r2, gaussian, sigma)
-                        total += v
-                        if k == me:
-                            own = v
-                h = nxt[h]
-            if total > 0.0:
-                acc += own / total
-        out[i] = acc / ns
-    return out
+    n, ns = rows.shape[0], pattern.shape[0]
+    frac = np.zeros(n)
+    inside = np.zeros(n)
+    h_total = 0.0
+    for s in range(ns):
+        h_total += h[s]
+    chunks = (n + POINT_CHUNK - 1) // POINT_CHUNK
+    for ch in prange(chunks):
+        p = np.empty(3)
+        where = np.empty(4, dtype=np.int64)
+        uvw = np.empty(3)
+        q = np.empty(3)
+        jac = np.empty((3, 3))
+        scratch = np.empty(3)
+        for i in range(ch * POINT_CHUNK, min(n, (ch + 1) * POINT_CHUNK)):
+            me = rows[i]
+            acc = 0.0
+            mass = 0.0
+            for s in range(ns):
+                for a in range(3):
+                    p[a] = centers[me, a] + (
+                        pattern[s, 0] * axes[me, 0, a]
+                        + pattern[s, 1] * axes[me, 1, a]
+                        + pattern[s, 2] * axes[me, 2, a]
+                    )
+                for a in range(4):
+                    where[a] = hints[me, a]
+                g = locate(blocks, p, where, uvw, 8, q, jac, scratch)
+                if g < 0:
+                    continue
+                mass += h[s]
+                x, y, z = p[0], p[1], p[2]
+                total = 0.0
+                own = 0.0
+                c = heads[g]
+                while c != EMPTY:
+                    for e in range(fill[c]):
+                        if not (  # the list's own (padded) boxes first: no gathers for those
+                            abs(x - boxes[c, e, 0]) < boxes[c, e, 3]
+                            and abs(y - boxes[c, e, 1]) < boxes[c, e, 4]
+                            and abs(z - boxes[c, e, 2]) < boxes[c, e, 5]
+                        ):
+                            continue
+                        k = ids[c, e]
+                        dx = x - centers[k, 0]
+                        dy = y - centers[k, 1]
+                        dz = z - centers[k, 2]
+                        r2 = 0.0
+                        for a in range(3):
+                            u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
+                            r2 += u * u
+                        if r2 < 1.0:
+                            v = kernel_profile(r2, gaussian, sigma)
+                            total += v
+                            if k == me:
+                                own = v
+                    c = nxt[c]
+                if total > 0.0:
+                    acc += own / total
+            frac[i] = acc / ns
+            inside[i] = mass / h_total
+    return frac, inside

@@ -16,13 +16,10 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import SplatFileError
-from ..geometry import cell_boxes, extent_volumes, locate_points, unit_ball_maps
+from ..geometry import cell_boxes, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
-
-#: points whose pattern is located and weighed at a time (bounds the memory)
-WEIGHT_CHUNK = 65_536
 
 
 def kernel_weights(
@@ -98,29 +95,22 @@ def kernel_weights(
         if lists.state[_lists.OVERFLOWED]:  # again with more room
             lists = None
             chunks *= 2
-    # in chunks of points taken in cell order (neighbours read the same lists from
-    # cache), so that the pattern points' arrays stay small whatever the set's size
-    by_cell = np.argsort(start, kind="stable")
-    gaussian = kernel == "gaussian"
-    h = profile(kernel, radius * radius)
+    # in cell order: neighbouring points read the same lists from cache
+    by_cell = np.argsort(start, kind="stable").astype(np.int64)
+    hints = np.ascontiguousarray(np.column_stack([point_blocks, cells]).astype(np.int64))
+    h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
+    frac_sorted, inside_sorted = _weights.point_weights(
+        blocks, centers, axes, minv, lists, np.ascontiguousarray(pattern), h, hints, by_cell,
+        kernel == "gaussian", SIGMA,
+    )  # fmt: skip
     frac = np.empty(centers.shape[0])
-    inside_sorted = np.empty(centers.shape[0])
-    for lo in range(0, centers.shape[0], WEIGHT_CHUNK):
-        rows = np.ascontiguousarray(by_cell[lo : lo + WEIGHT_CHUNK])
-        world = np.ascontiguousarray(centers[rows, None, :] + pattern @ axes[rows])  # (n, S, 3)
-        hints = np.repeat(np.column_stack([point_blocks[rows], cells[rows]]), samples, axis=0)
-        owner, lid, _ = locate_points(blocks, world.reshape(-1, 3), hints)
-        lid = np.where(owner >= 0, blocks.offset[np.maximum(owner, 0)] + lid, -1)
-        lid = lid.reshape(-1, samples)
-        frac[rows] = _weights.owned_fractions(
-            centers, minv, lists, lid, world, gaussian, SIGMA, rows.astype(np.int64)
-        )
-        # the kernel's mass inside the grid: its values at the pattern points inside
-        inside_sorted[rows] = ((lid >= 0) * h).sum(axis=1) / h.sum()
+    frac[by_cell] = frac_sorted
+    inside_rows = np.empty(centers.shape[0])
+    inside_rows[by_cell] = inside_sorted
     owned = np.empty(splats.n_points)
     owned[order] = frac * extent_volumes(axes)
     inside = np.empty(splats.n_points)
-    inside[order] = inside_sorted
+    inside[order] = inside_rows
     n = splats.n_spheres
     meta = {**splats.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}
     return replace(
