@@ -219,7 +219,7 @@ def test_editing_an_imported_module_expires_a_kernels_cache(tmp_path):
     (copy / "prebuilt").mkdir()
     shutil.copy(PACKAGE / "prebuilt" / "__init__.py", copy / "prebuilt" / "__init__.py")
     env = clean_env(PYTHONPATH=str(tmp_path), NUMBA_DEBUG_CACHE="1")
-    code = "from curvisplat.sampling import _darts; _darts.seed_rng(1)"
+    code = "from curvisplat.sampling import _darts; _darts.new_scratch(4)"
     assert "data saved" in python(code, env)
     assert "data loaded" in python(code, env)
     helper = copy / "geometry" / "_trilinear.py"

@@ -3,8 +3,12 @@ random darts cell by cell, then a gap-filling lattice of darts, each dart tested
 its cell's extent list (:mod:`._lists`) and, when no extent holds it, accepted with the
 extent of the local rate (:mod:`._rate`).
 
-Random numbers come from numba's generator (one state per thread), seeded once by
-:func:`seed_rng`; these kernels run serially, so a seed gives one result.
+A single block can be sampled in slabs of cells along one lattice direction, in two
+phases (:func:`sample_phase`): the even slabs in parallel, then the odd ones, each
+entering its extents in its own cells' lists and deferring those for a neighbouring
+slab's cells (:func:`._lists.apply_pending`). Each slab draws from its own random stream
+(SplitMix64, :func:`uniform`) and numbers its points from its own range, so a seed gives
+one result whatever the number of threads.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import prange
+from numba import get_thread_id, prange
 
 from .._jit import inline, kernel, parallel_kernel
 from ..geometry._blocks import cell_of, finest
@@ -21,8 +25,9 @@ from ..geometry._trilinear import map_point
 from ._lists import EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
-#: the entries of the ``state`` array the dart kernels update
-N_POINTS, N_DARTS, N_ACTIVE = 0, 1, 2
+#: the entries of the ``state`` array the dart kernels update: the next point's id, the
+#: darts thrown, the cells still active, the end of the ids the sampling may use
+N_POINTS, N_DARTS, N_ACTIVE, LIMIT = 0, 1, 2, 3
 
 
 class SamplingGrid(NamedTuple):
@@ -50,28 +55,63 @@ class Scratch(NamedTuple):
     q: np.ndarray  #: (3,) float64 Newton scratch of the ownership test
     jac: np.ndarray  #: (3, 3) float64 likewise
     uvw: np.ndarray  #: (3,) float64 likewise
+    slab_of: np.ndarray  #: (cells,) int32 each cell's slab (all 0: sampled serially)
+    pending: np.ndarray  #: (P, 2) int32 entries deferred to neighbouring slabs
+    links: np.ndarray  #: (3,) int64 see :data:`._lists.PENDING`
+    rng: np.ndarray  #: (1,) uint64 the random stream's state (:func:`uniform`)
 
 
-def new_scratch(n_cells: int) -> Scratch:
-    """Fresh :class:`Scratch` for a grid of ``n_cells`` cells (every block's)."""
+@kernel
+def make_scratch(stamp, queue, slab_of, pending, links, rng) -> Scratch:
+    """:class:`Scratch` for sampling the slab ``links[SLAB]`` of ``slab_of`` with the
+    random stream ``rng``, the list walk's ``stamp`` and ``queue`` given (one per
+    thread: their contents need not be kept)."""
     return Scratch(
         np.empty(3),
         np.empty((3, 3)),
         np.empty(3),
         np.empty(3),
         np.empty((3, 3)),
-        np.full(n_cells, EMPTY, dtype=np.int32),
-        np.empty(n_cells, dtype=np.int64),
+        stamp,
+        queue,
         np.empty(3),
         np.empty((3, 3)),
         np.empty(3),
+        slab_of,
+        pending,
+        links,
+        rng,
     )
 
 
-@kernel
-def seed_rng(seed: int) -> None:
-    """Seed numba's generator (one state per thread; the dart kernels run serially)."""
-    np.random.seed(seed)
+def new_scratch(n_cells: int, seed: int = 0) -> Scratch:
+    """Fresh :class:`Scratch` for sampling a grid of ``n_cells`` cells serially, its
+    random stream seeded with ``seed``."""
+    return make_scratch(
+        np.full(n_cells, EMPTY, dtype=np.int32),
+        np.empty(n_cells, dtype=np.int64),
+        np.zeros(n_cells, dtype=np.int32),
+        np.empty((0, 2), dtype=np.int32),
+        np.zeros(3, dtype=np.int64),
+        stream_states(seed, 1)[0],
+    )
+
+
+def stream_states(seed: int, n: int) -> np.ndarray:
+    """(n, 1) uint64: the states of ``n`` independent random streams of ``seed``."""
+    return np.random.SeedSequence([seed, 0x5EED]).generate_state(n, np.uint64).reshape(n, 1)
+
+
+@inline
+def uniform(rng) -> float:
+    """The next number of the stream ``rng`` (1,) uint64 in [0, 1), 53 random bits
+    (SplitMix64, Steele, Lea and Flood 2014)."""
+    z = rng[0] + np.uint64(0x9E3779B97F4A7C15)
+    rng[0] = z
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @kernel
@@ -99,7 +139,7 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     out.uvw[n, 2] = w
     register(
         n, g, out.centers, out.minv, out.half, grid.cell_boxes, blocks, grid.block_boxes,
-        lists, s.stamp, s.queue,
+        lists, s.stamp, s.queue, s.slab_of, s.pending, s.links,
     )  # fmt: skip
 
 
@@ -139,9 +179,9 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     consecutive misses, or at once when a dart's covering extent holds the whole cell
     (then ``covered[c]`` is set).
 
-    ``state`` (3,) int64 holds [N_POINTS, N_DARTS, N_ACTIVE], updated in place; runs at
-    most ``max_passes`` passes and stops when ``stop_at`` points are held or the lists
-    overflow.
+    ``state`` (4,) int64 holds [N_POINTS, N_DARTS, N_ACTIVE, LIMIT], updated in place;
+    runs at most ``max_passes`` passes and stops when the next id reaches ``stop_at`` or
+    the lists overflow.
     """
     n, darts, n_active = state[N_POINTS], state[N_DARTS], state[N_ACTIVE]
     # the bundles' arrays taken out once: a namedtuple's field read in a loop costs a
@@ -149,13 +189,14 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
+    rng = scratch.rng
     q = np.empty(3)
     p = np.empty(3)
     for _ in range(max_passes):
         if n_active == 0 or n >= stop_at or lists.state[OVERFLOWED]:
             break
         for a in range(n_active - 1, 0, -1):  # Fisher-Yates shuffle
-            b = np.random.randint(0, a + 1)
+            b = min(a, int(uniform(rng) * (a + 1)))
             active[a], active[b] = active[b], active[a]
         keep = 0
         for a in range(n_active):
@@ -165,7 +206,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                 keep += 1
                 continue
             darts += 1
-            u, v, w = np.random.random(), np.random.random(), np.random.random()
+            u, v, w = uniform(rng), uniform(rng), uniform(rng)
             g = cells[c]
             map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
             hit = list_find(p, g, centers, minv, rb, lists, slack)
@@ -213,8 +254,10 @@ def _fill_counts(c, grid, rate, beta, most, counts, scratch) -> None:
 
 @kernel
 def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellLists,
-             scratch: Scratch, covered, state, beta, most, first, last, stop_at) -> None:  # fmt: skip
-    """Phase 2 of sampling: in each cell ``first .. last - 1`` not known to be covered, a
+             scratch: Scratch, covered, state, beta, most, order, first, last,
+             stop_at) -> None:  # fmt: skip
+    """Phase 2 of sampling: in each cell ``order[first .. last - 1]`` (rows of
+    ``grid.cells``) not known to be covered, a
     jittered lattice of darts whose spacing is ``1 / beta`` of the local extent's radius
     along each grid direction (at most ``most`` darts a direction), so that no gap that
     wide stays uncovered. Neighbouring darts mostly fall in the same extent, so each is
@@ -224,10 +267,12 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
+    rng = scratch.rng
     counts = np.empty(3, dtype=np.int64)
     p = np.empty(3)
     prev = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
-    for c in range(first, last):
+    for idx in range(first, last):
+        c = order[idx]
         if covered[c]:
             continue
         _fill_counts(c, grid, rate, beta, most, counts, scratch)
@@ -242,9 +287,9 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                         state[N_POINTS], state[N_DARTS] = n, darts
                         return
                     darts += 1
-                    u = (a + np.random.random()) / counts[0]
-                    v = (b + np.random.random()) / counts[1]
-                    w = (d + np.random.random()) / counts[2]
+                    u = (a + uniform(rng)) / counts[0]
+                    v = (b + uniform(rng)) / counts[1]
+                    w = (d + uniform(rng)) / counts[2]
                     map_point(nodes, row, si, sj, u, v, w, p)
                     if hint >= 0 and inside_extent(p, hint, centers, minv, rb, slack):
                         hit = hint
@@ -261,6 +306,77 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     hint = hit
                     prev[d] = hit
     state[N_POINTS], state[N_DARTS] = n, darts
+
+
+@parallel_kernel
+def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
+                 rate: RateParams, out: Extents, heads, ids, boxes, fill, nxt, list_states,
+                 slab_of, members, slab_rows, slab_first, active, pending, links, rngs, states,
+                 stamps, queues, misses, covered, max_misses, passes, beta, most) -> None:  # fmt: skip
+    """One phase of a parallel sampling: the slabs ``members`` side by side, each
+    ``passes`` random passes over its active cells (``active[slab_first[s]:]``, the
+    first ``states[s, N_ACTIVE]`` of them), or with ``passes`` 0 the gap filling of all
+    its cells ``slab_rows[slab_first[s] : slab_first[s + 1]]`` (rows of ``cells``). The
+    grid comes as the fields of a :class:`SamplingGrid` (numba's parallel loops take no
+    nested tuple).
+
+    Slab ``s`` takes its chunks from its part of the pool (``list_states[s]``, a
+    :attr:`._lists.CellLists.state`), its random numbers from ``rngs[s]``, numbers its
+    points from ``states[s, N_POINTS]`` up to ``states[s, LIMIT]``, and defers the list
+    entries for its neighbours' cells to ``pending[s]`` (``links[s]``,
+    :func:`._lists.register`); it stops early when it runs out of ids or chunks.
+    ``stamps`` and ``queues`` (threads, cells): each thread's list walk scratch. Best
+    called with numba's parallel chunk size 1, so that slabs go to threads one at a
+    time as they come free.
+    """
+    for t in prange(members.shape[0]):
+        s = members[t]
+        me = get_thread_id()
+        grid = SamplingGrid(blocks, fields, cells, rows, strides, cell_boxes, block_boxes)
+        lists = CellLists(heads, ids, boxes, fill, nxt, list_states[s])
+        scratch = make_scratch(stamps[me], queues[me], slab_of, pending[s], links[s], rngs[s])
+        state = states[s]
+        limit = state[LIMIT]
+        if state[N_POINTS] >= limit or lists.state[OVERFLOWED]:
+            continue
+        lo, hi = slab_first[s], slab_first[s + 1]
+        if passes > 0:
+            dart_passes(grid, rate, out, lists, scratch, misses, active[lo:hi], covered, state,
+                        max_misses, limit, passes)  # fmt: skip
+        else:
+            gap_fill(grid, rate, out, lists, scratch, covered, state, beta, most,
+                     slab_rows[lo:hi], 0, hi - lo, limit)  # fmt: skip
+
+
+@parallel_kernel
+def cell_stats(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarray:
+    """(C, 4) float64: per cell to sample, the local extent at its centre measured in
+    cells along each lattice direction (the extent's radius along J_d over the cell's
+    edge |J_d|), and the cell's volume over the extent's (its share of the predicted
+    count, before the packing factor), to plan the slabs of a parallel sampling (the
+    grid's fields as in :class:`SamplingGrid`)."""
+    n = rows.shape[0]
+    out = np.empty((n, 4))
+    chunks = (n + CELL_CHUNK - 1) // CELL_CHUNK
+    for ch in prange(chunks):
+        jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
+        for c in range(ch * CELL_CHUNK, min(n, (ch + 1) * CELL_CHUNK)):
+            interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5,
+                               jp, sp, gp)  # fmt: skip
+            local_extent(jp, sp, gp, rate, axes)
+            for d in range(3):
+                t = 0.0
+                for a in range(3):
+                    l2 = axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2
+                    proj = (axes[a, 0] * jp[0, d] + axes[a, 1] * jp[1, d]
+                            + axes[a, 2] * jp[2, d]) / l2  # fmt: skip
+                    t += proj * proj
+                out[c, d] = 1.0 / np.sqrt(t) if t > 0.0 else np.inf
+            vol = 4.0 / 3.0 * np.pi
+            for a in range(3):
+                vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
+            out[c, 3] = cell_volume[c] / vol
+    return out
 
 
 #: cells per chunk of the parallel per-cell loops below (fixed, so that their sums do

@@ -22,8 +22,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange
 
-from .._jit import inline, kernel
+from .._jit import inline, kernel, parallel_kernel
 from ..geometry._bvh import boxes_meet, entries_meeting
 from ..geometry._extents import inside_extent
 from ..geometry._trilinear import node_base
@@ -31,7 +32,10 @@ from ..geometry._trilinear import node_base
 EMPTY = -1
 CHUNK = 16
 #: the entries of :attr:`CellLists.state`
-USED, OVERFLOWED = 0, 1
+USED, OVERFLOWED, END = 0, 1, 2
+#: the entries of a slab's ``links`` (:func:`register`): entries deferred to the
+#: neighbouring slabs, an extent reaching past them (1), the slab's own number
+PENDING, CONFLICT, SLAB = 0, 1, 2
 
 
 class CellLists(NamedTuple):
@@ -42,7 +46,9 @@ class CellLists(NamedTuple):
     boxes: np.ndarray  #: (chunks, CHUNK, 6) float32 each entry's centre and padded half widths
     fill: np.ndarray  #: (chunks,) int32 slots used in each chunk
     nxt: np.ndarray  #: (chunks,) int32 the older chunk each links to (-1: none)
-    state: np.ndarray  #: (2,) int64 [chunks used, overflowed (1: the pool ran out)]
+    #: (3,) int64 [next chunk, overflowed (1: the pool ran out), end of the pool]: a
+    #: slab sampled in parallel has its own range of the pool, and its own state
+    state: np.ndarray
 
 
 class Extents(NamedTuple):
@@ -89,7 +95,7 @@ def new_lists(n_cells: int, n_chunks: int) -> CellLists:
         np.empty((n_chunks, CHUNK, 6), dtype=np.float32),
         np.zeros(n_chunks, dtype=np.int32),
         np.empty(n_chunks, dtype=np.int32),
-        np.zeros(2, dtype=np.int64),
+        np.array([0, 0, n_chunks], dtype=np.int64),
     )
 
 
@@ -102,7 +108,7 @@ def _list_add(lid, k, centers, half, lists) -> None:
     )  # fmt: skip
     h = heads[lid]
     if h == EMPTY or fill[h] == CHUNK:
-        if state[USED] >= ids.shape[0]:
+        if state[USED] >= state[END]:
             state[OVERFLOWED] = 1
             return
         c = state[USED]
@@ -175,13 +181,36 @@ def _meets(k, g, n, si, sj, centers, minv, half, cell_boxes, nodes) -> bool:
     return d2 < 1.0001
 
 
+@inline
+def _enter(cur, k, centers, half, lists, slab_of, pending, links) -> None:
+    """Enter extent ``k`` in cell ``cur``'s list if the cell is in the slab being sampled
+    (``links[SLAB]``); in a neighbouring slab, defer it to ``pending`` (P, 2) int32
+    (cell, extent), counting in ``links[PENDING]`` even past P so that the caller
+    learns the room it needs; further away, flag ``links[CONFLICT]``."""
+    t = slab_of[cur]
+    me = links[SLAB]
+    if t == me:
+        _list_add(cur, k, centers, half, lists)
+    elif t == me - 1 or t == me + 1:
+        m = links[PENDING]
+        if m < pending.shape[0]:
+            pending[m, 0] = cur
+            pending[m, 1] = k
+        links[PENDING] = m + 1
+    else:
+        links[CONFLICT] = 1
+
+
 @kernel
-def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, stamp, queue):
+def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, stamp, queue,
+             slab_of, pending, links):  # fmt: skip
     """Enter extent ``k`` in global cell ``g`` and every cell connected to it in its
     block that the extent can overlap (breadth-first over the 6 face neighbours,
     :func:`_meets`), then in every valid cell of another block it can overlap;
     ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (cells,) int32 and ``queue``
-    (cells,) int64 scratch.
+    (cells,) int64 scratch. ``slab_of`` (cells,) int32, ``pending`` and ``links``: the
+    slabs of a block sampled in parallel (:func:`_enter`; one slab, 0, for every cell
+    when sampled serially).
 
     Face neighbours suffice within a block: the cells a convex extent overlaps are
     joined by paths inside it, and a path can always cross from cell to cell through a
@@ -203,7 +232,7 @@ def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, 
     while head < tail:
         cur = queue[head]
         head += 1
-        _list_add(cur, k, centers, half, lists)
+        _enter(cur, k, centers, half, lists, slab_of, pending, links)
         lid = cur - first
         ci = lid % ni
         cj = (lid // ni) % nj
@@ -284,6 +313,38 @@ def build_lists(centers, minv, half, start, cell_boxes, blocks, block_boxes, lis
     n_cells = cell_boxes.shape[0]
     stamp = np.full(n_cells, EMPTY, dtype=np.int32)
     queue = np.empty(n_cells, dtype=np.int64)
+    one_slab = np.zeros(n_cells, dtype=np.int32)
+    pending = np.empty((0, 2), dtype=np.int32)
+    links = np.zeros(3, dtype=np.int64)
     for k in range(centers.shape[0]):
         register(k, start[k], centers, minv, half, cell_boxes, blocks, block_boxes, lists,
-                 stamp, queue)  # fmt: skip
+                 stamp, queue, one_slab, pending, links)  # fmt: skip
+
+
+@parallel_kernel
+def apply_pending(heads, ids, boxes, fill, nxt, states, slab_of, pending, links, centers,
+                  half) -> None:  # fmt: skip
+    """Enter the entries the slabs deferred (:func:`_enter`) in their cells' lists, each
+    slab's cells from its own part of the pool (``states`` (S, 3), a
+    :attr:`CellLists.state` per slab), in parallel over the receiving slabs: the lower
+    neighbour's entries first, then the upper's, each in the order they came."""
+    n_slabs = states.shape[0]
+    for t in prange(n_slabs):
+        lists = CellLists(heads, ids, boxes, fill, nxt, states[t])
+        for s in (t - 1, t + 1):
+            if s < 0 or s >= n_slabs:
+                continue
+            for m in range(min(links[s, PENDING], pending.shape[1])):
+                cur = pending[s, m, 0]
+                if slab_of[cur] == t:
+                    _list_add(cur, pending[s, m, 1], centers, half, lists)
+
+
+@parallel_kernel
+def renumber(ids, fill, ranges, new_id) -> None:
+    """Replace every extent id in the chunks ``ranges`` (S, 2) [first, end) by
+    ``new_id[id]``."""
+    for s in prange(ranges.shape[0]):
+        for c in range(ranges[s, 0], ranges[s, 1]):
+            for e in range(fill[c]):
+                ids[c, e] = new_id[ids[c, e]]

@@ -474,7 +474,15 @@ def _sample(
     predicted count ``expect`` and, if they or the per-cell lists fill up, grown and the
     run started again from the seed (so the result does not depend on the first guess)."""
     from . import _darts, _lists
+    from .slabs import plan_slabs, sample_slabs
 
+    if max_points is None and len(groups) == 1 and len(groups[0]) == 1:
+        plan = plan_slabs(prep, rate)
+        while plan is not None:  # a single block: in slabs, in parallel
+            arrays, darts, lists = sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)
+            if arrays is not None:
+                return arrays, darts, lists
+            plan = plan_slabs(prep, rate, plan.n_slabs // 2)  # an extent reached too far
     ncell = sum(hi - lo for ranges in groups for lo, hi in ranges)
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))
@@ -482,12 +490,11 @@ def _sample(
     while True:
         out = _lists.new_extents(cap)
         lists = _lists.new_lists(prep.n_cells, chunks)
-        scratch = _darts.new_scratch(prep.n_cells)
+        scratch = _darts.new_scratch(prep.n_cells, seed)
         misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int64)
         covered = np.zeros(prep.grid.cells.shape[0], dtype=np.bool_)
-        state = np.zeros(3, dtype=np.int64)  # points, darts, active cells
+        state = np.zeros(4, dtype=np.int64)  # points, darts, active cells, (limit)
         limit = min(cap, stop_at)
-        _darts.seed_rng(seed)
 
         def overflowed() -> bool:
             return bool(lists.state[_lists.OVERFLOWED])  # noqa: B023
@@ -508,17 +515,17 @@ def _sample(
                     params.max_misses, limit, 4,
                 )  # fmt: skip
                 bar.update(int(state[_darts.N_POINTS] - before))
-            for lo, hi in ranges:
-                step = max(1, (hi - lo) // 20)
-                for first in range(lo, hi, step):
-                    if state[_darts.N_POINTS] >= limit or overflowed():
-                        break
-                    before = state[_darts.N_POINTS]
-                    _darts.gap_fill(
-                        prep.grid, rate, out, lists, scratch, covered, state, params.fill,
-                        FILL_MOST, first, min(hi, first + step), limit,
-                    )  # fmt: skip
-                    bar.update(int(state[_darts.N_POINTS] - before))
+            order = np.concatenate([np.arange(lo, hi, dtype=np.int64) for lo, hi in ranges])
+            step = max(1, order.size // 20)
+            for first in range(0, order.size, step):
+                if state[_darts.N_POINTS] >= limit or overflowed():
+                    break
+                before = state[_darts.N_POINTS]
+                _darts.gap_fill(
+                    prep.grid, rate, out, lists, scratch, covered, state, params.fill,
+                    FILL_MOST, order, first, min(order.size, first + step), limit,
+                )  # fmt: skip
+                bar.update(int(state[_darts.N_POINTS] - before))
         n = int(state[_darts.N_POINTS])
         if overflowed():
             chunks *= 2

@@ -1,0 +1,278 @@
+"""Sampling one block in parallel: slabs of cells in two phases.
+
+The block's cells are cut across one lattice direction into slabs at least as thick as
+the local extents reach (in cells), so that an extent accepted in one slab can reach
+only its two neighbours. The even slabs are then sampled side by side (each a serial
+sampling of its own cells: random passes, then gap filling), then the odd slabs, which
+see the even slabs' extents through their cells' lists. Each slab enters its extents in
+its own cells' lists and defers the entries for its neighbours' cells until its phase
+ends (:func:`._lists.apply_pending`), so no two threads write one list.
+
+Each slab has its own random stream and its own range of point ids, so the result
+depends on the seed and the grid only, not on the number of threads. The points are
+numbered at the end the even slabs' first, slab after slab, then the odd slabs': an
+order in which each point was accepted outside the extents of all before it. Where an extent reaches past a neighbouring slab
+(the walk of :func:`._lists.register` says so), the run starts again with half as many
+slabs; with fewer than :data:`LEAST_SLABS`, the block is sampled serially.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..splatset import PACKING
+
+#: at most this many slabs (enough to balance many threads; fixed, not the thread count)
+MOST_SLABS = 32
+#: fewer slabs than this gain nothing over a serial sampling
+LEAST_SLABS = 4
+#: slabs are this many times thicker than the extents' reach (its 99.9th percentile)
+MARGIN = 1.25
+#: first guesses of a slab's room: ids per predicted point (plus one per cell), and
+#: deferred list entries per id; a slab that runs out gets more and the run starts again
+#: (the result does not depend on them)
+IDS_PER_POINT = 1.6
+ENTRIES_PER_ID = 4
+
+
+@dataclass
+class SlabPlan:
+    """Slabs of a single block's cells across one lattice direction."""
+
+    axis: int  #: the lattice direction cut (0, 1, 2: i, j, k)
+    n_slabs: int
+    slab_of: np.ndarray  #: (cells,) int32 each cell's slab (every cell, blanked ones too)
+    rows: np.ndarray  #: (C,) int64 the rows of ``grid.cells`` slab after slab
+    first: np.ndarray  #: (S + 1,) int64 where each slab's rows start in ``rows``
+    expect: np.ndarray  #: (S,) float64 each slab's predicted count
+    cells: np.ndarray  #: (S,) int64 each slab's cells, blanked ones too
+
+
+def plan_slabs(prep, rate, n_slabs: int | None = None) -> SlabPlan | None:
+    """The slabs for sampling ``prep`` (a single block) in parallel, at most ``n_slabs``
+    of them (default :data:`MOST_SLABS`); None when the block is better sampled
+    serially: several blocks, or too few cells for :data:`LEAST_SLABS` slabs as thick
+    as the extents reach."""
+    from . import _darts
+
+    grid = prep.grid
+    blocks = grid.blocks
+    if blocks.lattice.shape[0] != 1:
+        return None
+    most = MOST_SLABS if n_slabs is None else n_slabs
+    lattice = blocks.lattice[0].astype(np.int64)
+    stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
+    reach = np.quantile(stats[:, :3], 0.999, axis=0)
+    width = np.ceil(MARGIN * np.minimum(reach, 1e9)) + 1
+    possible = (lattice // width).astype(np.int64)
+    axis = int(np.argmax(possible))
+    count = int(min(most, possible[axis]))
+    if count < LEAST_SLABS:
+        return None
+    ids = np.arange(int(blocks.offset[-1]), dtype=np.int64)
+    index = (ids // np.prod(lattice[:axis]).astype(np.int64)) % lattice[axis]
+    cuts = _cuts(index[grid.cells], stats[:, 3], int(lattice[axis]), count, int(width[axis]))
+    slab_of = np.searchsorted(cuts, index, side="right").astype(np.int32)
+    of_rows = slab_of[grid.cells]
+    rows = np.argsort(of_rows, kind="stable").astype(np.int64)
+    first = np.searchsorted(of_rows[rows], np.arange(count + 1)).astype(np.int64)
+    expect = PACKING * np.bincount(of_rows, weights=stats[:, 3], minlength=count)
+    cells = np.bincount(slab_of, minlength=count).astype(np.int64)
+    return SlabPlan(axis, count, slab_of, rows, first, expect, cells)
+
+
+def _cuts(index: np.ndarray, share: np.ndarray, length: int, count: int, width: int) -> np.ndarray:
+    """(count - 1,) the lattice indices where slabs 1 .. count - 1 start: near equal
+    shares of the predicted count (``share`` (C,) per cell, ``index`` (C,) its lattice
+    index along the cut direction, of ``length``), each slab at least ``width`` thick."""
+    cum = np.cumsum(np.bincount(index, weights=share, minlength=length))
+    cum /= cum[-1] if cum[-1] > 0 else 1.0
+    cuts = np.empty(count - 1, dtype=np.int64)
+    prev = 0
+    for m in range(1, count):
+        want = int(np.searchsorted(cum, m / count)) + 1
+        prev = min(max(want, prev + width), length - (count - m) * width)
+        cuts[m - 1] = prev
+    return cuts
+
+
+class Retry(Exception):
+    """A slab ran out of room, or an extent reached past its neighbours."""
+
+
+def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
+    """Sample the block of ``prep`` in the slabs of ``plan`` (module docstring), the gap
+    filling throwing at most ``most`` darts along a cell direction.
+
+    Returns
+    -------
+    arrays : dict of the sampler's arrays (:class:`._lists.Extents` fields), the points
+        in an order they were accepted in (phase after phase)
+    darts : int
+    lists : :class:`._lists.CellLists`, ids renumbered likewise
+    (None, 0, None) when an extent reached past a neighbouring slab.
+    """
+    from . import _lists
+
+    caps = np.maximum(64, IDS_PER_POINT * plan.expect + np.diff(plan.first)).astype(np.int64)
+    chunks = (2 * plan.cells + 2 * caps + 64).astype(np.int64)
+    room = np.maximum(64, ENTRIES_PER_ID * caps).astype(np.int64)
+    while True:  # a slab out of room gets more (_check), and the run starts again
+        try:
+            run = _SlabRun(prep, params, rate, plan, seed, most, caps, chunks, room)
+            run.sample(bar)
+        except Retry as why:
+            if why.args and why.args[0] == "conflict":
+                return None, 0, None
+            continue
+        break
+    # the points in the order of the phases, each phase's slabs one after the other
+    spans = np.array(run.spans, dtype=np.int64).reshape(-1, 2)
+    lengths = spans[:, 1] - spans[:, 0]
+    perm = np.repeat(spans[:, 0] - np.cumsum(lengths) + lengths, lengths) + np.arange(
+        int(lengths.sum())
+    )
+    n = perm.size
+    new_id = np.full(run.capacity, -1, dtype=np.int32)
+    new_id[perm] = np.arange(n, dtype=np.int32)
+    used = np.stack([run.pool[:-1], run.list_states[:, _lists.USED]], axis=1)
+    _lists.renumber(run.lists.ids, run.lists.fill, used.astype(np.int64), new_id)
+    arrays = {}
+    fields = dict(zip(run.out._fields, run.out, strict=True))
+    run.out = None
+    for name in list(fields):
+        arrays[name] = fields.pop(name)[perm]  # each capacity array let go once copied
+    whole = np.array([0, 0, int(run.pool[-1])], dtype=np.int64)
+    return arrays, run.darts(), run.lists._replace(state=whole)
+
+
+class _SlabRun:
+    """The structures of one try at sampling in slabs, and its phases."""
+
+    def __init__(self, prep, params, rate, plan: SlabPlan, seed: int, most: int, caps, chunks,
+                 room):  # fmt: skip
+        from . import _darts, _lists
+
+        n_slabs = plan.n_slabs
+        self.prep, self.params, self.rate, self.plan, self.most = prep, params, rate, plan, most
+        self.caps, self.chunks, self.room = caps, chunks, room
+        base = np.concatenate([[0], np.cumsum(caps)])
+        self.capacity = int(base[-1])
+        self.pool = np.concatenate([[0], np.cumsum(chunks)])
+        self.out = _lists.new_extents(self.capacity)
+        self.lists = _lists.new_lists(prep.n_cells, int(self.pool[-1]))
+        self.list_states = np.zeros((n_slabs, 3), dtype=np.int64)
+        self.list_states[:, _lists.USED] = self.pool[:-1]
+        self.list_states[:, _lists.END] = self.pool[1:]
+        self.states = np.zeros((n_slabs, 4), dtype=np.int64)
+        self.states[:, _darts.N_POINTS] = base[:-1]
+        self.states[:, _darts.N_ACTIVE] = np.diff(plan.first)
+        self.states[:, _darts.LIMIT] = base[1:]
+        self.links = np.zeros((n_slabs, 3), dtype=np.int64)
+        self.links[:, _lists.SLAB] = np.arange(n_slabs)
+        self.pending = np.empty((n_slabs, int(room.max()), 2), dtype=np.int32)
+        self.rngs = _darts.stream_states(seed, n_slabs)
+        self.active = plan.rows.copy()
+        threads = _threads()
+        self.stamps = np.full((threads, prep.n_cells), _lists.EMPTY, dtype=np.int32)
+        self.queues = np.empty((threads, prep.n_cells), dtype=np.int64)
+        ncell = prep.grid.cells.shape[0]
+        self.misses = np.zeros(ncell, dtype=np.int64)
+        self.covered = np.zeros(ncell, dtype=np.bool_)
+        self.spans: list[tuple[int, int]] = []  # (first id, end) per slab per phase, in order
+
+    def darts(self) -> int:
+        from . import _darts
+
+        return int(self.states[:, _darts.N_DARTS].sum())
+
+    def sample(self, bar) -> None:
+        """Rounds of one random pass per slab, the even slabs' phase and the odd slabs'
+        taking turns to go first, until no cell is active; then the gap filling, the
+        even slabs' first."""
+        from . import _darts
+
+        states = self.states
+        parity = np.arange(self.plan.n_slabs) % 2
+        first = 0
+        while (states[:, _darts.N_ACTIVE] > 0).any():
+            for side in (first, 1 - first):
+                members = np.nonzero((parity == side) & (states[:, _darts.N_ACTIVE] > 0))[0]
+                if members.size:
+                    self.phase(members, 1, bar)
+            first = 1 - first
+        for side in (0, 1):
+            self.phase(np.nonzero(parity == side)[0], 0, bar)
+
+    def phase(self, members: np.ndarray, passes: int, bar) -> None:
+        """One phase (:func:`._darts.sample_phase`), then the deferred entries entered."""
+        import numba
+
+        from . import _darts, _lists
+
+        grid, lists, states = self.prep.grid, self.lists, self.states
+        before = states[members, _darts.N_POINTS].copy()
+        chunk = numba.set_parallel_chunksize(1)  # slabs go to threads as they come free
+        try:
+            _darts.sample_phase(
+                *grid, self.rate, self.out, lists.heads, lists.ids, lists.boxes, lists.fill,
+                lists.nxt, self.list_states, self.plan.slab_of, members.astype(np.int64),
+                self.plan.rows, self.plan.first, self.active, self.pending, self.links,
+                self.rngs, states, self.stamps, self.queues, self.misses, self.covered,
+                self.params.max_misses, passes, self.params.fill, self.most,
+            )  # fmt: skip
+        finally:
+            numba.set_parallel_chunksize(chunk)
+        _check(states, self.list_states, self.links, self.pending, self.caps, self.chunks,
+               self.room)  # fmt: skip
+        _lists.apply_pending(
+            lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt, self.list_states,
+            self.plan.slab_of, self.pending, self.links, self.out.centers, self.out.half,
+        )  # fmt: skip
+        if self.list_states[:, _lists.OVERFLOWED].any():
+            _grow_chunks(self.list_states, self.chunks)
+            raise Retry()
+        self.links[:, _lists.PENDING] = 0
+        after = states[members, _darts.N_POINTS]
+        self.spans.extend((int(a), int(b)) for a, b in zip(before, after, strict=True) if b > a)
+        bar.update(int((after - before).sum()))
+
+
+def _threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
+def _check(states, list_states, links, pending, caps, chunks, room) -> None:
+    """Raise :class:`Retry` (with the room grown) when a slab ran out of ids, chunks or
+    room for deferred entries, or ``Retry("conflict")`` when an extent reached past a
+    neighbouring slab."""
+    from . import _darts, _lists
+
+    if links[:, _lists.CONFLICT].any():
+        raise Retry("conflict")
+    grow = False
+    full = states[:, _darts.N_POINTS] >= states[:, _darts.LIMIT]
+    if full.any():
+        caps[full] *= 2
+        chunks[full] += 2 * caps[full]
+        grow = True
+    if list_states[:, _lists.OVERFLOWED].any():
+        _grow_chunks(list_states, chunks)
+        grow = True
+    over = links[:, _lists.PENDING] > pending.shape[1]
+    if over.any():
+        room[:] = np.maximum(room, (1.25 * links[:, _lists.PENDING]).astype(np.int64))
+        grow = True
+    if grow:
+        raise Retry()
+
+
+def _grow_chunks(list_states, chunks) -> None:
+    """Double the part of the pool of each slab that ran out of chunks."""
+    from . import _lists
+
+    chunks[list_states[:, _lists.OVERFLOWED] > 0] *= 2

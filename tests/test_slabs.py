@@ -1,0 +1,120 @@
+"""Sampling one block in parallel slabs (:mod:`curvisplat.sampling.slabs`): a valid
+Poisson set, the same whatever the number of threads and the first guesses of room, the
+sampler's lists equal to lists built afresh, and the serial fallback."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from helpers import box_grid
+
+import curvisplat as cs
+from curvisplat.sampling import poisson, slabs
+
+ARRAYS = ("sphere_centers", "sphere_radii", "ellipsoid_centers", "ellipsoid_axes",
+          "sphere_rank", "ellipsoid_rank", "sphere_cells", "sphere_uvw")  # fmt: skip
+
+
+def _plans(monkeypatch) -> list:
+    """Record the slab plans the sampler makes."""
+    seen = []
+    plan = slabs.plan_slabs
+
+    def spy(*args, **kwargs):
+        seen.append(plan(*args, **kwargs))
+        return seen[-1]
+
+    monkeypatch.setattr(slabs, "plan_slabs", spy)
+    return seen
+
+
+def _same(a: cs.SplatSet, b: cs.SplatSet) -> bool:
+    return a.meta["darts"] == b.meta["darts"] and all(
+        np.array_equal(getattr(a, k), getattr(b, k)) for k in ARRAYS
+    )
+
+
+@pytest.fixture(scope="module")
+def fin_slabbed(blunt_fin):
+    seen = []
+    plan = slabs.plan_slabs
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(slabs, "plan_slabs", lambda *a, **k: seen.append(plan(*a, **k)) or seen[-1])
+        s = cs.resample(blunt_fin, "density", lam=0.6, hierarchy=False)
+    return s, seen
+
+
+def test_the_blunt_fin_is_sampled_in_slabs_into_a_valid_set(blunt_fin, fin_slabbed):
+    s, seen = fin_slabbed
+    assert seen and seen[0] is not None and seen[0].n_slabs >= slabs.LEAST_SLABS
+    assert s.poisson_violations() == 0
+    assert s.coverage(blunt_fin, n=40_000) >= 0.999
+    # as many points as the serial sampling makes, to a few per cent
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(slabs, "plan_slabs", lambda *a, **k: None)
+        serial = cs.resample(blunt_fin, "density", lam=0.6, weights=False, hierarchy=False)
+    assert s.n_points == pytest.approx(serial.n_points, rel=0.03)
+
+
+def test_the_same_set_at_one_and_two_threads(blunt_fin, fin_slabbed):
+    s, _ = fin_slabbed
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = cs.resample(blunt_fin, "density", lam=0.6, hierarchy=False)
+    finally:
+        numba.set_num_threads(before)
+    assert _same(s, one)
+    np.testing.assert_array_equal(s.sphere_weights, one.sphere_weights)
+
+
+def test_first_guesses_of_room_do_not_change_the_set(blunt_fin, fin_slabbed, monkeypatch):
+    """Slabs that run out of ids, chunks and deferred entries at once grow and start
+    again: the same set."""
+    s, _ = fin_slabbed
+    monkeypatch.setattr(slabs, "IDS_PER_POINT", 0.2)
+    monkeypatch.setattr(slabs, "ENTRIES_PER_ID", 0.01)
+    small = cs.resample(blunt_fin, "density", lam=0.6, hierarchy=False, weights=False)
+    assert _same(s, small)
+
+
+def test_the_sampler_lists_weigh_as_lists_built_afresh(blunt_fin, fin_slabbed):
+    """The weights from the lists the slabs built (entries deferred across slabs, ids
+    renumbered) equal those from lists built again from the finished set."""
+    s, _ = fin_slabbed
+    again = cs.kernel_weights(s, blunt_fin)
+    np.testing.assert_array_equal(again.sphere_weights, s.sphere_weights)
+    np.testing.assert_array_equal(again.ellipsoid_weights, s.ellipsoid_weights)
+    np.testing.assert_array_equal(again.sphere_inside, s.sphere_inside)
+
+
+def test_slabs_too_thin_for_the_extents_fall_back(monkeypatch):
+    """Where an extent reaches past the neighbouring slab, the sampler halves the number
+    of slabs until none does (here down to the serial sampling): still a valid set."""
+    g = box_grid((41, 9, 9), (4.0, 1.0, 1.0))  # cells 0.1 x 0.125 x 0.125
+    values = np.ones(g.dims)
+    seen = _plans(monkeypatch)
+    monkeypatch.setattr(slabs, "MARGIN", 0.05)  # slabs of 1-2 cells: extents reach past
+    s = cs.resample(g, values, lam=0.4, weights=False, hierarchy=False)
+    assert seen[0] is not None and seen[0].n_slabs >= 8
+    assert len(seen) >= 2 and (seen[-1] is None or seen[-1].n_slabs < seen[0].n_slabs)
+    assert s.poisson_violations() == 0
+    assert s.coverage(g, n=20_000) >= 0.999
+
+
+def test_cuts_balance_the_predicted_count_and_keep_the_width():
+    share = np.r_[np.full(50, 10.0), np.full(50, 1.0)]  # the first half holds 10/11
+    cuts = slabs._cuts(np.arange(100), share, 100, 4, 5)
+    assert np.all(np.diff(np.r_[0, cuts, 100]) >= 5)
+    assert cuts[0] <= 20 and cuts[-1] <= 50  # three slabs in the dense half
+    cuts = slabs._cuts(np.arange(20), np.ones(20), 20, 4, 5)
+    np.testing.assert_array_equal(cuts, [5, 10, 15])
+
+
+def test_max_points_samples_serially(blunt_fin, monkeypatch):
+    seen = _plans(monkeypatch)
+    s = cs.resample(blunt_fin, "density", lam=0.6, max_points=500, weights=False,
+                    hierarchy=False)  # fmt: skip
+    assert s.n_points == 500 and not seen
+    assert poisson.MOST_POINTS > 500
