@@ -3,7 +3,7 @@
 Each size runs in its own process (so that its peak memory is its own): the grid is
 built (``_common.warped_grid``: cells clustered toward a wall, a thin shear layer), then
 resampled at ``target_points`` (default: one point per node) with the default
-parameters. Printed per size: nodes, points, seconds for the sampling, the weights and
+parameters (the weights from the sampler's own lists, timed apart). Printed per size: nodes, points, seconds for the sampling, the weights and
 the hierarchical order, peak RSS of the whole process, peak bytes per point beyond the
 grid, and a 1024 x 1024 frame's ms in full and at a budget of 1/8 (median of 5).
 
@@ -32,6 +32,7 @@ def one(n: int, per_node: float, threads: int | None) -> dict:
 
     import curvisplat as cs
     from curvisplat.sampling import hierarchical_order, kernel_weights
+    from curvisplat.sampling import weights as weights_module
     from curvisplat.splatting import RenderOptions, SplatRenderer
 
     if threads:
@@ -43,11 +44,20 @@ def one(n: int, per_node: float, threads: int | None) -> dict:
     grid = warped_grid(n)
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     target = int(per_node * n**3)
+    # the weights as resample computes them (from the sampler's own lists), timed apart
+    weighing = []
+
+    def timed(*args, **kwargs):
+        t = time.perf_counter()
+        out = kernel_weights(*args, **kwargs)
+        weighing.append(time.perf_counter() - t)
+        return out
+
+    weights_module.kernel_weights = timed
     t0 = time.perf_counter()
-    splats = cs.resample(grid, "density", target_points=target, weights=False, hierarchy=False)
-    t1 = time.perf_counter()
-    splats = kernel_weights(splats, grid)
+    splats = cs.resample(grid, "density", target_points=target, hierarchy=False)
     t2 = time.perf_counter()
+    t1 = t2 - sum(weighing)
     splats = hierarchical_order(splats)
     t3 = time.perf_counter()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024

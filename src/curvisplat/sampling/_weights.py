@@ -8,6 +8,7 @@ from numba import prange
 
 from .._jit import inline, parallel_kernel
 from ..geometry._blocks import locate
+from ..geometry._trilinear import det3, map_frame, node_base
 from ._lists import EMPTY
 
 #: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
@@ -22,7 +23,7 @@ def kernel_profile(r2, gaussian, sigma):
 
 
 @parallel_kernel
-def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, rows, gaussian,
+def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, rows, gaussian,
                   sigma):  # fmt: skip
     """For each extent ``rows[i]``: the mean over its S pattern points of its Shepard share
     h_i / sum_j h_j (h the kernel of unit-ball radius), and the fraction of its kernel's
@@ -30,7 +31,9 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, rows, g
 
     A pattern point is ``centers[k] + pattern[s] @ axes[k]`` (``pattern`` (S, 3) in the
     unit ball, ``axes`` (N, 3, 3) rows the semi-axes); it is located in the grid from
-    the extent's own cell, ``hints`` (N, 4) int64 (block, i, j, k); the extents holding
+    the extent's own cell, ``hints`` (N, 4) int64 (block, i, j, k), and offsets in it,
+    ``uvws`` (N, 3): the walk starts in the cell, and the Newton solve at the offsets,
+    that the trilinear map's Jacobian at the centre predicts; the extents holding
     it come from its cell's list (:class:`._lists.CellLists`); a point outside the grid
     owns nothing. ``rows`` (n,) int64 are best in cell order, so that neighbouring rows
     read the same lists from cache.
@@ -54,8 +57,22 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, rows, g
         q = np.empty(3)
         jac = np.empty((3, 3))
         scratch = np.empty(3)
+        origin = np.empty(3)
+        frame = np.empty((3, 3))  # d offset / d position at the centre
         for i in range(ch * POINT_CHUNK, min(n, (ch + 1) * POINT_CHUNK)):
             me = rows[i]
+            b = hints[me, 0]
+            row, si, sj = node_base(blocks.node_offset, blocks.dims, b, hints[me, 1],
+                                    hints[me, 2], hints[me, 3])  # fmt: skip
+            map_frame(blocks.nodes, row, si, sj, uvws[me, 0], uvws[me, 1], uvws[me, 2], origin,
+                      jac)  # fmt: skip
+            det = det3(jac)
+            if det != 0.0:
+                for a in range(3):
+                    a1, a2 = (a + 1) % 3, (a + 2) % 3
+                    for c in range(3):
+                        c1, c2 = (c + 1) % 3, (c + 2) % 3
+                        frame[c, a] = (jac[a1, c1] * jac[a2, c2] - jac[a1, c2] * jac[a2, c1]) / det
             acc = 0.0
             mass = 0.0
             for s in range(ns):
@@ -65,8 +82,19 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, rows, g
                         + pattern[s, 1] * axes[me, 1, a]
                         + pattern[s, 2] * axes[me, 2, a]
                     )
-                for a in range(4):
-                    where[a] = hints[me, a]
+                where[0] = b
+                for a in range(3):  # where the centre's frame puts the point
+                    x = hints[me, 1 + a] + uvws[me, a]
+                    if det != 0.0:
+                        x += (
+                            frame[a, 0] * (p[0] - origin[0])
+                            + frame[a, 1] * (p[1] - origin[1])
+                            + frame[a, 2] * (p[2] - origin[2])
+                        )
+                    x = min(max(x, 0.0), float(blocks.lattice[b, a]))
+                    c = min(int(x), blocks.lattice[b, a] - 1)
+                    where[1 + a] = c
+                    uvw[a] = x - c
                 g = locate(blocks, p, where, uvw, 8, q, jac, scratch)
                 if g < 0:
                     continue

@@ -99,9 +99,13 @@ def kernel_weights(
     by_cell = np.argsort(start, kind="stable").astype(np.int64)
     hints = np.ascontiguousarray(np.column_stack([point_blocks, cells]).astype(np.int64))
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
+    if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
+        uvw = np.full((splats.n_points, 3), 0.5)  # the walk's start: the cells' middles
+    else:
+        uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]).astype(np.float64)[order]
     frac_sorted, inside_sorted = _weights.point_weights(
-        blocks, centers, axes, minv, lists, np.ascontiguousarray(pattern), h, hints, by_cell,
-        kernel == "gaussian", SIGMA,
+        blocks, centers, axes, minv, lists, np.ascontiguousarray(pattern), h, hints,
+        np.ascontiguousarray(uvw), by_cell, kernel == "gaussian", SIGMA,
     )  # fmt: skip
     frac = np.empty(centers.shape[0])
     frac[by_cell] = frac_sorted
