@@ -25,6 +25,7 @@ import numpy as np
 from numba import prange
 
 from .._jit import inline, kernel, parallel_kernel
+from .._sparse import sparse_zeros
 from ..geometry._bvh import boxes_meet, entries_meeting
 from ..geometry._extents import inside_extent
 from ..geometry._trilinear import node_base
@@ -67,34 +68,33 @@ class Extents(NamedTuple):
 
 
 def new_extents(capacity: int) -> Extents:
-    """Empty :class:`Extents` for up to ``capacity`` points."""
+    """Empty :class:`Extents` for up to ``capacity`` points (zeros in memory maps: the
+    rows a run does not reach cost nothing, :mod:`curvisplat._sparse`)."""
     return Extents(
-        np.zeros((capacity, 3)),
-        np.zeros((capacity, 3, 3)),
-        np.zeros(capacity),
-        np.zeros((capacity, 3, 3)),
-        np.zeros(capacity, dtype=np.bool_),
-        np.zeros(capacity),
-        np.zeros(capacity, dtype=np.int32),
-        np.zeros((capacity, 3), dtype=np.int32),
-        np.zeros((capacity, 3)),
-        np.zeros((capacity, 3)),
+        sparse_zeros((capacity, 3)),
+        sparse_zeros((capacity, 3, 3)),
+        sparse_zeros(capacity),
+        sparse_zeros((capacity, 3, 3)),
+        sparse_zeros(capacity, np.bool_),
+        sparse_zeros(capacity),
+        sparse_zeros(capacity, np.int32),
+        sparse_zeros((capacity, 3), np.int32),
+        sparse_zeros((capacity, 3)),
+        sparse_zeros((capacity, 3)),
     )
 
 
 def new_lists(n_cells: int, n_chunks: int) -> CellLists:
     """Empty per-cell lists for ``n_cells`` cells with a pool of ``n_chunks`` chunks.
 
-    A chunk's ids, boxes and link are written when it is taken from the pool and read
-    only up to its fill, so the pool is left uninitialised (``np.empty``; the fill
-    counts are zeros from ``calloc``): the pages of the chunks a run does not use are
-    never touched and cost no memory."""
+    The pool lies in memory maps (:mod:`curvisplat._sparse`): the pages of the chunks a
+    run does not use are never touched and cost no memory."""
     return CellLists(
         np.full(n_cells, EMPTY, dtype=np.int32),
-        np.empty((n_chunks, CHUNK), dtype=np.int32),
-        np.empty((n_chunks, CHUNK, 6), dtype=np.float32),
-        np.zeros(n_chunks, dtype=np.int32),
-        np.empty(n_chunks, dtype=np.int32),
+        sparse_zeros((n_chunks, CHUNK), np.int32),
+        sparse_zeros((n_chunks, CHUNK, 6), np.float32),
+        sparse_zeros(n_chunks, np.int32),
+        sparse_zeros(n_chunks, np.int32),
         np.array([0, 0, n_chunks], dtype=np.int64),
     )
 

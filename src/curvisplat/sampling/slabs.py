@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._sparse import sparse_zeros
 from ..splatset import PACKING
 
 #: at most this many slabs (enough to balance many threads; fixed, not the thread count)
@@ -66,9 +67,12 @@ def plan_slabs(prep, rate, n_slabs: int | None = None) -> SlabPlan | None:
     stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
     reach = np.quantile(stats[:, :3], 0.999, axis=0)
     width = np.ceil(MARGIN * np.minimum(reach, 1e9)) + 1
-    possible = (lattice // width).astype(np.int64)
-    axis = int(np.argmax(possible))
-    count = int(min(most, possible[axis]))
+    possible = np.minimum(most, lattice // width).astype(np.int64)
+    # the slowest direction (k) where it allows nearly as many slabs as the best: its
+    # slabs' cells lie together in memory, so that no two threads write one cache line
+    # of the per-cell arrays
+    axis = 2 if possible[2] >= 0.7 * possible.max() else int(np.argmax(possible))
+    count = int(possible[axis])
     if count < LEAST_SLABS:
         return None
     ids = np.arange(int(blocks.offset[-1]), dtype=np.int64)
@@ -163,21 +167,24 @@ class _SlabRun:
         self.pool = np.concatenate([[0], np.cumsum(chunks)])
         self.out = _lists.new_extents(self.capacity)
         self.lists = _lists.new_lists(prep.n_cells, int(self.pool[-1]))
-        self.list_states = np.zeros((n_slabs, 3), dtype=np.int64)
+        # each slab's counters on a cache line of their own (8 int64): threads that share
+        # one slow each other down on every update
+        self.list_states = np.zeros((n_slabs, 8), dtype=np.int64)
         self.list_states[:, _lists.USED] = self.pool[:-1]
         self.list_states[:, _lists.END] = self.pool[1:]
-        self.states = np.zeros((n_slabs, 4), dtype=np.int64)
+        self.states = np.zeros((n_slabs, 8), dtype=np.int64)
         self.states[:, _darts.N_POINTS] = base[:-1]
         self.states[:, _darts.N_ACTIVE] = np.diff(plan.first)
         self.states[:, _darts.LIMIT] = base[1:]
-        self.links = np.zeros((n_slabs, 3), dtype=np.int64)
+        self.links = np.zeros((n_slabs, 8), dtype=np.int64)
         self.links[:, _lists.SLAB] = np.arange(n_slabs)
-        self.pending = np.empty((n_slabs, int(room.max()), 2), dtype=np.int32)
-        self.rngs = _darts.stream_states(seed, n_slabs)
+        self.pending = sparse_zeros((n_slabs, int(room.max()), 2), np.int32)
+        self.rngs = np.zeros((n_slabs, 8), dtype=np.uint64)  # a state a cache line
+        self.rngs[:, :1] = _darts.stream_states(seed, n_slabs)
         self.active = plan.rows.copy()
         threads = _threads()
         self.stamps = np.full((threads, prep.n_cells), _lists.EMPTY, dtype=np.int32)
-        self.queues = np.empty((threads, prep.n_cells), dtype=np.int64)
+        self.queues = sparse_zeros((threads, prep.n_cells), np.int64)
         ncell = prep.grid.cells.shape[0]
         self.misses = np.zeros(ncell, dtype=np.int64)
         self.covered = np.zeros(ncell, dtype=np.bool_)
