@@ -4,6 +4,8 @@ sampler's lists equal to lists built afresh, and the serial fallback."""
 
 from __future__ import annotations
 
+import itertools
+
 import numba
 import numpy as np
 import pytest
@@ -90,8 +92,9 @@ def test_the_sampler_lists_weigh_as_lists_built_afresh(blunt_fin, fin_slabbed):
 
 
 def test_slabs_too_thin_for_the_extents_fall_back(monkeypatch):
-    """Where an extent reaches past the neighbouring slab, the sampler halves the number
-    of slabs until none does (here down to the serial sampling): still a valid set."""
+    """Where an extent reaches past the neighbouring slab, the sampler plans thicker
+    slabs, each plan's thicker than the last's, until none does (or it samples
+    serially): still a valid set."""
     g = box_grid((41, 9, 9), (4.0, 1.0, 1.0))  # cells 0.1 x 0.125 x 0.125
     values = np.ones(g.dims)
     seen = _plans(monkeypatch)
@@ -99,6 +102,8 @@ def test_slabs_too_thin_for_the_extents_fall_back(monkeypatch):
     s = cs.resample(g, values, lam=0.4, weights=False, hierarchy=False)
     assert seen[0] is not None and seen[0].n_slabs >= 8
     assert len(seen) >= 2 and (seen[-1] is None or seen[-1].n_slabs < seen[0].n_slabs)
+    widths = [plan.width for plan in seen if plan is not None]
+    assert all(b > a for a, b in itertools.pairwise(widths))
     assert s.poisson_violations() == 0
     assert s.coverage(g, n=20_000) >= 0.999
 

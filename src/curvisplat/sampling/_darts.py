@@ -57,7 +57,7 @@ class Scratch(NamedTuple):
     uvw: np.ndarray  #: (3,) float64 likewise
     slab_of: np.ndarray  #: (cells,) int32 each cell's slab (all 0: sampled serially)
     pending: np.ndarray  #: (P, 2) int32 entries deferred to neighbouring slabs
-    links: np.ndarray  #: (3,) int64 see :data:`._lists.PENDING`
+    links: np.ndarray  #: (8,) int64 see :data:`._lists.PENDING`
     rng: np.ndarray  #: (1,) uint64 the random stream's state (:func:`uniform`)
 
 
@@ -92,7 +92,7 @@ def new_scratch(n_cells: int, seed: int = 0) -> Scratch:
         np.empty(n_cells, dtype=np.int64),
         np.zeros(n_cells, dtype=np.int32),
         np.empty((0, 2), dtype=np.int32),
-        np.zeros(3, dtype=np.int64),
+        np.array([0, 0, 0, 0, 1, 1, 0, 0], dtype=np.int64),  # one slab: nothing deferred
         stream_states(seed, 1)[0],
     )
 
@@ -350,11 +350,14 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
 
 @parallel_kernel
 def cell_stats(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarray:
-    """(C, 4) float64: per cell to sample, the local extent at its centre measured in
-    cells along each lattice direction (the extent's radius along J_d over the cell's
-    edge |J_d|), and the cell's volume over the extent's (its share of the predicted
-    count, before the packing factor), to plan the slabs of a parallel sampling (the
-    grid's fields as in :class:`SamplingGrid`)."""
+    """(C, 4) float64: per cell to sample, how many cells the local extent at its centre
+    reaches along each lattice direction d (the range of the lattice coordinate d over
+    the extent, to first order: the extent's semi-axes projected on the coordinate's
+    world gradient, a row of the inverse Jacobian; where the grid's layers lie askew to
+    the world axes this counts the layers the extent crosses), and the cell's volume
+    over the extent's (its share of the predicted count, before the packing factor), to
+    plan the slabs of a parallel sampling (the grid's fields as in
+    :class:`SamplingGrid`)."""
     n = rows.shape[0]
     out = np.empty((n, 4))
     chunks = (n + CELL_CHUNK - 1) // CELL_CHUNK
@@ -364,14 +367,24 @@ def cell_stats(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarr
             interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5,
                                jp, sp, gp)  # fmt: skip
             local_extent(jp, sp, gp, rate, axes)
+            det = (
+                jp[0, 0] * (jp[1, 1] * jp[2, 2] - jp[1, 2] * jp[2, 1])
+                - jp[0, 1] * (jp[1, 0] * jp[2, 2] - jp[1, 2] * jp[2, 0])
+                + jp[0, 2] * (jp[1, 0] * jp[2, 1] - jp[1, 1] * jp[2, 0])
+            )
             for d in range(3):
+                if det == 0.0:
+                    out[c, d] = np.inf
+                    continue
+                d1, d2 = (d + 1) % 3, (d + 2) % 3
                 t = 0.0
                 for a in range(3):
-                    l2 = axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2
-                    proj = (axes[a, 0] * jp[0, d] + axes[a, 1] * jp[1, d]
-                            + axes[a, 2] * jp[2, d]) / l2  # fmt: skip
-                    t += proj * proj
-                out[c, d] = 1.0 / np.sqrt(t) if t > 0.0 else np.inf
+                    proj = 0.0  # axes[a] . grad(coordinate d)
+                    for w in range(3):
+                        w1, w2 = (w + 1) % 3, (w + 2) % 3
+                        proj += axes[a, w] * (jp[w1, d1] * jp[w2, d2] - jp[w1, d2] * jp[w2, d1])
+                    t += (proj / det) ** 2
+                out[c, d] = np.sqrt(t)
             vol = 4.0 / 3.0 * np.pi
             for a in range(3):
                 vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)

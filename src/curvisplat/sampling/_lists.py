@@ -35,8 +35,10 @@ CHUNK = 16
 #: the entries of :attr:`CellLists.state`
 USED, OVERFLOWED, END = 0, 1, 2
 #: the entries of a slab's ``links`` (:func:`register`): entries deferred to the
-#: neighbouring slabs, an extent reaching past them (1), the slab's own number
-PENDING, CONFLICT, SLAB = 0, 1, 2
+#: neighbouring slabs, an extent reaching past them (1), the slab's own number, the
+#: farthest (in cells along the cut) such an entry lay from its extent's own cell, and
+#: what gives a cell's index along the cut from its id: (id // DIVISOR) % LENGTH
+PENDING, CONFLICT, SLAB, REACH, DIVISOR, LENGTH = 0, 1, 2, 3, 4, 5
 
 
 class CellLists(NamedTuple):
@@ -182,16 +184,18 @@ def _meets(k, g, n, si, sj, centers, minv, half, cell_boxes, nodes) -> bool:
 
 
 @inline
-def _enter(cur, k, centers, half, lists, slab_of, pending, links) -> None:
-    """Enter extent ``k`` in cell ``cur``'s list if the cell is in the slab being sampled
-    (``links[SLAB]``); in a neighbouring slab, defer it to ``pending`` (P, 2) int32
-    (cell, extent), counting in ``links[PENDING]`` even past P so that the caller
-    learns the room it needs; further away, flag ``links[CONFLICT]``."""
+def _enter(cur, g, k, centers, half, lists, slab_of, pending, links) -> None:
+    """Enter extent ``k`` (of cell ``g``) in cell ``cur``'s list if the cell is in the
+    slab being sampled (``links[SLAB]``); in a neighbouring slab, defer it to ``pending``
+    (P, 2) int32 (cell, extent), counting in ``links[PENDING]`` even past P so that the
+    caller learns the room it needs; further away, flag ``links[CONFLICT]``. Entries
+    outside the slab also record how far they reach (``links[REACH]``)."""
     t = slab_of[cur]
     me = links[SLAB]
     if t == me:
         _list_add(cur, k, centers, half, lists)
-    elif t == me - 1 or t == me + 1:
+        return
+    if t == me - 1 or t == me + 1:
         m = links[PENDING]
         if m < pending.shape[0]:
             pending[m, 0] = cur
@@ -199,6 +203,10 @@ def _enter(cur, k, centers, half, lists, slab_of, pending, links) -> None:
         links[PENDING] = m + 1
     else:
         links[CONFLICT] = 1
+    div, length = links[DIVISOR], links[LENGTH]
+    far = abs((cur // div) % length - (g // div) % length)
+    if far > links[REACH]:
+        links[REACH] = far
 
 
 @kernel
@@ -232,7 +240,7 @@ def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, 
     while head < tail:
         cur = queue[head]
         head += 1
-        _enter(cur, k, centers, half, lists, slab_of, pending, links)
+        _enter(cur, g, k, centers, half, lists, slab_of, pending, links)
         lid = cur - first
         ci = lid % ni
         cj = (lid // ni) % nj
@@ -315,7 +323,8 @@ def build_lists(centers, minv, half, start, cell_boxes, blocks, block_boxes, lis
     queue = np.empty(n_cells, dtype=np.int64)
     one_slab = np.zeros(n_cells, dtype=np.int32)
     pending = np.empty((0, 2), dtype=np.int32)
-    links = np.zeros(3, dtype=np.int64)
+    links = np.zeros(8, dtype=np.int64)
+    links[DIVISOR] = links[LENGTH] = 1
     for k in range(centers.shape[0]):
         register(k, start[k], centers, minv, half, cell_boxes, blocks, block_boxes, lists,
                  stamp, queue, one_slab, pending, links)  # fmt: skip

@@ -474,15 +474,16 @@ def _sample(
     predicted count ``expect`` and, if they or the per-cell lists fill up, grown and the
     run started again from the seed (so the result does not depend on the first guess)."""
     from . import _darts, _lists
-    from .slabs import plan_slabs, sample_slabs
+    from .slabs import ReachedTooFar, plan_slabs, sample_slabs
 
     if max_points is None and len(groups) == 1 and len(groups[0]) == 1:
         plan = plan_slabs(prep, rate)
         while plan is not None:  # a single block: in slabs, in parallel
-            arrays, darts, lists = sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)
-            if arrays is not None:
-                return arrays, darts, lists
-            plan = plan_slabs(prep, rate, plan.n_slabs // 2)  # an extent reached too far
+            try:
+                return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)
+            except ReachedTooFar as far:  # thicker slabs
+                plan = plan_slabs(prep, rate, max(far.reach, plan.width), plan.axis)
+                # (each plan's slabs are thicker than the last's: this ends)
     ncell = sum(hi - lo for ranges in groups for lo, hi in ranges)
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))

@@ -1,19 +1,22 @@
 """Sampling one block in parallel: slabs of cells in two phases.
 
 The block's cells are cut across one lattice direction into slabs at least as thick as
-the local extents reach (in cells), so that an extent accepted in one slab can reach
-only its two neighbours. The even slabs are then sampled side by side (each a serial
-sampling of its own cells: random passes, then gap filling), then the odd slabs, which
-see the even slabs' extents through their cells' lists. Each slab enters its extents in
-its own cells' lists and defers the entries for its neighbours' cells until its phase
-ends (:func:`._lists.apply_pending`), so no two threads write one list.
+the extents reach (in cells), so that an extent accepted in one slab can reach only its
+two neighbours; the cuts share the predicted count out evenly. The even slabs and the
+odd slabs then take turns, one random pass over their active cells at a time (which of
+the two goes first alternates), each slab a serial sampling of its own cells side by
+side with the others of its parity; then each parity's gap filling. Each slab enters its
+extents in its own cells' lists and defers the entries for its neighbours' cells until
+the phase ends (:func:`._lists.apply_pending`), so no two threads write one list, and
+the slabs of the next phase see all they must.
 
 Each slab has its own random stream and its own range of point ids, so the result
 depends on the seed and the grid only, not on the number of threads. The points are
-numbered at the end the even slabs' first, slab after slab, then the odd slabs': an
-order in which each point was accepted outside the extents of all before it. Where an extent reaches past a neighbouring slab
-(the walk of :func:`._lists.register` says so), the run starts again with half as many
-slabs; with fewer than :data:`LEAST_SLABS`, the block is sampled serially.
+numbered at the end phase after phase: an order in which each point was accepted
+outside the extents of all before it. Where an extent reaches past a neighbouring slab
+(the walk of :func:`._lists.register` finds it), the run starts again with slabs as
+thick as the farthest reach it saw; with fewer than :data:`LEAST_SLABS` slabs, the
+block is sampled serially.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ class SlabPlan:
 
     axis: int  #: the lattice direction cut (0, 1, 2: i, j, k)
     n_slabs: int
+    width: int  #: the least thickness of a slab, in cells
     slab_of: np.ndarray  #: (cells,) int32 each cell's slab (every cell, blanked ones too)
     rows: np.ndarray  #: (C,) int64 the rows of ``grid.cells`` slab after slab
     first: np.ndarray  #: (S + 1,) int64 where each slab's rows start in ``rows``
@@ -51,27 +55,34 @@ class SlabPlan:
     cells: np.ndarray  #: (S,) int64 each slab's cells, blanked ones too
 
 
-def plan_slabs(prep, rate, n_slabs: int | None = None) -> SlabPlan | None:
-    """The slabs for sampling ``prep`` (a single block) in parallel, at most ``n_slabs``
-    of them (default :data:`MOST_SLABS`); None when the block is better sampled
-    serially: several blocks, or too few cells for :data:`LEAST_SLABS` slabs as thick
-    as the extents reach."""
+def plan_slabs(prep, rate, reach: float = 0.0, axis: int | None = None) -> SlabPlan | None:
+    """The slabs for sampling ``prep`` (a single block) in parallel; None when the block
+    is better sampled serially: several blocks, or too few cells for
+    :data:`LEAST_SLABS` slabs as thick as the extents reach.
+
+    The extents' reach in cells is first taken from the local extents at the cells'
+    middles; where the grid's layers lie askew to its lattice an extent reaches more
+    cells than that, and a run that found one reaching past a neighbouring slab says
+    how far (``reach``, in cells along ``axis``): the plan then keeps to that axis and
+    makes its slabs thicker."""
     from . import _darts
 
     grid = prep.grid
     blocks = grid.blocks
     if blocks.lattice.shape[0] != 1:
         return None
-    most = MOST_SLABS if n_slabs is None else n_slabs
     lattice = blocks.lattice[0].astype(np.int64)
     stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
-    reach = np.quantile(stats[:, :3], 0.999, axis=0)
-    width = np.ceil(MARGIN * np.minimum(reach, 1e9)) + 1
-    possible = np.minimum(most, lattice // width).astype(np.int64)
-    # the slowest direction (k) where it allows nearly as many slabs as the best: its
-    # slabs' cells lie together in memory, so that no two threads write one cache line
-    # of the per-cell arrays
-    axis = 2 if possible[2] >= 0.7 * possible.max() else int(np.argmax(possible))
+    local = np.quantile(stats[:, :3], 0.999, axis=0)
+    width = np.ceil(MARGIN * np.minimum(local, 1e9)) + 1
+    if reach > 0 and axis is not None:  # thicker than an extent was found to reach
+        width[axis] = max(width[axis], np.ceil(MARGIN * reach) + 1, reach + 1)
+    possible = np.minimum(MOST_SLABS, lattice // width).astype(np.int64)
+    if axis is None:
+        # the slowest direction (k) where it allows nearly as many slabs as the best: its
+        # slabs' cells lie together in memory, so that no two threads write one cache
+        # line of the per-cell arrays
+        axis = 2 if possible[2] >= 0.7 * possible.max() else int(np.argmax(possible))
     count = int(possible[axis])
     if count < LEAST_SLABS:
         return None
@@ -84,7 +95,7 @@ def plan_slabs(prep, rate, n_slabs: int | None = None) -> SlabPlan | None:
     first = np.searchsorted(of_rows[rows], np.arange(count + 1)).astype(np.int64)
     expect = PACKING * np.bincount(of_rows, weights=stats[:, 3], minlength=count)
     cells = np.bincount(slab_of, minlength=count).astype(np.int64)
-    return SlabPlan(axis, count, slab_of, rows, first, expect, cells)
+    return SlabPlan(axis, count, int(width[axis]), slab_of, rows, first, expect, cells)
 
 
 def _cuts(index: np.ndarray, share: np.ndarray, length: int, count: int, width: int) -> np.ndarray:
@@ -103,7 +114,16 @@ def _cuts(index: np.ndarray, share: np.ndarray, length: int, count: int, width: 
 
 
 class Retry(Exception):
-    """A slab ran out of room, or an extent reached past its neighbours."""
+    """A slab ran out of room, or (with the reach as argument) an extent reached past
+    its neighbours."""
+
+
+class ReachedTooFar(Exception):
+    """An extent reached past a neighbouring slab: ``reach`` cells along the cut."""
+
+    def __init__(self, reach: int):
+        super().__init__(f"an extent reached {reach} cells along the cut")
+        self.reach = reach
 
 
 def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
@@ -116,7 +136,11 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
         in an order they were accepted in (phase after phase)
     darts : int
     lists : :class:`._lists.CellLists`, ids renumbered likewise
-    (None, 0, None) when an extent reached past a neighbouring slab.
+
+    Raises
+    ------
+    ReachedTooFar
+        When an extent reached past a neighbouring slab.
     """
     from . import _lists
 
@@ -128,8 +152,8 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
             run = _SlabRun(prep, params, rate, plan, seed, most, caps, chunks, room)
             run.sample(bar)
         except Retry as why:
-            if why.args and why.args[0] == "conflict":
-                return None, 0, None
+            if why.args:  # an extent reached past a neighbouring slab, this far
+                raise ReachedTooFar(why.args[0]) from None
             continue
         break
     # the points in the order of the phases, each phase's slabs one after the other
@@ -178,6 +202,9 @@ class _SlabRun:
         self.states[:, _darts.LIMIT] = base[1:]
         self.links = np.zeros((n_slabs, 8), dtype=np.int64)
         self.links[:, _lists.SLAB] = np.arange(n_slabs)
+        lattice = prep.grid.blocks.lattice[0]
+        self.links[:, _lists.DIVISOR] = int(np.prod(lattice[: plan.axis]))
+        self.links[:, _lists.LENGTH] = int(lattice[plan.axis])
         self.pending = sparse_zeros((n_slabs, int(room.max()), 2), np.int32)
         self.rngs = np.zeros((n_slabs, 8), dtype=np.uint64)  # a state a cache line
         self.rngs[:, :1] = _darts.stream_states(seed, n_slabs)
@@ -255,12 +282,12 @@ def _threads() -> int:
 
 def _check(states, list_states, links, pending, caps, chunks, room) -> None:
     """Raise :class:`Retry` (with the room grown) when a slab ran out of ids, chunks or
-    room for deferred entries, or ``Retry("conflict")`` when an extent reached past a
-    neighbouring slab."""
+    room for deferred entries, or ``Retry(reach)`` when an extent reached past a
+    neighbouring slab, ``reach`` cells along the cut."""
     from . import _darts, _lists
 
     if links[:, _lists.CONFLICT].any():
-        raise Retry("conflict")
+        raise Retry(int(links[:, _lists.REACH].max()))
     grow = False
     full = states[:, _darts.N_POINTS] >= states[:, _darts.LIMIT]
     if full.any():
