@@ -22,7 +22,7 @@ from .._jit import inline, kernel, parallel_kernel
 from ..geometry._blocks import cell_of, finest
 from ..geometry._extents import inside_extent
 from ..geometry._trilinear import map_point
-from ._lists import EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
+from ._lists import CONFLICT, EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
 #: the entries of the ``state`` array the dart kernels update: the next point's id, the
@@ -189,7 +189,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
-    rng = scratch.rng
+    rng, links = scratch.rng, scratch.links
     q = np.empty(3)
     p = np.empty(3)
     for _ in range(max_passes):
@@ -201,7 +201,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
         keep = 0
         for a in range(n_active):
             c = active[a]
-            if n >= stop_at:
+            if n >= stop_at or links[CONFLICT]:  # (a slab's run that must start again)
                 active[keep] = c
                 keep += 1
                 continue
@@ -271,9 +271,10 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     counts = np.empty(3, dtype=np.int64)
     p = np.empty(3)
     prev = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
+    links = scratch.links
     for idx in range(first, last):
         c = order[idx]
-        if covered[c]:
+        if covered[c] or links[CONFLICT]:
             continue
         _fill_counts(c, grid, rate, beta, most, counts, scratch)
         g = cells[c]

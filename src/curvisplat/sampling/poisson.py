@@ -477,6 +477,8 @@ def _sample(
     from .slabs import ReachedTooFar, plan_slabs, sample_slabs
 
     if max_points is None and len(groups) == 1 and len(groups[0]) == 1:
+        # (a pure function of the grid and the parameters: the set does not depend on
+        # what ran before, so a worker's equals this process's)
         plan = plan_slabs(prep, rate)
         while plan is not None:  # a single block: in slabs, in parallel
             try:

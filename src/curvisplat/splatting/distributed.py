@@ -76,6 +76,11 @@ def _crop(raw: np.ndarray) -> tuple[int, int, np.ndarray]:
     return int(y0), int(x0), np.ascontiguousarray(raw[y0:y1, x0:x1])
 
 
+def _given(value):
+    """The value itself, as a task's result (a future with lineage)."""
+    return value
+
+
 def _size(splats) -> int:
     return splats.n_points
 
@@ -169,8 +174,10 @@ class DistributedRenderer:
 
         self.regions = KdRegions.build(bounds, self.options.regions, histograms)
         cuts = [client.submit(_cut, f, self.regions, pure=False) for f in parts]
-        # kept while the regions live: Dask rebuilds a region lost with its worker from it
-        self._header_future = header_future = client.scatter(header, broadcast=True)
+        # kept while the regions live: Dask rebuilds a region lost with its worker from it.
+        # A task, not scattered data: the memory manager keeps one replica of scattered
+        # data, which has no lineage, and a region needing it is lost with that worker
+        self._header_future = header_future = client.submit(_given, header, pure=False)
         self._regions = []
         for r in range(self.regions.n_regions):
             pieces = [client.submit(_piece, c, r, pure=False) for c in cuts]
@@ -213,10 +220,13 @@ class DistributedRenderer:
             if self.region_sizes[r] == 0:
                 frames.append(None)  # an empty region changes no pixel
                 continue
+            # pinned to the worker holding the region; none while a lost worker's region
+            # is being rebuilt (Dask then refuses allow_other_workers)
             workers = list(where.get(f.key, ()))
+            pinned = {"workers": workers, "allow_other_workers": True} if workers else {}
             frames.append(client.submit(
                 _render_region, f, f"{self._token}-{r}", self.tf, self._tf_version,
-                self._region_options, camera, pure=False, workers=workers or None, allow_other_workers=True,
+                self._region_options, camera, pure=False, **pinned,
             ))  # fmt: skip
         hull, cut = grid_hull(self._boundary, camera)
         got = iter(client.gather([f for f in frames if f is not None]))
