@@ -21,7 +21,7 @@ from numba import get_thread_id, prange
 from .._jit import inline, kernel, parallel_kernel
 from ..geometry._blocks import cell_of, finest
 from ..geometry._extents import inside_extent
-from ..geometry._trilinear import map_point
+from ..geometry._trilinear import det3, map_point
 from ._lists import CONFLICT, EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
@@ -365,14 +365,8 @@ def cell_stats(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarr
     for ch in prange(chunks):
         jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
         for c in range(ch * CELL_CHUNK, min(n, (ch + 1) * CELL_CHUNK)):
-            interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5,
-                               jp, sp, gp)  # fmt: skip
-            local_extent(jp, sp, gp, rate, axes)
-            det = (
-                jp[0, 0] * (jp[1, 1] * jp[2, 2] - jp[1, 2] * jp[2, 1])
-                - jp[0, 1] * (jp[1, 0] * jp[2, 2] - jp[1, 2] * jp[2, 0])
-                + jp[0, 2] * (jp[1, 0] * jp[2, 1] - jp[1, 1] * jp[2, 0])
-            )
+            _middle_extent(fields, rows, strides, c, rate, jp, sp, gp, axes)
+            det = det3(jp)
             for d in range(3):
                 if det == 0.0:
                     out[c, d] = np.inf
@@ -391,6 +385,14 @@ def cell_stats(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarr
                 vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
             out[c, 3] = cell_volume[c] / vol
     return out
+
+
+@inline
+def _middle_extent(fields, rows, strides, c, rate: RateParams, jp, sp, gp, axes) -> None:
+    """The Jacobian (``jp``) and the local extent's axes (``axes``) at the middle of the
+    cell at row ``c`` of ``rows`` (the per-cell loops' common start)."""
+    interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5, jp, sp, gp)
+    local_extent(jp, sp, gp, rate, axes)
 
 
 #: cells per chunk of the parallel per-cell loops below (fixed, so that their sums do
@@ -420,9 +422,7 @@ def _chunk_integrals(fields, rows, strides, rate: RateParams, cell_volume) -> np
         jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
         total = 0.0
         for c in range(ch * CELL_CHUNK, min(n, (ch + 1) * CELL_CHUNK)):
-            interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5,
-                               jp, sp, gp)  # fmt: skip
-            local_extent(jp, sp, gp, rate, axes)
+            _middle_extent(fields, rows, strides, c, rate, jp, sp, gp, axes)
             vol = 4.0 / 3.0 * np.pi
             for a in range(3):
                 vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
@@ -446,9 +446,7 @@ def _extent_radii(fields, rows, strides, rate: RateParams) -> np.ndarray:
     for ch in prange(chunks):
         jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
         for c in range(ch * CELL_CHUNK, min(n, (ch + 1) * CELL_CHUNK)):
-            interpolate_fields(fields, rows[c], strides[c, 0], strides[c, 1], 0.5, 0.5, 0.5,
-                               jp, sp, gp)  # fmt: skip
-            local_extent(jp, sp, gp, rate, axes)
+            _middle_extent(fields, rows, strides, c, rate, jp, sp, gp, axes)
             big = 0.0
             for a in range(3):
                 big = max(big, axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
