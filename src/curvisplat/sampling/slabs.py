@@ -34,6 +34,9 @@ MOST_SLABS = 32
 LEAST_SLABS = 4
 #: slabs are this many times thicker than the extents' reach (its 99.9th percentile)
 MARGIN = 1.25
+#: the gap filling runs in this many phases (every FILL_COLOURS-th slab in one), for
+#: blocks of at least twice as many slabs (else two)
+FILL_COLOURS = 4
 #: first guesses of a slab's room: ids per predicted point (plus one per cell), and
 #: deferred list entries per id; a slab that runs out gets more and the run starts again
 #: (the result does not depend on them)
@@ -224,8 +227,8 @@ class _SlabRun:
 
     def sample(self, bar) -> None:
         """Rounds of one random pass per slab, the even slabs' phase and the odd slabs'
-        taking turns to go first, until no cell is active; then the gap filling, the
-        even slabs' first."""
+        taking turns to go first, until no cell is active; then the gap filling, in
+        phases of every :data:`FILL_COLOURS`-th slab."""
         from . import _darts
 
         states = self.states
@@ -237,8 +240,14 @@ class _SlabRun:
                 if members.size:
                     self.phase(members, 1, bar)
             first = 1 - first
-        for side in (0, 1):
-            self.phase(np.nonzero(parity == side)[0], 0, bar)
+        # the gap filling in FILL_COLOURS phases, slab s in phase s mod FILL_COLOURS:
+        # each fills its cells in lattice order, as the serial sampler does, so a seam
+        # is filled from its lower side first, as everywhere else, except where the
+        # colours wrap around (with two phases that was every other seam)
+        colours = FILL_COLOURS if self.plan.n_slabs >= 2 * FILL_COLOURS else 2
+        colour = np.arange(self.plan.n_slabs) % colours
+        for side in range(colours):
+            self.phase(np.nonzero(colour == side)[0], 0, bar)
 
     def phase(self, members: np.ndarray, passes: int, bar) -> None:
         """One phase (:func:`._darts.sample_phase`), then the deferred entries entered."""
