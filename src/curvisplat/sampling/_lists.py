@@ -46,7 +46,9 @@ class CellLists(NamedTuple):
 
     heads: np.ndarray  #: (cells,) int32 each cell's newest chunk (-1: none)
     ids: np.ndarray  #: (chunks, CHUNK) int32 extent ids
-    boxes: np.ndarray  #: (chunks, CHUNK, 6) float32 each entry's centre and padded half widths
+    #: (chunks, 6, CHUNK) float32 each entry's centre and padded half widths, one row of
+    #: the chunk's entries per coordinate: :func:`box_hits` tests a whole chunk at once
+    boxes: np.ndarray
     fill: np.ndarray  #: (chunks,) int32 slots used in each chunk
     nxt: np.ndarray  #: (chunks,) int32 the older chunk each links to (-1: none)
     #: (3,) int64 [next chunk, overflowed (1: the pool ran out), end of the pool]: a
@@ -94,7 +96,7 @@ def new_lists(n_cells: int, n_chunks: int) -> CellLists:
     return CellLists(
         np.full(n_cells, EMPTY, dtype=np.int32),
         sparse_zeros((n_chunks, CHUNK), np.int32),
-        sparse_zeros((n_chunks, CHUNK, 6), np.float32),
+        sparse_zeros((n_chunks, 6, CHUNK), np.float32),
         sparse_zeros(n_chunks, np.int32),
         sparse_zeros(n_chunks, np.int32),
         np.array([0, 0, n_chunks], dtype=np.int64),
@@ -122,10 +124,27 @@ def _list_add(lid, k, centers, half, lists) -> None:
     fill[h] = e + 1
     ids[h, e] = k
     for a in range(3):
-        boxes[h, e, a] = centers[k, a]
+        boxes[h, a, e] = centers[k, a]
         # padded against the float32 rounding of the centre (half an ulp, 6e-8 of it)
         # and of the half width itself
-        boxes[h, e, 3 + a] = half[k, a] * 1.001 + abs(centers[k, a]) * 2.5e-7 + 1e-30
+        boxes[h, 3 + a, e] = half[k, a] * 1.001 + abs(centers[k, a]) * 2.5e-7 + 1e-30
+
+
+@inline
+def box_hits(boxes, fill, h, x, y, z, slack) -> int:
+    """The entries of chunk ``h`` whose padded boxes, grown by ``slack``, hold the point
+    (``x``, ``y``, ``z``): bit e set for entry e. Free of branches over the chunk's
+    slots, so that the compiler tests them all at once in vector lanes (twice as fast as
+    testing entry by entry); the slots past the chunk's fill are masked off."""
+    hits = 0
+    for e in range(CHUNK):
+        inside = (
+            (abs(x - np.float64(boxes[h, 0, e])) < np.float64(boxes[h, 3, e]) * slack)
+            & (abs(y - np.float64(boxes[h, 1, e])) < np.float64(boxes[h, 4, e]) * slack)
+            & (abs(z - np.float64(boxes[h, 2, e])) < np.float64(boxes[h, 5, e]) * slack)
+        )
+        hits |= np.int64(inside) << e
+    return hits & ((np.int64(1) << fill[h]) - 1)
 
 
 @inline
@@ -135,15 +154,15 @@ def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
     heads, ids, boxes, fill, nxt = lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt
     h = heads[lid]
     while h != EMPTY:
-        for e in range(fill[h]):
-            if (
-                abs(x - boxes[h, e, 0]) < boxes[h, e, 3] * slack
-                and abs(y - boxes[h, e, 1]) < boxes[h, e, 4] * slack
-                and abs(z - boxes[h, e, 2]) < boxes[h, e, 5] * slack
-            ):
+        hits = box_hits(boxes, fill, h, x, y, z, slack)
+        e = 0
+        while hits:
+            if hits & 1:
                 k = ids[h, e]
                 if inside_extent(p, k, centers, minv, rb, slack):
                     return k
+            hits >>= 1
+            e += 1
         h = nxt[h]
     return -1
 

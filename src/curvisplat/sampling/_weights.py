@@ -9,7 +9,7 @@ from numba import prange
 from .._jit import inline, parallel_kernel
 from ..geometry._blocks import locate
 from ..geometry._trilinear import det3, map_frame, node_base
-from ._lists import EMPTY
+from ._lists import EMPTY, box_hits
 
 #: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
 POINT_CHUNK = 256
@@ -104,26 +104,25 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
                 own = 0.0
                 c = heads[g]
                 while c != EMPTY:
-                    for e in range(fill[c]):
-                        if not (  # the list's own (padded) boxes first: no gathers for those
-                            abs(x - boxes[c, e, 0]) < boxes[c, e, 3]
-                            and abs(y - boxes[c, e, 1]) < boxes[c, e, 4]
-                            and abs(z - boxes[c, e, 2]) < boxes[c, e, 5]
-                        ):
-                            continue
-                        k = ids[c, e]
-                        dx = x - centers[k, 0]
-                        dy = y - centers[k, 1]
-                        dz = z - centers[k, 2]
-                        r2 = 0.0
-                        for a in range(3):
-                            u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
-                            r2 += u * u
-                        if r2 < 1.0:
-                            v = kernel_profile(r2, gaussian, sigma)
-                            total += v
-                            if k == me:
-                                own = v
+                    hits = box_hits(boxes, fill, c, x, y, z, 1.0)  # no gathers for misses
+                    e = 0
+                    while hits:
+                        if hits & 1:
+                            k = ids[c, e]
+                            dx = x - centers[k, 0]
+                            dy = y - centers[k, 1]
+                            dz = z - centers[k, 2]
+                            r2 = 0.0
+                            for a in range(3):
+                                u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
+                                r2 += u * u
+                            if r2 < 1.0:
+                                v = kernel_profile(r2, gaussian, sigma)
+                                total += v
+                                if k == me:
+                                    own = v
+                        hits >>= 1
+                        e += 1
                     c = nxt[c]
                 if total > 0.0:
                     acc += own / total
