@@ -7,6 +7,8 @@ import json
 import numpy as np
 import pytest
 from helpers import box_grid
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import curvisplat as cs
 from curvisplat.analysis import jacobian
@@ -290,3 +292,59 @@ def test_same_seed_gives_a_byte_identical_file(tmp_path):
     cs.resample(g, _const(g), lam=1.0, seed=7).save(tmp_path / "a.npz")
     cs.resample(g, _const(g), lam=1.0, seed=7).save(tmp_path / "b.npz")
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+
+
+def _numpy_fields(points: np.ndarray, values: np.ndarray) -> np.ndarray:
+    from curvisplat.analysis import scalar_variance
+    from curvisplat.sampling.poisson import node_grid_size
+
+    dims = values.shape
+    return np.concatenate(
+        [
+            jacobian(points).reshape(*dims, 9),
+            node_grid_size(points),
+            scalar_variance(values),
+            values.reshape(*dims, 1),
+        ],
+        axis=-1,
+    )
+
+
+def test_node_fields_kernel_is_the_analysis_functions_bit_for_bit(blunt_fin):
+    from curvisplat.sampling.poisson import block_fields
+
+    points = np.ascontiguousarray(blunt_fin.points, dtype=np.float64)
+    values = blunt_fin.scalar_values("density")[0]
+    fields, sigma = block_fields(points, values)
+    np.testing.assert_array_equal(fields, _numpy_fields(points, values))
+    np.testing.assert_array_equal(sigma, fields[..., 12:15])
+    given = np.random.default_rng(1).random((*values.shape, 3))
+    fields, sigma = block_fields(points, values, given)
+    np.testing.assert_array_equal(fields[..., 12:15], given)
+    assert sigma is given or np.array_equal(sigma, given)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.tuples(*(st.integers(2, 5) for _ in range(3))),
+    st.integers(0, 2**32 - 1),
+    st.lists(st.tuples(st.integers(0, 2), st.integers(0, 4)), max_size=3),
+)
+def test_node_fields_kernel_on_random_grids_with_collapsed_edges(dims, seed, collapse):
+    """Random warped lattices, some node layers collapsed onto their neighbours (zero
+    distances: the grid size's fallbacks), against the numpy functions."""
+    from curvisplat.sampling.poisson import block_fields
+
+    rng = np.random.default_rng(seed)
+    axes = np.meshgrid(*(np.arange(n, dtype=np.float64) for n in dims), indexing="ij")
+    points = np.stack(axes, axis=-1) + 0.3 * rng.standard_normal((*dims, 3))
+    for axis, layer in collapse:
+        if layer + 1 < dims[axis]:
+            index = [slice(None)] * 3
+            index[axis] = layer + 1
+            source = list(index)
+            source[axis] = layer
+            points[tuple(index)] = points[tuple(source)]
+    values = rng.standard_normal(dims)
+    fields, _ = block_fields(np.ascontiguousarray(points), values)
+    np.testing.assert_array_equal(fields, _numpy_fields(points, values))

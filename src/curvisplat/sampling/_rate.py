@@ -12,8 +12,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange
 
-from .._jit import inline, kernel
+from .._jit import inline, kernel, parallel_kernel
 from ..geometry._trilinear import cell_lerp, corners
 
 #: the node fields' columns: Jacobian (9, row-major), grid size (3), scalar variance (3),
@@ -33,15 +34,66 @@ class RateParams(NamedTuple):
     slack: float  #: darts must clear earlier extents by this factor
 
 
-def node_fields(
-    jac: np.ndarray, size: np.ndarray, sigma: np.ndarray, scalar: np.ndarray
-) -> np.ndarray:
-    """The (I, J, K, NODE_FIELDS) float64 array of the node fields."""
-    dims = scalar.shape
-    return np.ascontiguousarray(
-        np.concatenate([jac.reshape(*dims, 9), size, sigma, scalar.reshape(*dims, 1)], axis=-1),
-        dtype=np.float64,
-    )
+@parallel_kernel
+def node_fields(points, values, sigma, own, fields) -> None:
+    """Fill ``fields`` (I, J, K, NODE_FIELDS) float64 with the node fields of the
+    block of ``points`` (I, J, K, 3) and ``values`` (I, J, K), and ``sigma`` (I, J, K,
+    3) with the scalar variance when ``own`` (else take it from there), bit for bit as
+    :mod:`curvisplat.analysis` computes them; a grid size whose two neighbours are both
+    at zero distance is left NaN (:func:`curvisplat.sampling.poisson.block_fields`)."""
+    ni, nj, nk = values.shape
+    for i in prange(ni):
+        at, lo, hi = np.empty(3, np.int64), np.empty(3, np.int64), np.empty(3, np.int64)
+        at[0] = i
+        for j in range(nj):
+            at[1] = j
+            for k in range(nk):
+                at[2] = k
+                for a in range(3):  # the lattice direction
+                    n = values.shape[a]
+                    c = at[a]
+                    for b in range(3):
+                        lo[b] = at[b]
+                        hi[b] = at[b]
+                    if c > 0:
+                        lo[a] = c - 1
+                    if c < n - 1:
+                        hi[a] = c + 1
+                    # np.gradient (edge_order 1): central inside, one-sided at the ends
+                    step = 2.0 if 0 < c < n - 1 else 1.0
+                    before, after = np.nan, np.nan
+                    db, da = 0.0, 0.0
+                    for x in range(3):
+                        p = points[i, j, k, x]
+                        pl = points[lo[0], lo[1], lo[2], x]
+                        ph = points[hi[0], hi[1], hi[2], x]
+                        fields[i, j, k, JAC + 3 * x + a] = (ph - pl) / step
+                        db += (p - pl) * (p - pl)
+                        da += (ph - p) * (ph - p)
+                    if c > 0 and db > 0.0:
+                        before = np.sqrt(db)
+                    if c < n - 1 and da > 0.0:
+                        after = np.sqrt(da)
+                    # np.fmin: the smaller, or the one that is not NaN
+                    if np.isnan(before):
+                        size = after
+                    elif np.isnan(after):
+                        size = before
+                    else:
+                        size = min(before, after)
+                    fields[i, j, k, SIZE + a] = size
+                    if own:  # the mean of the available squared differences
+                        v = values[i, j, k]
+                        vb = (v - values[lo[0], lo[1], lo[2]]) ** 2
+                        va = (values[hi[0], hi[1], hi[2]] - v) ** 2
+                        if c == 0:
+                            sigma[i, j, k, a] = va
+                        elif c == n - 1:
+                            sigma[i, j, k, a] = vb
+                        else:
+                            sigma[i, j, k, a] = (vb + va) / 2.0
+                    fields[i, j, k, SIGMA + a] = sigma[i, j, k, a]
+                fields[i, j, k, SCALAR] = values[i, j, k]
 
 
 @kernel

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from ..analysis import grid_size, jacobian, scalar_variance
+from ..analysis import grid_size
 from ..errors import FieldError, GridError, ParameterError, require
 from ..geometry import cell_boxes
 from ..grid import CurvilinearGrid, union_bounds
@@ -54,12 +54,54 @@ def node_grid_size(points: np.ndarray) -> np.ndarray:
     S_d is the smaller non-zero distance to the two lattice neighbours along d; where
     both are zero, the smallest S of the node's other dimensions.
     """
-    out = grid_size(points, skip_zero=True)
+    return fill_collapsed(grid_size(points, skip_zero=True))
+
+
+def fill_collapsed(out: np.ndarray) -> np.ndarray:
+    """Grid sizes (I, J, K, 3), NaN where both neighbours along a direction lie at zero
+    distance, with those filled as :func:`node_grid_size` says."""
     fallback = np.nanmin(out, axis=-1, keepdims=True) if np.isfinite(out).any() else 1.0
     out = np.where(np.isnan(out), fallback, out)
     if np.isnan(out).any():  # a node with every edge collapsed
         out = np.where(np.isnan(out), np.nanmin(out), out)
     return out
+
+
+def block_fields(
+    points: np.ndarray, values: np.ndarray, given: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The node fields of a block: its Jacobian, grid size and scalar variance as
+    :func:`curvisplat.analysis.jacobian`, :func:`curvisplat.sampling.node_grid_size`
+    and :func:`curvisplat.analysis.scalar_variance` compute them, bit for bit, in one
+    parallel pass (those are plain numpy, some twenty passes over the grid).
+
+    Parameters
+    ----------
+    points : (I, J, K, 3) float64
+        Node positions, world units; at least two nodes along each direction.
+    values : (I, J, K) float64
+        The scalar.
+    given : (I, J, K, 3) float64, optional
+        The variance to use instead of the scalar's own.
+
+    Returns
+    -------
+    fields : (I, J, K, NODE_FIELDS) float64
+    sigma : (I, J, K, 3) float64
+        The variance (``given`` where it was).
+    """
+    from ._rate import NODE_FIELDS, SIGMA, SIZE, node_fields
+
+    dims = values.shape
+    fields = np.empty((*dims, NODE_FIELDS))
+    own = given is None
+    sigma = np.empty((*dims, 3)) if own else np.ascontiguousarray(given, dtype=np.float64)
+    node_fields(np.ascontiguousarray(points, dtype=np.float64),
+                 np.ascontiguousarray(values, dtype=np.float64), sigma, own, fields)  # fmt: skip
+    size = fields[..., SIZE:SIGMA]
+    if np.isnan(size).any():  # collapsed edges: the fallbacks of node_grid_size
+        size[...] = fill_collapsed(size.copy())
+    return fields, sigma
 
 
 @dataclass
@@ -90,13 +132,10 @@ def _prepare(
 
     from ..geometry.blocks import block_set, flat_nodes
     from ._darts import SamplingGrid
-    from ._rate import node_fields
 
     def fields_of(block: tuple) -> tuple[np.ndarray, np.ndarray]:
         grid, v, given = block
-        points = np.ascontiguousarray(grid.points)
-        sigma = scalar_variance(v) if given is None else given
-        return node_fields(jacobian(points), node_grid_size(points), sigma, v), sigma
+        return block_fields(grid.points, v, given)
 
     given = variances if variances is not None else [None] * len(grids)
     if len(grids) > 1:
