@@ -348,3 +348,33 @@ def test_node_fields_kernel_on_random_grids_with_collapsed_edges(dims, seed, col
     values = rng.standard_normal(dims)
     fields, _ = block_fields(np.ascontiguousarray(points), values)
     np.testing.assert_array_equal(fields, _numpy_fields(points, values))
+
+
+def test_small_pages_turns_numpys_huge_pages_off_and_restores_them():
+    import threading
+
+    from curvisplat._sparse import _switch, small_pages
+
+    switch = _switch()
+    if switch is None:
+        pytest.skip("this numpy has no switch of huge pages")
+    before = switch(True)
+    try:
+        with small_pages():
+            assert switch(False) is False  # off inside
+            with small_pages():  # nested
+                pass
+            assert switch(False) is False  # still off after the inner block
+            done = threading.Event()
+
+            def other() -> None:  # a concurrent block ending first changes nothing
+                with small_pages():
+                    pass
+                done.set()
+
+            threading.Thread(target=other).start()
+            assert done.wait(10)
+            assert switch(False) is False
+        assert switch(True) is True  # restored on the last exit
+    finally:
+        switch(before)

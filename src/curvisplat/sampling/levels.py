@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._sparse import with_small_pages
 from ..geometry.extents import _hash_base, bounding_radii, unit_ball_maps
 
 #: how much each level grows the extents: about half the points of the level below
@@ -86,6 +87,7 @@ def level_sizes(level: np.ndarray) -> list[int]:
     return [int(np.count_nonzero(level >= lv)) for lv in range(top + 1)]
 
 
+@with_small_pages
 def hierarchical_order(splats, seed: int | None = None):
     """``splats`` with its hierarchical order: the keys ``sphere_prefix_rank`` and
     ``ellipsoid_prefix_rank`` (each point's place in the order) and ``meta["levels"]``

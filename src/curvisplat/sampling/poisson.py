@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from .._sparse import with_small_pages
 from ..analysis import grid_size
 from ..errors import FieldError, GridError, ParameterError, require
 from ..geometry import cell_boxes
@@ -661,6 +662,7 @@ def _check_parameters(
             raise ParameterError(f"{name} must be in {least} .. {most:,}, got {value!r}")
 
 
+@with_small_pages
 def resample(
     grid,
     scalar: str | np.ndarray = "density",

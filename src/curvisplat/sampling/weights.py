@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._sparse import with_small_pages
 from ..errors import SplatFileError
 from ..geometry import cell_boxes, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set
@@ -22,6 +23,7 @@ from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
 
+@with_small_pages
 def kernel_weights(
     splats: SplatSet,
     grid,
