@@ -6,12 +6,13 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange
 
-from .._jit import kernel
+from .._jit import inline, parallel_kernel
 
-KEY_BITS = 11  # radix digit; three passes sort the 32 bits of a float32 depth
+KEY_BITS = 8  # radix digit; four passes sort the 32 bits of a float32 depth
 _DIGIT = np.uint32((1 << KEY_BITS) - 1)
-_PASSES = 3
+_PASSES = 4
 _SIGN = np.uint32(0x80000000)
 _ALL = np.uint32(0xFFFFFFFF)
 
@@ -20,73 +21,95 @@ class SortBuffers(NamedTuple):
     """Work arrays of :func:`radix_argsort` (kept between frames)."""
 
     keys: np.ndarray  #: (n,) uint32 the depths' bits, ordered as the depths
-    tmp: np.ndarray  #: (n,) int32 the order after odd passes
+    keys2: np.ndarray  #: (n,) uint32 scratch of the passes
     order: np.ndarray  #: (n,) int32 the result
-    count: np.ndarray  #: (3, 2^KEY_BITS + 1) int32 each pass's digit histogram
+    tmp: np.ndarray  #: (n,) int32 scratch of the passes
 
 
 def sort_buffers(n: int) -> SortBuffers:
     """Work arrays for :func:`radix_argsort` of ``n`` keys."""
     return SortBuffers(
         np.empty(n, dtype=np.uint32),
+        np.empty(n, dtype=np.uint32),
         np.empty(n, dtype=np.int32),
         np.empty(n, dtype=np.int32),
-        np.empty((_PASSES, (1 << KEY_BITS) + 1), dtype=np.int32),
     )
 
 
-@kernel
+@parallel_kernel
 def radix_argsort(keys: np.ndarray, buffers: SortBuffers, layer: np.ndarray) -> np.ndarray:
     """Stable argsort of float32 keys (ascending), int32: exact, so that the order of
     any subset of the keys is this order restricted to it (what compositing a set in
-    regions on several machines relies on). Three LSD radix passes of 11 bits over the
-    keys' bits mapped to unsigned integers in the floats' order (their histograms fit
-    the L1 cache). ``layer``: (n,) int32 ranks, empty for none; when given, the order is
-    layer-major (a stable counting pass by layer last), depth order within a layer.
-    ``buffers`` from :func:`sort_buffers`; the returned order is one of them."""
-    ukey, tmp, order, count = buffers.keys, buffers.tmp, buffers.order, buffers.count
+    regions on several machines relies on). ``layer``: (n,) int32 ranks, empty for
+    none; when given, the order is layer-major, depth order within a layer.
+    ``buffers`` from :func:`sort_buffers`; the returned order is one of them.
+
+    The keys are first put in layer order (a stable counting pass, reading the layers
+    in sequence), then each layer's keys are sorted on their own, the layers in
+    parallel: LSD radix passes of 8 bits over the keys' bits mapped to unsigned
+    integers in the floats' order. Each pass moves the keys with their indices, so
+    that it reads both in sequence (gathering each key through its index missed the
+    cache on every read), and a pass whose digit all of a layer's keys share is
+    skipped."""
+    key_a, key_b = buffers.keys, buffers.keys2
+    idx_a, idx_b = buffers.order, buffers.tmp
     n = keys.size
-    count[:] = 0
     bits = keys.view(np.uint32)
+    groups = 1
+    for i in range(layer.size):
+        groups = max(groups, layer[i] + 1)
+    start = np.zeros(groups + 1, dtype=np.int64)
+    if layer.size == 0:
+        start[1] = n
+    else:
+        for i in range(n):
+            start[layer[i] + 1] += 1
+        for g in range(groups):
+            start[g + 1] += start[g]
+    cursor = start[:-1].copy()
     for i in range(n):
+        g = layer[i] if layer.size else 0
+        at = cursor[g]
+        cursor[g] = at + 1
         b = bits[i]
         if b == _SIGN:  # -0.0 is +0.0
             b = np.uint32(0)
-        u = (b ^ _ALL) if b & _SIGN else (b | _SIGN)
-        ukey[i] = u
+        key_a[at] = (b ^ _ALL) if b & _SIGN else (b | _SIGN)
+        idx_a[at] = i
+    for g in prange(groups):
+        _sort_range(key_a, key_b, idx_a, idx_b, start[g], start[g + 1])
+    return idx_a
+
+
+@inline
+def _sort_range(key_a, key_b, idx_a, idx_b, lo, hi) -> None:
+    """Sort ``key_a[lo:hi]`` stably, ``idx_a[lo:hi]`` along, the result in place (the
+    ``_b`` arrays are scratch)."""
+    count = np.zeros((_PASSES, (1 << KEY_BITS) + 1), dtype=np.int64)
+    for i in range(lo, hi):
+        u = key_a[i]
         for p in range(_PASSES):
             count[p, ((u >> np.uint32(p * KEY_BITS)) & _DIGIT) + 1] += 1
+    src_k, dst_k, src_i, dst_i = key_a, key_b, idx_a, idx_b
+    moves = 0
     for p in range(_PASSES):
+        shift = np.uint32(p * KEY_BITS)
+        if hi == lo or count[p, ((src_k[lo] >> shift) & _DIGIT) + 1] == hi - lo:
+            continue  # every key has this digit: the pass would change nothing
+        count[p, 0] = lo
         for d in range(1 << KEY_BITS):
             count[p, d + 1] += count[p, d]
-    # pass 0 reads the identity, pass 1 reads tmp into order, pass 2 order into tmp
-    for i in range(n):
-        d = ukey[i] & _DIGIT
-        tmp[count[0, d]] = i
-        count[0, d] += 1
-    for i in range(n):
-        j = tmp[i]
-        d = (ukey[j] >> np.uint32(KEY_BITS)) & _DIGIT
-        order[count[1, d]] = j
-        count[1, d] += 1
-    for i in range(n):
-        j = order[i]
-        d = ukey[j] >> np.uint32(2 * KEY_BITS)
-        tmp[count[2, d]] = j
-        count[2, d] += 1
-    if layer.size == 0:
-        order[:] = tmp
-        return order
-    top = 0
-    for i in range(n):
-        top = max(top, layer[i])
-    start = np.zeros(top + 2, dtype=np.int64)
-    for i in range(n):
-        start[layer[i] + 1] += 1
-    for r in range(top + 1):
-        start[r + 1] += start[r]
-    for i in range(n):
-        j = tmp[i]
-        order[start[layer[j]]] = j
-        start[layer[j]] += 1
-    return order
+        for i in range(lo, hi):
+            u = src_k[i]
+            d = (u >> shift) & _DIGIT
+            at = count[p, d]
+            count[p, d] = at + 1
+            dst_k[at] = u
+            dst_i[at] = src_i[i]
+        src_k, dst_k = dst_k, src_k
+        src_i, dst_i = dst_i, src_i
+        moves += 1
+    if moves % 2:  # an odd number of passes ran: the result is in the _b arrays
+        for i in range(lo, hi):
+            key_a[i] = src_k[i]
+            idx_a[i] = src_i[i]

@@ -224,7 +224,7 @@ class SplatRenderer:
         self._records = self._all_records[:n]
         self._depth = self._all_depth[:n]
         s = self._all_sort
-        self._sort_buffers = SortBuffers(s.keys[:n], s.tmp[:n], s.order[:n], s.count)
+        self._sort_buffers = SortBuffers(s.keys[:n], s.keys2[:n], s.order[:n], s.tmp[:n])
         self._kept_leaf = self._leaf[self.prepared.index] if self.regions is not None else None
 
     def set_values(self, splats: SplatSet, tf: TransferFunction | None = None) -> None:
