@@ -143,3 +143,45 @@ def test_a_budget_renderer_follows_the_transfer_function(fin_splats):
     np.testing.assert_array_equal(
         r.render(cam, budget=5000), SplatRenderer(fin_splats, tf).render(cam, budget=5000)
     )
+
+
+def test_a_budget_frame_is_drawn_at_the_size_its_level_resolves(fin_splats):
+    """At 1/8 of the points the kernels are twice as wide: the frame is the prefix drawn
+    at half the size and scaled up; with budget_resolution="full", at the full size."""
+    from curvisplat.splatting import RenderOptions
+    from curvisplat.splatting._filter import upsample
+
+    cam = cs.Camera.orbit(fin_splats.meta["bounds"], 96, 64)
+    n = fin_splats.n_points // 8
+    coarse = SplatRenderer(fin_splats.prefix(n))
+    expect = np.empty((64, 96, 4), dtype=np.float32)
+    shrink = (fin_splats.n_points / n) ** (1 / 3)
+    small = coarse.render(cam.with_size(round(96 / shrink), round(64 / shrink)))
+    assert small.shape == (32, 48, 4)
+    upsample(small, expect)
+    r = SplatRenderer(fin_splats)
+    np.testing.assert_array_equal(r.render(cam, budget=n), expect)
+    assert r.timings.upsample > 0
+    full = SplatRenderer(fin_splats, options=RenderOptions(budget_resolution="full"))
+    np.testing.assert_array_equal(full.render(cam, budget=n), coarse.render(cam))
+    with pytest.raises(cs.ParameterError, match="budget_resolution"):
+        RenderOptions(budget_resolution="half")
+
+
+@pytest.mark.parametrize("shape, big", [((5, 7), (20, 21)), ((1, 3), (4, 9)), ((6, 6), (6, 6))])
+def test_upsampling_reproduces_a_linear_image_between_pixel_centres(shape, big):
+    """Bilinear scaling is exact for an image linear in x and y: each pixel centre gets
+    the value at its place in the smaller image (clamped to the outer pixel centres)."""
+    from curvisplat.splatting._filter import upsample
+
+    h, w = shape
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    planes = [1.0 + 0.5 * x - 0.25 * y, 2.0 * y, 0.125 * x, np.full((h, w), 0.75)]
+    src = np.stack(planes, axis=-1).astype(np.float32)
+    dst = np.empty((*big, 4), dtype=np.float32)
+    upsample(src, dst)
+    sy = np.clip((np.arange(big[0]) + 0.5) * h / big[0] - 0.5, 0, h - 1)[:, None]
+    sx = np.clip((np.arange(big[1]) + 0.5) * w / big[1] - 0.5, 0, w - 1)[None, :]
+    sx, sy = np.broadcast_to(sx, big), np.broadcast_to(sy, big)
+    want = np.stack([1.0 + 0.5 * sx - 0.25 * sy, 2.0 * sy, 0.125 * sx, np.full(big, 0.75)], -1)
+    np.testing.assert_allclose(dst, want, atol=1e-5)

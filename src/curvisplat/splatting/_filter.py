@@ -112,3 +112,26 @@ def post_filter(image, near, far, taps, out):
                 p = np.uint64((y * width + x) * 4)
                 for c in range(4):
                     out[p + np.uint64(c)] = acc[np.uint64(c * width + x)] * inv
+
+
+@fast_parallel_kernel
+def upsample(src: np.ndarray, dst: np.ndarray) -> None:
+    """``src`` (h, w, C) float32 scaled to ``dst`` (H, W, C) float32, bilinear between
+    pixel centres (clamped at the borders)."""
+    h, w, nc = src.shape
+    big_h, big_w = dst.shape[0], dst.shape[1]
+    fy, fx = h / big_h, w / big_w
+    for y in prange(big_h):
+        sy = min(max((y + 0.5) * fy - 0.5, 0.0), h - 1.0)
+        y0 = min(int(sy), h - 1)
+        y1 = min(y0 + 1, h - 1)
+        ty = np.float32(sy - y0)
+        for x in range(big_w):
+            sx = min(max((x + 0.5) * fx - 0.5, 0.0), w - 1.0)
+            x0 = min(int(sx), w - 1)
+            x1 = min(x0 + 1, w - 1)
+            tx = np.float32(sx - x0)
+            for c in range(nc):
+                top = src[y0, x0, c] + tx * (src[y0, x1, c] - src[y0, x0, c])
+                bottom = src[y1, x0, c] + tx * (src[y1, x1, c] - src[y1, x0, c])
+                dst[y, x, c] = top + ty * (bottom - top)

@@ -12,6 +12,7 @@ from ..kernels import KERNELS
 from ..shading import Shading
 
 ORDERS = ("depth", "axis")
+BUDGET_RESOLUTIONS = ("level", "full")
 NORMALISATIONS = ("mass", "paper", "weights")
 
 
@@ -84,6 +85,13 @@ class RenderOptions:
         axis). 1: one depth order for the whole set (it differs from 8
         regions only near the split planes, by up to about 1 %, and is 5-10 %
         faster).
+    budget_resolution : {"level", "full"}, default: "level"
+        The image size of a frame drawn at a budget (:meth:`SplatRenderer.render`):
+        ``"level"`` the size the coarser level resolves, the camera's divided by its
+        kernels' growth (N / budget)^(1/3) (at most 4), then scaled up to the camera's
+        size (bilinear, premultiplied): a budget of 1/8 draws a quarter of the pixels,
+        its kernels being twice as wide, for a quick frame while the view moves;
+        ``"full"`` the camera's size.
     """
 
     kernel: str = "gaussian"
@@ -98,6 +106,7 @@ class RenderOptions:
     shade: bool = False
     shading: Shading = field(default_factory=Shading)
     regions: int = 8
+    budget_resolution: str = "level"
 
     def __post_init__(self) -> None:
         from .regions import check_regions
@@ -108,6 +117,7 @@ class RenderOptions:
         for name, value, allowed in (
             ("order", self.order, ORDERS),
             ("normalisation", self.normalisation, NORMALISATIONS),
+            ("budget_resolution", self.budget_resolution, BUDGET_RESOLUTIONS),
         ):
             if value not in allowed:
                 raise ParameterError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
@@ -149,7 +159,7 @@ class RenderOptions:
 @dataclass
 class Timings:
     """Seconds spent in each stage of the last frame (``project`` includes the grid's
-    hull depths)."""
+    hull depths; ``upsample``: scaling a budget frame up to the camera's size)."""
 
     project: float = 0.0
     sort: float = 0.0
@@ -158,7 +168,8 @@ class Timings:
     pairs: int = 0
     visible: int = 0
     filter: float = 0.0
+    upsample: float = 0.0
 
     @property
     def total(self) -> float:
-        return self.project + self.sort + self.bin + self.rasterise + self.filter
+        return self.project + self.sort + self.bin + self.rasterise + self.filter + self.upsample

@@ -273,9 +273,11 @@ class SplatRenderer:
 
         ``budget``: draw only the first ``budget`` points of the set's hierarchical
         order, a coarser Poisson set with its kernels grown to cover the volume
-        (:meth:`SplatSet.prefix`): for a quick frame while the view moves. The renderer
-        of the last budget is kept, so repeated frames at one budget cost only the
-        frame. None, or at least the set's size: every point."""
+        (:meth:`SplatSet.prefix`): for a quick frame while the view moves, by default
+        at the image size that level resolves, scaled up to the camera's
+        (:attr:`RenderOptions.budget_resolution`). The renderer of the last budget is
+        kept, so repeated frames at one budget cost only the frame. None, or at least
+        the set's size: every point."""
         if camera is None:
             camera = Camera.default_view(self.splats.bounds)
         require(camera, Camera, "camera", "a Camera")
@@ -283,11 +285,32 @@ class SplatRenderer:
             if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or budget < 1:
                 raise ParameterError(f"budget must be a positive number of points, got {budget!r}")
             if budget < self.splats.n_points:
-                coarse = self._coarse_renderer(int(budget))
-                image = coarse.render(camera)
-                self.timings = coarse.timings
-                return image
+                return self._budget_frame(camera, int(budget))
         return self._frame(camera, raw=False)
+
+    def _budget_frame(self, camera: Camera, budget: int) -> np.ndarray:
+        """A frame of the first ``budget`` points, at the size their level resolves
+        (:attr:`RenderOptions.budget_resolution`)."""
+        from dataclasses import replace
+
+        from ._filter import upsample
+
+        coarse = self._coarse_renderer(budget)
+        shrink = 1.0
+        if self.options.budget_resolution == "level":
+            shrink = min(4.0, (self.splats.n_points / budget) ** (1.0 / 3.0))
+        w = max(1, round(camera.width / shrink))
+        h = max(1, round(camera.height / shrink))
+        if (w, h) == (camera.width, camera.height):
+            image = coarse.render(camera)
+            self.timings = coarse.timings
+            return image
+        small = coarse.render(camera.with_size(w, h))
+        t = time.perf_counter()
+        image = np.empty((camera.height, camera.width, 4), dtype=np.float32)
+        upsample(small, image)
+        self.timings = replace(coarse.timings, upsample=time.perf_counter() - t)
+        return image
 
     def _frame(self, camera: Camera, raw: bool) -> np.ndarray:
         """The frame's stages: RGBA, or with ``raw`` the planes of :meth:`render_raw`."""
