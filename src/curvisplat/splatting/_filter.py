@@ -120,17 +120,21 @@ def upsample(src: np.ndarray, dst: np.ndarray) -> None:
     pixel centres (clamped at the borders)."""
     h, w, nc = src.shape
     big_h, big_w = dst.shape[0], dst.shape[1]
-    fy, fx = h / big_h, w / big_w
+    # each column's two source columns and weight, once
+    x0s = np.empty(big_w, dtype=np.int64)
+    x1s = np.empty(big_w, dtype=np.int64)
+    txs = np.empty(big_w, dtype=np.float32)
+    for x in range(big_w):
+        sx = min(max((x + 0.5) * (w / big_w) - 0.5, 0.0), w - 1.0)
+        x0 = min(int(sx), w - 1)
+        x0s[x], x1s[x], txs[x] = x0, min(x0 + 1, w - 1), sx - x0
     for y in prange(big_h):
-        sy = min(max((y + 0.5) * fy - 0.5, 0.0), h - 1.0)
+        sy = min(max((y + 0.5) * (h / big_h) - 0.5, 0.0), h - 1.0)
         y0 = min(int(sy), h - 1)
         y1 = min(y0 + 1, h - 1)
         ty = np.float32(sy - y0)
         for x in range(big_w):
-            sx = min(max((x + 0.5) * fx - 0.5, 0.0), w - 1.0)
-            x0 = min(int(sx), w - 1)
-            x1 = min(x0 + 1, w - 1)
-            tx = np.float32(sx - x0)
+            x0, x1, tx = x0s[x], x1s[x], txs[x]
             for c in range(nc):
                 top = src[y0, x0, c] + tx * (src[y0, x1, c] - src[y0, x0, c])
                 bottom = src[y1, x0, c] + tx * (src[y1, x1, c] - src[y1, x0, c])

@@ -19,37 +19,38 @@ import math
 import numpy as np
 from numba import prange
 
-from .._jit import fast_kernel, inline, kernel, parallel_kernel
+from .._jit import inline, kernel, parallel_kernel
 from ._camera import eye_clip, pixel
 from ._layout import FAR
 
 HULL_BANDS = 8  # the hull's image rows are drawn in this many bands, in parallel
 
 
-@fast_kernel
+@inline
 def _hull_setup(points, quads, view, proj, width, height, perspective):
     """The boundary nodes in pixels (x, y and the depth quantity interpolated across a
     triangle: eye depth, or its inverse under perspective), (B, 3), and each triangle's
-    first and last image row; ``ok`` False when a node is at or behind the eye."""
+    first and last image row; ``ok`` False when a node is at or behind the eye (in
+    parallel over the nodes, then the triangles)."""
     nb = points.shape[0]
     px = np.empty((nb, 3))
-    ok = True
-    for b in range(nb):
+    behind = np.zeros(nb, dtype=np.bool_)
+    for b in prange(nb):
         e0, e1, e2, w = eye_clip(view, proj, points[b, 0], points[b, 1], points[b, 2])
         if w <= 1e-12 or e2 >= 0.0:
-            ok = False
+            behind[b] = True
             w = 1.0
         _, _, px[b, 0], px[b, 1] = pixel(proj, e0, e1, e2, w, width, height)
         px[b, 2] = -1.0 / e2 if perspective else -e2
     ntri = 2 * quads.shape[0]
     rows_lo = np.empty(ntri, dtype=np.int64)
     rows_hi = np.empty(ntri, dtype=np.int64)
-    for tq in range(ntri):
+    for tq in prange(ntri):
         q, tri = tq // 2, tq % 2
         a, b, c = quads[q, 0], quads[q, 1 + tri], quads[q, 2 + tri]
         rows_lo[tq] = max(0, math.ceil(min(px[a, 1], px[b, 1], px[c, 1])))
         rows_hi[tq] = min(height - 1, math.floor(max(px[a, 1], px[b, 1], px[c, 1])))
-    return px, rows_lo, rows_hi, ok
+    return px, rows_lo, rows_hi, not behind.any()
 
 
 @inline
@@ -167,8 +168,7 @@ def hull_depth(
     float32; pixels whose ray misses the grid get FAR and -FAR. ``length`` (H, W)
     float32 gets the eye depth the ray spends inside the grid (the module docstring;
     ``crossings`` (H, W, 2) int32 is scratch). Returns False, with them untouched, when a boundary node is at or behind the eye (the camera is in or
-    at the grid: no clipping then). The setup is serial, the bands of rows parallel
-    (one parallel region: it compiles in a fraction of the time of four).
+    at the grid: no clipping then). The setup is parallel over the nodes and the triangles, then over the bands of rows.
 
     Parameters
     ----------
