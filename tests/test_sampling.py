@@ -378,3 +378,18 @@ def test_small_pages_turns_numpys_huge_pages_off_and_restores_them():
         assert switch(True) is True  # restored on the last exit
     finally:
         switch(before)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(*(st.integers(0, 2**21 - 1) for _ in range(3))), min_size=1))
+def test_the_weights_morton_codes_interleave_the_cells_bits(cells):
+    """The weights visit the points along a Morton curve of their cells: bit b of i, j,
+    k at bits 3 b, 3 b + 1, 3 b + 2 (against an interleaving bit by bit)."""
+    from curvisplat.sampling.weights import _morton
+
+    cells = np.array(cells, dtype=np.int64)
+    want = [
+        sum(((int(c[a]) >> b) & 1) << (3 * b + a) for b in range(21) for a in range(3))
+        for c in cells
+    ]
+    assert _morton(cells).tolist() == want

@@ -23,6 +23,24 @@ from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
 
+def _spread(x: np.ndarray) -> np.ndarray:
+    """(n,) uint64 the low 21 bits of ``x`` spread to every third bit."""
+    x = x.astype(np.uint64) & np.uint64(0x1FFFFF)
+    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
+                        (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):  # fmt: skip
+        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+    return x
+
+
+def _morton(cells: np.ndarray) -> np.ndarray:
+    """(n,) uint64 the Morton codes of lattice cells (n, 3) (i, j, k)."""
+    return (
+        _spread(cells[:, 0])
+        | (_spread(cells[:, 1]) << np.uint64(1))
+        | (_spread(cells[:, 2]) << np.uint64(2))
+    )
+
+
 @with_small_pages
 def kernel_weights(
     splats: SplatSet,
@@ -47,7 +65,8 @@ def kernel_weights(
     seed : int, default: 0
     lists : _lists.CellLists, optional
         The per-cell extent lists the sampler built (extents numbered in acceptance
-        order), instead of building them again.
+        order), instead of building them again; their ids are renumbered (in cell
+        order) on the way.
     blocks : curvisplat.geometry.BlockSet, optional
         The block set of ``grid``, where the caller has built it already.
 
@@ -97,24 +116,37 @@ def kernel_weights(
         if lists.state[_lists.OVERFLOWED]:  # again with more room
             lists = None
             chunks *= 2
-    # in cell order: neighbouring points read the same lists from cache
-    by_cell = np.argsort(start, kind="stable").astype(np.int64)
-    hints = np.ascontiguousarray(np.column_stack([point_blocks, cells]).astype(np.int64))
+    # the extents renumbered in the order of their cells along a Morton curve: points
+    # near in space are near in that order, so they read the same lists, and the
+    # extents in them, from cache (in acceptance order, or in lattice order across a
+    # big grid, a list's extents lie far apart in memory: a miss for each). The lists'
+    # ids follow; the sums go over the same entries in the same order, so the weights
+    # do not change.
+    by_cell = np.lexsort((_morton(cells), point_blocks)).astype(np.int64)
+    new_id = np.empty(centers.shape[0], dtype=np.int32)
+    new_id[by_cell] = np.arange(centers.shape[0], dtype=np.int32)
+    end = int(lists.state[_lists.END])
+    cuts = np.linspace(0, end, 65).astype(np.int64)
+    _lists.renumber(lists.ids, lists.fill, np.stack([cuts[:-1], cuts[1:]], axis=1), new_id)
+    centers, axes, minv = (np.ascontiguousarray(a[by_cell]) for a in (centers, axes, minv))
+    hints = np.ascontiguousarray(np.column_stack([point_blocks, cells]).astype(np.int64)[by_cell])
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
     if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
         uvw = np.full((splats.n_points, 3), 0.5)  # the walk's start: the cells' middles
     else:
         uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]).astype(np.float64)[order]
+        uvw = uvw[by_cell]
     frac_sorted, inside_sorted = _weights.point_weights(
         blocks, centers, axes, minv, lists, np.ascontiguousarray(pattern), h, hints,
-        np.ascontiguousarray(uvw), by_cell, kernel == "gaussian", SIGMA,
+        np.ascontiguousarray(uvw), np.arange(centers.shape[0], dtype=np.int64),
+        kernel == "gaussian", SIGMA,
     )  # fmt: skip
     frac = np.empty(centers.shape[0])
-    frac[by_cell] = frac_sorted
+    frac[by_cell] = frac_sorted * extent_volumes(axes)
     inside_rows = np.empty(centers.shape[0])
     inside_rows[by_cell] = inside_sorted
     owned = np.empty(splats.n_points)
-    owned[order] = frac * extent_volumes(axes)
+    owned[order] = frac
     inside = np.empty(splats.n_points)
     inside[order] = inside_rows
     n = splats.n_spheres
