@@ -23,6 +23,32 @@ from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
 
+def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells: np.ndarray,
+                 point_blocks: np.ndarray):  # fmt: skip
+    """The per-cell extent lists of ``splats``, its extents numbered in acceptance order
+    (``order``), as the sampler builds them; ``cells`` (N, 3) and ``point_blocks`` (N,)
+    the points' cells and blocks in that order."""
+    from . import _lists
+
+    centers = np.ascontiguousarray(splats.centers()[order])
+    axes = np.ascontiguousarray(splats.axes()[order])
+    minv = np.ascontiguousarray(unit_ball_maps(axes))
+    half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
+    ni = blocks.lattice[point_blocks, 0]
+    nj = blocks.lattice[point_blocks, 1]
+    start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
+    n_cells = int(blocks.offset[-1])
+    chunks = 2 * n_cells + 2 * centers.shape[0]  # doubled if it overflows
+    boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+    block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
+    while True:
+        lists = _lists.new_lists(n_cells, chunks)
+        _lists.build_lists(centers, minv, half, start, boxes, blocks, block_boxes, lists)
+        if not lists.state[_lists.OVERFLOWED]:
+            return lists
+        chunks *= 2  # again with more room
+
+
 def _spread(x: np.ndarray) -> np.ndarray:
     """(n,) uint64 the low 21 bits of ``x`` spread to every third bit."""
     x = x.astype(np.uint64) & np.uint64(0x1FFFFF)
@@ -91,31 +117,12 @@ def kernel_weights(
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     pattern = radius[:, None] * direction
     order = splats.order()  # acceptance order, as the lists are built
-    centers = np.ascontiguousarray(splats.centers()[order])
-    axes = np.ascontiguousarray(splats.axes()[order])
-    minv = np.ascontiguousarray(unit_ball_maps(axes))
-    half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
     point_blocks = splats.blocks()[order]
     if blocks is None:
         blocks = block_set(grids)
-    ni = blocks.lattice[point_blocks, 0]
-    nj = blocks.lattice[point_blocks, 1]
-    start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
-    n_cells = int(blocks.offset[-1])
-    chunks = 2 * n_cells + 2 * centers.shape[0]  # doubled if it overflows
-    boxes = None
-    while lists is None:
-        if boxes is None:
-            boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
-        block_boxes = np.array(
-            [[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64
-        )
-        lists = _lists.new_lists(n_cells, chunks)
-        _lists.build_lists(centers, minv, half, start, boxes, blocks, block_boxes, lists)
-        if lists.state[_lists.OVERFLOWED]:  # again with more room
-            lists = None
-            chunks *= 2
+    if lists is None:
+        lists = _build_lists(splats, grids, blocks, order, cells, point_blocks)
     # the extents renumbered in the order of their cells along a Morton curve: points
     # near in space are near in that order, so they read the same lists, and the
     # extents in them, from cache (in acceptance order, or in lattice order across a
@@ -123,32 +130,31 @@ def kernel_weights(
     # ids follow; the sums go over the same entries in the same order, so the weights
     # do not change.
     by_cell = np.lexsort((_morton(cells), point_blocks)).astype(np.int64)
-    new_id = np.empty(centers.shape[0], dtype=np.int32)
-    new_id[by_cell] = np.arange(centers.shape[0], dtype=np.int32)
+    n = by_cell.size
+    new_id = np.empty(n, dtype=np.int32)
+    new_id[by_cell] = np.arange(n, dtype=np.int32)
     end = int(lists.state[_lists.END])
     cuts = np.linspace(0, end, 65).astype(np.int64)
     _lists.renumber(lists.ids, lists.fill, np.stack([cuts[:-1], cuts[1:]], axis=1), new_id)
-    centers, axes, minv = (np.ascontiguousarray(a[by_cell]) for a in (centers, axes, minv))
+    rows = order[by_cell]  # each row's point in the set's storage
+    centers = np.ascontiguousarray(splats.centers()[rows])
+    axes = np.ascontiguousarray(splats.axes()[rows])
+    minv = np.ascontiguousarray(unit_ball_maps(axes))
     hints = np.ascontiguousarray(np.column_stack([point_blocks, cells]).astype(np.int64)[by_cell])
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
     if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
-        uvw = np.full((splats.n_points, 3), 0.5)  # the walk's start: the cells' middles
+        uvw = np.full((n, 3), 0.5)  # the walk's start: the cells' middles
     else:
-        uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]).astype(np.float64)[order]
-        uvw = uvw[by_cell]
+        uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]).astype(np.float64)[rows]
     frac_sorted, inside_sorted = _weights.point_weights(
         blocks, centers, axes, minv, lists, np.ascontiguousarray(pattern), h, hints,
-        np.ascontiguousarray(uvw), np.arange(centers.shape[0], dtype=np.int64),
+        np.ascontiguousarray(uvw), np.arange(n, dtype=np.int64),
         kernel == "gaussian", SIGMA,
     )  # fmt: skip
-    frac = np.empty(centers.shape[0])
-    frac[by_cell] = frac_sorted * extent_volumes(axes)
-    inside_rows = np.empty(centers.shape[0])
-    inside_rows[by_cell] = inside_sorted
     owned = np.empty(splats.n_points)
-    owned[order] = frac
+    owned[rows] = frac_sorted * extent_volumes(axes)
     inside = np.empty(splats.n_points)
-    inside[order] = inside_rows
+    inside[rows] = inside_sorted
     n = splats.n_spheres
     meta = {**splats.meta, "weights": {"kernel": kernel, "samples": samples, "seed": seed}}
     return replace(
