@@ -385,11 +385,11 @@ def test_small_pages_turns_numpys_huge_pages_off_and_restores_them():
 def test_the_weights_morton_codes_interleave_the_cells_bits(cells):
     """The weights visit the points along a Morton curve of their cells: bit b of i, j,
     k at bits 3 b, 3 b + 1, 3 b + 2 (against an interleaving bit by bit)."""
-    from curvisplat.sampling.weights import _morton
+    from curvisplat.geometry.cells import morton_codes
 
     cells = np.array(cells, dtype=np.int64)
     want = [
         sum(((int(c[a]) >> b) & 1) << (3 * b + a) for b in range(21) for a in range(3))
         for c in cells
     ]
-    assert _morton(cells).tolist() == want
+    assert morton_codes(cells).tolist() == want

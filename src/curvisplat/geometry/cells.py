@@ -348,3 +348,22 @@ def uniform_points(points: np.ndarray, cells: np.ndarray, n: int, seed: int = 0)
         out.append(trilinear(points, cells[pick[ok]], uvw[ok]))
         have += int(ok.sum())
     return np.concatenate(out)[:n]
+
+
+def _spread(x: np.ndarray) -> np.ndarray:
+    """(n,) uint64 the low 21 bits of ``x`` spread to every third bit."""
+    x = x.astype(np.uint64) & np.uint64(0x1FFFFF)
+    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
+                        (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):  # fmt: skip
+        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+    return x
+
+
+def morton_codes(ijk: np.ndarray) -> np.ndarray:
+    """(n,) uint64 the Morton codes of integer coordinates (n, 3) (i, j, k), each
+    below 2^21: bit b of i, j, k at bits 3 b, 3 b + 1, 3 b + 2."""
+    return (
+        _spread(ijk[:, 0])
+        | (_spread(ijk[:, 1]) << np.uint64(1))
+        | (_spread(ijk[:, 2]) << np.uint64(2))
+    )

@@ -19,6 +19,7 @@ from .._sparse import with_small_pages
 from ..errors import SplatFileError
 from ..geometry import cell_boxes, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set
+from ..geometry.cells import morton_codes
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
@@ -47,24 +48,6 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
         if not lists.state[_lists.OVERFLOWED]:
             return lists
         chunks *= 2  # again with more room
-
-
-def _spread(x: np.ndarray) -> np.ndarray:
-    """(n,) uint64 the low 21 bits of ``x`` spread to every third bit."""
-    x = x.astype(np.uint64) & np.uint64(0x1FFFFF)
-    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
-                        (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):  # fmt: skip
-        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
-    return x
-
-
-def _morton(cells: np.ndarray) -> np.ndarray:
-    """(n,) uint64 the Morton codes of lattice cells (n, 3) (i, j, k)."""
-    return (
-        _spread(cells[:, 0])
-        | (_spread(cells[:, 1]) << np.uint64(1))
-        | (_spread(cells[:, 2]) << np.uint64(2))
-    )
 
 
 @with_small_pages
@@ -129,7 +112,7 @@ def kernel_weights(
     # big grid, a list's extents lie far apart in memory: a miss for each). The lists'
     # ids follow; the sums go over the same entries in the same order, so the weights
     # do not change.
-    by_cell = np.lexsort((_morton(cells), point_blocks)).astype(np.int64)
+    by_cell = np.lexsort((morton_codes(cells), point_blocks)).astype(np.int64)
     n = by_cell.size
     new_id = np.empty(n, dtype=np.int32)
     new_id[by_cell] = np.arange(n, dtype=np.int32)
