@@ -469,29 +469,29 @@ def join_components(results: list[tuple[dict[str, np.ndarray], int]]):
 
 def _splat_set(result: dict[str, np.ndarray], multi: bool, boundary, meta: dict) -> SplatSet:
     """The SplatSet of the sampler's arrays (acceptance order), weights when present."""
-    sph = result["is_sphere"]
-    rank = np.arange(sph.size, dtype=np.int64)
+    sph = np.flatnonzero(result["is_sphere"])  # the spheres' rows, then the ellipsoids'
+    ell = np.flatnonzero(~result["is_sphere"])
     blocks_of = result["blocks"]
     more = {}
     if "weights" in result:
         for key in ("weights", "inside"):
             more[f"sphere_{key}"] = result[key][sph]
-            more[f"ellipsoid_{key}"] = result[key][~sph]
+            more[f"ellipsoid_{key}"] = result[key][ell]
     return SplatSet(
         sphere_centers=result["centers"][sph],
-        sphere_radii=result["axes"][sph][:, 0, 0],
+        sphere_radii=result["axes"][sph, 0, 0],  # (not the spheres' whole axes first)
         sphere_values=result["values"][sph],
-        ellipsoid_centers=result["centers"][~sph],
-        ellipsoid_axes=result["axes"][~sph],
-        ellipsoid_values=result["values"][~sph],
+        ellipsoid_centers=result["centers"][ell],
+        ellipsoid_axes=result["axes"][ell],
+        ellipsoid_values=result["values"][ell],
         sphere_cells=result["cells"][sph],
         sphere_uvw=result["uvw"][sph],
-        sphere_rank=rank[sph],
-        ellipsoid_cells=result["cells"][~sph],
-        ellipsoid_uvw=result["uvw"][~sph],
-        ellipsoid_rank=rank[~sph],
+        sphere_rank=sph.astype(np.int64),
+        ellipsoid_cells=result["cells"][ell],
+        ellipsoid_uvw=result["uvw"][ell],
+        ellipsoid_rank=ell.astype(np.int64),
         sphere_blocks=blocks_of[sph] if multi else None,
-        ellipsoid_blocks=blocks_of[~sph] if multi else None,
+        ellipsoid_blocks=blocks_of[ell] if multi else None,
         boundary_points=None if boundary is None else boundary[0],
         boundary_quads=None if boundary is None else boundary[1],
         meta=meta,
