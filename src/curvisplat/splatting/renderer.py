@@ -29,6 +29,7 @@ def grid_hull(
     boundary: tuple[np.ndarray, np.ndarray] | None,
     camera: Camera,
     out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    crossings: np.ndarray | None = None,
 ):
     """(hull, cut): per pixel, the (H, W) float32 eye depths where its ray first enters
     and last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is
@@ -36,7 +37,8 @@ def grid_hull(
     :class:`._raster.Hull`), and True.
     Without a boundary, or with the eye at or inside the grid, every ray counts as
     inside everywhere and ``cut`` is False (nothing is cut). ``out``: (near, far, length)
-    arrays of the image's shape to reuse."""
+    arrays of the image's shape to reuse, and ``crossings`` (H, W, 2) int32 the
+    rasteriser's scratch to reuse."""
     from ._hull import hull_depth
     from ._layout import FAR
     from ._raster import Hull
@@ -46,7 +48,8 @@ def grid_hull(
         out = tuple(np.empty(shape, dtype=np.float32) for _ in range(3))
     near, far, length = out[0], out[1], out[2]
     if boundary is not None:
-        crossings = np.empty((*shape, 2), dtype=np.int32)
+        if crossings is None or crossings.shape != (*shape, 2):
+            crossings = np.empty((*shape, 2), dtype=np.int32)
         if hull_depth(
             boundary[0],
             boundary[1],
@@ -183,6 +186,7 @@ class SplatRenderer:
         self._all_sort = sort_buffers(n)
         self._boundary = None
         self._hull = None  # the last frame's hull depth images, reused
+        self._crossings = None  # the hull's scratch, reused
         self._raster = None  # the last frame's image before the image filter, reused
         self._coarse: tuple[int, SplatRenderer] | None = None  # (budget, its renderer)
         self.regions = None  # the k-d regions a frame is composited in, when more than one
@@ -324,7 +328,11 @@ class SplatRenderer:
         width, height = camera.width, camera.height
         n = prep.centers.shape[0]
         t0 = time.perf_counter()
-        hull, cut = grid_hull(self._boundary, camera, self._hull)
+        if self._boundary is not None and (
+            self._crossings is None or self._crossings.shape[:2] != (height, width)
+        ):
+            self._crossings = np.empty((height, width, 2), dtype=np.int32)
+        hull, cut = grid_hull(self._boundary, camera, self._hull, self._crossings)
         self._hull = hull
         scale = prep.scale if cut else prep.scale_uncut
         geo = prep.geo if cut else prep.geo_uncut
