@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 from helpers import box_grid
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import curvisplat as cs
@@ -330,6 +330,8 @@ def test_node_fields_kernel_is_the_analysis_functions_bit_for_bit(blunt_fin):
     st.integers(0, 2**32 - 1),
     st.lists(st.tuples(st.integers(0, 2), st.integers(0, 4)), max_size=3),
 )
+@example((2, 2, 3), 0, [(0, 0), (1, 0), (2, 0)])  # nodes with every edge collapsed
+@example((2, 2, 2), 0, [(0, 0), (1, 0), (2, 0)])  # every node at one point
 def test_node_fields_kernel_on_random_grids_with_collapsed_edges(dims, seed, collapse):
     """Random warped lattices, some node layers collapsed onto their neighbours (zero
     distances: the grid size's fallbacks), against the numpy functions."""

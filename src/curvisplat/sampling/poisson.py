@@ -61,8 +61,10 @@ def node_grid_size(points: np.ndarray) -> np.ndarray:
 def fill_collapsed(out: np.ndarray) -> np.ndarray:
     """Grid sizes (I, J, K, 3), NaN where both neighbours along a direction lie at zero
     distance, with those filled as :func:`node_grid_size` says."""
-    fallback = np.nanmin(out, axis=-1, keepdims=True) if np.isfinite(out).any() else 1.0
-    out = np.where(np.isnan(out), fallback, out)
+    if not np.isfinite(out).any():
+        return np.where(np.isnan(out), 1.0, out)
+    # fmin ignores NaN like nanmin, and leaves an all-NaN node NaN without a warning
+    out = np.where(np.isnan(out), np.fmin.reduce(out, axis=-1, keepdims=True), out)
     if np.isnan(out).any():  # a node with every edge collapsed
         out = np.where(np.isnan(out), np.nanmin(out), out)
     return out
