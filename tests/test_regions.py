@@ -69,17 +69,25 @@ def splats():
     return cs.resample(g, (x - x.min()) / np.ptp(x) + 0.2 * g.points[..., 2], lam=0.6)
 
 
-@pytest.mark.parametrize("postfilter", [0.0, 0.8])
-def test_regions_in_one_process_are_the_regions_composited_apart(splats, postfilter):
+@pytest.mark.parametrize(
+    ("postfilter", "unit"),
+    [(0.0, None), (0.8, None), (0.0, 0.02)],
+    ids=["thin", "filtered", "opaque"],
+)
+def test_regions_in_one_process_are_the_regions_composited_apart(splats, postfilter, unit):
     """The brute-force twin of a cluster's frame: each region's subset rendered raw on
-    its own, composited front to back here; equal to one process's regions."""
+    its own, composited front to back here; equal to one process's regions. With an
+    opaque transfer function above all, the regions behind a pixel made opaque are left
+    out of it in both (composited without that rule, the image differs)."""
     from curvisplat.splatting import _composite, _filter
     from curvisplat.splatting.renderer import filter_sigma, grid_hull, post_filter, ray_scale
 
-    tf = cs.TransferFunction.from_colormap("magma", opacity=[(0.0, 0.05), (1.0, 0.95)])
+    tf = cs.TransferFunction.from_colormap("magma", opacity=[(0.0, 0.05), (1.0, 0.95)],
+                                           opacity_unit_distance=unit)  # fmt: skip
     options = cs.RenderOptions(regions=4, postfilter=postfilter)
     alone = cs.RenderOptions(regions=1)
     one = cs.SplatRenderer(splats, tf, options)
+    hidden = 0
     for cam in (
         cs.Camera.orbit(splats.bounds.ravel(), 96, 80, azimuth=40, elevation=30),
         cs.Camera.orbit(splats.bounds.ravel(), 90, 90, azimuth=250, elevation=-35,
@@ -96,13 +104,17 @@ def test_regions_in_one_process_are_the_regions_composited_apart(splats, postfil
             boxes.append((0, 0, raw.shape[0], raw.shape[1], offset))
             offset += raw.size
         hull, cut = grid_hull(one._boundary, cam)
-        got = np.empty_like(want)
-        _composite.composite(np.concatenate(planes), np.array(boxes, dtype=np.int64), hull,
-                             ray_scale(cam, cut), got)  # fmt: skip
+        got, every = np.empty_like(want), np.empty_like(want)
+        flat, boxes = np.concatenate(planes), np.array(boxes, dtype=np.int64)
+        _composite.composite(flat, boxes, hull, ray_scale(cam, cut), np.float32(options.t_min),
+                             got)  # fmt: skip
+        _composite.composite(flat, boxes, hull, ray_scale(cam, cut), np.float32(-1), every)
+        hidden += int(np.sum(np.abs(every - got).max(axis=-1) > 1e-5))
         sigma = filter_sigma(postfilter, _filter.live_pixels(hull.near, hull.far))
         if sigma > 0:
             got = post_filter(got, hull, sigma)
         assert np.abs(got - want).max() <= 1e-5
+    assert hidden > (100 if unit is not None else 0)
 
 
 def test_one_region_is_the_plain_frame_and_regions_stay_faithful(splats):

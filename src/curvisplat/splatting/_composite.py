@@ -17,8 +17,11 @@ ZERO32 = np.float32(0.0)
 
 
 @fast_parallel_kernel
-def composite(planes, boxes, hull: Hull, ray: RayScale, image) -> None:
+def composite(planes, boxes, hull: Hull, ray: RayScale, t_min, image) -> None:
     """``image`` (H, W, 4) premultiplied RGBA of the regions' raw planes, front to back.
+
+    A pixel whose transmittance is at most ``t_min`` takes nothing of the regions behind
+    (not their kernel sum either), as the rasteriser stops it.
 
     Parameters
     ----------
@@ -30,6 +33,8 @@ def composite(planes, boxes, hull: Hull, ray: RayScale, image) -> None:
         ``planes``; outside its box a region is empty (T = 1, nothing else).
     hull : Hull of the whole grid for this camera
     ray : RayScale
+    t_min : float
+        The rasteriser's stopping transmittance (``RenderOptions.t_min``).
     image : (H, W, 4) float32, written
     """
     height, width = image.shape[0], image.shape[1]
@@ -39,6 +44,8 @@ def composite(planes, boxes, hull: Hull, ray: RayScale, image) -> None:
             trans = ONE32 if live else ZERO32
             r, g, b, kernels = ZERO32, ZERO32, ZERO32, ZERO32
             for k in range(boxes.shape[0]):
+                if trans <= t_min:
+                    break  # hidden behind the regions before
                 ly, lx = y - boxes[k, 0], x - boxes[k, 1]
                 if ly < 0 or lx < 0 or ly >= boxes[k, 2] or lx >= boxes[k, 3]:
                     continue

@@ -213,22 +213,32 @@ def _block(footprint, cut, alpha, buf, o, dx0, row: Row, splat: Splat, table) ->
 
 
 @inline
-def _fold(buf, acc, tw, th) -> None:
+def _fold(buf, acc, tw, th, t_min) -> bool:
     """Composite the region just drawn in ``buf`` (its planes T, R, G, B, D) behind the
     regions before it in ``acc`` (the same planes): colour += T_acc * colour, T_acc *=
-    T, D_acc += D; then start ``buf`` afresh (T one where the ray meets the grid)."""
+    T, D_acc += D; then start ``buf`` afresh (T one where the ray meets the grid).
+
+    A pixel whose ``T_acc`` was at most ``t_min`` before the region is hidden: it keeps
+    its ``acc`` as it was, and starts the next region stopped (T zero), as
+    :func:`._composite.composite` skips it. Returns whether any pixel is still open."""
+    open_ = False
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
             t_acc = acc[o]
+            if t_acc > t_min:  # else hidden since an earlier region: buf holds nothing
+                for c in range(1, 4):
+                    acc[o + c * PLANE] += t_acc * buf[o + c * PLANE]
+                t_acc = t_acc * buf[o]
+                acc[o] = t_acc
+                acc[o + 6 * PLANE] += buf[o + 6 * PLANE]
             for c in range(1, 4):
-                acc[o + c * PLANE] += t_acc * buf[o + c * PLANE]
                 buf[o + c * PLANE] = ZERO32
-            acc[o] = t_acc * buf[o]
-            acc[o + 6 * PLANE] += buf[o + 6 * PLANE]
             buf[o + 6 * PLANE] = ZERO32
-            live = buf[o + 4 * PLANE] <= buf[o + 5 * PLANE]
+            live = buf[o + 4 * PLANE] <= buf[o + 5 * PLANE] and t_acc > t_min
             buf[o] = ONE32 if live else ZERO32
+            open_ = open_ or live
+    return open_
 
 
 @inline
@@ -263,8 +273,11 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     is in drawing order); ``ray`` says whether and how to normalise each pixel's ray.
 
     In regions (``layers``), each region's run of the tile's list is composited alone,
-    from full transmittance and stopping by its own, then behind the regions before it:
-    exactly what compositing the regions' raw images front to back gives."""
+    from full transmittance and stopping by its own, then behind the regions before it;
+    a pixel the regions before have made opaque (transmittance at most ``t_min``) is left
+    out of the regions behind, and a tile all of whose pixels are stops: exactly what
+    compositing the regions' raw images front to back (:func:`._composite.composite`)
+    gives."""
     near, far = hull.near, hull.far
     words = rec.view(np.int32)
     px0 = (t % tiles_x) * TILE_W
@@ -307,6 +320,7 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
             first = last
     layer = layers.layer
     layered = layer.size > 0
+    layer2 = layer.reshape((layer.size, 1))
     acc = buf[:0]
     if layered:  # the regions composited so far: planes T, R, G, B, -, -, D
         acc = np.zeros(PLANES * PLANE, dtype=np.float32)
@@ -319,11 +333,14 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     while k < last:
         if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
             prefetch_row(rec, items[k + RASTER_PREFETCH])
+            if layered:
+                prefetch_row(layer2, items[k + RASTER_PREFETCH])
         n = items[k]
         if layered and layer[n] != current:
-            _fold(buf, acc, tw, th)
             current = layer[n]
             start = k
+            if not _fold(buf, acc, tw, th, tmin):
+                break  # every pixel is hidden behind the regions before
         box_x0, box_x1, box_y0, box_y1 = box(words, n)
         y0 = max(box_y0, py0) - py0
         y1 = min(box_y1, py0 + th - 1) - py0
@@ -404,7 +421,7 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
             while k < last and layer[items[k]] == current:
                 k += 1  # every pixel is opaque in this region: on to the next one
     if layered:
-        _fold(buf, acc, tw, th)
+        _fold(buf, acc, tw, th, tmin)
         buf = acc
     for y in range(th):
         for x in range(tw):

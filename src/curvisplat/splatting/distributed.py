@@ -243,7 +243,8 @@ class DistributedRenderer:
         self.bytes_last_frame = int(flat.nbytes)
         image = np.empty((camera.height, camera.width, 4), dtype=np.float32)
         opt = self.options
-        _composite.composite(flat, boxes, hull, ray_scale(camera, opt.ray_normalise and cut), image)
+        ray = ray_scale(camera, opt.ray_normalise and cut)
+        _composite.composite(flat, boxes, hull, ray, np.float32(opt.t_min), image)
         if opt.postfilter > 0:
             from . import _filter
 

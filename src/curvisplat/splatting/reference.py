@@ -91,7 +91,8 @@ def render_reference(
     order = np.argsort(depth.astype(np.float32), kind="stable")
     runs = [order]
     if options.regions > 1 and options.order == "depth":
-        # k-d regions front to back, each composited alone from full transmittance
+        # k-d regions front to back, each composited alone from full transmittance, and
+        # left out where the regions before have made the pixel opaque
         tree = regions_of(splats.centers(), splats.bounds, options.regions)
         rank = tree.ranks(camera)[tree.leaf_of(splats.centers()[keep])][order]
         runs = [order[rank == r] for r in range(tree.n_regions)]
@@ -101,9 +102,10 @@ def render_reference(
     for run in runs:
         t, c, k = _composite_run(run, w, sigma2, sx, sy, conic, options, hull, depth, grad,
                                  spread, amp, geo, colour, width, height)  # fmt: skip
-        rgb += trans[..., None] * c
-        trans = trans * t
-        kernels += k
+        seen = trans > options.t_min  # a pixel opaque before the run takes nothing of it
+        rgb += np.where(seen[..., None], trans[..., None] * c, 0.0)
+        trans = np.where(seen, trans * t, trans)
+        kernels += np.where(seen, k, 0.0)
     if normalise:
         trans, rgb = _normalised_rays(trans, rgb, kernels, hull, inside, camera)
     out = np.concatenate([rgb, (1.0 - trans)[..., None]], axis=2)
