@@ -54,18 +54,26 @@ def _hull_setup(points, quads, view, proj, width, height, perspective):
 
 
 @inline
-def _owns(sign, p0, p1, q0, q1, x, y) -> bool:
-    """Does the triangle of screen orientation ``sign`` (+1 or -1) hold pixel centre
-    (x, y) on the side of its edge p -> q (the edge's end points taken in canonical
-    order, so that the triangle across the edge sees exactly the opposite value)?"""
+def _edge(sign, p0, p1, q0, q1):
+    """The edge p -> q of a triangle of screen orientation ``sign`` (+1 or -1), its end
+    points taken in canonical order, so that the triangle across the edge sees exactly
+    the opposite edge function: (p0, p1, q0 - p0, q1 - p1, the sign, and whether a pixel
+    centre on the edge is the triangle's: the inside normal points +x, or +y)."""
     if p0 > q0 or (p0 == q0 and p1 > q1):
         p0, p1, q0, q1 = q0, q1, p0, p1
         sign = -sign
-    e = sign * ((q0 - p0) * (y - p1) - (q1 - p1) * (x - p0))
-    if e != 0.0:
-        return e > 0.0
-    nx, ny = -sign * (q1 - p1), sign * (q0 - p0)  # the inside normal: on the edge, +x wins
-    return nx > 0.0 or (nx == 0.0 and ny > 0.0)
+    dx, dy = q0 - p0, q1 - p1
+    nx, ny = -sign * dy, sign * dx
+    return p0, p1, dx, dy, sign, nx > 0.0 or (nx == 0.0 and ny > 0.0)
+
+
+@inline
+def _owns(edge, x, y) -> bool:
+    """Does the triangle hold pixel centre (x, y) on the inside of ``edge`` (an
+    :func:`_edge`)?"""
+    p0, p1, dx, dy, sign, tie = edge
+    e = sign * (dx * (y - p1) - dy * (x - p0))
+    return e > 0.0 or (e == 0.0 and tie)
 
 
 @kernel  # not fastmath: the edge functions must come out exactly alike
@@ -107,18 +115,26 @@ def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, ne
         c0 = (bx * cy - by * cx) * inv
         u1, v1 = (cy - ay) * inv, (ax - cx) * inv
         c1 = (cx * ay - cy * ax) * inv
+        u2 = -u0 - u1
+        # the reciprocals only bound each row's run: every pixel is tested below
+        inv0 = 1.0 / u0 if u0 != 0.0 else 0.0
+        inv1 = 1.0 / u1 if u1 != 0.0 else 0.0
+        inv2 = 1.0 / u2 if u2 != 0.0 else 0.0
+        edge_ab = _edge(sign, ax, ay, bx, by)
+        edge_bc = _edge(sign, bx, by, cx, cy)
+        edge_ca = _edge(sign, cx, cy, ax, ay)
         for y in range(y0, y1 + 1):
             # the row's pixels with w0, w1, w2 = 1 - w0 - w1 all >= tol
             lo, hi = float(bx0), float(bx1)
-            for uu, cc in (
-                (u0, v0 * y + c0),
-                (u1, v1 * y + c1),
-                (-u0 - u1, 1.0 - (v0 + v1) * y - c0 - c1),
+            for uu, rr, cc in (
+                (u0, inv0, v0 * y + c0),
+                (u1, inv1, v1 * y + c1),
+                (u2, inv2, 1.0 - (v0 + v1) * y - c0 - c1),
             ):
                 if uu > 0.0:
-                    lo = max(lo, (tol - cc) / uu)
+                    lo = max(lo, (tol - cc) * rr)
                 elif uu < 0.0:
-                    hi = min(hi, (tol - cc) / uu)
+                    hi = min(hi, (tol - cc) * rr)
                 elif cc < tol:
                     hi = -1.0
             for x in range(math.ceil(lo - 1e-9), math.floor(hi + 1e-9) + 1):
@@ -131,11 +147,7 @@ def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, ne
                         z = 1.0 / z
                     near[y, x] = min(near[y, x], z)
                     far[y, x] = max(far[y, x], z)
-                    if (
-                        _owns(sign, ax, ay, bx, by, x, y)
-                        and _owns(sign, bx, by, cx, cy, x, y)
-                        and _owns(sign, cx, cy, ax, ay, x, y)
-                    ):
+                    if _owns(edge_ab, x, y) and _owns(edge_bc, x, y) and _owns(edge_ca, x, y):
                         length[y, x] += sign * z
                         crossings[y, x, 0] += 1
                         crossings[y, x, 1] += int(sign)
