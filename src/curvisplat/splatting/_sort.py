@@ -15,6 +15,7 @@ _DIGIT = np.uint32((1 << KEY_BITS) - 1)
 _PASSES = 4
 _SIGN = np.uint32(0x80000000)
 _ALL = np.uint32(0xFFFFFFFF)
+LAYER_CHUNKS = 16  # chunks of the keys in the layer pass
 
 
 class SortBuffers(NamedTuple):
@@ -44,8 +45,8 @@ def radix_argsort(keys: np.ndarray, buffers: SortBuffers, layer: np.ndarray) -> 
     none; when given, the order is layer-major, depth order within a layer.
     ``buffers`` from :func:`sort_buffers`; the returned order is one of them.
 
-    The keys are first put in layer order (a stable counting pass, reading the layers
-    in sequence), then each layer's keys are sorted on their own, the layers in
+    The keys are first put in layer order (a stable counting pass in chunks of the
+    keys, in parallel: each chunk counts its layers, then fills its runs of them), then each layer's keys are sorted on their own, the layers in
     parallel: LSD radix passes of 8 bits over the keys' bits mapped to unsigned
     integers in the floats' order. Each pass moves the keys with their indices, so
     that it reads both in sequence (gathering each key through its index missed the
@@ -58,24 +59,37 @@ def radix_argsort(keys: np.ndarray, buffers: SortBuffers, layer: np.ndarray) -> 
     groups = 1
     for i in range(layer.size):
         groups = max(groups, layer[i] + 1)
-    start = np.zeros(groups + 1, dtype=np.int64)
+    # the layer pass in fixed chunks (not the thread count: the same order whatever
+    # it is), each counting its layers, then filling its runs of them
+    chunks = min(LAYER_CHUNKS, max(1, n))
+    size = (n + chunks - 1) // chunks
+    count = np.zeros((chunks, groups), dtype=np.int64)
     if layer.size == 0:
-        start[1] = n
+        for c in range(chunks):
+            count[c, 0] = max(0, min(n, (c + 1) * size) - c * size)
     else:
-        for i in range(n):
-            start[layer[i] + 1] += 1
-        for g in range(groups):
-            start[g + 1] += start[g]
-    cursor = start[:-1].copy()
-    for i in range(n):
-        g = layer[i] if layer.size else 0
-        at = cursor[g]
-        cursor[g] = at + 1
-        b = bits[i]
-        if b == _SIGN:  # -0.0 is +0.0
-            b = np.uint32(0)
-        key_a[at] = (b ^ _ALL) if b & _SIGN else (b | _SIGN)
-        idx_a[at] = i
+        for c in prange(chunks):
+            for i in range(c * size, min(n, (c + 1) * size)):
+                count[c, layer[i]] += 1
+    start = np.zeros(groups + 1, dtype=np.int64)
+    cursor = np.empty((chunks, groups), dtype=np.int64)
+    total = 0
+    for g in range(groups):
+        start[g] = total
+        for c in range(chunks):
+            cursor[c, g] = total
+            total += count[c, g]
+    start[groups] = total
+    for c in prange(chunks):
+        for i in range(c * size, min(n, (c + 1) * size)):
+            g = layer[i] if layer.size else 0
+            at = cursor[c, g]
+            cursor[c, g] = at + 1
+            b = bits[i]
+            if b == _SIGN:  # -0.0 is +0.0
+                b = np.uint32(0)
+            key_a[at] = (b ^ _ALL) if b & _SIGN else (b | _SIGN)
+            idx_a[at] = i
     for g in prange(groups):
         _sort_range(key_a, key_b, idx_a, idx_b, start[g], start[g + 1])
     return idx_a
