@@ -5,7 +5,8 @@ built (``_common.warped_grid``: cells clustered toward a wall, a thin shear laye
 resampled at ``target_points`` (default: one point per node) with the default
 parameters (the weights from the sampler's own lists, timed apart). Printed per size: nodes, points, seconds for the sampling, the weights and
 the hierarchical order, peak RSS of the whole process, peak bytes per point beyond the
-grid, and a 1024 x 1024 frame's ms in full and at a budget of 1/8 (median of 5).
+grid, and a 1024 x 1024 frame's ms in full, at a budget of 1/8 and at 250,000 points
+(median of 5).
 
     python benchmarks/bench_scale.py [--sizes 64 96 128] [--points-per-node 1.0]
 """
@@ -63,7 +64,9 @@ def one(n: int, per_node: float, threads: int | None) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     r = SplatRenderer(splats, options=RenderOptions(threads=threads))
     frames = {}
-    for name, budget in (("full", None), ("eighth", splats.n_points // 8)):
+    budgets = [("full", None), ("eighth", splats.n_points // 8)]
+    budgets += [("250k", 250_000)] if splats.n_points > 250_000 else []  # the issue's bar
+    for name, budget in budgets:
         ms = []
         for f in range(6):
             cam = cs.Camera.orbit(grid.bounds, 1024, 1024, azimuth=30 + 5 * f, elevation=25)
@@ -84,6 +87,7 @@ def one(n: int, per_node: float, threads: int | None) -> dict:
         "per_point": (peak - base) / splats.n_points,
         "frame": frames["full"],
         "frame_eighth": frames["eighth"],
+        "frame_250k": frames.get("250k"),
     }
 
 
@@ -120,13 +124,14 @@ def main() -> None:
                 f"{r['points'] / (r['sampling'] + r['weights']) / 1e3:.0f}",
                 f"{r['peak'] / 2**30:.2f}",
                 f"{r['per_point']:.0f}",
-                f"{r['frame']:.0f} / {r['frame_eighth']:.0f}",
+                f"{r['frame']:.0f} / {r['frame_eighth']:.0f}"
+                + (f" / {r['frame_250k']:.0f}" if r.get("frame_250k") else ""),
             ]
         )
         print(f"  {n}^3 done", file=sys.stderr, flush=True)
     print(f"big grids, {machine()}, threads {args.threads or 'all'}")
     header = ["grid", "nodes", "points", "lam", "sampling s", "weights s", "order s"]
-    header += ["k points/s", "peak GB", "peak B/point", "1024 frame ms (full / 1/8)"]
+    header += ["k points/s", "peak GB", "peak B/point", "1024 frame ms (full / 1/8 / 250k)"]
     print(table(header, rows))
 
 

@@ -212,6 +212,21 @@ def _block(footprint, cut, alpha, buf, o, dx0, row: Row, splat: Splat, table) ->
         dx += ONE32  # a float induction: no int-to-float conversion per lane
 
 
+@fast_inline
+def _rows(footprint, cut, alpha, buf, y0, y1, x0, cx, cy, qb, qc, zc, gy, splat: Splat,
+          table) -> None:  # fmt: skip
+    """Rows ``y0..y1`` of a splat at most one block wide, the block from its box's left
+    column ``x0`` on every row (tile coordinates; ``cx``, ``cy`` its centre; ``qb``,
+    ``qc`` its conic's terms, ``zc`` and ``gy`` its peak depth and that depth's change
+    per row), all with one variant of :func:`_block`: the per-row work of the general
+    loop in :func:`_tile`, with nothing to decide per row."""
+    dx0 = F32(x0 - cx)
+    for y in range(y0, y1 + 1):
+        dy = y - cy
+        row = Row(F32(2.0 * qb * dy), F32(qc * dy * dy), zc + gy * F32(dy))
+        _block(footprint, cut, alpha, buf, y * ROW + x0, dx0, row, splat, table)
+
+
 @inline
 def _fold(buf, acc, tw, th, t_min) -> bool:
     """Composite the region just drawn in ``buf`` (its planes T, R, G, B, D) behind the
@@ -366,6 +381,14 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
         # a box at most one block wide: each row is one block from the box's left (the
         # mask leaves out what is outside the ellipse), no span to compute
         narrow = bx1 - bx0 < LANES
+        if narrow and inner:  # most splats: one block a row, one variant for them all
+            if small:
+                _rows(footprint, _cut_none, alpha_small, buf, y0, y1, bx0, cx, cy, qb, qc, zc,
+                      gy, splat, table)  # fmt: skip
+            else:
+                _rows(footprint, _cut_none, alpha_of, buf, y0, y1, bx0, cx, cy, qb, qc, zc, gy,
+                      splat, table)  # fmt: skip
+            y1 = y0 - 1  # drawn
         inv_qa, shear, curv = 0.0, 0.0, 0.0
         if not narrow:  # the span's terms: qa dx^2 + 2 qb dy dx + qc dy^2 < 1
             inv_qa = 1.0 / qa
