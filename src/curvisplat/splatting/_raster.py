@@ -213,6 +213,24 @@ def _block(footprint, cut, alpha, buf, o, dx0, row: Row, splat: Splat, table) ->
 
 
 @fast_inline
+def _clear(block_near, block_far, y0, y1, x0, cx, cy, zc, gx, gy, step, spread) -> bool:
+    """Whether no row ``y0..y1`` of a splat at most one block wide (the block from
+    column ``x0`` on every row) reaches past the hull's near or far depth: the test of
+    the general loop in :func:`_tile`, made for all the rows before drawing any."""
+    b = x0 // LANES
+    dx0 = F32(x0 - cx)
+    lo = gx * dx0 + min(step, ZERO32) - spread
+    hi = gx * dx0 + max(step, ZERO32) + spread
+    for y in range(y0, y1 + 1):
+        z0 = zc + gy * F32(y - cy)
+        if z0 + lo < max(block_near[y, b], block_near[y, b + 1]):
+            return False
+        if z0 + hi > min(block_far[y, b], block_far[y, b + 1]):
+            return False
+    return True
+
+
+@fast_inline
 def _rows(footprint, cut, alpha, buf, y0, y1, x0, cx, cy, qb, qc, zc, gy, splat: Splat,
           table) -> None:  # fmt: skip
     """Rows ``y0..y1`` of a splat at most one block wide, the block from its box's left
@@ -381,7 +399,9 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
         # a box at most one block wide: each row is one block from the box's left (the
         # mask leaves out what is outside the ellipse), no span to compute
         narrow = bx1 - bx0 < LANES
-        if narrow and inner:  # most splats: one block a row, one variant for them all
+        if narrow and (inner or _clear(block_near, block_far, y0, y1, bx0, cx, cy, zc, gx, gy,
+                                       step, spread)):  # fmt: skip
+            # most splats: one block a row, one variant for them all
             if small:
                 _rows(footprint, _cut_none, alpha_small, buf, y0, y1, bx0, cx, cy, qb, qc, zc,
                       gy, splat, table)  # fmt: skip
