@@ -27,8 +27,12 @@ RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart
 
 
 @parallel_kernel
-def bin_tiles(order: np.ndarray, rec: np.ndarray, tiles_x: int, tiles_y: int):
-    """List per screen tile the splat records touching it, in drawing order ``order``.
+def bin_tiles(order: np.ndarray, rec: np.ndarray, tiles_x: int, tiles_y: int,
+              ranges: np.ndarray, room: np.ndarray):  # fmt: skip
+    """List per screen tile the splat records touching it, in drawing order ``order``;
+    ``ranges`` (at least N, 4) int32 and ``room`` (any size) int32 are kept between
+    frames (fresh arrays of tens of MB pay their page faults again every frame), the
+    lists written into ``room`` when they fit.
 
     The order is cut into one chunk per thread; each chunk reads its records' boxes
     (through software prefetch: they lie far apart) and counts its tiles, a prefix sum
@@ -40,14 +44,15 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, tiles_x: int, tiles_y: int):
     -------
     offsets : (tiles + 1,) int64
         Tile t's splats are ``items[offsets[t]:offsets[t + 1]]``.
-    items : (pairs,) int32 rows of ``rec``
+    items : (pairs,) int32 rows of ``rec``: ``room[:pairs]``, or a new array when
+        ``room`` is too small
     """
     ntiles = tiles_x * tiles_y
     nchunks = 8
     nsplats = order.size
     size = (nsplats + nchunks - 1) // nchunks
     count = np.zeros((nchunks, ntiles), dtype=np.int64)
-    ranges = np.empty((nsplats, 4), dtype=np.int32)  # each splat's tiles, for the 2nd pass
+    # (``ranges``: each splat's tiles, for the second pass)
     words = rec.view(np.int32)
     for c in prange(nchunks):
         end = min(nsplats, (c + 1) * size)
@@ -68,7 +73,7 @@ def bin_tiles(order: np.ndarray, rec: np.ndarray, tiles_x: int, tiles_y: int):
             start[c, t] = total
             total += count[c, t]
     offsets[ntiles] = total
-    items = np.empty(total, dtype=np.int32)
+    items = room[:total] if total <= room.size else np.empty(total, dtype=np.int32)
     for c in prange(nchunks):
         cursor = start[c]
         for n in range(c * size, min(nsplats, (c + 1) * size)):

@@ -188,6 +188,9 @@ class SplatRenderer:
         self._hull = None  # the last frame's hull depth images, reused
         self._crossings = None  # the hull's scratch, reused
         self._raster = None  # the last frame's image before the image filter, reused
+        self._bin_ranges = None  # the binning's scratch and tile lists, reused
+        self._bin_room = np.empty(0, dtype=np.int32)
+        self._layer = None  # each kept splat's region rank this frame, reused
         self._coarse: tuple[int, SplatRenderer] | None = None  # (budget, its renderer)
         self.regions = None  # the k-d regions a frame is composited in, when more than one
         self._leaf = np.empty(0, dtype=np.int32)  # each splat's region (geometry rows)
@@ -358,7 +361,9 @@ class SplatRenderer:
         t1 = time.perf_counter()
         layer = np.empty(0, dtype=np.int32)
         if self.regions is not None and not raw:
-            layer = self.regions.ranks(camera)[self._kept_leaf]
+            if self._layer is None or self._layer.size != self._kept_leaf.size:
+                self._layer = np.empty(self._kept_leaf.size, dtype=np.int32)
+            layer = np.take(self.regions.ranks(camera), self._kept_leaf, out=self._layer)
         order = (
             axis_order(prep, camera)
             if opt.order == "axis"
@@ -367,7 +372,12 @@ class SplatRenderer:
         t2 = time.perf_counter()
         tiles_x = -(-width // _raster.TILE_W)
         tiles_y = -(-height // _raster.TILE_H)
-        offsets, items = _bin.bin_tiles(order, records, tiles_x, tiles_y)
+        if self._bin_ranges is None or self._bin_ranges.shape[0] < n:
+            self._bin_ranges = np.empty((n, 4), dtype=np.int32)
+        offsets, items = _bin.bin_tiles(order, records, tiles_x, tiles_y, self._bin_ranges,
+                                        self._bin_room)  # fmt: skip
+        if items.size > self._bin_room.size:  # kept, with some room to grow
+            self._bin_room = np.empty(items.size + items.size // 4, dtype=np.int32)
         t3 = time.perf_counter()
         # the image filter reads the rasterised frame from a buffer kept between frames
         # and writes the returned image; every tile writes all its pixels
