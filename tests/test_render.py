@@ -376,31 +376,6 @@ def test_layered_depth_sort_is_layer_major_and_restricts_to_each_layer(depths, l
         assert np.array_equal(order[layer[order] == r], mine[alone])
 
 
-@pytest.mark.parametrize("spread", ["narrow", "wide", "ties"])
-def test_depth_sort_of_large_layers_splits_on_the_top_digit_exactly(spread):
-    """Layers of MSD_MIN keys or more are first split on their top differing digit, then
-    sorted part by part: still numpy's stable order, with and without layers."""
-    from curvisplat.splatting import _sort
-
-    rng = np.random.default_rng(7)
-    n = 2 * _sort.MSD_MIN + 4567
-    if spread == "narrow":  # depths that share their top digits
-        depths = (5.0 + rng.random(n) * 1e-3).astype(np.float32)
-    elif spread == "wide":  # both signs, many exponents, both zeros
-        depths = (rng.standard_normal(n) * 10.0 ** rng.integers(-3, 4, n)).astype(np.float32)
-        depths[::97] = 0.0
-        depths[::89] = -0.0
-    else:  # few distinct values: long runs of ties
-        depths = rng.choice(np.float32([-1.5, 0.25, 0.2500001, 7.0]), n)
-    none = np.empty(0, dtype=np.int32)
-    order = _sort.radix_argsort(depths, _sort.sort_buffers(n), none).copy()
-    assert np.array_equal(order, np.argsort(depths + np.float32(0.0), kind="stable"))
-    layer = rng.permutation(np.arange(n) % 2).astype(np.int32)  # two layers, both large
-    assert np.bincount(layer).min() >= _sort.MSD_MIN
-    order = _sort.radix_argsort(depths, _sort.sort_buffers(n), layer).copy()
-    assert np.array_equal(order, np.lexsort((np.arange(n), depths + np.float32(0.0), layer)))
-
-
 @pytest.mark.parametrize("sigma", [0.6, 1.7])
 def test_image_filter_matches_the_direct_2d_filter(sigma):
     from curvisplat.splatting.reference import post_filter_reference

@@ -16,7 +16,6 @@ _PASSES = 4
 _SIGN = np.uint32(0x80000000)
 _ALL = np.uint32(0xFFFFFFFF)
 LAYER_CHUNKS = 16  # chunks of the keys in the layer pass
-MSD_MIN = 1 << 20  # a layer of this many keys is first split on its top digit
 
 
 class SortBuffers(NamedTuple):
@@ -97,27 +96,19 @@ def radix_argsort(keys: np.ndarray, buffers: SortBuffers, layer: np.ndarray) -> 
 
 
 @inline
-def _histograms(keys, lo, hi, passes):
-    """(_PASSES, 257) int64: per digit position below ``passes``, the count of each
-    digit value over ``keys[lo:hi]`` (at index value + 1)."""
+def _sort_range(key_a, key_b, idx_a, idx_b, lo, hi) -> None:
+    """Sort ``key_a[lo:hi]`` stably, ``idx_a[lo:hi]`` along, the result in place (the
+    ``_b`` arrays are scratch)."""
     count = np.zeros((_PASSES, (1 << KEY_BITS) + 1), dtype=np.int64)
     for i in range(lo, hi):
-        u = keys[i]
-        for p in range(passes):
+        u = key_a[i]
+        for p in range(_PASSES):
             count[p, ((u >> np.uint32(p * KEY_BITS)) & _DIGIT) + 1] += 1
-    return count
-
-
-@inline
-def _lsd(src_k, dst_k, src_i, dst_i, lo, hi, count, passes) -> None:
-    """Stable LSD passes over the digits below ``passes`` of ``src_k[lo:hi]`` (``count``
-    its :func:`_histograms`; a pass whose digit all keys share is skipped), ``src_i``
-    along; the result in the ``src`` arrays (the ``dst`` ones are scratch)."""
-    key_a, idx_a = src_k, src_i
+    src_k, dst_k, src_i, dst_i = key_a, key_b, idx_a, idx_b
     moves = 0
-    for p in range(passes):
+    for p in range(_PASSES):
         shift = np.uint32(p * KEY_BITS)
-        if count[p, ((src_k[lo] >> shift) & _DIGIT) + 1] == hi - lo:
+        if hi == lo or count[p, ((src_k[lo] >> shift) & _DIGIT) + 1] == hi - lo:
             continue  # every key has this digit: the pass would change nothing
         count[p, 0] = lo
         for d in range(1 << KEY_BITS):
@@ -132,52 +123,7 @@ def _lsd(src_k, dst_k, src_i, dst_i, lo, hi, count, passes) -> None:
         src_k, dst_k = dst_k, src_k
         src_i, dst_i = dst_i, src_i
         moves += 1
-    if moves % 2:  # an odd number of passes ran: the result is in the scratch arrays
+    if moves % 2:  # an odd number of passes ran: the result is in the _b arrays
         for i in range(lo, hi):
             key_a[i] = src_k[i]
             idx_a[i] = src_i[i]
-
-
-@inline
-def _sort_range(key_a, key_b, idx_a, idx_b, lo, hi) -> None:
-    """Sort ``key_a[lo:hi]`` stably, ``idx_a[lo:hi]`` along, the result in place (the
-    ``_b`` arrays are scratch).
-
-    A range of MSD_MIN keys or more is first split stably on the most significant digit
-    its keys do not all share, into the ``_b`` arrays; then each part, small enough to
-    stay in cache, is sorted on the digits below with LSD passes and put back. (LSD
-    passes over the whole range scatter each key across arrays far larger than the
-    caches, pass after pass.)"""
-    if hi - lo < 2:
-        return
-    count = _histograms(key_a, lo, hi, _PASSES)
-    top = -1  # the most significant digit the keys do not all share
-    for p in range(_PASSES - 1, -1, -1):
-        if count[p, ((key_a[lo] >> np.uint32(p * KEY_BITS)) & _DIGIT) + 1] != hi - lo:
-            top = p
-            break
-    if top < 0:
-        return  # all keys equal: already in order
-    if hi - lo < MSD_MIN or top == 0:
-        _lsd(key_a, key_b, idx_a, idx_b, lo, hi, count, top + 1)
-        return
-    shift = np.uint32(top * KEY_BITS)
-    edge = np.empty((1 << KEY_BITS) + 1, dtype=np.int64)  # where each part starts
-    edge[0] = lo
-    for d in range(1 << KEY_BITS):
-        edge[d + 1] = edge[d] + count[top, d + 1]
-    cursor = edge[:-1].copy()
-    for i in range(lo, hi):
-        u = key_a[i]
-        d = (u >> shift) & _DIGIT
-        at = cursor[d]
-        cursor[d] = at + 1
-        key_b[at] = u
-        idx_b[at] = idx_a[i]
-    for d in range(1 << KEY_BITS):
-        s, e = edge[d], edge[d + 1]
-        if e - s > 1:
-            _lsd(key_b, key_a, idx_b, idx_a, s, e, _histograms(key_b, s, e, top), top)
-        for i in range(s, e):
-            key_a[i] = key_b[i]
-            idx_a[i] = idx_b[i]
