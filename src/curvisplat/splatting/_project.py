@@ -95,7 +95,8 @@ def project(
     Parameters
     ----------
     centers : (N, 3) world centres
-    axes : (N, 3, 3) orthogonal semi-axis vectors (rows), world units
+    axes : (N - n_spheres, 3, 3) the ellipsoids' orthogonal semi-axis vectors (rows),
+        world units: splat n's at row n - n_spheres
     radius : (N,) sphere radius, or 0 for an ellipsoid (then ``axes`` is used)
     scale : (N,) optical depth per unit of the footprint's chord (tau times weight)
     geo : (N,) the same with unit extinction (the weight alone)
@@ -140,12 +141,13 @@ def project(
         e0, e1, e2, w = eye_clip(view, proj, centers[n, 0], centers[n, 1], centers[n, 2])
         out_depth[n] = -e2
         words[n, R_BOX_X] = NOT_DRAWN  # unless its record is written below
-        if w <= 1e-12:
-            continue
+        if w <= 1e-12 or (n < n_spheres and not radius[n] > 0.0):
+            continue  # behind the eye, or a sphere of no size
         nx, ny, sx, sy = pixel(proj, e0, e1, e2, w, width, height)
         s00, s01, s11, half_chord, dgx, dgy, cz = _project_general(
-            axes, n, radius[n], view, proj, width, height, perspective, e0, e1, e2, w, nx, ny
-        )
+            axes, n - n_spheres, radius[n], view, proj, width, height, perspective, e0, e1, e2,
+            w, nx, ny,
+        )  # fmt: skip
         if half_chord > 0.0:
             _write_record(
                 out, words, n, sx, sy, s00, s01, s11, half_chord, dgx, dgy, cz, -e2,
@@ -155,8 +157,8 @@ def project(
 
 @fast_inline
 def _project_general(axes, n, rad, view, proj, width, height, perspective, e0, e1, e2, w, nx, ny):
-    """Projection of splat ``n`` by the Jacobian at its centre (any camera, sphere or
-    ellipsoid): the projected extent's second moments s00, s01, s11 (pixels^2), half the
+    """Projection of a splat by the Jacobian at its centre (any camera, sphere or
+    ellipsoid; a sphere of radius ``rad`` > 0, else the ellipsoid ``axes[n]``): the projected extent's second moments s00, s01, s11 (pixels^2), half the
     chord through the centre along the ray, the change of the kernel's peak depth per
     pixel in x and y, and the eye depth per unit along the ray; half_chord 0 when the
     extent is degenerate."""

@@ -83,7 +83,7 @@ class SplatGeometry:
     spheres (rows 0 .. n_spheres - 1) then ellipsoids."""
 
     centers: np.ndarray  #: (N, 3) float32
-    axes: np.ndarray  #: (N, 3, 3) float32 semi-axes (rows); r times identity for spheres
+    axes: np.ndarray  #: (N - n_spheres, 3, 3) float32 the ellipsoids' semi-axes (rows)
     radius: np.ndarray  #: (N,) float32 sphere radius, 0 for ellipsoids
     values: np.ndarray  #: (N,) float64 the scalar
     amplitude: np.ndarray  #: (N,) float64 :func:`amplitude_weights`, cut at the boundary
@@ -101,10 +101,7 @@ def splat_geometry(splats: SplatSet, options: RenderOptions) -> SplatGeometry:
     centers = np.empty((n, 3), dtype=_F32)
     centers[:ns] = splats.sphere_centers
     centers[ns:] = splats.ellipsoid_centers
-    axes = np.zeros((n, 3, 3), dtype=_F32)
-    for a in range(3):
-        axes[:ns, a, a] = splats.sphere_radii
-    axes[ns:] = splats.ellipsoid_axes
+    axes = np.ascontiguousarray(splats.ellipsoid_axes, dtype=_F32)  # spheres need none
     radius = np.zeros(n, dtype=_F32)
     radius[:ns] = splats.sphere_radii
     orders: tuple[np.ndarray, ...] = ()
@@ -131,7 +128,7 @@ class PreparedSplats:
     colours and optical depths, in the renderer's layout."""
 
     centers: np.ndarray  # (K, 3) float32, like every array here but ``index``
-    axes: np.ndarray  # (K, 3, 3)
+    axes: np.ndarray  # (K - n_spheres, 3, 3) the kept ellipsoids' semi-axes (rows)
     radius: np.ndarray  # (K,) sphere radius, 0 for ellipsoids
     scale: np.ndarray  # (K,) optical depth per unit chord of the footprint
     colour: np.ndarray  # (K, 3)
@@ -189,7 +186,9 @@ def prepare(
         orders = [position[o[visible[o]]].astype(np.int32) for o in orders]
     return PreparedSplats(
         centers=kept(g.centers),
-        axes=kept(g.axes),
+        axes=g.axes
+        if every
+        else np.ascontiguousarray(g.axes[keep[keep >= g.n_spheres] - g.n_spheres]),
         radius=kept(g.radius),
         scale=kept(scale),
         colour=kept(colour),
