@@ -138,7 +138,7 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     out.uvw[n, 1] = v
     out.uvw[n, 2] = w
     register(
-        n, g, out.centers, out.minv, out.half, grid.cell_boxes, blocks, grid.block_boxes,
+        n, g, out.centers, out.minv, out.half, out.rb, grid.cell_boxes, blocks, grid.block_boxes,
         lists, s.stamp, s.queue, s.slab_of, s.pending, s.links,
     )  # fmt: skip
 

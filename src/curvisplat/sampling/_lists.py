@@ -32,6 +32,8 @@ from ..geometry._trilinear import node_base
 
 EMPTY = -1
 CHUNK = 16
+#: the rows of a chunk's :attr:`CellLists.boxes`: the entries' centres, then radii
+BALL = 4
 #: the entries of :attr:`CellLists.state`
 USED, OVERFLOWED, END = 0, 1, 2
 #: the entries of a slab's ``links`` (:func:`register`): entries deferred to the
@@ -46,8 +48,9 @@ class CellLists(NamedTuple):
 
     heads: np.ndarray  #: (cells,) int32 each cell's newest chunk (-1: none)
     ids: np.ndarray  #: (chunks, CHUNK) int32 extent ids
-    #: (chunks, 6, CHUNK) float32 each entry's centre and padded half widths, one row of
-    #: the chunk's entries per coordinate: :func:`box_hits` tests a whole chunk at once
+    #: (chunks, 4, CHUNK) float32 each entry's centre and padded bounding radius, one
+    #: row of the chunk's entries per coordinate: :func:`box_hits` tests a whole chunk
+    #: at once
     boxes: np.ndarray
     fill: np.ndarray  #: (chunks,) int32 slots used in each chunk
     nxt: np.ndarray  #: (chunks,) int32 the older chunk each links to (-1: none)
@@ -96,7 +99,7 @@ def new_lists(n_cells: int, n_chunks: int) -> CellLists:
     return CellLists(
         np.full(n_cells, EMPTY, dtype=np.int32),
         sparse_zeros((n_chunks, CHUNK), np.int32),
-        sparse_zeros((n_chunks, 6, CHUNK), np.float32),
+        sparse_zeros((n_chunks, BALL, CHUNK), np.float32),
         sparse_zeros(n_chunks, np.int32),
         sparse_zeros(n_chunks, np.int32),
         np.array([0, 0, n_chunks], dtype=np.int64),
@@ -104,7 +107,7 @@ def new_lists(n_cells: int, n_chunks: int) -> CellLists:
 
 
 @inline
-def _list_add(lid, k, centers, half, lists) -> None:
+def _list_add(lid, k, centers, rb, lists) -> None:
     """Enter extent ``k`` in cell ``lid``'s list (sets OVERFLOWED when the pool
     of chunks is used up: the caller grows it and starts again)."""
     heads, ids, boxes, fill, nxt, state = (
@@ -125,24 +128,28 @@ def _list_add(lid, k, centers, half, lists) -> None:
     ids[h, e] = k
     for a in range(3):
         boxes[h, a, e] = centers[k, a]
-        # padded against the float32 rounding of the centre (half an ulp, 6e-8 of it)
-        # and of the half width itself
-        boxes[h, 3 + a, e] = half[k, a] * 1.001 + abs(centers[k, a]) * 2.5e-7 + 1e-30
+    # the bounding radius, padded against the float32 rounding of the centre (half an
+    # ulp, 6e-8 of each coordinate) and of the radius itself (no sum over a loop here:
+    # inlined into a parallel loop, numba would take it for a reduction)
+    spread = abs(centers[k, 0]) + abs(centers[k, 1]) + abs(centers[k, 2])
+    boxes[h, 3, e] = rb[k] * 1.001 + spread * 2.5e-7 + 1e-30
 
 
 @inline
 def box_hits(boxes, fill, h, x, y, z, slack) -> int:
-    """The entries of chunk ``h`` whose padded boxes, grown by ``slack``, hold the point
-    (``x``, ``y``, ``z``): bit e set for entry e. Free of branches over the chunk's
-    slots, so that the compiler tests them all at once in vector lanes (twice as fast as
-    testing entry by entry); the slots past the chunk's fill are masked off."""
+    """The entries of chunk ``h`` whose padded bounding balls, grown by ``slack``, hold
+    the point (``x``, ``y``, ``z``): bit e set for entry e. A sphere's ball is the
+    sphere itself, so that few of the hits are not inside their extents. Free of
+    branches over the chunk's slots, so that the compiler tests them all at once in
+    vector lanes (twice as fast as testing entry by entry); the slots past the chunk's
+    fill are masked off."""
     hits = 0
     for e in range(CHUNK):
-        inside = (
-            (abs(x - np.float64(boxes[h, 0, e])) < np.float64(boxes[h, 3, e]) * slack)
-            & (abs(y - np.float64(boxes[h, 1, e])) < np.float64(boxes[h, 4, e]) * slack)
-            & (abs(z - np.float64(boxes[h, 2, e])) < np.float64(boxes[h, 5, e]) * slack)
-        )
+        dx = x - np.float64(boxes[h, 0, e])
+        dy = y - np.float64(boxes[h, 1, e])
+        dz = z - np.float64(boxes[h, 2, e])
+        r = np.float64(boxes[h, 3, e]) * slack
+        inside = dx * dx + dy * dy + dz * dz < r * r
         hits |= np.int64(inside) << e
     return hits & ((np.int64(1) << fill[h]) - 1)
 
@@ -203,7 +210,7 @@ def _meets(k, g, n, si, sj, centers, minv, half, cell_boxes, nodes) -> bool:
 
 
 @inline
-def _enter(cur, g, k, centers, half, lists, slab_of, pending, links) -> None:
+def _enter(cur, g, k, centers, rb, lists, slab_of, pending, links) -> None:
     """Enter extent ``k`` (of cell ``g``) in cell ``cur``'s list if the cell is in the
     slab being sampled (``links[SLAB]``); in a neighbouring slab, defer it to ``pending``
     (P, 2) int32 (cell, extent), counting in ``links[PENDING]`` even past P so that the
@@ -212,7 +219,7 @@ def _enter(cur, g, k, centers, half, lists, slab_of, pending, links) -> None:
     t = slab_of[cur]
     me = links[SLAB]
     if t == me:
-        _list_add(cur, k, centers, half, lists)
+        _list_add(cur, k, centers, rb, lists)
         return
     if t == me - 1 or t == me + 1:
         m = links[PENDING]
@@ -229,8 +236,8 @@ def _enter(cur, g, k, centers, half, lists, slab_of, pending, links) -> None:
 
 
 @kernel
-def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, stamp, queue,
-             slab_of, pending, links):  # fmt: skip
+def register(k, g, centers, minv, half, rb, cell_boxes, blocks, block_boxes, lists, stamp,
+             queue, slab_of, pending, links):  # fmt: skip
     """Enter extent ``k`` in global cell ``g`` and every cell connected to it in its
     block that the extent can overlap (breadth-first over the 6 face neighbours,
     :func:`_meets`), then in every valid cell of another block it can overlap;
@@ -259,7 +266,7 @@ def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, 
     while head < tail:
         cur = queue[head]
         head += 1
-        _enter(cur, g, k, centers, half, lists, slab_of, pending, links)
+        _enter(cur, g, k, centers, rb, lists, slab_of, pending, links)
         lid = cur - first
         ci = lid % ni
         cj = (lid // ni) % nj
@@ -286,13 +293,13 @@ def register(k, g, centers, minv, half, cell_boxes, blocks, block_boxes, lists, 
                 queue[tail] = nb
                 tail += 1
     if block_boxes.shape[0] > 1:
-        _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
-                            stamp)  # fmt: skip
+        _register_elsewhere(k, b, centers, minv, half, rb, cell_boxes, blocks, block_boxes,
+                            lists, stamp)  # fmt: skip
 
 
 @kernel
-def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
-                        stamp) -> None:  # fmt: skip
+def _register_elsewhere(k, b, centers, minv, half, rb, cell_boxes, blocks, block_boxes,
+                        lists, stamp) -> None:  # fmt: skip
     """Enter extent ``k`` of block ``b`` in the valid cells of other blocks it can
     overlap, found through the blocks' tree of cell boxes over its bounding box."""
     lo0, lo1, lo2 = (
@@ -330,11 +337,11 @@ def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_box
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, lid % ni, (lid // ni) % nj,
                               lid // (ni * nj))  # fmt: skip
         if _meets(k, g2, n, si, sj, centers, minv, half, cell_boxes, blocks.nodes):
-            _list_add(g2, k, centers, half, lists)
+            _list_add(g2, k, centers, rb, lists)
 
 
 @kernel
-def build_lists(centers, minv, half, start, cell_boxes, blocks, block_boxes, lists) -> None:
+def build_lists(centers, minv, half, rb, start, cell_boxes, blocks, block_boxes, lists) -> None:
     """Enter every extent of a finished set in the per-cell lists, as sampling does;
     ``start[k]`` is the global id of the cell holding extent k's centre."""
     n_cells = cell_boxes.shape[0]
@@ -345,27 +352,34 @@ def build_lists(centers, minv, half, start, cell_boxes, blocks, block_boxes, lis
     links = np.zeros(8, dtype=np.int64)
     links[DIVISOR] = links[LENGTH] = 1
     for k in range(centers.shape[0]):
-        register(k, start[k], centers, minv, half, cell_boxes, blocks, block_boxes, lists,
+        register(k, start[k], centers, minv, half, rb, cell_boxes, blocks, block_boxes, lists,
                  stamp, queue, one_slab, pending, links)  # fmt: skip
 
 
 @parallel_kernel
 def apply_pending(heads, ids, boxes, fill, nxt, states, slab_of, pending, links, centers,
-                  half) -> None:  # fmt: skip
+                  rb) -> None:  # fmt: skip
     """Enter the entries the slabs deferred (:func:`_enter`) in their cells' lists, each
     slab's cells from its own part of the pool (``states`` (S, 3), a
     :attr:`CellLists.state` per slab), in parallel over the receiving slabs: the lower
     neighbour's entries first, then the upper's, each in the order they came."""
-    n_slabs = states.shape[0]
-    for t in prange(n_slabs):
-        lists = CellLists(heads, ids, boxes, fill, nxt, states[t])
-        for s in (t - 1, t + 1):
-            if s < 0 or s >= n_slabs:
-                continue
-            for m in range(min(links[s, PENDING], pending.shape[1])):
-                cur = pending[s, m, 0]
-                if slab_of[cur] == t:
-                    _list_add(cur, pending[s, m, 1], centers, half, lists)
+    for t in prange(states.shape[0]):
+        _apply_slab(t, CellLists(heads, ids, boxes, fill, nxt, states[t]), slab_of, pending,
+                    links, centers, rb)  # fmt: skip
+
+
+@kernel
+def _apply_slab(t, lists, slab_of, pending, links, centers, rb) -> None:
+    """Slab ``t``'s part of :func:`apply_pending` (a kernel of its own: inlined into the
+    parallel loop, the radius row of each entry came out unwritten)."""
+    n_slabs = links.shape[0]
+    for s in (t - 1, t + 1):
+        if s < 0 or s >= n_slabs:
+            continue
+        for m in range(min(links[s, PENDING], pending.shape[1])):
+            cur = pending[s, m, 0]
+            if slab_of[cur] == t:
+                _list_add(cur, pending[s, m, 1], centers, rb, lists)
 
 
 @parallel_kernel

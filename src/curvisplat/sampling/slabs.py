@@ -272,7 +272,7 @@ class _SlabRun:
                self.room)  # fmt: skip
         _lists.apply_pending(
             lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt, self.list_states,
-            self.plan.slab_of, self.pending, self.links, self.out.centers, self.out.half,
+            self.plan.slab_of, self.pending, self.links, self.out.centers, self.out.rb,
         )  # fmt: skip
         if self.list_states[:, _lists.OVERFLOWED].any():
             _grow_chunks(self.list_states, self.chunks)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .._sparse import with_small_pages
 from ..errors import SplatFileError
-from ..geometry import cell_boxes, extent_volumes, unit_ball_maps
+from ..geometry import bounding_radii, cell_boxes, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set
 from ..geometry.cells import morton_codes
 from ..kernels import SIGMA, check_kernel, profile
@@ -35,6 +35,7 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     axes = np.ascontiguousarray(splats.axes()[order])
     minv = np.ascontiguousarray(unit_ball_maps(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
+    rb = np.ascontiguousarray(bounding_radii(axes))
     ni = blocks.lattice[point_blocks, 0]
     nj = blocks.lattice[point_blocks, 1]
     start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
@@ -44,7 +45,7 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
     while True:
         lists = _lists.new_lists(n_cells, chunks)
-        _lists.build_lists(centers, minv, half, start, boxes, blocks, block_boxes, lists)
+        _lists.build_lists(centers, minv, half, rb, start, boxes, blocks, block_boxes, lists)
         if not lists.state[_lists.OVERFLOWED]:
             return lists
         chunks *= 2  # again with more room
