@@ -116,6 +116,24 @@ def test_lattice_volumes_equal_the_gathered_cell_volumes(dims, seed):
     np.testing.assert_array_equal(cell_boxes(pts), cell_boxes_numpy(pts))
 
 
+@given(
+    st.lists(
+        st.floats(-1e30, 1e30, allow_nan=False, allow_subnormal=False), min_size=6, max_size=60
+    ).filter(lambda v: len(v) % 6 == 0)
+)
+def test_float32_boxes_hold_the_float64_boxes_one_ulp_out(values):
+    from curvisplat.geometry.cells import boxes_float32
+
+    boxes = np.sort(np.array(values).reshape(-1, 2, 3), axis=1).reshape(-1, 6)
+    small = boxes_float32(boxes)
+    assert small.dtype == np.float32 and small.shape == boxes.shape
+    lo, hi = small[:, :3].astype(np.float64), small[:, 3:].astype(np.float64)
+    assert np.all(lo <= boxes[:, :3]) and np.all(hi >= boxes[:, 3:])
+    # no looser than the nearest float32 outward
+    assert np.all(np.nextafter(small[:, :3], np.float32(np.inf)) > boxes[:, :3])
+    assert np.all(np.nextafter(small[:, 3:], np.float32(-np.inf)) < boxes[:, 3:])
+
+
 def test_lattice_volumes_of_a_box_are_its_cells():
     g = box_grid((4, 3, 5), lengths=(3.0, 1.0, 2.0))
     from curvisplat.geometry.cells import lattice_volumes

@@ -38,7 +38,8 @@ class SamplingGrid(NamedTuple):
     cells: np.ndarray  #: (C,) int64 global ids of the cells to sample (the valid ones)
     rows: np.ndarray  #: (C,) int64 the node row of each such cell's corner (i, j, k)
     strides: np.ndarray  #: (C, 2) int64 its block's node strides (si, sj)
-    cell_boxes: np.ndarray  #: (cells, 6) float64 every cell's box, by global id
+    #: (cells, 6) float32 every cell's box (:func:`curvisplat.geometry.cells.boxes_float32`), by global id
+    cell_boxes: np.ndarray
     block_boxes: np.ndarray  #: (B, 6) float64 every block's box
 
 

@@ -27,6 +27,7 @@ from .._sparse import with_small_pages
 from ..analysis import grid_size
 from ..errors import FieldError, GridError, ParameterError, require
 from ..geometry import cell_boxes
+from ..geometry.cells import boxes_float32
 from ..grid import CurvilinearGrid, union_bounds
 from ..splatset import PACKING, SplatSet
 
@@ -158,6 +159,7 @@ def _prepare(
         sum(sig.sum() for _, sig in per_block) / sum(sig.size for _, sig in per_block)
     )
     rows, strides = _cell_rows(blocks, cells)
+    boxes = boxes_float32(boxes)  # (the walks of register read them: half the bytes)
     return _Prepared(
         grid=SamplingGrid(
             blocks,

@@ -19,7 +19,7 @@ from .._sparse import with_small_pages
 from ..errors import SplatFileError
 from ..geometry import bounding_radii, cell_boxes, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set
-from ..geometry.cells import morton_codes
+from ..geometry.cells import boxes_float32, morton_codes
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
@@ -41,7 +41,9 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
     n_cells = int(blocks.offset[-1])
     chunks = 2 * n_cells + 2 * centers.shape[0]  # doubled if it overflows
-    boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+    boxes = boxes_float32(
+        np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+    )
     block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
     while True:
         lists = _lists.new_lists(n_cells, chunks)
