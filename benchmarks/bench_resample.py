@@ -6,7 +6,9 @@ hierarchical order too (the default), each the median,
 min and max of the repeats after a jit warm-up, coverage (100,000 uniform points),
 bytes per point of the saved file (with weights and the boundary surface), the
 ellipsoids' share of the points and, on the blunt fin, the share of the ellipsoids that
-lie within 0.5 length units (the fin's half-thickness) of the fin or the plate. The
+lie within 0.5 length units (the fin's half-thickness) of the fin or the plate. Rows
+with a ``target_points`` also time a run at the lambda the target found, the other
+parameters the same, and print the target's cost against it (both with weights). The
 multi-block rows are the blunt fin cut into 4 blocks sharing a cell layer at each cut,
 an overset pair (a background with a hole cut and a 2-fold refined block over it),
 resampled as the union of their valid cells, and two blunt fins apart (blocks that
@@ -46,6 +48,7 @@ def main() -> None:
     far = cs.CurvilinearGrid(fin.points + np.array([40.0, 0.0, 0.0]), dict(fin.fields))
     cases = [
         ("blunt fin", fin, "density", {}),
+        ("blunt fin", fin, "density", {"target_points": 85_000}),
         ("blunt fin", fin, "density", {"variance_mode": "linear", "target_points": 85_000}),
         ("blunt fin", fin, "density", {"lam": 0.5}),
         ("blunt fin", fin, "density", {"ratio_threshold": 15.0, "target_points": 85_000}),
@@ -81,8 +84,22 @@ def main() -> None:
             shown = (
                 f"lam={p['lam']:.3g} nu={p['nu']:g} C={p['ratio_threshold']:g} {p['variance_mode']}"
             )
+            against = "-"
             if p["target_points"]:
                 shown += f" target={p['target_points']}"
+                # the issue's bar: the target's cost against a run at the lambda it found,
+                # the other parameters the same (both with weights)
+                fixed = {k: v for k, v in params.items() if k != "target_points"}
+                fixed["lam"] = p["lam"]
+                once = stats(
+                    timed(
+                        lambda fixed=fixed, grid=grid, scalar=scalar: cs.resample(
+                            grid, scalar, progress=False, hierarchy=False, **fixed
+                        ),
+                        args.repeats,
+                    )
+                )
+                against = f"{weighted[0] / once[0]:.2f}x ({once[0]:.2f} s)"
             near = "-"
             if name.startswith("blunt fin"):
                 walls = cs.datasets.blunt_fin_wall_distance(s.ellipsoid_centers, fin)
@@ -101,6 +118,7 @@ def main() -> None:
                     f"{size / s.n_points:.0f}",
                     f"{100 * s.n_ellipsoids / s.n_points:.1f} %",
                     near,
+                    against,
                 ]
             )
     print(f"resampling, {machine()}, median (min-max) of {args.repeats} after warm-up")
@@ -119,6 +137,7 @@ def main() -> None:
                 "bytes/point",
                 "ellipsoid share",
                 "ellipsoids near walls",
+                "target against its lambda fixed",
             ],
             rows,
         )
