@@ -873,17 +873,23 @@ class _Finish:
         return multi, boundary, meta
 
     def __call__(self, params: SamplingParameters, result, darts: int, lists) -> SplatSet:
+        """The set of the sampler's arrays ``result`` (a dict, emptied on the way), with
+        its weights (from ``lists``) and hierarchical order as asked."""
         from .levels import hierarchical_order
         from .weights import kernel_weights
 
         grids, prep = self.grids, self.prep
         multi, boundary, meta = self.header(params, darts)
         splats = _splat_set(result, multi, boundary, meta)
+        weighed = "weights" in result
+        # the sampler's arrays (copied into the set) go before the weights allocate
+        # theirs: the caller's dict is emptied, the peak memory lower by their size
+        result.clear()
         # the sampler's per-cell extent lists serve the weights too (no second build);
         # parts sampled apart come weighed
-        if self.weights and "weights" not in result:
+        if self.weights and not weighed:
             splats = kernel_weights(splats, grids, lists=lists, blocks=prep.grid.blocks)
-        elif not self.weights and "weights" in result:
+        elif not self.weights and weighed:
             splats = replace(splats, sphere_weights=None, ellipsoid_weights=None,
                              sphere_inside=None, ellipsoid_inside=None)  # fmt: skip
         return hierarchical_order(splats) if self.hierarchy else splats
