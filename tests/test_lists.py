@@ -1,0 +1,76 @@
+"""The sampler's per-cell extent lists against brute force: every extent that holds a
+point is found from the point's cell, whatever the float32 rounding of the lists' balls
+and of the cells' boxes far from the origin."""
+
+from __future__ import annotations
+
+import numpy as np
+from helpers import box_grid
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+
+def _extents(rng, n, cell, spheres):
+    """(n, 3, 3) semi-axes (rows) of random extents about a cell's size."""
+    lengths = rng.uniform(0.3, 1.5, size=(n, 3)) * cell
+    if spheres:
+        lengths[:] = lengths[:, :1]
+    turns = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0]
+    return lengths[:, :, None] * turns
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from([0.0, 1e3, -5e4]),
+    st.booleans(),
+    st.integers(1, 40),
+)
+def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origin, spheres, n):
+    from curvisplat.geometry import bounding_radii, cell_boxes, unit_ball_maps
+    from curvisplat.geometry.blocks import block_set
+    from curvisplat.geometry.cells import boxes_float32
+    from curvisplat.sampling import _lists
+
+    rng = np.random.default_rng(seed)
+    dims, size = np.array([6, 5, 4]), 0.05
+    grid = box_grid(tuple(dims), lengths=tuple(size * (dims - 1)), origin=(origin,) * 3)
+    cells = dims - 1
+    blocks = block_set([grid])
+    boxes = boxes_float32(cell_boxes(np.ascontiguousarray(grid.points)))
+    block_boxes = np.array([[*grid.bounds[0::2], *grid.bounds[1::2]]])
+
+    def place(count):
+        at = rng.integers(0, cells, size=(count, 3))
+        p = origin + (at + rng.random((count, 3))) * size
+        return p, at[:, 0] + cells[0] * (at[:, 1] + cells[1] * at[:, 2])
+
+    centers, start = place(n)
+    axes = _extents(rng, n, size, spheres)
+    minv = np.ascontiguousarray(unit_ball_maps(axes))
+    rb = np.ascontiguousarray(bounding_radii(axes))
+    half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
+    lists = _lists.new_lists(int(cells.prod()), 4 * int(cells.prod()) + 4 * n)
+    _lists.build_lists(centers, minv, half, rb, start.astype(np.int64), boxes, blocks,
+                       block_boxes, lists)  # fmt: skip
+    assert not lists.state[_lists.OVERFLOWED]
+    # query points: uniform in the grid, and just inside and outside the extents' surfaces
+    points, lids = place(300)
+    k = rng.integers(0, n, size=300)
+    u = rng.normal(size=(300, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    for scale in (1.0 - 1e-6, 1.0 + 1e-6):
+        near = centers[k] + scale * np.einsum("na,nab->nb", u, axes[k])
+        inside_grid = np.all((near > origin) & (near < origin + cells * size), axis=1)
+        near = near[inside_grid]
+        at = np.minimum(((near - origin) / size).astype(np.int64), cells - 1)
+        points = np.concatenate([points, near])
+        lids = np.concatenate([lids, at[:, 0] + cells[0] * (at[:, 1] + cells[1] * at[:, 2])])
+    for p, lid in zip(points, lids, strict=True):
+        d = p - centers
+        holds = (np.einsum("nab,nb->na", minv, d) ** 2).sum(axis=1) < 1.0
+        holds &= (d**2).sum(axis=1) < rb**2
+        found = _lists.list_find(p, int(lid), centers, minv, rb, lists, 1.0)
+        assert (found >= 0) == holds.any()
+        if found >= 0:
+            assert holds[found]
