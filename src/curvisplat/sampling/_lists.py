@@ -7,8 +7,9 @@ breadth-first walk over the face neighbours from the extent's own cell; in the o
 blocks of a multi-block grid, when its box reaches theirs, through the blocks' tree of
 valid cell boxes. A dart is tested against its cell's list only. Cells are numbered
 globally (:class:`curvisplat.geometry.BlockSet`). Lists are chains of CHUNK-slot chunks
-holding the extents' ids and, contiguous beside them, their centres and padded half
-widths, so most extents are ruled out without leaving the chunk.
+holding the extents' ids and, contiguous beside them, their centres and padded bounding
+radii, so most extents are ruled out without leaving the chunk (a sphere's ball is the
+sphere itself).
 
 The walk finds every cell of a block that meets the extent as long as the cells it
 overlaps are connected in the lattice, which holds unless an extent reaches across a
@@ -129,8 +130,7 @@ def _list_add(lid, k, centers, rb, lists) -> None:
     for a in range(3):
         boxes[h, a, e] = centers[k, a]
     # the bounding radius, padded against the float32 rounding of the centre (half an
-    # ulp, 6e-8 of each coordinate) and of the radius itself (no sum over a loop here:
-    # inlined into a parallel loop, numba would take it for a reduction)
+    # ulp, 6e-8 of each coordinate) and of the radius itself
     spread = abs(centers[k, 0]) + abs(centers[k, 1]) + abs(centers[k, 2])
     boxes[h, 3, e] = rb[k] * 1.001 + spread * 2.5e-7 + 1e-30
 
