@@ -116,8 +116,9 @@ def test_wheel_zooms_and_axis_views_work(page):
 
 def test_the_shading_switch_changes_the_image(page):
     before = browser.view_pixels(page).astype(int)
+    frames = _state(page, "frames")
     page.locator(".shade-switch input").check()
-    page.wait_for_timeout(300)
+    browser.wait_frames(page, frames)  # the shaded frame, not the still one before it
     browser.wait_still(page)
     assert _state(page, "shade") is True
     assert np.abs(browser.view_pixels(page).astype(int) - before).mean() > 0.5
@@ -281,8 +282,9 @@ def test_a_time_series_steps_and_plays(tmp_path_factory, blunt_fin):
             assert _state(page, "n_steps") == 4 and _state(page, "step") == 0
             lo, hi = _state(page, "scalar_range")
             first = browser.view_pixels(page).astype(int)
+            frames = _state(page, "frames")
             _set(page, "step", 3)
-            page.wait_for_timeout(300)
+            browser.wait_frames(page, frames)  # the new step's frame, not the last still
             browser.wait_still(page)
             assert _state(page, "scalar_range") == [lo, hi]  # the series' range, fixed
             assert np.abs(browser.view_pixels(page).astype(int) - first).mean() > 0.5
