@@ -95,7 +95,7 @@ def test_regions_in_one_process_are_the_regions_composited_apart(splats, postfil
     ):  # fmt: skip
         want = one.render(cam)
         assert np.any(want[..., 3] > 0.3)
-        leaf = one.regions.leaf_of(one.geometry.centers)
+        leaf = one.regions.leaf_of(splats.centers())  # each point of the set
         planes, boxes, offset = [], [], 0
         for r in one.regions.front_to_back(cam):
             raw = cs.SplatRenderer(splats.subset(np.nonzero(leaf == r)[0]), tf,

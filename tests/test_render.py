@@ -146,7 +146,7 @@ def test_transparent_splats_are_skipped():
         relative=True,
     )
     r = SplatRenderer(splats, half)
-    kept = r.prepared.index
+    kept = r.geometry.order()[r.prepared.index]  # the kept points of the set
     values = splats.values()
     lo, hi = values.min(), values.max()
     assert np.all(values[kept] > lo + 0.5 * (hi - lo))

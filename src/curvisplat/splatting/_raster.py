@@ -246,32 +246,21 @@ def _rows(footprint, cut, alpha, buf, y0, y1, x0, cx, cy, qb, qc, zc, gy, splat:
 
 
 @inline
-def _fold(buf, acc, tw, th, t_min) -> bool:
+def _fold(buf, acc, tw, th, t_min) -> None:
     """Composite the region just drawn in ``buf`` (its planes T, R, G, B, D) behind the
     regions before it in ``acc`` (the same planes): colour += T_acc * colour, T_acc *=
-    T, D_acc += D; then start ``buf`` afresh (T one where the ray meets the grid).
-
-    A pixel whose ``T_acc`` was at most ``t_min`` before the region is hidden: it keeps
-    its ``acc`` as it was, and starts the next region stopped (T zero), as
-    :func:`._composite.composite` skips it. Returns whether any pixel is still open."""
-    open_ = False
+    T, D_acc += D. A pixel whose ``T_acc`` was at most ``t_min`` before the region is
+    hidden: it keeps its ``acc`` as it was (it drew nothing), as
+    :func:`._composite.composite` skips it."""
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
             t_acc = acc[o]
-            if t_acc > t_min:  # else hidden since an earlier region: buf holds nothing
+            if t_acc > t_min:
                 for c in range(1, 4):
                     acc[o + c * PLANE] += t_acc * buf[o + c * PLANE]
-                t_acc = t_acc * buf[o]
-                acc[o] = t_acc
+                acc[o] = t_acc * buf[o]
                 acc[o + 6 * PLANE] += buf[o + 6 * PLANE]
-            for c in range(1, 4):
-                buf[o + c * PLANE] = ZERO32
-            buf[o + 6 * PLANE] = ZERO32
-            live = buf[o + 4 * PLANE] <= buf[o + 5 * PLANE] and t_acc > t_min
-            buf[o] = ONE32 if live else ZERO32
-            open_ = open_ or live
-    return open_
 
 
 @inline
@@ -285,38 +274,44 @@ def _opaque(buf, tw, th, t_min) -> bool:
     return True
 
 
-class Layers(NamedTuple):
-    """How a frame is composited in regions (:mod:`.regions`): ``layer`` (N,) int32 the
-    front-to-back rank of each record's region (empty: one region), the tile lists then
-    region-major; ``raw``: write each pixel's unnormalised colour, transmittance and
-    kernel sum (an (H, W, 5) image) for compositing elsewhere; ``keep_clear``: draw the
-    transparent kernels of a tile that holds nothing else too (other regions may need
-    their share of the kernel sum)."""
+class Pass(NamedTuple):
+    """Which part of a frame a rasterising pass draws. A frame composited in regions
+    (:mod:`.regions`) is drawn one region a pass, front to back; each pass composites
+    its region's splats from full transmittance and stopping by its own, then behind
+    the regions before it, which the passes keep in a state image (H, W, 5: colour R,
+    G, B, transmittance T and kernel sum D, as the raw frame's planes): a pixel the
+    regions before have made opaque (T at most ``t_min``) is left out, and a tile all
+    of whose pixels are is skipped. That is exactly what compositing the regions' raw
+    images front to back (:func:`._composite.composite`) gives.
 
-    layer: np.ndarray
+    ``fresh``: the frame's first pass (no state to read); ``final``: its last, which
+    writes the image (else the state); ``raw``: the image is the state's planes
+    unnormalised, for compositing elsewhere; ``skip_clear``: a tile whose list holds
+    only transparent kernels draws nothing (right only when one pass draws the whole
+    frame: with ray normalisation, transparent kernels are drawn for their share of
+    the kernel sum, which other passes may need)."""
+
+    fresh: bool
+    final: bool
     raw: bool
-    keep_clear: bool
+    skip_clear: bool
 
 
 @fast_inline
 def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_min, image,
-          peak, table, ray: RayScale, layers: Layers) -> None:  # fmt: skip
+          state, peak, table, ray: RayScale, mode: Pass) -> None:  # fmt: skip
     """Rasterise tile ``t`` with the function ``footprint`` (``peak`` its value at the
-    centre) into ``image``; ``rec`` holds the splat records (the tile's list in ``items``
-    is in drawing order); ``ray`` says whether and how to normalise each pixel's ray.
-
-    In regions (``layers``), each region's run of the tile's list is composited alone,
-    from full transmittance and stopping by its own, then behind the regions before it;
-    a pixel the regions before have made opaque (transmittance at most ``t_min``) is left
-    out of the regions behind, and a tile all of whose pixels are stops: exactly what
-    compositing the regions' raw images front to back (:func:`._composite.composite`)
-    gives."""
+    centre) into ``image`` or ``state`` (see :class:`Pass`); ``rec`` holds the splat
+    records (the tile's list in ``items`` is in drawing order); ``ray`` says whether and
+    how to normalise each pixel's ray."""
     near, far = hull.near, hull.far
     words = rec.view(np.int32)
     px0 = (t % tiles_x) * TILE_W
     py0 = (t // tiles_x) * TILE_H
     tw = min(TILE_W, width - px0)
     th = min(TILE_H, height - py0)
+    last = offsets[t + 1]
+    first = offsets[t]
     buf = np.zeros(PLANES * PLANE, dtype=np.float32)  # planes T, R, G, B, near, far, D
     # per row and aligned 8-pixel block: the deepest entry and the shallowest exit of
     # the pixels whose ray meets the grid (a kernel between them needs no cutting)
@@ -324,12 +319,21 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     block_near = np.full((TILE_H, nblocks), -FAR, dtype=np.float32)
     block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
     tile_near, tile_far = -FAR, FAR  # the same over the whole tile
+    tmin = F32(t_min)
+    # the regions composited so far (planes T, R, G, B, -, -, D), after the first pass
+    acc = np.zeros(0 if mode.fresh else PLANES * PLANE, dtype=np.float32)
     any_live = False
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
             zn, zf = near[py0 + y, px0 + x], far[py0 + y, px0 + x]
             live = zn <= zf  # a pixel whose ray misses the grid starts (and stays) stopped
+            if not mode.fresh:
+                for c in range(3):
+                    acc[o + (c + 1) * PLANE] = state[py0 + y, px0 + x, c]
+                acc[o] = state[py0 + y, px0 + x, 3]
+                acc[o + 6 * PLANE] = state[py0 + y, px0 + x, 4]
+                live = live and acc[o] > tmin  # else hidden by the regions before
             buf[o] = ONE32 if live else ZERO32
             buf[o + 4 * PLANE] = zn
             buf[o + 5 * PLANE] = zf
@@ -340,40 +344,21 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
                 block_far[y, b] = min(block_far[y, b], zf)
                 tile_near = max(tile_near, zn)
                 tile_far = min(tile_far, zf)
-    tmin = F32(t_min)
-    last = offsets[t + 1]
-    first = offsets[t] if any_live else last  # a tile off the grid draws nothing
-    if ray.on and not layers.keep_clear:  # transparent kernels are drawn for their
-        visible = False  # share of D, but a tile that holds nothing else stays empty
+    if not any_live:
+        first = last  # a tile off the grid, or hidden, draws nothing
+    if ray.on and mode.skip_clear:  # transparent kernels are drawn for their share of
+        visible = False  # D, but a tile that holds nothing else stays empty
         for k in range(first, last):
             if rec[items[k], R_AMP] > ZERO32:
                 visible = True
                 break
         if not visible:
             first = last
-    layer = layers.layer
-    layered = layer.size > 0
-    layer2 = layer.reshape((layer.size, 1))
-    acc = buf[:0]
-    if layered:  # the regions composited so far: planes T, R, G, B, -, -, D
-        acc = np.zeros(PLANES * PLANE, dtype=np.float32)
-        for y in range(th):
-            for x in range(tw):
-                acc[y * ROW + x] = buf[y * ROW + x]
-    current = layer[items[first]] if layered and first < last else 0
-    start = first  # where the current region's run began
     k = first
     while k < last:
         if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
             prefetch_row(rec, items[k + RASTER_PREFETCH])
-            if layered:
-                prefetch_row(layer2, items[k + RASTER_PREFETCH])
         n = items[k]
-        if layered and layer[n] != current:
-            current = layer[n]
-            start = k
-            if not _fold(buf, acc, tw, th, tmin):
-                break  # every pixel is hidden behind the regions before
         box_x0, box_x1, box_y0, box_y1 = box(words, n)
         y0 = max(box_y0, py0) - py0
         y1 = min(box_y1, py0 + th - 1) - py0
@@ -458,26 +443,24 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
                 else:
                     _block(footprint, _cut_none, alpha_of, buf, o, dx0, row, splat, table)
         k += 1
-        if (k - 1 - start) % 32 == 31 and _opaque(buf, tw, th, tmin):
-            if not layered:
-                break  # every pixel of the tile is opaque
-            while k < last and layer[items[k]] == current:
-                k += 1  # every pixel is opaque in this region: on to the next one
-    if layered:
+        if (k - 1 - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
+            break  # every pixel of the tile is opaque
+    if not mode.fresh:
         _fold(buf, acc, tw, th, tmin)
         buf = acc
+    out = image if mode.final else state
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
-            live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
             trans, colour = buf[o], ONE32
             kernels = buf[o + 6 * PLANE]
-            if layers.raw:
+            if mode.raw or not mode.final:
                 for c in range(3):
-                    image[py0 + y, px0 + x, c] = buf[o + (c + 1) * PLANE]
-                image[py0 + y, px0 + x, 3] = trans
-                image[py0 + y, px0 + x, 4] = kernels
+                    out[py0 + y, px0 + x, c] = buf[o + (c + 1) * PLANE]
+                out[py0 + y, px0 + x, 3] = trans
+                out[py0 + y, px0 + x, 4] = kernels
                 continue
+            live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
             if ray.on and live and kernels > ZERO32 and trans < ONE32:
                 s = _ray_scale(ray, px0 + x, py0 + y, hull.length[py0 + y, px0 + x], kernels)
                 scaled = math.exp(s * math.log(trans)) if trans > ZERO32 else 0.0
@@ -489,32 +472,46 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
             image[py0 + y, px0 + x, 3] = (ONE32 - trans) if live else ZERO32
 
 
+def tile_order(offsets: np.ndarray, mode: Pass, threads: int) -> np.ndarray:
+    """(T,) int32 the tiles a pass draws (those with splats in its lists, every tile in
+    a frame's first or last pass), in an order that shares their work among
+    ``threads`` threads each taking an equal run of it: by descending list length,
+    dealt round the runs. (A region covers part of the screen: in screen order one
+    thread's run would hold most of its tiles.) The order of the tiles does not change
+    the image."""
+    counts = np.diff(offsets)
+    tiles = np.arange(counts.size) if mode.fresh or mode.final else np.nonzero(counts)[0]
+    tiles = tiles[np.argsort(-counts[tiles], kind="stable")]
+    threads = max(1, min(threads, tiles.size))
+    return np.concatenate([tiles[k::threads] for k in range(threads)]).astype(np.int32)
+
+
 # One compiled rasteriser per kernel, each inlining the tile function with that kernel's
 # constant, so that only the kernels a session uses are compiled.
 
 
 @fast_parallel_kernel
 def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
-                    ray, layers):  # fmt: skip
-    for t in prange(offsets.size - 1):
-        _tile(_fp_tent, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              ONE32, table, ray, layers)  # fmt: skip
+                    state, ray, mode, tiles):  # fmt: skip
+    for i in prange(tiles.size):
+        _tile(_fp_tent, tiles[i], offsets, items, rec, hull, width, height, tiles_x, t_min, image,
+              state, ONE32, table, ray, mode)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
-                     ray, layers):  # fmt: skip
-    for t in prange(offsets.size - 1):
-        _tile(fp_table, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              table[0], table, ray, layers)  # fmt: skip
+                     state, ray, mode, tiles):  # fmt: skip
+    for i in prange(tiles.size):
+        _tile(fp_table, tiles[i], offsets, items, rec, hull, width, height, tiles_x, t_min, image,
+              state, table[0], table, ray, mode)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
-                     ray, layers):  # fmt: skip
-    for t in prange(offsets.size - 1):
-        _tile(_fp_gauss, t, offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              GP32, table, ray, layers)  # fmt: skip
+                     state, ray, mode, tiles):  # fmt: skip
+    for i in prange(tiles.size):
+        _tile(_fp_gauss, tiles[i], offsets, items, rec, hull, width, height, tiles_x, t_min, image,
+              state, GP32, table, ray, mode)  # fmt: skip
 
 
 _RASTERISERS = {TENT: _rasterise_tent, TABLE: _rasterise_table, GAUSS: _rasterise_gauss}
@@ -533,10 +530,12 @@ def rasterise(
     t_min: float,
     image: np.ndarray,
     ray: RayScale | None = None,
-    layers: Layers | None = None,
+    mode: Pass | None = None,
+    state: np.ndarray | None = None,
 ) -> None:
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
-    RGBA, in parallel over tiles.
+    RGBA (or (H, W, 5) raw planes), in parallel over tiles: the whole frame, or one
+    region's pass of it (``mode``).
 
     Parameters
     ----------
@@ -551,16 +550,26 @@ def rasterise(
         :data:`curvisplat.kernels.KERNEL_CODES` of the footprint.
     table : (K,) float32 footprint at evenly spaced impact parameters b in [0, 1]
     t_min : a pixel stops compositing once its transmittance is below this
-    image : (H, W, 4) float32, written in place
+    image : (H, W, 4) float32, or (H, W, 5) for a raw frame: written in place by the
+        final pass
     ray : RayScale, optional
         Whether and how to normalise each pixel's ray (default: not).
-    layers : Layers, optional
-        Composite in regions, or write the raw planes (default: one region, RGBA).
+    mode : Pass, optional
+        Default: one pass draws the whole frame, in RGBA.
+    state : (H, W, 5) float32, optional
+        The regions composited so far, read by every pass but the first and written
+        by every pass but the last (see :class:`Pass`).
     """
     if ray is None:
         ray = RayScale(False, False, 1.0, 0.0, 1.0, 0.0, width, height)
-    if layers is None:
-        layers = Layers(np.empty(0, dtype=np.int32), False, False)
+    if mode is None:
+        mode = Pass(True, True, False, True)
+    if state is None:
+        state = np.empty((1, 1, 5), dtype=np.float32)
+    import numba
+
+    tiles = tile_order(offsets, mode, numba.get_num_threads())
     _RASTERISERS[kernel](
-        offsets, items, rec, hull, width, height, tiles_x, table, t_min, image, ray, layers
-    )
+        offsets, items, rec, hull, width, height, tiles_x, table, t_min, image, state, ray, mode,
+        tiles,
+    )  # fmt: skip

@@ -32,13 +32,13 @@ def _interp(x, xp, fp, column) -> float:
 
 
 @parallel_kernel
-def shade(values, rgb_x, rgb, op_x, op, max_opacity, unit, amplitude, amplitude_uncut,
-          colour, scale, scale_uncut, visible) -> int:  # fmt: skip
+def shade(values, rgb_x, rgb, op_x, op, max_opacity, unit, amplitude, colour, scale,
+          visible) -> int:  # fmt: skip
     """Per splat value (N,): colour (N, 3) float32 from the control points ``rgb_x``
     (K,), ``rgb`` (K, 3); extinction ``tau = -ln(1 - min(a, max_opacity)) / unit`` from
-    opacity points ``op_x`` (L,), ``op`` (L, 1); optical-depth scales ``tau * amplitude``
-    and ``tau * amplitude_uncut`` (N,) float32; ``visible`` (N,) bool: ``tau > 0``.
-    Returns how many are visible."""
+    opacity points ``op_x`` (L,), ``op`` (L, 1); optical-depth scale ``tau *
+    amplitude`` (N,) float32; ``visible`` (N,) bool: ``tau > 0``. Returns how many are
+    visible."""
     n = values.size
     count = np.zeros(n, dtype=np.int64)
     for i in prange(n):
@@ -48,7 +48,6 @@ def shade(values, rgb_x, rgb, op_x, op, max_opacity, unit, amplitude, amplitude_
         a = min(_interp(v, op_x, op, 0), max_opacity)
         tau = -math.log1p(-a) / unit
         scale[i] = tau * amplitude[i]
-        scale_uncut[i] = tau * amplitude_uncut[i]
         visible[i] = tau > 0.0
         count[i] = visible[i]
     return int(count.sum())

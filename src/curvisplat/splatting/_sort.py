@@ -15,7 +15,7 @@ _DIGIT = np.uint32((1 << KEY_BITS) - 1)
 _PASSES = 4
 _SIGN = np.uint32(0x80000000)
 _ALL = np.uint32(0xFFFFFFFF)
-LAYER_CHUNKS = 16  # chunks of the keys in the layer pass
+LAYER_CHUNKS = 16  # chunks of the keys in the layer pass, and in the passes of one layer
 
 
 class SortBuffers(NamedTuple):
@@ -90,9 +90,62 @@ def radix_argsort(keys: np.ndarray, buffers: SortBuffers, layer: np.ndarray) -> 
                 b = np.uint32(0)
             key_a[at] = (b ^ _ALL) if b & _SIGN else (b | _SIGN)
             idx_a[at] = i
+    if groups == 1:  # one layer: each pass in parallel over chunks of the keys
+        _sort_chunked(key_a, key_b, idx_a, idx_b, n, chunks, size)
+        return idx_a
     for g in prange(groups):
         _sort_range(key_a, key_b, idx_a, idx_b, start[g], start[g + 1])
     return idx_a
+
+
+@inline
+def _sort_chunked(key_a, key_b, idx_a, idx_b, n, chunks, size) -> None:
+    """Sort ``key_a[:n]`` stably, ``idx_a[:n]`` along, the result in place, each LSD
+    pass in parallel over ``chunks`` fixed chunks of ``size`` keys (the same order
+    whatever the thread count): each chunk counts its digits, a prefix sum over (digit,
+    chunk) places every chunk's run of each digit, and the chunks move their keys (a
+    pass whose digit every key shares is skipped)."""
+    if n == 0:
+        return
+    digits = 1 << KEY_BITS
+    src_k, dst_k, src_i, dst_i = key_a, key_b, idx_a, idx_b
+    moves = 0
+    count = np.zeros((chunks, digits), dtype=np.int64)
+    cursor = np.empty((chunks, digits), dtype=np.int64)
+    for p in range(_PASSES):
+        shift = np.uint32(p * KEY_BITS)
+        for c in prange(chunks):
+            row = count[c]
+            row[:] = 0
+            for i in range(c * size, min(n, (c + 1) * size)):
+                row[(src_k[i] >> shift) & _DIGIT] += 1
+        first = np.int64((src_k[0] >> shift) & _DIGIT)
+        shared = 0
+        for c in range(chunks):
+            shared += count[c, first]
+        if shared == n:
+            continue  # every key has this digit: the pass would change nothing
+        total = 0
+        for d in range(digits):
+            for c in range(chunks):
+                cursor[c, d] = total
+                total += count[c, d]
+        for c in prange(chunks):
+            at = cursor[c]
+            for i in range(c * size, min(n, (c + 1) * size)):
+                u = src_k[i]
+                d = (u >> shift) & _DIGIT
+                dst_k[at[d]] = u
+                dst_i[at[d]] = src_i[i]
+                at[d] += 1
+        src_k, dst_k = dst_k, src_k
+        src_i, dst_i = dst_i, src_i
+        moves += 1
+    if moves % 2:  # an odd number of passes ran: the result is in the _b arrays
+        for c in prange(chunks):
+            for i in range(c * size, min(n, (c + 1) * size)):
+                key_a[i] = src_k[i]
+                idx_a[i] = src_i[i]
 
 
 @inline

@@ -20,7 +20,7 @@ from ..kernels import KERNEL_CODES, tent_table
 from ..splatset import SplatSet
 from ..transfer import TransferFunction
 from .options import RenderOptions, Timings
-from .prepare import PreparedSplats, prepare, resolve_tf, splat_geometry
+from .prepare import PreparedSplats, prepare, resolve_tf, splat_geometry, uncut_amplitude
 
 FILTER_SPAN = 128  # pixels across the grid (square root of its area) for the full filter
 
@@ -162,9 +162,6 @@ class SplatRenderer:
         tf: TransferFunction | None = None,
         options: RenderOptions | None = None,
     ) -> None:
-        from ._layout import records
-        from ._sort import sort_buffers
-
         require(splats, SplatSet, "splats", "a SplatSet (curvisplat.resample or SplatSet.load)")
         if options is not None:
             require(options, RenderOptions, "options", "a RenderOptions")
@@ -178,27 +175,21 @@ class SplatRenderer:
         self.geometry = splat_geometry(splats, self.options)
         self.timings = Timings()
         self._table32 = tent_table().astype(np.float32)
-        n = splats.n_points
-        # per-frame work buffers for every splat, kept so that frames do not pay for
-        # fresh pages; a transfer function that hides some uses their first rows
-        self._all_records = records(n)
-        self._all_depth = np.empty(n, dtype=np.float32)
-        self._all_sort = sort_buffers(n)
+        # per-frame work buffers for the most splats one pass draws (a region's, or the
+        # whole set's), kept so that frames do not pay for fresh pages
+        self._pass_size = 0
+        self._records = self._depth = self._sort_buffers = None
         self._boundary = None
         self._hull = None  # the last frame's hull depth images, reused
         self._crossings = None  # the hull's scratch, reused
         self._raster = None  # the last frame's image before the image filter, reused
+        self._state = None  # the regions composited so far in a frame, reused
         self._bin_ranges = None  # the binning's scratch and tile lists, reused
         self._bin_room = np.empty(0, dtype=np.int32)
-        self._layer = None  # each kept splat's region rank this frame, reused
+        self._uncut = None  # (scale, geo) of frames that cut nothing, made when needed
         self._coarse: tuple[int, SplatRenderer] | None = None  # (budget, its renderer)
-        self.regions = None  # the k-d regions a frame is composited in, when more than one
-        self._leaf = np.empty(0, dtype=np.int32)  # each splat's region (geometry rows)
-        if self.options.regions > 1 and self.options.order == "depth":
-            from .regions import regions_of
-
-            self.regions = regions_of(self.geometry.centers, splats.bounds, self.options.regions)
-            self._leaf = self.regions.leaf_of(self.geometry.centers)
+        #: the k-d regions a frame is composited in, when more than one
+        self.regions = self.geometry.regions
         if self.options.clip_to_grid and splats.boundary_points is not None:
             self._boundary = (
                 np.ascontiguousarray(splats.boundary_points, dtype=np.float64),
@@ -218,8 +209,6 @@ class SplatRenderer:
     def set_transfer_function(self, tf: TransferFunction) -> None:
         """Use ``tf`` from the next frame on: only the splats' colours, extinctions and
         which of them are visible are prepared again."""
-        from ._sort import SortBuffers
-
         require(tf, TransferFunction, "tf", "a TransferFunction")
         self.tf = resolve_tf(self.splats, tf)
         if self._coarse is not None:
@@ -227,12 +216,7 @@ class SplatRenderer:
         # normalised rays need every kernel's share of them, transparent ones too
         keep_all = self.options.ray_normalise and self._boundary is not None
         self.prepared = prepare(self.geometry, self.tf, keep_all)
-        n = self.prepared.centers.shape[0]
-        self._records = self._all_records[:n]
-        self._depth = self._all_depth[:n]
-        s = self._all_sort
-        self._sort_buffers = SortBuffers(s.keys[:n], s.keys2[:n], s.order[:n], s.tmp[:n])
-        self._kept_leaf = self._leaf[self.prepared.index] if self.regions is not None else None
+        self._uncut = None
 
     def set_values(self, splats: SplatSet, tf: TransferFunction | None = None) -> None:
         """Draw ``splats`` from the next frame on: the same points with other values
@@ -256,11 +240,17 @@ class SplatRenderer:
                 f"{splats.n_spheres} + {splats.n_ellipsoids} splats for "
                 f"{self.splats.n_spheres} + {self.splats.n_ellipsoids}"
             )
-        self.splats = splats
         gradients = splats.gradients() if self.options.shade else None
         if self.options.shade and gradients is None:
             raise ParameterError("shading needs the new set's gradients (with_gradients)")
-        self.geometry = replace(self.geometry, values=splats.values(), gradients=gradients)
+        self.splats = splats
+        g = self.geometry
+        values = np.concatenate([splats.sphere_values, splats.ellipsoid_values])
+        self.geometry = replace(
+            g,
+            values=g.rows(values).astype(np.float32),
+            gradients=None if gradients is None else g.rows(gradients),
+        )
         self._coarse = None
         self.set_transfer_function(self.tf if tf is None else tf)
 
@@ -319,8 +309,31 @@ class SplatRenderer:
         self.timings = replace(coarse.timings, upsample=time.perf_counter() - t)
         return image
 
+    def _passes(self, camera: Camera, raw: bool) -> list[int]:
+        """The regions a frame draws, one a pass, front to back (those with kept
+        splats); [-1]: one pass of the whole set."""
+        if self.regions is None or raw:
+            return [-1]
+        prep = self.prepared
+        order = [int(r) for r in self.regions.front_to_back(camera)]
+        passes = [r for r in order if sum(np.diff(prep.region_rows(r))[::2]) > 0]
+        return passes or [-1]
+
+    def _pass_buffers(self, size: int) -> None:
+        """Work buffers for a pass of up to ``size`` splats (grown, never shrunk)."""
+        from ._layout import records
+        from ._sort import sort_buffers
+
+        if size > self._pass_size or self._records is None:
+            self._pass_size = size
+            self._records = records(size)
+            self._depth = np.empty(size, dtype=np.float32)
+            self._sort_buffers = sort_buffers(size)
+            self._bin_ranges = np.empty((size, 4), dtype=np.int32)
+
     def _frame(self, camera: Camera, raw: bool) -> np.ndarray:
-        """The frame's stages: RGBA, or with ``raw`` the planes of :meth:`render_raw`."""
+        """The frame's stages, one pass of them per region (:meth:`_passes`): RGBA, or
+        with ``raw`` the planes of :meth:`render_raw`."""
         import numba
 
         from . import _bin, _filter, _project, _raster, _sort
@@ -337,48 +350,18 @@ class SplatRenderer:
             self._crossings = np.empty((height, width, 2), dtype=np.int32)
         hull, cut = grid_hull(self._boundary, camera, self._hull, self._crossings)
         self._hull = hull
-        scale = prep.scale if cut else prep.scale_uncut
-        geo = prep.geo if cut else prep.geo_uncut
-        records, depth = self._records, self._depth
+        scale, geo = prep.scale, prep.geo
+        if not cut and self.geometry.cuts:  # the eye inside the grid: nothing is cut
+            if self._uncut is None:
+                self._uncut = prep.uncut(uncut_amplitude(self.splats, self.geometry, opt))
+            scale, geo = self._uncut
         colour = prep.colour if not opt.shade else shaded_colours(prep, opt.shading, camera)
-        _project.project(
-            prep.centers,
-            prep.axes,
-            prep.radius,
-            scale,
-            geo,
-            colour,
-            prep.n_spheres,
-            camera.view_matrix,
-            camera.projection_matrix,
-            width,
-            height,
-            opt.lowpass,
-            camera.perspective,
-            records,
-            depth,
-        )
-        t1 = time.perf_counter()
-        layer = np.empty(0, dtype=np.int32)
-        if self.regions is not None and not raw:
-            if self._layer is None or self._layer.size != self._kept_leaf.size:
-                self._layer = np.empty(self._kept_leaf.size, dtype=np.int32)
-            layer = np.take(self.regions.ranks(camera), self._kept_leaf, out=self._layer)
-        order = (
-            axis_order(prep, camera)
-            if opt.order == "axis"
-            else _sort.radix_argsort(depth, self._sort_buffers, layer)
-        )
-        t2 = time.perf_counter()
+        passes = self._passes(camera, raw)
+        rows = [(0, prep.n_spheres, prep.n_spheres, n) if r < 0 else prep.region_rows(r)
+                for r in passes]  # fmt: skip
+        self._pass_buffers(max(s1 - s0 + e1 - e0 for s0, s1, e0, e1 in rows))
         tiles_x = -(-width // _raster.TILE_W)
         tiles_y = -(-height // _raster.TILE_H)
-        if self._bin_ranges is None or self._bin_ranges.shape[0] < n:
-            self._bin_ranges = np.empty((n, 4), dtype=np.int32)
-        offsets, items = _bin.bin_tiles(order, records, tiles_x, tiles_y, self._bin_ranges,
-                                        self._bin_room)  # fmt: skip
-        if items.size > self._bin_room.size:  # kept, with some room to grow
-            self._bin_room = np.empty(items.size + items.size // 4, dtype=np.int32)
-        t3 = time.perf_counter()
         # the image filter reads the rasterised frame from a buffer kept between frames
         # and writes the returned image; every tile writes all its pixels
         sigma = 0.0
@@ -390,24 +373,70 @@ class SplatRenderer:
             if self._raster is None or self._raster.shape != image.shape:
                 self._raster = np.empty_like(image)
             target = self._raster
-        _raster.rasterise(
-            offsets,
-            items,
-            records,
-            hull,
-            width,
-            height,
-            tiles_x,
-            KERNEL_CODES[opt.kernel],
-            self._table32,
-            opt.t_min,
-            target,
-            ray_scale(camera, opt.ray_normalise and cut),
-            _raster.Layers(layer, raw, raw and opt.ray_normalise and cut),
-        )
+        state = None
+        if len(passes) > 1:
+            if self._state is None or self._state.shape[:2] != (height, width):
+                self._state = np.empty((height, width, 5), dtype=np.float32)
+            state = self._state
+        rays = ray_scale(camera, opt.ray_normalise and cut)
+        stages = np.zeros(4)
+        pairs = 0
+        t1 = time.perf_counter()
+        stages[0] += t1 - t0
+        for i, (s0, s1, e0, e1) in enumerate(rows):
+            t = time.perf_counter()
+            ms, m = s1 - s0, s1 - s0 + e1 - e0
+            records, depth = self._records[:m], self._depth[:m]
+            for lo, hi, at, spheres in ((s0, s1, 0, ms), (e0, e1, ms, 0)):
+                ax = (
+                    prep.axes[lo - prep.n_spheres : hi - prep.n_spheres]
+                    if not spheres
+                    else prep.axes[:0]
+                )
+                _project.project(
+                    prep.centers[lo:hi],
+                    ax,
+                    prep.radius[lo:hi],
+                    scale[lo:hi],
+                    geo[lo:hi],
+                    colour[lo:hi],
+                    spheres,
+                    camera.view_matrix,
+                    camera.projection_matrix,
+                    width,
+                    height,
+                    opt.lowpass,
+                    camera.perspective,
+                    records[at : at + hi - lo],
+                    depth[at : at + hi - lo],
+                )
+            t_sort = time.perf_counter()
+            if opt.order == "axis":
+                order = axis_order(prep, camera)
+            else:
+                b = self._sort_buffers
+                buffers = _sort.SortBuffers(b.keys[:m], b.keys2[:m], b.order[:m], b.tmp[:m])
+                order = _sort.radix_argsort(depth, buffers, np.empty(0, dtype=np.int32))
+            t_bin = time.perf_counter()
+            offsets, items = _bin.bin_tiles(order, records, tiles_x, tiles_y, self._bin_ranges,
+                                            self._bin_room)  # fmt: skip
+            if items.size > self._bin_room.size:  # kept, with some room to grow
+                self._bin_room = np.empty(items.size + items.size // 4, dtype=np.int32)
+            pairs += int(items.size)
+            t_raster = time.perf_counter()
+            # a tile of transparent kernels alone draws nothing in a frame of one pass
+            # (other regions, and other machines' for a raw frame, may need their D)
+            alone = len(rows) == 1 and not (raw and opt.ray_normalise and cut)
+            mode = _raster.Pass(i == 0, i == len(rows) - 1, raw, alone)
+            _raster.rasterise(
+                offsets, items, records, hull, width, height, tiles_x, KERNEL_CODES[opt.kernel],
+                self._table32, opt.t_min, target, rays, mode, state,
+            )  # fmt: skip
+            t_end = time.perf_counter()
+            stages += (t_sort - t, t_bin - t_sort, t_raster - t_bin, t_end - t_raster)
         t4 = time.perf_counter()
         if sigma > 0:
             post_filter(target, hull, sigma, out=image)
         t5 = time.perf_counter()
-        self.timings = Timings(t1 - t0, t2 - t1, t3 - t2, t4 - t3, int(items.size), n, t5 - t4)
+        self.timings = Timings(*stages, pairs, n, t5 - t4)
         return image
