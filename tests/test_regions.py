@@ -129,3 +129,40 @@ def test_one_region_is_the_plain_frame_and_regions_stay_faithful(splats):
     assert cs.SplatRenderer(splats, options=cs.RenderOptions(order="axis")).regions is None
     with pytest.raises(cs.ParameterError, match="ascending"):
         splats.subset(np.array([3, 1]))
+
+
+@pytest.mark.parametrize("pass_splats", [1, 60])
+def test_a_frame_drawn_in_passes_is_the_frame_drawn_in_one(splats, pass_splats, monkeypatch):
+    """A big set's frame is drawn a few regions a pass, the passes composited in a state
+    image (:data:`renderer.PASS_SPLATS`): the same image as one pass of all the regions,
+    with a transfer function that hides some splats, an opaque one, and the eye inside
+    the grid (nothing cut at its boundary)."""
+    from curvisplat.splatting import renderer
+
+    assert splats.n_points > 4 * pass_splats
+    half = cs.TransferFunction.from_colormap(
+        "viridis", opacity=[(0.0, 0.0), (0.4, 0.0), (1.0, 0.9)], opacity_unit_distance=0.05
+    )
+    box = splats.bounds
+    mid, size = box.mean(axis=1), np.ptp(box, axis=1)
+    small = np.stack([mid - 0.02 * size, mid + 0.02 * size], axis=1)  # inside the grid
+    inside = cs.Camera.orbit(small.ravel(), 48, 40, azimuth=20, perspective=True)
+    cams = [
+        cs.Camera.orbit(box.ravel(), 72, 60, azimuth=40, elevation=30),
+        cs.Camera.orbit(box.ravel(), 64, 64, azimuth=230, elevation=-25, perspective=True),
+        inside,
+    ]
+    one = cs.SplatRenderer(splats, half, cs.RenderOptions(regions=8))
+    assert not renderer.grid_hull(one._boundary, inside)[1]  # nothing is cut
+    want = [one.render(cam) for cam in cams]
+    one.set_transfer_function(cs.TransferFunction.default())
+    want += [one.render(cam) for cam in cams]
+    monkeypatch.setattr(renderer, "PASS_SPLATS", pass_splats)
+    many = cs.SplatRenderer(splats, half, cs.RenderOptions(regions=8))
+    assert len(many._passes(cams[0], False)) > 1
+    got = [many.render(cam) for cam in cams]
+    many.set_transfer_function(cs.TransferFunction.default())
+    got += [many.render(cam) for cam in cams]
+    assert min(w[..., 3].max() for w in want) > 0.2
+    for a, b in zip(want, got, strict=True):
+        np.testing.assert_allclose(b, a, atol=2e-6)

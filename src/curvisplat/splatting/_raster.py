@@ -264,6 +264,25 @@ def _fold(buf, acc, tw, th, t_min) -> None:
 
 
 @inline
+def _fold_restart(buf, acc, tw, th, t_min) -> bool:
+    """:func:`_fold`, then start ``buf`` afresh for the next region (T one where the ray
+    meets the grid and the regions before have not made the pixel opaque, which then
+    starts stopped). Returns whether any pixel is still open."""
+    _fold(buf, acc, tw, th, t_min)
+    open_ = False
+    for y in range(th):
+        for x in range(tw):
+            o = y * ROW + x
+            for c in range(1, 4):
+                buf[o + c * PLANE] = ZERO32
+            buf[o + 6 * PLANE] = ZERO32
+            live = buf[o + 4 * PLANE] <= buf[o + 5 * PLANE] and acc[o] > t_min
+            buf[o] = ONE32 if live else ZERO32
+            open_ = open_ or live
+    return open_
+
+
+@inline
 def _opaque(buf, tw, th, t_min) -> bool:
     """Whether every pixel of the tile has stopped (returns at the first one that has
     not, so that a mostly transparent tile costs almost nothing to check)."""
@@ -298,12 +317,16 @@ class Pass(NamedTuple):
 
 
 @fast_inline
-def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x, t_min, image,
-          state, peak, table, ray: RayScale, mode: Pass) -> None:  # fmt: skip
+def _tile(footprint, t, offsets, items, rec, layer, hull: Hull, width, height, tiles_x, t_min,
+          image, state, peak, table, ray: RayScale, mode: Pass) -> None:  # fmt: skip
     """Rasterise tile ``t`` with the function ``footprint`` (``peak`` its value at the
     centre) into ``image`` or ``state`` (see :class:`Pass`); ``rec`` holds the splat
     records (the tile's list in ``items`` is in drawing order); ``ray`` says whether and
-    how to normalise each pixel's ray."""
+    how to normalise each pixel's ray.
+
+    A pass of several regions has ``layer`` (N,) int32 each record's rank among them
+    (empty for one region), the tile lists region-major: each region's run is
+    composited alone and folded behind the runs before it, as the passes are."""
     near, far = hull.near, hull.far
     words = rec.view(np.int32)
     px0 = (t % tiles_x) * TILE_W
@@ -320,8 +343,12 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
     block_far = np.full((TILE_H, nblocks), FAR, dtype=np.float32)
     tile_near, tile_far = -FAR, FAR  # the same over the whole tile
     tmin = F32(t_min)
-    # the regions composited so far (planes T, R, G, B, -, -, D), after the first pass
-    acc = np.zeros(0 if mode.fresh else PLANES * PLANE, dtype=np.float32)
+    layered = layer.size > 0
+    layer2 = layer.reshape((layer.size, 1))
+    folds = layered or not mode.fresh
+    # the regions composited so far (planes T, R, G, B, -, -, D), where a region is
+    # composited behind others (fresh: nothing yet, T one where the ray meets the grid)
+    acc = np.zeros(PLANES * PLANE if folds else 0, dtype=np.float32)
     any_live = False
     for y in range(th):
         for x in range(tw):
@@ -335,6 +362,8 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
                 acc[o + 6 * PLANE] = state[py0 + y, px0 + x, 4]
                 live = live and acc[o] > tmin  # else hidden by the regions before
             buf[o] = ONE32 if live else ZERO32
+            if folds and mode.fresh:
+                acc[o] = buf[o]
             buf[o + 4 * PLANE] = zn
             buf[o + 5 * PLANE] = zf
             if live:
@@ -354,11 +383,20 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
                 break
         if not visible:
             first = last
+    current = layer[items[first]] if layered and first < last else 0
+    start = first  # where the current region's run began
     k = first
     while k < last:
         if k + RASTER_PREFETCH < last:  # a tile's splats lie far apart in ``rec``
             prefetch_row(rec, items[k + RASTER_PREFETCH])
+            if layered:
+                prefetch_row(layer2, items[k + RASTER_PREFETCH])
         n = items[k]
+        if layered and layer[n] != current:
+            current = layer[n]
+            start = k
+            if not _fold_restart(buf, acc, tw, th, tmin):
+                break  # every pixel is hidden behind the regions before
         box_x0, box_x1, box_y0, box_y1 = box(words, n)
         y0 = max(box_y0, py0) - py0
         y1 = min(box_y1, py0 + th - 1) - py0
@@ -443,9 +481,12 @@ def _tile(footprint, t, offsets, items, rec, hull: Hull, width, height, tiles_x,
                 else:
                     _block(footprint, _cut_none, alpha_of, buf, o, dx0, row, splat, table)
         k += 1
-        if (k - 1 - first) % 32 == 31 and _opaque(buf, tw, th, tmin):
-            break  # every pixel of the tile is opaque
-    if not mode.fresh:
+        if (k - 1 - start) % 32 == 31 and _opaque(buf, tw, th, tmin):
+            if not layered:
+                break  # every pixel of the tile is opaque
+            while k < last and layer[items[k]] == current:
+                k += 1  # every pixel is opaque in this region: on to the next one
+    if folds:
         _fold(buf, acc, tw, th, tmin)
         buf = acc
     out = image if mode.final else state
@@ -491,27 +532,27 @@ def tile_order(offsets: np.ndarray, mode: Pass, threads: int) -> np.ndarray:
 
 
 @fast_parallel_kernel
-def _rasterise_tent(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
+def _rasterise_tent(offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image,
                     state, ray, mode, tiles):  # fmt: skip
     for i in prange(tiles.size):
-        _tile(_fp_tent, tiles[i], offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              state, ONE32, table, ray, mode)  # fmt: skip
+        _tile(_fp_tent, tiles[i], offsets, items, rec, layer, hull, width, height, tiles_x, t_min,
+              image, state, ONE32, table, ray, mode)  # fmt: skip
 
 
 @fast_parallel_kernel
-def _rasterise_table(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
+def _rasterise_table(offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image,
                      state, ray, mode, tiles):  # fmt: skip
     for i in prange(tiles.size):
-        _tile(fp_table, tiles[i], offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              state, table[0], table, ray, mode)  # fmt: skip
+        _tile(fp_table, tiles[i], offsets, items, rec, layer, hull, width, height, tiles_x, t_min,
+              image, state, table[0], table, ray, mode)  # fmt: skip
 
 
 @fast_parallel_kernel
-def _rasterise_gauss(offsets, items, rec, hull, width, height, tiles_x, table, t_min, image,
+def _rasterise_gauss(offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image,
                      state, ray, mode, tiles):  # fmt: skip
     for i in prange(tiles.size):
-        _tile(_fp_gauss, tiles[i], offsets, items, rec, hull, width, height, tiles_x, t_min, image,
-              state, GP32, table, ray, mode)  # fmt: skip
+        _tile(_fp_gauss, tiles[i], offsets, items, rec, layer, hull, width, height, tiles_x, t_min,
+              image, state, GP32, table, ray, mode)  # fmt: skip
 
 
 _RASTERISERS = {TENT: _rasterise_tent, TABLE: _rasterise_table, GAUSS: _rasterise_gauss}
@@ -532,6 +573,7 @@ def rasterise(
     ray: RayScale | None = None,
     mode: Pass | None = None,
     state: np.ndarray | None = None,
+    layer: np.ndarray | None = None,
 ) -> None:
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
     RGBA (or (H, W, 5) raw planes), in parallel over tiles: the whole frame, or one
@@ -559,6 +601,9 @@ def rasterise(
     state : (H, W, 5) float32, optional
         The regions composited so far, read by every pass but the first and written
         by every pass but the last (see :class:`Pass`).
+    layer : (N,) int32, optional
+        Each record's region rank within a pass of several regions, the tile lists
+        region-major (see :func:`_tile`); default: one region.
     """
     if ray is None:
         ray = RayScale(False, False, 1.0, 0.0, 1.0, 0.0, width, height)
@@ -569,7 +614,9 @@ def rasterise(
     import numba
 
     tiles = tile_order(offsets, mode, numba.get_num_threads())
+    if layer is None:
+        layer = np.empty(0, dtype=np.int32)
     _RASTERISERS[kernel](
-        offsets, items, rec, hull, width, height, tiles_x, table, t_min, image, state, ray, mode,
+        offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image, state, ray, mode,
         tiles,
     )  # fmt: skip

@@ -23,6 +23,10 @@ from .options import RenderOptions, Timings
 from .prepare import PreparedSplats, prepare, resolve_tf, splat_geometry, uncut_amplitude
 
 FILTER_SPAN = 128  # pixels across the grid (square root of its area) for the full filter
+#: splats a pass of a frame draws at most (unless one region holds more): more regions
+#: than that are drawn in passes of one region or a few, so that the frame's work
+#: buffers (some 100 bytes a splat) hold one pass's splats, not the set's
+PASS_SPLATS = 1 << 18
 
 
 def grid_hull(
@@ -178,7 +182,7 @@ class SplatRenderer:
         # per-frame work buffers for the most splats one pass draws (a region's, or the
         # whole set's), kept so that frames do not pay for fresh pages
         self._pass_size = 0
-        self._records = self._depth = self._sort_buffers = None
+        self._records = self._depth = self._sort_buffers = self._layer = None
         self._boundary = None
         self._hull = None  # the last frame's hull depth images, reused
         self._crossings = None  # the hull's scratch, reused
@@ -309,15 +313,28 @@ class SplatRenderer:
         self.timings = replace(coarse.timings, upsample=time.perf_counter() - t)
         return image
 
-    def _passes(self, camera: Camera, raw: bool) -> list[int]:
-        """The regions a frame draws, one a pass, front to back (those with kept
-        splats); [-1]: one pass of the whole set."""
-        if self.regions is None or raw:
-            return [-1]
+    def _passes(self, camera: Camera, raw: bool) -> list[list[tuple[int, int, int, int]]]:
+        """The passes of a frame: each a list of the kept rows (spheres ``s0:s1``,
+        ellipsoids ``e0:e1``) of the regions it draws, front to back, as many regions
+        in a row as hold at most :data:`PASS_SPLATS` splats together (or one region).
+        One pass of the whole set without regions, or for a raw frame."""
         prep = self.prepared
-        order = [int(r) for r in self.regions.front_to_back(camera)]
-        passes = [r for r in order if sum(np.diff(prep.region_rows(r))[::2]) > 0]
-        return passes or [-1]
+        n = prep.centers.shape[0]
+        if self.regions is None or raw:
+            return [[(0, prep.n_spheres, prep.n_spheres, n)]]
+        passes: list[list[tuple[int, int, int, int]]] = []
+        size = 0
+        for r in self.regions.front_to_back(camera):
+            rows = prep.region_rows(int(r))
+            m = rows[1] - rows[0] + rows[3] - rows[2]
+            if m == 0:
+                continue
+            if not passes or size + m > PASS_SPLATS:
+                passes.append([])
+                size = 0
+            passes[-1].append(rows)
+            size += m
+        return passes or [[(0, prep.n_spheres, prep.n_spheres, n)]]
 
     def _pass_buffers(self, size: int) -> None:
         """Work buffers for a pass of up to ``size`` splats (grown, never shrunk)."""
@@ -330,6 +347,7 @@ class SplatRenderer:
             self._depth = np.empty(size, dtype=np.float32)
             self._sort_buffers = sort_buffers(size)
             self._bin_ranges = np.empty((size, 4), dtype=np.int32)
+            self._layer = np.empty(size, dtype=np.int32)
 
     def _frame(self, camera: Camera, raw: bool) -> np.ndarray:
         """The frame's stages, one pass of them per region (:meth:`_passes`): RGBA, or
@@ -357,9 +375,8 @@ class SplatRenderer:
             scale, geo = self._uncut
         colour = prep.colour if not opt.shade else shaded_colours(prep, opt.shading, camera)
         passes = self._passes(camera, raw)
-        rows = [(0, prep.n_spheres, prep.n_spheres, n) if r < 0 else prep.region_rows(r)
-                for r in passes]  # fmt: skip
-        self._pass_buffers(max(s1 - s0 + e1 - e0 for s0, s1, e0, e1 in rows))
+        sizes = [sum(s1 - s0 + e1 - e0 for s0, s1, e0, e1 in rows) for rows in passes]
+        self._pass_buffers(max(sizes))
         tiles_x = -(-width // _raster.TILE_W)
         tiles_y = -(-height // _raster.TILE_H)
         # the image filter reads the rasterised frame from a buffer kept between frames
@@ -383,40 +400,45 @@ class SplatRenderer:
         pairs = 0
         t1 = time.perf_counter()
         stages[0] += t1 - t0
-        for i, (s0, s1, e0, e1) in enumerate(rows):
+        for i, (rows, m) in enumerate(zip(passes, sizes, strict=True)):
             t = time.perf_counter()
-            ms, m = s1 - s0, s1 - s0 + e1 - e0
             records, depth = self._records[:m], self._depth[:m]
-            for lo, hi, at, spheres in ((s0, s1, 0, ms), (e0, e1, ms, 0)):
-                ax = (
-                    prep.axes[lo - prep.n_spheres : hi - prep.n_spheres]
-                    if not spheres
-                    else prep.axes[:0]
-                )
-                _project.project(
-                    prep.centers[lo:hi],
-                    ax,
-                    prep.radius[lo:hi],
-                    scale[lo:hi],
-                    geo[lo:hi],
-                    colour[lo:hi],
-                    spheres,
-                    camera.view_matrix,
-                    camera.projection_matrix,
-                    width,
-                    height,
-                    opt.lowpass,
-                    camera.perspective,
-                    records[at : at + hi - lo],
-                    depth[at : at + hi - lo],
-                )
+            layer = self._layer[:m] if len(rows) > 1 else self._layer[:0]
+            at = 0
+            for rank, (s0, s1, e0, e1) in enumerate(rows):
+                if layer.size:
+                    layer[at : at + s1 - s0 + e1 - e0] = rank
+                for lo, hi, spheres in ((s0, s1, True), (e0, e1, False)):
+                    ax = (
+                        prep.axes[:0]
+                        if spheres
+                        else prep.axes[lo - prep.n_spheres : hi - prep.n_spheres]
+                    )
+                    _project.project(
+                        prep.centers[lo:hi],
+                        ax,
+                        prep.radius[lo:hi],
+                        scale[lo:hi],
+                        geo[lo:hi],
+                        colour[lo:hi],
+                        hi - lo if spheres else 0,
+                        camera.view_matrix,
+                        camera.projection_matrix,
+                        width,
+                        height,
+                        opt.lowpass,
+                        camera.perspective,
+                        records[at : at + hi - lo],
+                        depth[at : at + hi - lo],
+                    )
+                    at += hi - lo
             t_sort = time.perf_counter()
             if opt.order == "axis":
                 order = axis_order(prep, camera)
             else:
                 b = self._sort_buffers
                 buffers = _sort.SortBuffers(b.keys[:m], b.keys2[:m], b.order[:m], b.tmp[:m])
-                order = _sort.radix_argsort(depth, buffers, np.empty(0, dtype=np.int32))
+                order = _sort.radix_argsort(depth, buffers, layer)
             t_bin = time.perf_counter()
             offsets, items = _bin.bin_tiles(order, records, tiles_x, tiles_y, self._bin_ranges,
                                             self._bin_room)  # fmt: skip
@@ -425,12 +447,12 @@ class SplatRenderer:
             pairs += int(items.size)
             t_raster = time.perf_counter()
             # a tile of transparent kernels alone draws nothing in a frame of one pass
-            # (other regions, and other machines' for a raw frame, may need their D)
-            alone = len(rows) == 1 and not (raw and opt.ray_normalise and cut)
-            mode = _raster.Pass(i == 0, i == len(rows) - 1, raw, alone)
+            # (other passes, and other machines' for a raw frame, may need their D)
+            alone = len(passes) == 1 and not (raw and opt.ray_normalise and cut)
+            mode = _raster.Pass(i == 0, i == len(passes) - 1, raw, alone)
             _raster.rasterise(
                 offsets, items, records, hull, width, height, tiles_x, KERNEL_CODES[opt.kernel],
-                self._table32, opt.t_min, target, rays, mode, state,
+                self._table32, opt.t_min, target, rays, mode, state, layer,
             )  # fmt: skip
             t_end = time.perf_counter()
             stages += (t_sort - t, t_bin - t_sort, t_raster - t_bin, t_end - t_raster)
