@@ -404,34 +404,45 @@ class SplatRenderer:
             t = time.perf_counter()
             records, depth = self._records[:m], self._depth[:m]
             layer = self._layer[:m] if len(rows) > 1 else self._layer[:0]
-            at = 0
-            for rank, (s0, s1, e0, e1) in enumerate(rows):
+            # the pass's rows in the arrays' order (each region's rank in ``layer``),
+            # the runs of adjacent rows projected by one call
+            pieces = sorted((lo, hi, rank) for rank, (s0, s1, e0, e1) in enumerate(rows)
+                            for lo, hi in ((s0, s1), (e0, e1)) if hi > lo)  # fmt: skip
+            at, runs = 0, []
+            for lo, hi, rank in pieces:
                 if layer.size:
-                    layer[at : at + s1 - s0 + e1 - e0] = rank
-                for lo, hi, spheres in ((s0, s1, True), (e0, e1, False)):
-                    ax = (
-                        prep.axes[:0]
-                        if spheres
-                        else prep.axes[lo - prep.n_spheres : hi - prep.n_spheres]
-                    )
-                    _project.project(
-                        prep.centers[lo:hi],
-                        ax,
-                        prep.radius[lo:hi],
-                        scale[lo:hi],
-                        geo[lo:hi],
-                        colour[lo:hi],
-                        hi - lo if spheres else 0,
-                        camera.view_matrix,
-                        camera.projection_matrix,
-                        width,
-                        height,
-                        opt.lowpass,
-                        camera.perspective,
-                        records[at : at + hi - lo],
-                        depth[at : at + hi - lo],
-                    )
-                    at += hi - lo
+                    layer[at : at + hi - lo] = rank
+                at += hi - lo
+                kind = lo < prep.n_spheres
+                if runs and runs[-1][1] == lo and runs[-1][2] == kind:
+                    runs[-1][1] = hi
+                else:
+                    runs.append([lo, hi, kind])
+            at = 0
+            for lo, hi, spheres in runs:
+                ax = (
+                    prep.axes[:0]
+                    if spheres
+                    else prep.axes[lo - prep.n_spheres : hi - prep.n_spheres]
+                )
+                _project.project(
+                    prep.centers[lo:hi],
+                    ax,
+                    prep.radius[lo:hi],
+                    scale[lo:hi],
+                    geo[lo:hi],
+                    colour[lo:hi],
+                    hi - lo if spheres else 0,
+                    camera.view_matrix,
+                    camera.projection_matrix,
+                    width,
+                    height,
+                    opt.lowpass,
+                    camera.perspective,
+                    records[at : at + hi - lo],
+                    depth[at : at + hi - lo],
+                )
+                at += hi - lo
             t_sort = time.perf_counter()
             if opt.order == "axis":
                 order = axis_order(prep, camera)
