@@ -84,7 +84,10 @@ class RenderOptions:
         for the same options. ``order="axis"`` has none (the paper's one list per
         axis). 1: one depth order for the whole set (it differs from 8
         regions only near the split planes, by up to about 1 %, and is 5-10 %
-        faster).
+        faster). A big set is drawn a region or a few at a time, the regions
+        composited so far kept in an image, so that the frame's work buffers hold one
+        region's splats (:data:`~curvisplat.splatting.renderer.PASS_SPLATS`): with
+        one region they hold the whole set's.
     budget_resolution : {"level", "full"}, default: "level"
         The image size of a frame drawn at a budget (:meth:`SplatRenderer.render`):
         ``"level"`` the size the coarser level resolves, the camera's divided by its

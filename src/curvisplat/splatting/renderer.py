@@ -1,6 +1,11 @@
 """Rendering a splat set: the stages of a frame (the grid's hull, project, sort, bin,
 rasterise, filter) driven by :class:`SplatRenderer`, and the one-shot :func:`render`.
 
+A frame composited in k-d regions runs the project-to-rasterise stages once per pass
+of a few regions, front to back (:meth:`SplatRenderer._passes`), the passes keeping
+what they have composited in a state image: the work buffers of a frame (its records,
+depths, sort and tile lists) then hold one pass's splats, not the whole set's.
+
 The numba kernels of each stage live in their own module (``_hull``, ``_project``,
 ``_sort``, ``_bin``, ``_raster``, ``_filter``) and share the record layout of
 ``_layout``; they are imported on first use, so that importing curvisplat does not
