@@ -25,6 +25,22 @@ def curved_grid(dims=(9, 7, 5), f32: bool = False) -> cs.CurvilinearGrid:
     return cs.CurvilinearGrid(pts)
 
 
+def wall_grid(n: int) -> cs.CurvilinearGrid:
+    """An n^3 grid of the kind CFD codes write: cells clustered geometrically toward
+    the wall z = 0 (the first cell about 1/1000 of the height), the lattice sheared and
+    waved, and a field ``density`` with a thin shear layer (as the benchmarks' warped
+    grid)."""
+    s = np.linspace(0.0, 1.0, n)
+    z = np.expm1(np.log(1000.0 / n) * s) / np.expm1(np.log(1000.0 / n))
+    i, j, k = np.meshgrid(s, s, z, indexing="ij")
+    x = i + 0.15 * np.sin(np.pi * j) * k
+    y = j + 0.1 * np.sin(2 * np.pi * i) * (1 - k)
+    zz = 0.6 * k + 0.05 * np.sin(2 * np.pi * i) * np.sin(np.pi * j)
+    layer = np.tanh((zz - 0.25 - 0.03 * np.sin(3 * np.pi * x)) / 0.02)
+    density = 1.0 + 0.3 * layer + 0.1 * np.cos(2 * np.pi * x) * y
+    return cs.CurvilinearGrid(np.stack([x, y, zz], axis=-1), {"density": density})
+
+
 def brute_force_violations(splats: cs.SplatSet) -> int:
     """Poisson violations counted over all pairs in plain numpy, independent of the
     package's spatial index: point j violates when its centre lies inside the extent of

@@ -512,15 +512,17 @@ def _sample(
     expect: float,
     max_points: int | None,
     bar,
+    serial: bool = False,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """Sample ``groups`` (ranges of rows of ``prep.grid.cells``) one after the other with
-    one set of structures and one random stream (``seed``). Arrays are sized from the
-    predicted count ``expect`` and, if they or the per-cell lists fill up, grown and the
-    run started again from the seed (so the result does not depend on the first guess)."""
+    one set of structures and one random stream (``seed``); a single block in slabs, in
+    parallel, unless ``serial``. Arrays are sized from the predicted count ``expect``
+    and, if they or the per-cell lists fill up, grown and the run started again from the
+    seed (so the result does not depend on the first guess)."""
     from . import _darts, _lists
     from .slabs import ReachedTooFar, plan_slabs, sample_slabs
 
-    if max_points is None and len(groups) == 1 and len(groups[0]) == 1:
+    if max_points is None and not serial and len(groups) == 1 and len(groups[0]) == 1:
         # (a pure function of the grid and the parameters: the set does not depend on
         # what ran before, so a worker's equals this process's)
         plan = plan_slabs(prep, rate)
@@ -605,12 +607,21 @@ def _lam_for_target(prep: _Prepared, target: int, base: SamplingParameters, run)
     samples (unweighed) and returns (count, what the caller keeps of the run); returns
     (params, that of the last run).
 
-    The count grows like lambda cubed; the prediction from the extent volumes gives the
-    first guess, then the measured counts correct it (secant steps in log-log).
+    The count grows like lambda cubed. The prediction from the extent volumes gives a
+    first guess, a pilot sampling of a few windows of the grid at that lambda says how
+    far the prediction is off there (:func:`.pilot.count_ratio`: a single block large
+    enough for it), and the corrected guess is sampled; where its count misses, the
+    measured counts correct it (secant steps in log-log).
     """
+    from .pilot import count_ratio
+
     linear = base.variance_mode == "linear"
     n1 = _expected_points(prep, 1.0, linear, base.ratio_threshold)
     lam = (target / max(n1, 1e-300)) ** (1.0 / 3.0)
+    ratio = count_ratio(prep, _rate(prep, lam, linear, base.ratio_threshold), base.seed,
+                        _window_sampler(prep, replace(base, lam=float(lam))))  # fmt: skip
+    if ratio is not None and ratio > 0.0:
+        lam /= ratio ** (1.0 / 3.0)
     history: list[tuple[float, int]] = []
     for _ in range(12):
         params = SamplingParameters(**{**asdict(base), "lam": float(lam)})
@@ -627,6 +638,23 @@ def _lam_for_target(prep: _Prepared, target: int, base: SamplingParameters, run)
             slope = 3.0
         lam = float(np.exp(np.log(lam) + (np.log(target) - np.log(max(n, 1))) / slope))
     raise ParameterError(f"could not reach {target} points within 5 % (last: {n} points)")
+
+
+def _window_sampler(prep: _Prepared, params: SamplingParameters):
+    """``sample(grid, scalar, variance, seed, expect)`` for :func:`.pilot.count_ratio`:
+    a window of ``prep``'s grid sampled serially with ``params`` and the whole grid's
+    rate constants; returns its points' cells ((N, 3) int32)."""
+    linear = params.variance_mode == "linear"
+
+    def sample(grid, scalar, variance, seed: int, expect: float) -> np.ndarray:
+        given = None if variance is None else [variance]
+        part = _prepare([grid], [scalar], params.nu, given, prep.nubar, prep.rmin)
+        rate = _rate(part, params.lam, linear, params.ratio_threshold)
+        arrays, _, _ = _sample(part, params, rate, part.block_order, seed, expect, None,
+                               _NoBar(), serial=True)  # fmt: skip
+        return arrays["cells"]
+
+    return sample
 
 
 def _check_parameters(
