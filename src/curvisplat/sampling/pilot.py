@@ -158,7 +158,9 @@ def count_ratio(prep, rate, seed: int, sample) -> float | None:
     per_cell[grid.cells - grid.blocks.offset[0]] = PACKING * stats[:, 3]
     table = summed_area(per_cell.reshape(lattice[::-1]).transpose(2, 1, 0))  # (i, j, k)
     seeds = np.random.SeedSequence([seed, 0x9170]).generate_state(WINDOWS + 1)
-    picks = pick_windows(table, margin, float(np.random.default_rng(seeds[0]).random()), WINDOWS, SHARE)
+    picks = pick_windows(
+        table, margin, float(np.random.default_rng(seeds[0]).random()), WINDOWS, SHARE
+    )
     if picks is None:
         return None
     lo, hi, picked = picks
