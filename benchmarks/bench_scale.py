@@ -6,9 +6,11 @@ resampled at ``target_points`` (default: one point per node) with the default
 parameters (the weights from the sampler's own lists, timed apart). Printed per size: nodes, points, seconds for the sampling, the weights and
 the hierarchical order, peak RSS of the whole process, peak bytes per point beyond the
 grid, and a 1024 x 1024 frame's ms in full, at a budget of 1/8 and at 250,000 points
-(median of 5).
+(median of 5). With ``--fixed``, also how many samplings the search made and what it
+cost against a resampling at the lambda it found (sampling and weights, after the
+frames: the issue's bar is 1.3x).
 
-    python benchmarks/bench_scale.py [--sizes 64 96 128] [--points-per-node 1.0]
+    python benchmarks/bench_scale.py [--sizes 64 96 128] [--points-per-node 1.0] [--fixed]
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, table
 
 
-def one(n: int, per_node: float, threads: int | None) -> dict:
+def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> dict:
     import resource
     import statistics
     import time
@@ -32,7 +34,7 @@ def one(n: int, per_node: float, threads: int | None) -> dict:
     import numba
 
     import curvisplat as cs
-    from curvisplat.sampling import hierarchical_order, kernel_weights
+    from curvisplat.sampling import hierarchical_order, kernel_weights, poisson
     from curvisplat.sampling import weights as weights_module
     from curvisplat.splatting import RenderOptions, SplatRenderer
 
@@ -55,6 +57,14 @@ def one(n: int, per_node: float, threads: int | None) -> dict:
         return out
 
     weights_module.kernel_weights = timed
+    samplings = []  # the search's full samplings (not its pilot's windows)
+    run = poisson._run
+
+    def counted(*args, **kwargs):
+        samplings.append(args[1].lam)
+        return run(*args, **kwargs)
+
+    poisson._run = counted
     t0 = time.perf_counter()
     splats = cs.resample(grid, "density", target_points=target, hierarchy=False)
     t2 = time.perf_counter()
@@ -75,19 +85,28 @@ def one(n: int, per_node: float, threads: int | None) -> dict:
             if f:
                 ms.append(1e3 * (time.perf_counter() - t))
         frames[name] = statistics.median(ms)
+    points, lam = splats.n_points, splats.meta["parameters"]["lam"]
+    del r, splats
+    search, fixed_cost = len(samplings), None
+    if fixed:  # the same grid at the lambda found, weighed as above
+        t = time.perf_counter()
+        cs.resample(grid, "density", lam=lam, hierarchy=False)
+        fixed_cost = time.perf_counter() - t
     return {
         "n": n,
         "nodes": n**3,
-        "points": splats.n_points,
-        "lam": splats.meta["parameters"]["lam"],
+        "points": points,
+        "lam": lam,
         "sampling": t1 - t0,
         "weights": t2 - t1,
         "order": t3 - t2,
         "peak": peak,
-        "per_point": (peak - base) / splats.n_points,
+        "per_point": (peak - base) / points,
         "frame": frames["full"],
         "frame_eighth": frames["eighth"],
         "frame_250k": frames.get("250k"),
+        "samplings": search,
+        "search_vs_fixed": None if fixed_cost is None else (t2 - t0) / fixed_cost,
     }
 
 
@@ -96,16 +115,19 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[64, 96, 128])
     parser.add_argument("--points-per-node", type=float, default=1.0)
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--fixed", action="store_true", help="time a fixed-lambda run too")
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(one(args.one, args.points_per_node, args.threads)))
+        print(json.dumps(one(args.one, args.points_per_node, args.threads, args.fixed)))
         return
     rows = []
     for n in args.sizes:
         cmd = [sys.executable, __file__, "--one", str(n), "--points-per-node"]
-        cmd += [str(args.points_per_node)] + (
-            ["--threads", str(args.threads)] if args.threads else []
+        cmd += (
+            [str(args.points_per_node)]
+            + (["--threads", str(args.threads)] if args.threads else [])
+            + (["--fixed"] if args.fixed else [])
         )
         out = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if out.returncode:
@@ -127,11 +149,13 @@ def main() -> None:
                 f"{r['frame']:.0f} / {r['frame_eighth']:.0f}"
                 + (f" / {r['frame_250k']:.0f}" if r.get("frame_250k") else ""),
             ]
+            + ([f"{r['samplings']}", f"{r['search_vs_fixed']:.2f}"] if args.fixed else [])
         )
         print(f"  {n}^3 done", file=sys.stderr, flush=True)
     print(f"big grids, {machine()}, threads {args.threads or 'all'}")
     header = ["grid", "nodes", "points", "lam", "sampling s", "weights s", "order s"]
     header += ["k points/s", "peak GB", "peak B/point", "1024 frame ms (full / 1/8 / 250k)"]
+    header += ["samplings", "search / fixed lambda"] if args.fixed else []
     print(table(header, rows))
 
 
