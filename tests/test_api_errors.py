@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from helpers import box_grid
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import curvisplat as cs
@@ -141,6 +141,7 @@ def test_bad_image_sizes_are_camera_errors(bad, good):
 
 @fast
 @given(bad_tf_doc)
+@example({"RGBPoints": ["0", "0", "0", "0"]})  # numbers as JSON strings (a CI run found it)
 def test_malformed_transfer_function_documents_are_typed(doc):
     with pytest.raises(cs.TransferFunctionError):
         cs.TransferFunction.from_dict(doc)

@@ -210,7 +210,7 @@ class TransferFunction:
         if not isinstance(doc, dict) or "RGBPoints" not in doc:
             raise TransferFunctionError(located(where, "a preset needs RGBPoints"))
         try:
-            rgb = np.asarray(doc["RGBPoints"], dtype=np.float64)
+            rgb = _numbers(doc["RGBPoints"])
             points = doc.get("Points")
             unit = doc.get("opacity_unit_distance")
             if rgb.ndim != 1 or rgb.size % 4 or rgb.size == 0:
@@ -221,7 +221,7 @@ class TransferFunction:
             if points is None:  # no opacity: a ramp 0 to 1 over the colour range
                 op = np.array([[rgb[0, 0], 0.0], [rgb[-1, 0], 1.0]])
             else:
-                p = np.asarray(points, dtype=np.float64)
+                p = _numbers(points)
                 if p.ndim != 1 or p.size % 4 or p.size == 0:
                     raise TransferFunctionError(
                         located(where, "Points length must be a multiple of 4")
@@ -240,6 +240,19 @@ class TransferFunction:
     def load(cls, path: str | os.PathLike[str]) -> TransferFunction:
         """Read a ParaView-style preset JSON file (CONTRACT.md)."""
         return cls.from_dict(read_json(path, TransferFunctionError), str(Path(path)))
+
+
+def _numbers(value: object) -> np.ndarray:
+    """A preset's list of control-point numbers as float64; ``TypeError`` for anything
+    but numbers (JSON strings such as ``"0"`` included, which numpy would convert)."""
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise TypeError("control points must be numbers")
+    elif not isinstance(value, list | tuple) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in value
+    ):
+        raise TypeError("control points must be numbers")
+    return np.asarray(value, dtype=np.float64)
 
 
 def parse_opacity(text: str) -> list[tuple[float, float]]:
