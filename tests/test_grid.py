@@ -139,3 +139,19 @@ def test_lattice_volumes_of_a_box_are_its_cells():
     from curvisplat.geometry.cells import lattice_volumes
 
     np.testing.assert_allclose(lattice_volumes(g.points), 3.0 / 3 * 1.0 / 2 * 2.0 / 4, rtol=1e-12)
+
+
+def test_uniform_points_fill_a_shell_by_its_area_and_do_not_depend_on_the_chunk(monkeypatch):
+    """Points uniform in a cylindrical-shell sector (radius 1 to 2): the share within
+    radius 1.5 is its share of the area, (1.5^2 - 1) / (2^2 - 1) = 5/12 (the cells'
+    chords cut the arcs by under 1 %); and the per-cell bounds made a chunk of cells at
+    a time give the same points for any chunk."""
+    from curvisplat.geometry import cells as cell_module
+    from curvisplat.geometry import uniform_points
+
+    g = curved_grid((9, 13, 5))
+    pts = uniform_points(g.points, g.cells(), 20_000, seed=4)
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    assert np.mean(r < 1.5) == pytest.approx(5 / 12, abs=0.015)
+    monkeypatch.setattr(cell_module, "BOUND_CHUNK", 7)
+    np.testing.assert_array_equal(uniform_points(g.points, g.cells(), 20_000, seed=4), pts)

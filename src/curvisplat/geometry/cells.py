@@ -48,14 +48,32 @@ def corner_weights(uvw: np.ndarray, axis: int | None = None) -> np.ndarray:
 
 def _corner_sum(values: np.ndarray, cells: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """sum over corners of weights[:, c] * values[corner c of each cell]."""
+    return _weighted_corners(corner_values(values, cells), weights)
+
+
+def corner_values(values: np.ndarray, cells: np.ndarray) -> list[np.ndarray]:
+    """The 8 corners' node values of each cell (corner ``c = di + 2 dj + 4 dk``), each
+    (N,) or (N, C) float64: gathered once for several sums over them."""
     i, j, k = cells[:, 0], cells[:, 1], cells[:, 2]
+    return [values[i + di, j + dj, k + dk].astype(np.float64) for di, dj, dk in CORNERS]
+
+
+def _weighted_corners(terms: list[np.ndarray], weights: np.ndarray) -> np.ndarray:
+    """sum over corners of weights[:, c] * terms[c] (``weights`` (N, 8), or (1, 8) for
+    the same weights in every cell)."""
     out = None
-    for c, (di, dj, dk) in enumerate(CORNERS):
-        term = values[i + di, j + dj, k + dk].astype(np.float64)
+    for c, term in enumerate(terms):
         wc = weights[:, c] if term.ndim == 1 else weights[:, c, None]
         out = term * wc if out is None else out + term * wc
     assert out is not None
     return out
+
+
+def _det_at(corners: list[np.ndarray], uvw: np.ndarray) -> np.ndarray:
+    """:func:`det_jacobian` from the cells' gathered corner positions
+    (:func:`corner_values`), the same sums; ``uvw`` (N, 3), or (1, 3) for every cell."""
+    cols = [_weighted_corners(corners, corner_weights(uvw, axis=a)) for a in range(3)]
+    return det3(np.stack(cols, axis=-1))
 
 
 def trilinear(values: np.ndarray, cells: np.ndarray, uvw: np.ndarray) -> np.ndarray:
@@ -316,6 +334,11 @@ def cell_boxes_numpy(points: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([lo, hi], axis=1))
 
 
+#: cells a chunk of :func:`uniform_points`'s volumes and bounds (their corners: 192 bytes
+#: a cell)
+BOUND_CHUNK = 65_536
+
+
 def uniform_points(points: np.ndarray, cells: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
     """``n`` points uniformly distributed in the physical volume of the given cells.
 
@@ -336,15 +359,26 @@ def uniform_points(points: np.ndarray, cells: np.ndarray, n: int, seed: int = 0)
     (n, 3) float64
     """
     rng = np.random.default_rng(seed)
-    vol = cell_volumes(points, cells)
-    cells = cells[vol > 0]
-    # an upper bound of |det J| per cell from a 3 x 3 x 3 sample, with a margin
+    # the volumes and an upper bound of |det J| per cell from a 3 x 3 x 3 sample (with a
+    # margin), a chunk of cells at a time from their corners gathered once: the sums of
+    # cell_volumes and det_jacobian, bit for bit, without gathering them 35 times over
+    vol = np.zeros(cells.shape[0])
     bound = np.zeros(cells.shape[0])
-    for u in (0.0, 0.5, 1.0):
-        for v in (0.0, 0.5, 1.0):
-            for w in (0.0, 0.5, 1.0):
-                uvw = np.broadcast_to(np.array([u, v, w]), (cells.shape[0], 3))
-                bound = np.maximum(bound, np.abs(det_jacobian(points, cells, uvw)))
+    for lo in range(0, cells.shape[0], BOUND_CHUNK):
+        part = slice(lo, lo + BOUND_CHUNK)
+        corners = corner_values(points, cells[part])
+        for u in _GAUSS:
+            for v in _GAUSS:
+                for w in _GAUSS:
+                    vol[part] += _det_at(corners, np.array([[u, v, w]]))
+        for u in (0.0, 0.5, 1.0):
+            for v in (0.0, 0.5, 1.0):
+                for w in (0.0, 0.5, 1.0):
+                    det = np.abs(_det_at(corners, np.array([[u, v, w]])))
+                    bound[part] = np.maximum(bound[part], det)
+    vol = np.abs(vol) / 8.0
+    bound = bound[vol > 0]
+    cells = cells[vol > 0]
     bound *= 1.25
     prob = bound / bound.sum()
     out = []
