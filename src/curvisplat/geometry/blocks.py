@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .cells import cell_boxes, lattice_volumes
+from .cells import boxes_float32, cell_boxes, lattice_volumes
 
 
 class BlockSet(NamedTuple):
@@ -38,8 +38,10 @@ class BlockSet(NamedTuple):
     overlap: np.ndarray  #: (N,) bool a valid cell whose box meets a finer one of another block
     # a bounding-volume hierarchy over every valid cell's box (:mod:`._bvh`)
     tree_cells: np.ndarray  #: (M,) int64 the valid cells' global ids, in the tree's order
-    tree_boxes: np.ndarray  #: (M, 6) float64 their boxes, widened by 1e-6 of their size
-    tree_nodes: np.ndarray  #: (nodes, 6) float64 each tree node's box
+    #: (M, 6) float32 their boxes, widened by 1e-6 of their size and rounded outward (a
+    #: box only rules cells out: float32 halves the hierarchy's memory, 37 bytes a cell)
+    tree_boxes: np.ndarray
+    tree_nodes: np.ndarray  #: (nodes, 6) float32 each tree node's box
     box: np.ndarray  #: (6,) float64 the valid cells' nodes' box (nothing lies outside it)
 
 
@@ -81,8 +83,8 @@ def block_set(grids: Sequence, boxes: np.ndarray | None = None) -> BlockSet:
     pad = 1e-6 * (boxes[ids, 3:] - boxes[ids, :3]).max(axis=1, keepdims=True) + 1e-300
     wide = np.concatenate([boxes[ids, :3] - pad, boxes[ids, 3:] + pad], axis=1)
     order = _bvh.morton_order(wide) if ids.size else np.zeros(0, dtype=np.int64)
-    tree_boxes = np.ascontiguousarray(wide[order])
-    tree_nodes = np.empty((_bvh.n_nodes(ids.size), 6))
+    tree_boxes = boxes_float32(wide[order])
+    tree_nodes = np.empty((_bvh.n_nodes(ids.size), 6), dtype=np.float32)
     _bvh.build_node_boxes(tree_boxes, tree_nodes)
     blocks = BlockSet(
         flat_nodes(points), node_offset, dims, lattice, offset, cell_block, blanked, volume,

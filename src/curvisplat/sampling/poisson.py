@@ -171,7 +171,10 @@ def _prepare(
             block_boxes,
         ),
         n_cells=int(blocks.offset[-1]),
-        cell_volume=blocks.volume[cells],
+        # (every cell sampled: the blocks' own array, not a copy of it)
+        cell_volume=blocks.volume
+        if cells.shape[0] == blocks.volume.shape[0]
+        else blocks.volume[cells],
         nubar=float(nu * sigma_mean) if nubar is None else float(nubar),
         rmin=1e-7 * diag if rmin is None else float(rmin),
         block_order=_finest_first(blocks, cells),
