@@ -50,7 +50,7 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
     minv = np.ascontiguousarray(unit_ball_maps(axes))
     rb = np.ascontiguousarray(bounding_radii(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
-    lists = _lists.new_lists(int(cells.prod()), 4 * int(cells.prod()) + 4 * n)
+    lists = _lists.new_lists(int(cells.prod()), 4 * int(cells.prod()) + 4 * n, n)
     _lists.build_lists(centers, minv, half, rb, start.astype(np.int64), boxes, blocks,
                        block_boxes, lists)  # fmt: skip
     assert not lists.state[_lists.OVERFLOWED]

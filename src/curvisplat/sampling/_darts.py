@@ -312,7 +312,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
 
 @parallel_kernel
 def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
-                 rate: RateParams, out: Extents, heads, ids, boxes, fill, nxt, list_states,
+                 rate: RateParams, out: Extents, heads, ids, balls, fill, nxt, list_states,
                  slab_of, members, slab_rows, slab_first, active, pending, links, rngs, states,
                  stamps, queues, misses, covered, max_misses, passes, beta, most) -> None:  # fmt: skip
     """One phase of a parallel sampling: the slabs ``members`` side by side, each
@@ -335,7 +335,7 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
         s = members[t]
         me = get_thread_id()
         grid = SamplingGrid(blocks, fields, cells, rows, strides, cell_boxes, block_boxes)
-        lists = CellLists(heads, ids, boxes, fill, nxt, list_states[s])
+        lists = CellLists(heads, ids, balls, fill, nxt, list_states[s])
         scratch = make_scratch(stamps[me], queues[me], slab_of, pending[s], links[s], rngs[s])
         state = states[s]
         limit = state[LIMIT]

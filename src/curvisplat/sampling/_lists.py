@@ -7,9 +7,10 @@ breadth-first walk over the face neighbours from the extent's own cell; in the o
 blocks of a multi-block grid, when its box reaches theirs, through the blocks' tree of
 valid cell boxes. A dart is tested against its cell's list only. Cells are numbered
 globally (:class:`curvisplat.geometry.BlockSet`). Lists are chains of CHUNK-slot chunks
-holding the extents' ids and, contiguous beside them, their centres and padded bounding
-radii, so most extents are ruled out without leaving the chunk (a sphere's ball is the
-sphere itself).
+of the extents' ids; each extent's centre and padded bounding radius are kept once, by
+its id (not once per list it is in, which took four fifths of the lists' memory), and a
+chunk's 16 are gathered and tested at once, so most extents are ruled out without
+reading them (a sphere's ball is the sphere itself).
 
 The walk finds every cell of a block that meets the extent as long as the cells it
 overlaps are connected in the lattice, which holds unless an extent reaches across a
@@ -33,7 +34,7 @@ from ..geometry._trilinear import node_base
 
 EMPTY = -1
 CHUNK = 16
-#: the rows of a chunk's :attr:`CellLists.boxes`: the entries' centres, then radii
+#: the columns of :attr:`CellLists.balls`: an extent's centre, then its radius
 BALL = 4
 #: the entries of :attr:`CellLists.state`
 USED, OVERFLOWED, END = 0, 1, 2
@@ -49,10 +50,9 @@ class CellLists(NamedTuple):
 
     heads: np.ndarray  #: (cells,) int32 each cell's newest chunk (-1: none)
     ids: np.ndarray  #: (chunks, CHUNK) int32 extent ids
-    #: (chunks, 4, CHUNK) float32 each entry's centre and padded bounding radius, one
-    #: row of the chunk's entries per coordinate: :func:`box_hits` tests a whole chunk
-    #: at once
-    boxes: np.ndarray
+    #: (extents, 4) float32 each extent's centre and padded bounding radius, by id
+    #: (:func:`set_ball`): :func:`box_hits` tests a whole chunk's at once
+    balls: np.ndarray
     fill: np.ndarray  #: (chunks,) int32 slots used in each chunk
     nxt: np.ndarray  #: (chunks,) int32 the older chunk each links to (-1: none)
     #: (3,) int64 [next chunk, overflowed (1: the pool ran out), end of the pool]: a
@@ -92,15 +92,16 @@ def new_extents(capacity: int) -> Extents:
     )
 
 
-def new_lists(n_cells: int, n_chunks: int) -> CellLists:
-    """Empty per-cell lists for ``n_cells`` cells with a pool of ``n_chunks`` chunks.
+def new_lists(n_cells: int, n_chunks: int, n_extents: int) -> CellLists:
+    """Empty per-cell lists for ``n_cells`` cells with a pool of ``n_chunks`` chunks,
+    for extents numbered up to ``n_extents``.
 
     The pool lies in memory maps (:mod:`curvisplat._sparse`): the pages of the chunks a
     run does not use are never touched and cost no memory."""
     return CellLists(
         np.full(n_cells, EMPTY, dtype=np.int32),
         sparse_zeros((n_chunks, CHUNK), np.int32),
-        sparse_zeros((n_chunks, BALL, CHUNK), np.float32),
+        sparse_zeros((n_extents, BALL), np.float32),
         sparse_zeros(n_chunks, np.int32),
         sparse_zeros(n_chunks, np.int32),
         np.array([0, 0, n_chunks], dtype=np.int64),
@@ -108,12 +109,21 @@ def new_lists(n_cells: int, n_chunks: int) -> CellLists:
 
 
 @inline
-def _list_add(lid, k, centers, rb, lists) -> None:
+def set_ball(k, centers, rb, balls) -> None:
+    """Keep extent ``k``'s centre and bounding radius in ``balls`` (float32), the
+    radius padded against the float32 rounding of the centre (half an ulp, 6e-8 of each
+    coordinate) and of the radius itself."""
+    for a in range(3):
+        balls[k, a] = centers[k, a]
+    spread = abs(centers[k, 0]) + abs(centers[k, 1]) + abs(centers[k, 2])
+    balls[k, 3] = rb[k] * 1.001 + spread * 2.5e-7 + 1e-30
+
+
+@inline
+def _list_add(lid, k, lists) -> None:
     """Enter extent ``k`` in cell ``lid``'s list (sets OVERFLOWED when the pool
     of chunks is used up: the caller grows it and starts again)."""
-    heads, ids, boxes, fill, nxt, state = (
-        lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt, lists.state
-    )  # fmt: skip
+    heads, ids, fill, nxt, state = lists.heads, lists.ids, lists.fill, lists.nxt, lists.state
     h = heads[lid]
     if h == EMPTY or fill[h] == CHUNK:
         if state[USED] >= state[END]:
@@ -127,41 +137,37 @@ def _list_add(lid, k, centers, rb, lists) -> None:
     e = fill[h]
     fill[h] = e + 1
     ids[h, e] = k
-    for a in range(3):
-        boxes[h, a, e] = centers[k, a]
-    # the bounding radius, padded against the float32 rounding of the centre (half an
-    # ulp, 6e-8 of each coordinate) and of the radius itself
-    spread = abs(centers[k, 0]) + abs(centers[k, 1]) + abs(centers[k, 2])
-    boxes[h, 3, e] = rb[k] * 1.001 + spread * 2.5e-7 + 1e-30
 
 
 @inline
-def box_hits(boxes, fill, h, x, y, z, slack) -> int:
-    """The entries of chunk ``h`` whose padded bounding balls, grown by ``slack``, hold
-    the point (``x``, ``y``, ``z``): bit e set for entry e. A sphere's ball is the
-    sphere itself, so that few of the hits are not inside their extents. Free of
-    branches over the chunk's slots, so that the compiler tests them all at once in
-    vector lanes (twice as fast as testing entry by entry); the slots past the chunk's
-    fill are masked off."""
+def box_hits(ids, balls, fill, h, x, y, z, slack) -> int:
+    """The entries of chunk ``h`` whose padded bounding balls (``balls``, by id),
+    grown by ``slack``, hold the point (``x``, ``y``, ``z``): bit e set for entry e. A
+    sphere's ball is the sphere itself, so that few of the hits are not inside their
+    extents. Free of branches over the chunk's slots, so that the compiler gathers and
+    tests them all at once in vector lanes (twice as fast as testing entry by entry);
+    the slots past the chunk's fill read extent 0's ball and are masked off."""
     hits = 0
+    f = fill[h]
     for e in range(CHUNK):
-        dx = x - np.float64(boxes[h, 0, e])
-        dy = y - np.float64(boxes[h, 1, e])
-        dz = z - np.float64(boxes[h, 2, e])
-        r = np.float64(boxes[h, 3, e]) * slack
+        k = ids[h, e] * np.int32(e < f)  # (a slot past the fill may hold a stale id)
+        dx = x - np.float64(balls[k, 0])
+        dy = y - np.float64(balls[k, 1])
+        dz = z - np.float64(balls[k, 2])
+        r = np.float64(balls[k, 3]) * slack
         inside = dx * dx + dy * dy + dz * dz < r * r
         hits |= np.int64(inside) << e
-    return hits & ((np.int64(1) << fill[h]) - 1)
+    return hits & ((np.int64(1) << f) - 1)
 
 
 @inline
 def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
     """An extent in cell ``lid``'s list that holds ``p`` (grown by ``slack``), or -1."""
     x, y, z = p[0], p[1], p[2]
-    heads, ids, boxes, fill, nxt = lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt
+    heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
     h = heads[lid]
     while h != EMPTY:
-        hits = box_hits(boxes, fill, h, x, y, z, slack)
+        hits = box_hits(ids, balls, fill, h, x, y, z, slack)
         e = 0
         while hits:
             if hits & 1:
@@ -210,7 +216,7 @@ def _meets(k, g, n, si, sj, centers, minv, half, cell_boxes, nodes) -> bool:
 
 
 @inline
-def _enter(cur, g, k, centers, rb, lists, slab_of, pending, links) -> None:
+def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
     """Enter extent ``k`` (of cell ``g``) in cell ``cur``'s list if the cell is in the
     slab being sampled (``links[SLAB]``); in a neighbouring slab, defer it to ``pending``
     (P, 2) int32 (cell, extent), counting in ``links[PENDING]`` even past P so that the
@@ -219,7 +225,7 @@ def _enter(cur, g, k, centers, rb, lists, slab_of, pending, links) -> None:
     t = slab_of[cur]
     me = links[SLAB]
     if t == me:
-        _list_add(cur, k, centers, rb, lists)
+        _list_add(cur, k, lists)
         return
     if t == me - 1 or t == me + 1:
         m = links[PENDING]
@@ -238,7 +244,8 @@ def _enter(cur, g, k, centers, rb, lists, slab_of, pending, links) -> None:
 @kernel
 def register(k, g, centers, minv, half, rb, cell_boxes, blocks, block_boxes, lists, stamp,
              queue, slab_of, pending, links):  # fmt: skip
-    """Enter extent ``k`` in global cell ``g`` and every cell connected to it in its
+    """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in global cell
+    ``g`` and every cell connected to it in its
     block that the extent can overlap (breadth-first over the 6 face neighbours,
     :func:`_meets`), then in every valid cell of another block it can overlap;
     ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (cells,) int32 and ``queue``
@@ -260,13 +267,14 @@ def register(k, g, centers, minv, half, rb, cell_boxes, blocks, block_boxes, lis
     nodes, node0 = blocks.nodes, blocks.node_offset[b]
     sj = blocks.dims[b, 2]
     si = blocks.dims[b, 1] * sj
+    set_ball(k, centers, rb, lists.balls)
     queue[0] = g
     stamp[g] = k
     head, tail = 0, 1
     while head < tail:
         cur = queue[head]
         head += 1
-        _enter(cur, g, k, centers, rb, lists, slab_of, pending, links)
+        _enter(cur, g, k, lists, slab_of, pending, links)
         lid = cur - first
         ci = lid % ni
         cj = (lid // ni) % nj
@@ -293,13 +301,13 @@ def register(k, g, centers, minv, half, rb, cell_boxes, blocks, block_boxes, lis
                 queue[tail] = nb
                 tail += 1
     if block_boxes.shape[0] > 1:
-        _register_elsewhere(k, b, centers, minv, half, rb, cell_boxes, blocks, block_boxes,
-                            lists, stamp)  # fmt: skip
+        _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
+                            stamp)  # fmt: skip
 
 
 @kernel
-def _register_elsewhere(k, b, centers, minv, half, rb, cell_boxes, blocks, block_boxes,
-                        lists, stamp) -> None:  # fmt: skip
+def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
+                        stamp) -> None:  # fmt: skip
     """Enter extent ``k`` of block ``b`` in the valid cells of other blocks it can
     overlap, found through the blocks' tree of cell boxes over its bounding box."""
     lo0, lo1, lo2 = (
@@ -337,7 +345,7 @@ def _register_elsewhere(k, b, centers, minv, half, rb, cell_boxes, blocks, block
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, lid % ni, (lid // ni) % nj,
                               lid // (ni * nj))  # fmt: skip
         if _meets(k, g2, n, si, sj, centers, minv, half, cell_boxes, blocks.nodes):
-            _list_add(g2, k, centers, rb, lists)
+            _list_add(g2, k, lists)
 
 
 @kernel
@@ -357,19 +365,18 @@ def build_lists(centers, minv, half, rb, start, cell_boxes, blocks, block_boxes,
 
 
 @parallel_kernel
-def apply_pending(heads, ids, boxes, fill, nxt, states, slab_of, pending, links, centers,
-                  rb) -> None:  # fmt: skip
+def apply_pending(heads, ids, balls, fill, nxt, states, slab_of, pending, links) -> None:
     """Enter the entries the slabs deferred (:func:`_enter`) in their cells' lists, each
     slab's cells from its own part of the pool (``states`` (S, 3), a
     :attr:`CellLists.state` per slab), in parallel over the receiving slabs: the lower
     neighbour's entries first, then the upper's, each in the order they came."""
     for t in prange(states.shape[0]):
-        _apply_slab(t, CellLists(heads, ids, boxes, fill, nxt, states[t]), slab_of, pending,
-                    links, centers, rb)  # fmt: skip
+        _apply_slab(t, CellLists(heads, ids, balls, fill, nxt, states[t]), slab_of, pending,
+                    links)  # fmt: skip
 
 
 @kernel
-def _apply_slab(t, lists, slab_of, pending, links, centers, rb) -> None:
+def _apply_slab(t, lists, slab_of, pending, links) -> None:
     """Slab ``t``'s part of :func:`apply_pending` (a kernel of its own: inlined into the
     parallel loop, the radius row of each entry came out unwritten)."""
     n_slabs = links.shape[0]
@@ -379,7 +386,7 @@ def _apply_slab(t, lists, slab_of, pending, links, centers, rb) -> None:
         for m in range(min(links[s, PENDING], pending.shape[1])):
             cur = pending[s, m, 0]
             if slab_of[cur] == t:
-                _list_add(cur, pending[s, m, 1], centers, rb, lists)
+                _list_add(cur, pending[s, m, 1], lists)
 
 
 @parallel_kernel

@@ -42,7 +42,7 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
     -------
     frac, inside : (n,) float64
     """
-    heads, ids, boxes, fill, nxt = lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt
+    heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
     n, ns = rows.shape[0], pattern.shape[0]
     frac = np.zeros(n)
     inside = np.zeros(n)
@@ -104,7 +104,7 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
                 own = 0.0
                 c = heads[g]
                 while c != EMPTY:
-                    hits = box_hits(boxes, fill, c, x, y, z, 1.0)  # no gathers for misses
+                    hits = box_hits(ids, balls, fill, c, x, y, z, 1.0)  # no gathers for misses
                     e = 0
                     while hits:
                         if hits & 1:

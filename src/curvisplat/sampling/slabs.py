@@ -176,7 +176,8 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
     for name in list(fields):
         arrays[name] = fields.pop(name)[perm]  # each capacity array let go once copied
     whole = np.array([0, 0, int(run.pool[-1])], dtype=np.int64)
-    return arrays, run.darts(), run.lists._replace(state=whole)
+    balls = run.lists.balls[perm]  # by the new ids
+    return arrays, run.darts(), run.lists._replace(balls=balls, state=whole)
 
 
 class _SlabRun:
@@ -193,7 +194,7 @@ class _SlabRun:
         self.capacity = int(base[-1])
         self.pool = np.concatenate([[0], np.cumsum(chunks)])
         self.out = _lists.new_extents(self.capacity)
-        self.lists = _lists.new_lists(prep.n_cells, int(self.pool[-1]))
+        self.lists = _lists.new_lists(prep.n_cells, int(self.pool[-1]), self.capacity)
         # each slab's counters on a cache line of their own (8 int64): threads that share
         # one slow each other down on every update
         self.list_states = np.zeros((n_slabs, 8), dtype=np.int64)
@@ -260,7 +261,7 @@ class _SlabRun:
         chunk = numba.set_parallel_chunksize(1)  # slabs go to threads as they come free
         try:
             _darts.sample_phase(
-                *grid, self.rate, self.out, lists.heads, lists.ids, lists.boxes, lists.fill,
+                *grid, self.rate, self.out, lists.heads, lists.ids, lists.balls, lists.fill,
                 lists.nxt, self.list_states, self.plan.slab_of, members.astype(np.int64),
                 self.plan.rows, self.plan.first, self.active, self.pending, self.links,
                 self.rngs, states, self.stamps, self.queues, self.misses, self.covered,
@@ -271,8 +272,8 @@ class _SlabRun:
         _check(states, self.list_states, self.links, self.pending, self.caps, self.chunks,
                self.room)  # fmt: skip
         _lists.apply_pending(
-            lists.heads, lists.ids, lists.boxes, lists.fill, lists.nxt, self.list_states,
-            self.plan.slab_of, self.pending, self.links, self.out.centers, self.out.rb,
+            lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt, self.list_states,
+            self.plan.slab_of, self.pending, self.links,
         )  # fmt: skip
         if self.list_states[:, _lists.OVERFLOWED].any():
             _grow_chunks(self.list_states, self.chunks)

@@ -46,7 +46,7 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     )
     block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
     while True:
-        lists = _lists.new_lists(n_cells, chunks)
+        lists = _lists.new_lists(n_cells, chunks, centers.shape[0])
         _lists.build_lists(centers, minv, half, rb, start, boxes, blocks, block_boxes, lists)
         if not lists.state[_lists.OVERFLOWED]:
             return lists
@@ -122,6 +122,7 @@ def kernel_weights(
     end = int(lists.state[_lists.END])
     cuts = np.linspace(0, end, 65).astype(np.int64)
     _lists.renumber(lists.ids, lists.fill, np.stack([cuts[:-1], cuts[1:]], axis=1), new_id)
+    lists = lists._replace(balls=np.ascontiguousarray(lists.balls[by_cell]))
     rows = order[by_cell]  # each row's point in the set's storage
     centers = np.ascontiguousarray(splats.centers()[rows])
     axes = np.ascontiguousarray(splats.axes()[rows])
