@@ -152,9 +152,11 @@ def _prepare(
     cells = np.nonzero(~blocks.blanked)[0].astype(np.int64)
     if cells.shape[0] == 0:
         raise GridError("every cell of the grid is blanked: nothing to resample")
-    bounds = np.asarray(union_bounds(grids))
+    per = np.array([g.bounds for g in grids], dtype=np.float64)  # (a pass over the nodes each)
+    bounds = np.array([per[:, 0].min(), per[:, 1].max(), per[:, 2].min(), per[:, 3].max(),
+                       per[:, 4].min(), per[:, 5].max()])  # fmt: skip
     diag = float(np.linalg.norm(bounds[1::2] - bounds[0::2])) or 1.0
-    block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
+    block_boxes = np.ascontiguousarray(per[:, [0, 2, 4, 1, 3, 5]])
     sigma_mean = float(
         sum(sig.sum() for _, sig in per_block) / sum(sig.size for _, sig in per_block)
     )

@@ -44,7 +44,8 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     boxes = boxes_float32(
         np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
     )
-    block_boxes = np.array([[*g.bounds[0::2], *g.bounds[1::2]] for g in grids], dtype=np.float64)
+    per = np.array([g.bounds for g in grids], dtype=np.float64)  # (a pass over the nodes each)
+    block_boxes = np.ascontiguousarray(per[:, [0, 2, 4, 1, 3, 5]])
     while True:
         lists = _lists.new_lists(n_cells, chunks, centers.shape[0])
         _lists.build_lists(centers, minv, half, rb, start, boxes, blocks, block_boxes, lists)
