@@ -146,11 +146,13 @@ def box_hits(ids, balls, fill, h, x, y, z, slack) -> int:
     sphere's ball is the sphere itself, so that few of the hits are not inside their
     extents. Free of branches over the chunk's slots, so that the compiler gathers and
     tests them all at once in vector lanes (twice as fast as testing entry by entry);
-    the slots past the chunk's fill read extent 0's ball and are masked off."""
+    the slots past the chunk's fill, never written (:func:`_list_add` fills a chunk in
+    order, :func:`renumber` maps only the filled slots), hold id 0, whose ball they read
+    and are masked off."""
     hits = 0
     f = fill[h]
     for e in range(CHUNK):
-        k = ids[h, e] * np.int32(e < f)  # (a slot past the fill may hold a stale id)
+        k = ids[h, e]
         dx = x - np.float64(balls[k, 0])
         dy = y - np.float64(balls[k, 1])
         dz = z - np.float64(balls[k, 2])

@@ -9,10 +9,63 @@ from numba import prange
 from .._jit import inline, parallel_kernel
 from ..geometry._blocks import locate
 from ..geometry._trilinear import det3, map_frame, node_base
-from ._lists import EMPTY, box_hits
+from ._lists import BALL, CHUNK, EMPTY, box_hits
 
 #: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
 POINT_CHUNK = 256
+#: the cells whose lists :func:`point_weights` keeps gathered (a power of 2), and the
+#: chunks a cell's list may have to be kept
+CACHED_CELLS, CACHED_CHUNKS = 128, 4
+
+
+@inline
+def _kept_hits(balls, f, x, y, z) -> int:
+    """:func:`._lists.box_hits` of a chunk's balls kept gathered, ``balls`` (BALL,
+    CHUNK) float32 one row per coordinate (contiguous loads, no gathers), ``f`` of them
+    in use."""
+    hits = 0
+    for e in range(CHUNK):
+        dx = x - np.float64(balls[0, e])
+        dy = y - np.float64(balls[1, e])
+        dz = z - np.float64(balls[2, e])
+        r = np.float64(balls[3, e])
+        inside = dx * dx + dy * dy + dz * dz < r * r
+        hits |= np.int64(inside) << e
+    return hits & ((np.int64(1) << f) - 1)
+
+
+@inline
+def _keep_list(g, slot, lists, tags, count, kept_ids, kept_balls, kept_fill) -> None:
+    """Gather cell ``g``'s list into cache ``slot``: its chunks' ids, fills and balls
+    (rows per coordinate), ``count[slot]`` the chunks, or -1 when the list has more
+    than CACHED_CHUNKS."""
+    heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
+    m = 0
+    c = heads[g]
+    while c != EMPTY and m < CACHED_CHUNKS:
+        for e in range(CHUNK):
+            k = ids[c, e]
+            kept_ids[slot, m, e] = k
+            for a in range(BALL):
+                kept_balls[slot, m, a, e] = balls[k, a]
+        kept_fill[slot, m] = fill[c]
+        m += 1
+        c = nxt[c]
+    tags[slot] = g
+    count[slot] = m if c == EMPTY else -1
+
+
+@inline
+def _share(x, y, z, k, centers, minv, gaussian, sigma) -> float:
+    """Extent ``k``'s kernel at (x, y, z), 0 outside the extent."""
+    dx = x - centers[k, 0]
+    dy = y - centers[k, 1]
+    dz = z - centers[k, 2]
+    r2 = 0.0
+    for a in range(3):
+        u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
+        r2 += u * u
+    return kernel_profile(r2, gaussian, sigma) if r2 < 1.0 else 0.0
 
 
 @inline
@@ -34,8 +87,9 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
     the extent's own cell, ``hints`` (N, 4) int64 (block, i, j, k), and offsets in it,
     ``uvws`` (N, 3): the walk starts in the cell, and the Newton solve at the offsets,
     that the trilinear map's Jacobian at the centre predicts; the extents holding
-    it come from its cell's list (:class:`._lists.CellLists`); a point outside the grid
-    owns nothing. ``rows`` (n,) int64 are best in cell order, so that neighbouring rows
+    it come from its cell's list (:class:`._lists.CellLists`), the lists of the last
+    cells read kept gathered (neighbouring points read the same ones); a point outside
+    the grid owns nothing. ``rows`` (n,) int64 are best in cell order, so that neighbouring rows
     read the same lists from cache.
 
     Returns
@@ -59,6 +113,11 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
         scratch = np.empty(3)
         origin = np.empty(3)
         frame = np.empty((3, 3))  # d offset / d position at the centre
+        tags = np.full(CACHED_CELLS, -1, dtype=np.int64)  # the cell in each cache slot
+        count = np.zeros(CACHED_CELLS, dtype=np.int64)
+        kept_ids = np.empty((CACHED_CELLS, CACHED_CHUNKS, CHUNK), dtype=np.int32)
+        kept_balls = np.empty((CACHED_CELLS, CACHED_CHUNKS, BALL, CHUNK), dtype=np.float32)
+        kept_fill = np.empty((CACHED_CELLS, CACHED_CHUNKS), dtype=np.int64)
         for i in range(ch * POINT_CHUNK, min(n, (ch + 1) * POINT_CHUNK)):
             me = rows[i]
             b = hints[me, 0]
@@ -102,25 +161,32 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
                 x, y, z = p[0], p[1], p[2]
                 total = 0.0
                 own = 0.0
-                c = heads[g]
+                slot = g & (CACHED_CELLS - 1)
+                if tags[slot] != g:
+                    _keep_list(g, slot, lists, tags, count, kept_ids, kept_balls, kept_fill)
+                for m in range(count[slot]):  # the list kept gathered: contiguous loads
+                    hits = _kept_hits(kept_balls[slot, m], kept_fill[slot, m], x, y, z)
+                    e = 0
+                    while hits:
+                        if hits & 1:
+                            k = kept_ids[slot, m, e]
+                            v = _share(x, y, z, k, centers, minv, gaussian, sigma)
+                            total += v
+                            if k == me and v > 0.0:
+                                own = v
+                        hits >>= 1
+                        e += 1
+                c = heads[g] if count[slot] < 0 else EMPTY  # a list too long to keep
                 while c != EMPTY:
                     hits = box_hits(ids, balls, fill, c, x, y, z, 1.0)  # no gathers for misses
                     e = 0
                     while hits:
                         if hits & 1:
                             k = ids[c, e]
-                            dx = x - centers[k, 0]
-                            dy = y - centers[k, 1]
-                            dz = z - centers[k, 2]
-                            r2 = 0.0
-                            for a in range(3):
-                                u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
-                                r2 += u * u
-                            if r2 < 1.0:
-                                v = kernel_profile(r2, gaussian, sigma)
-                                total += v
-                                if k == me:
-                                    own = v
+                            v = _share(x, y, z, k, centers, minv, gaussian, sigma)
+                            total += v
+                            if k == me and v > 0.0:
+                                own = v
                         hits >>= 1
                         e += 1
                     c = nxt[c]
