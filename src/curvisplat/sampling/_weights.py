@@ -13,9 +13,9 @@ from ._lists import BALL, CHUNK, EMPTY, box_hits
 
 #: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
 POINT_CHUNK = 256
-#: the cells whose lists :func:`point_weights` keeps gathered (a power of 2), and the
-#: chunks a cell's list may have to be kept
-CACHED_CELLS, CACHED_CHUNKS = 128, 4
+#: the cells whose lists :func:`point_weights` keeps gathered (a power of 2), the
+#: chunks they are kept in (a ring) and the most chunks a kept list may have
+CACHED_CELLS, KEPT_CHUNKS, LONGEST = 64, 512, 64
 
 
 @inline
@@ -35,24 +35,40 @@ def _kept_hits(balls, f, x, y, z) -> int:
 
 
 @inline
-def _keep_list(g, slot, lists, tags, count, kept_ids, kept_balls, kept_fill) -> None:
-    """Gather cell ``g``'s list into cache ``slot``: its chunks' ids, fills and balls
-    (rows per coordinate), ``count[slot]`` the chunks, or -1 when the list has more
-    than CACHED_CHUNKS."""
+def _keep_list(g, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill, owner) -> None:
+    """Gather cell ``g``'s list into the next chunks of the ring ``kept_*`` (balls in
+    rows per coordinate), each marked with ``g`` in ``owner``, and point cache ``slot``
+    of ``kept`` (CACHED_CELLS, 3) [cell, first chunk, chunks] at them (``ring`` (1,)
+    the ring's next chunk); first chunk -1
+    for an empty list or one of more than LONGEST chunks (walked where it lies). The
+    ring is written in order, so a kept list's first chunk is the first of its chunks
+    written over: the list is still kept while that chunk's owner is ``g``."""
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
+    kept[slot, 0] = g
+    kept[slot, 1] = -1
     m = 0
     c = heads[g]
-    while c != EMPTY and m < CACHED_CHUNKS:
-        for e in range(CHUNK):
-            k = ids[c, e]
-            kept_ids[slot, m, e] = k
-            for a in range(BALL):
-                kept_balls[slot, m, a, e] = balls[k, a]
-        kept_fill[slot, m] = fill[c]
+    while c != EMPTY and m <= LONGEST:
         m += 1
         c = nxt[c]
-    tags[slot] = g
-    count[slot] = m if c == EMPTY else -1
+    if m == 0 or m > LONGEST:
+        return
+    first = ring[0]
+    if first + m > KEPT_CHUNKS:
+        first = 0
+    ring[0] = first + m
+    c = heads[g]
+    for j in range(first, first + m):
+        for e in range(CHUNK):
+            k = ids[c, e]
+            kept_ids[j, e] = k
+            for a in range(BALL):
+                kept_balls[j, a, e] = balls[k, a]
+        kept_fill[j] = fill[c]
+        owner[j] = g
+        c = nxt[c]
+    kept[slot, 1] = first
+    kept[slot, 2] = m
 
 
 @inline
@@ -113,11 +129,12 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
         scratch = np.empty(3)
         origin = np.empty(3)
         frame = np.empty((3, 3))  # d offset / d position at the centre
-        tags = np.full(CACHED_CELLS, -1, dtype=np.int64)  # the cell in each cache slot
-        count = np.zeros(CACHED_CELLS, dtype=np.int64)
-        kept_ids = np.empty((CACHED_CELLS, CACHED_CHUNKS, CHUNK), dtype=np.int32)
-        kept_balls = np.empty((CACHED_CELLS, CACHED_CHUNKS, BALL, CHUNK), dtype=np.float32)
-        kept_fill = np.empty((CACHED_CELLS, CACHED_CHUNKS), dtype=np.int64)
+        kept = np.full((CACHED_CELLS, 3), -1, dtype=np.int64)  # the kept lists (_keep_list)
+        ring = np.zeros(1, dtype=np.int64)
+        kept_ids = np.empty((KEPT_CHUNKS, CHUNK), dtype=np.int32)
+        kept_balls = np.empty((KEPT_CHUNKS, BALL, CHUNK), dtype=np.float32)
+        kept_fill = np.empty(KEPT_CHUNKS, dtype=np.int64)
+        owner = np.full(KEPT_CHUNKS, -1, dtype=np.int64)
         for i in range(ch * POINT_CHUNK, min(n, (ch + 1) * POINT_CHUNK)):
             me = rows[i]
             b = hints[me, 0]
@@ -162,21 +179,24 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
                 total = 0.0
                 own = 0.0
                 slot = g & (CACHED_CELLS - 1)
-                if tags[slot] != g:
-                    _keep_list(g, slot, lists, tags, count, kept_ids, kept_balls, kept_fill)
-                for m in range(count[slot]):  # the list kept gathered: contiguous loads
-                    hits = _kept_hits(kept_balls[slot, m], kept_fill[slot, m], x, y, z)
+                held = kept[slot, 1]
+                if kept[slot, 0] != g or (held >= 0 and owner[held] != g):
+                    _keep_list(g, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill, owner)
+                    held = kept[slot, 1]
+                for m in range(held, held + kept[slot, 2] if held >= 0 else held):
+                    # the list kept gathered: contiguous loads
+                    hits = _kept_hits(kept_balls[m], kept_fill[m], x, y, z)
                     e = 0
                     while hits:
                         if hits & 1:
-                            k = kept_ids[slot, m, e]
+                            k = kept_ids[m, e]
                             v = _share(x, y, z, k, centers, minv, gaussian, sigma)
                             total += v
                             if k == me and v > 0.0:
                                 own = v
                         hits >>= 1
                         e += 1
-                c = heads[g] if count[slot] < 0 else EMPTY  # a list too long to keep
+                c = heads[g] if held < 0 else EMPTY  # a list too long to keep (or empty)
                 while c != EMPTY:
                     hits = box_hits(ids, balls, fill, c, x, y, z, 1.0)  # no gathers for misses
                     e = 0
