@@ -395,3 +395,54 @@ def test_the_weights_morton_codes_interleave_the_cells_bits(cells):
         for c in cells
     ]
     assert morton_codes(cells).tolist() == want
+
+
+def test_the_weights_equal_a_brute_force_sum():
+    """Each point's weight is its extent's volume times its mean Shepard share over its
+    16 pattern points: recomputed here by testing every extent near each pattern point
+    (no cell lists, no point location: in a box, a point is in the grid when it is in
+    the box), on a set big enough that the ring of lists the weights keep gathered wraps
+    (this fails when a kept list is not dropped once the ring writes over it, or when a
+    kept list loses its last chunk)."""
+    from curvisplat.geometry import unit_ball_maps
+    from curvisplat.geometry.extents import extent_volumes
+    from curvisplat.kernels import SIGMA
+
+    lengths = np.array([1.0, 0.8, 0.6])
+    g = box_grid((17, 14, 11), tuple(lengths))
+    x = g.points[..., 0]
+    s = cs.resample(g, np.sin(6.0 * x) + 2.0 * x, lam=1.4, hierarchy=False)
+    n, samples = s.n_points, 16
+    assert n > 3000
+    centers = s.centers().astype(np.float64)
+    axes = s.axes().astype(np.float64)
+    minv = unit_ball_maps(axes)
+    rb = np.sqrt(np.einsum("nab,nab->na", axes, axes)).max(axis=1)
+    # the pattern kernel_weights draws (seed 0)
+    rng = np.random.default_rng(0)
+    radius = ((np.arange(samples) + rng.random(samples)) / samples) ** (1.0 / 3.0)
+    direction = rng.normal(size=(samples, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    pattern = radius[:, None] * direction
+    h = np.exp(-(radius**2) / (2.0 * SIGMA**2))
+    by_x = np.argsort(centers[:, 0])
+    xs = centers[by_x, 0]
+    reach = rb.max()
+    frac, inside = np.zeros(n), np.zeros(n)
+    for i in range(n):
+        p = centers[i] + pattern @ axes[i]  # (S, 3)
+        keep = np.all((p >= 0.0) & (p <= lengths), axis=1)
+        lo, hi = np.searchsorted(xs, [p[:, 0].min() - reach, p[:, 0].max() + reach])
+        near = by_x[lo:hi]
+        d = p[:, None, :] - centers[near][None, :, :]  # (S, M, 3)
+        u = np.einsum("mab,smb->sma", minv[near], d)
+        r2 = np.einsum("sma,sma->sm", u, u)
+        v = np.where(r2 < 1.0, np.exp(-r2 / (2.0 * SIGMA**2)), 0.0)
+        own = v[:, near == i][:, 0]
+        share = own / v.sum(axis=1)
+        frac[i] = share[keep].sum() / samples
+        inside[i] = h[keep].sum() / h.sum()
+    # (the set keeps them in float32: 6e-8 of rounding; an extent missed from a list moves
+    # a share by about its kernel's value there over the sum, 1e-3 and more)
+    np.testing.assert_allclose(s.weights(), frac * extent_volumes(axes), rtol=1e-6, atol=0)
+    np.testing.assert_allclose(s.inside_fractions(), inside, rtol=1e-6, atol=0)
