@@ -30,7 +30,8 @@ RASTER_PREFETCH = 16  # splats ahead in a tile's list (its records lie far apart
 def bin_tiles(order: np.ndarray, rec: np.ndarray, tiles_x: int, tiles_y: int,
               ranges: np.ndarray, room: np.ndarray):  # fmt: skip
     """List per screen tile the splat records touching it, in drawing order ``order``;
-    ``ranges`` (at least N, 4) int32 and ``room`` (any size) int32 are kept between
+    ``ranges`` (at least N, 4) int16 (tile columns and rows: an image of at most
+    32768 pixels has at most 2048) and ``room`` (any size) int32 are kept between
     frames (fresh arrays of tens of MB pay their page faults again every frame), the
     lists written into ``room`` when they fit.
 

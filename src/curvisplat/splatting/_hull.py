@@ -78,20 +78,20 @@ def _owns(edge, x, y) -> bool:
 
 @kernel  # not fastmath: the edge functions must come out exactly alike
 def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, near, far,
-               length, crossings):  # fmt: skip
+               length):  # fmt: skip
     """Band ``band`` of HULL_BANDS of the hull's image rows: reset, then every boundary
     triangle that reaches it drawn with depth, then each pixel's inside length (see
-    :func:`hull_depth`); ``crossings`` (H, W, 2) int32 scratch."""
+    :func:`hull_depth`). Per pixel of the band, its scratch counts the triangles that
+    own it and sums their facings."""
     rows = (height + HULL_BANDS - 1) // HULL_BANDS
     r0 = band * rows
     r1 = min(height, r0 + rows) - 1
+    crossings = np.zeros((max(0, r1 + 1 - r0), width, 2), dtype=np.int32)
     for y in range(r0, r1 + 1):
         for x in range(width):
             near[y, x] = FAR
             far[y, x] = -FAR
             length[y, x] = 0.0
-            crossings[y, x, 0] = 0
-            crossings[y, x, 1] = 0
     for tq in range(rows_lo.size):
         y0 = max(r0, rows_lo[tq])
         y1 = min(r1, rows_hi[tq])
@@ -149,11 +149,11 @@ def _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, ne
                     far[y, x] = max(far[y, x], z)
                     if _owns(edge_ab, x, y) and _owns(edge_bc, x, y) and _owns(edge_ca, x, y):
                         length[y, x] += sign * z
-                        crossings[y, x, 0] += 1
-                        crossings[y, x, 1] += int(sign)
+                        crossings[y - r0, x, 0] += 1
+                        crossings[y - r0, x, 1] += int(sign)
     for y in range(r0, r1 + 1):
         for x in range(width):
-            if crossings[y, x, 0] > 0 and crossings[y, x, 1] == 0:
+            if crossings[y - r0, x, 0] > 0 and crossings[y - r0, x, 1] == 0:
                 length[y, x] = abs(length[y, x])
             else:
                 length[y, x] = max(far[y, x] - near[y, x], 0.0)
@@ -171,15 +171,14 @@ def hull_depth(
     near: np.ndarray,
     far: np.ndarray,
     length: np.ndarray,
-    crossings: np.ndarray,
 ) -> bool:
     """Per pixel, the eye depths at which its ray first enters and last leaves the grid:
     the least and greatest depth of the boundary triangles (quads split in two) whose
     projection holds the pixel centre (edges included; depth interpolated linearly in
     the image, in 1 / depth under perspective), written into ``near`` and ``far`` (H, W)
     float32; pixels whose ray misses the grid get FAR and -FAR. ``length`` (H, W)
-    float32 gets the eye depth the ray spends inside the grid (the module docstring;
-    ``crossings`` (H, W, 2) int32 is scratch). Returns False, with them untouched, when a boundary node is at or behind the eye (the camera is in or
+    float32 gets the eye depth the ray spends inside the grid (the module docstring).
+    Returns False, with them untouched, when a boundary node is at or behind the eye (the camera is in or
     at the grid: no clipping then). The setup is parallel over the nodes and the triangles, then over the bands of rows.
 
     Parameters
@@ -192,5 +191,5 @@ def hull_depth(
         return False
     for band in prange(HULL_BANDS):
         _hull_band(band, px, quads, rows_lo, rows_hi, width, height, perspective, near, far,
-                   length, crossings)  # fmt: skip
+                   length)  # fmt: skip
     return True

@@ -297,10 +297,11 @@ class Pass(NamedTuple):
     """Which part of a frame a rasterising pass draws. A frame composited in regions
     (:mod:`.regions`) is drawn one region a pass, front to back; each pass composites
     its region's splats from full transmittance and stopping by its own, then behind
-    the regions before it, which the passes keep in a state image (H, W, 5: colour R,
-    G, B, transmittance T and kernel sum D, as the raw frame's planes): a pixel the
-    regions before have made opaque (T at most ``t_min``) is left out, and a tile all
-    of whose pixels are is skipped. That is exactly what compositing the regions' raw
+    the regions before it, which the passes keep in a state image (H, W, 4: colour R,
+    G, B and transmittance T) and a kernel sum image (H, W: D), as the raw frame's
+    planes. The state image may be the frame's image itself: the final pass reads each
+    tile's state before it writes the tile. A pixel the regions before have made opaque
+    (T at most ``t_min``) is left out, and a tile all of whose pixels are is skipped. That is exactly what compositing the regions' raw
     images front to back (:func:`._composite.composite`) gives.
 
     ``fresh``: the frame's first pass (no state to read); ``final``: its last, which
@@ -318,9 +319,10 @@ class Pass(NamedTuple):
 
 @fast_inline
 def _tile(footprint, t, offsets, items, rec, layer, hull: Hull, width, height, tiles_x, t_min,
-          image, state, peak, table, ray: RayScale, mode: Pass) -> None:  # fmt: skip
+          image, state, kernel_sum, peak, table, ray: RayScale, mode: Pass) -> None:  # fmt: skip
     """Rasterise tile ``t`` with the function ``footprint`` (``peak`` its value at the
-    centre) into ``image`` or ``state`` (see :class:`Pass`); ``rec`` holds the splat
+    centre) into ``image`` or ``state`` and ``kernel_sum`` (see :class:`Pass`);
+    ``rec`` holds the splat
     records (the tile's list in ``items`` is in drawing order); ``ray`` says whether and
     how to normalise each pixel's ray.
 
@@ -359,7 +361,7 @@ def _tile(footprint, t, offsets, items, rec, layer, hull: Hull, width, height, t
                 for c in range(3):
                     acc[o + (c + 1) * PLANE] = state[py0 + y, px0 + x, c]
                 acc[o] = state[py0 + y, px0 + x, 3]
-                acc[o + 6 * PLANE] = state[py0 + y, px0 + x, 4]
+                acc[o + 6 * PLANE] = kernel_sum[py0 + y, px0 + x]
                 live = live and acc[o] > tmin  # else hidden by the regions before
             buf[o] = ONE32 if live else ZERO32
             if folds and mode.fresh:
@@ -489,17 +491,22 @@ def _tile(footprint, t, offsets, items, rec, layer, hull: Hull, width, height, t
     if folds:
         _fold(buf, acc, tw, th, tmin)
         buf = acc
-    out = image if mode.final else state
     for y in range(th):
         for x in range(tw):
             o = y * ROW + x
             trans, colour = buf[o], ONE32
             kernels = buf[o + 6 * PLANE]
-            if mode.raw or not mode.final:
+            if mode.raw:
                 for c in range(3):
-                    out[py0 + y, px0 + x, c] = buf[o + (c + 1) * PLANE]
-                out[py0 + y, px0 + x, 3] = trans
-                out[py0 + y, px0 + x, 4] = kernels
+                    image[py0 + y, px0 + x, c] = buf[o + (c + 1) * PLANE]
+                image[py0 + y, px0 + x, 3] = trans
+                image[py0 + y, px0 + x, 4] = kernels
+                continue
+            if not mode.final:
+                for c in range(3):
+                    state[py0 + y, px0 + x, c] = buf[o + (c + 1) * PLANE]
+                state[py0 + y, px0 + x, 3] = trans
+                kernel_sum[py0 + y, px0 + x] = kernels
                 continue
             live = near[py0 + y, px0 + x] <= far[py0 + y, px0 + x]
             if ray.on and live and kernels > ZERO32 and trans < ONE32:
@@ -533,26 +540,26 @@ def tile_order(offsets: np.ndarray, mode: Pass, threads: int) -> np.ndarray:
 
 @fast_parallel_kernel
 def _rasterise_tent(offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image,
-                    state, ray, mode, tiles):  # fmt: skip
+                    state, kernel_sum, ray, mode, tiles):  # fmt: skip
     for i in prange(tiles.size):
         _tile(_fp_tent, tiles[i], offsets, items, rec, layer, hull, width, height, tiles_x, t_min,
-              image, state, ONE32, table, ray, mode)  # fmt: skip
+              image, state, kernel_sum, ONE32, table, ray, mode)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_table(offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image,
-                     state, ray, mode, tiles):  # fmt: skip
+                     state, kernel_sum, ray, mode, tiles):  # fmt: skip
     for i in prange(tiles.size):
         _tile(fp_table, tiles[i], offsets, items, rec, layer, hull, width, height, tiles_x, t_min,
-              image, state, table[0], table, ray, mode)  # fmt: skip
+              image, state, kernel_sum, table[0], table, ray, mode)  # fmt: skip
 
 
 @fast_parallel_kernel
 def _rasterise_gauss(offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image,
-                     state, ray, mode, tiles):  # fmt: skip
+                     state, kernel_sum, ray, mode, tiles):  # fmt: skip
     for i in prange(tiles.size):
         _tile(_fp_gauss, tiles[i], offsets, items, rec, layer, hull, width, height, tiles_x, t_min,
-              image, state, GP32, table, ray, mode)  # fmt: skip
+              image, state, kernel_sum, GP32, table, ray, mode)  # fmt: skip
 
 
 _RASTERISERS = {TENT: _rasterise_tent, TABLE: _rasterise_table, GAUSS: _rasterise_gauss}
@@ -574,6 +581,7 @@ def rasterise(
     mode: Pass | None = None,
     state: np.ndarray | None = None,
     layer: np.ndarray | None = None,
+    kernel_sum: np.ndarray | None = None,
 ) -> None:
     """Composite every tile's splats front to back into ``image`` (H, W, 4) premultiplied
     RGBA (or (H, W, 5) raw planes), in parallel over tiles: the whole frame, or one
@@ -598,9 +606,12 @@ def rasterise(
         Whether and how to normalise each pixel's ray (default: not).
     mode : Pass, optional
         Default: one pass draws the whole frame, in RGBA.
-    state : (H, W, 5) float32, optional
-        The regions composited so far, read by every pass but the first and written
-        by every pass but the last (see :class:`Pass`).
+    state : (H, W, 4) float32, optional
+        The regions composited so far (R, G, B, T), read by every pass but the first
+        and written by every pass but the last (see :class:`Pass`); it may be
+        ``image`` itself.
+    kernel_sum : (H, W) float32, optional
+        Their kernel sum D, with ``state``.
     layer : (N,) int32, optional
         Each record's region rank within a pass of several regions, the tile lists
         region-major (see :func:`_tile`); default: one region.
@@ -610,13 +621,15 @@ def rasterise(
     if mode is None:
         mode = Pass(True, True, False, True)
     if state is None:
-        state = np.empty((1, 1, 5), dtype=np.float32)
+        state = np.empty((1, 1, 4), dtype=np.float32)
+    if kernel_sum is None:
+        kernel_sum = np.empty((1, 1), dtype=np.float32)
     import numba
 
     tiles = tile_order(offsets, mode, numba.get_num_threads())
     if layer is None:
         layer = np.empty(0, dtype=np.int32)
     _RASTERISERS[kernel](
-        offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image, state, ray, mode,
-        tiles,
+        offsets, items, rec, layer, hull, width, height, tiles_x, table, t_min, image, state, kernel_sum,
+        ray, mode, tiles,
     )  # fmt: skip

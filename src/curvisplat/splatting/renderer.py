@@ -38,7 +38,6 @@ def grid_hull(
     boundary: tuple[np.ndarray, np.ndarray] | None,
     camera: Camera,
     out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-    crossings: np.ndarray | None = None,
 ):
     """(hull, cut): per pixel, the (H, W) float32 eye depths where its ray first enters
     and last leaves the grid whose boundary surface (points (B, 3), quads (Q, 4)) is
@@ -46,8 +45,7 @@ def grid_hull(
     :class:`._raster.Hull`), and True.
     Without a boundary, or with the eye at or inside the grid, every ray counts as
     inside everywhere and ``cut`` is False (nothing is cut). ``out``: (near, far, length)
-    arrays of the image's shape to reuse, and ``crossings`` (H, W, 2) int32 the
-    rasteriser's scratch to reuse."""
+    arrays of the image's shape to reuse."""
     from ._hull import hull_depth
     from ._layout import FAR
     from ._raster import Hull
@@ -57,8 +55,6 @@ def grid_hull(
         out = tuple(np.empty(shape, dtype=np.float32) for _ in range(3))
     near, far, length = out[0], out[1], out[2]
     if boundary is not None:
-        if crossings is None or crossings.shape != (*shape, 2):
-            crossings = np.empty((*shape, 2), dtype=np.int32)
         if hull_depth(
             boundary[0],
             boundary[1],
@@ -70,7 +66,6 @@ def grid_hull(
             near,
             far,
             length,
-            crossings,
         ):
             return Hull(near, far, length), True
     near.fill(-FAR)
@@ -190,9 +185,8 @@ class SplatRenderer:
         self._records = self._depth = self._sort_buffers = self._layer = None
         self._boundary = None
         self._hull = None  # the last frame's hull depth images, reused
-        self._crossings = None  # the hull's scratch, reused
         self._raster = None  # the last frame's image before the image filter, reused
-        self._state = None  # the regions composited so far in a frame, reused
+        self._kernel_sum = None  # the kernel sum of the regions composited so far, reused
         self._bin_ranges = None  # the binning's scratch and tile lists, reused
         self._bin_room = np.empty(0, dtype=np.int32)
         self._uncut = None  # (scale, geo) of frames that cut nothing, made when needed
@@ -351,7 +345,7 @@ class SplatRenderer:
             self._records = records(size)
             self._depth = np.empty(size, dtype=np.float32)
             self._sort_buffers = sort_buffers(size)
-            self._bin_ranges = np.empty((size, 4), dtype=np.int32)
+            self._bin_ranges = np.empty((size, 4), dtype=np.int16)  # tiles: at most 2048
             self._layer = np.empty(size, dtype=np.int32)
 
     def _frame(self, camera: Camera, raw: bool) -> np.ndarray:
@@ -367,11 +361,7 @@ class SplatRenderer:
         width, height = camera.width, camera.height
         n = prep.centers.shape[0]
         t0 = time.perf_counter()
-        if self._boundary is not None and (
-            self._crossings is None or self._crossings.shape[:2] != (height, width)
-        ):
-            self._crossings = np.empty((height, width, 2), dtype=np.int32)
-        hull, cut = grid_hull(self._boundary, camera, self._hull, self._crossings)
+        hull, cut = grid_hull(self._boundary, camera, self._hull)
         self._hull = hull
         scale, geo = prep.scale, prep.geo
         if not cut and self.geometry.cuts:  # the eye inside the grid: nothing is cut
@@ -395,11 +385,13 @@ class SplatRenderer:
             if self._raster is None or self._raster.shape != image.shape:
                 self._raster = np.empty_like(image)
             target = self._raster
-        state = None
+        # the passes of several keep what they have composited in the frame's own image
+        # (R, G, B, T) and a kernel sum image (D)
+        state, kernel_sum = None, None
         if len(passes) > 1:
-            if self._state is None or self._state.shape[:2] != (height, width):
-                self._state = np.empty((height, width, 5), dtype=np.float32)
-            state = self._state
+            if self._kernel_sum is None or self._kernel_sum.shape != (height, width):
+                self._kernel_sum = np.empty((height, width), dtype=np.float32)
+            state, kernel_sum = target, self._kernel_sum
         rays = ray_scale(camera, opt.ray_normalise and cut)
         stages = np.zeros(4)
         pairs = 0
@@ -468,7 +460,7 @@ class SplatRenderer:
             mode = _raster.Pass(i == 0, i == len(passes) - 1, raw, alone)
             _raster.rasterise(
                 offsets, items, records, hull, width, height, tiles_x, KERNEL_CODES[opt.kernel],
-                self._table32, opt.t_min, target, rays, mode, state, layer,
+                self._table32, opt.t_min, target, rays, mode, state, layer, kernel_sum,
             )  # fmt: skip
             t_end = time.perf_counter()
             stages += (t_sort - t, t_bin - t_sort, t_raster - t_bin, t_end - t_raster)
