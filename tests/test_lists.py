@@ -51,7 +51,9 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
     rb = np.ascontiguousarray(bounding_radii(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     lists = _lists.new_lists(int(cells.prod()), 4 * int(cells.prod()) + 4 * n, n)
-    _lists.build_lists(centers, minv, half, rb, start.astype(np.int64), boxes, blocks,
+    # the spheres (rotated semi-axes of one length) by their radius alone, as sampled
+    sphere = np.full(n, spheres)
+    _lists.build_lists(centers, minv, half, rb, sphere, start.astype(np.int64), boxes, blocks,
                        block_boxes, lists)  # fmt: skip
     assert not lists.state[_lists.OVERFLOWED]
     # query points: uniform in the grid, and just inside and outside the extents' surfaces
@@ -70,7 +72,44 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
         d = p - centers
         holds = (np.einsum("nab,nb->na", minv, d) ** 2).sum(axis=1) < 1.0
         holds &= (d**2).sum(axis=1) < rb**2
-        found = _lists.list_find(p, int(lid), centers, minv, rb, lists, 1.0)
+        found = _lists.list_find(p, int(lid), centers, minv, rb, sphere, lists, 1.0)
         assert (found >= 0) == holds.any()
         if found >= 0:
             assert holds[found]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(1e-9, 1e6),
+    st.lists(st.floats(-1e6, 1e6), min_size=3, max_size=3),
+    st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3),
+)
+def test_a_sphere_kept_by_its_radius_alone_is_bit_for_bit_its_stored_map(r, centre, offset):
+    """The sampler keeps a sphere's radius only (its unit-ball map, axes and half widths
+    never written): the radius, the map's diagonal and the half widths it stands for are
+    exactly what storing the sphere as an ellipsoid gives, and the map's other terms add
+    exact zeros, so every test of a point against the sphere comes out the same."""
+    from curvisplat.sampling import _lists, _rate
+
+    axes = r * np.eye(3)
+    kept, whole = _lists.new_extents(1), _lists.new_extents(1)
+    p = np.array(centre)
+    _rate.store_extent(0, p, axes, True, kept)
+    _rate.store_extent(0, p, axes, False, whole)
+    assert kept.rb[0] == whole.rb[0] == r
+    assert not kept.minv.any() and not kept.axes.any() and not kept.half.any()
+    m = _lists.sphere_map(0, kept.rb)
+    assert np.array_equal(whole.minv[0], m * np.eye(3))
+    assert np.array_equal(whole.half[0], [r, r, r])
+    d = np.array(offset)
+    mapped = whole.minv[0] @ d  # numpy's sums of the three products, as the kernels'
+    rows = [whole.minv[0, a, 0] * d[0] + whole.minv[0, a, 1] * d[1] + whole.minv[0, a, 2] * d[2]
+            for a in range(3)]  # fmt: skip
+    assert np.array_equal(np.square(rows), np.square(m * d))
+    assert np.allclose(mapped, m * d, rtol=1e-15, atol=0)
+    for slack in (0.5, 1.0, 1.01):
+        q = p + d * (r / max(np.linalg.norm(d), 1e-300)) * slack  # on the grown surface
+        for point in (q, p + d):
+            assert _lists.inside(point, 0, kept.centers, kept.minv, kept.rb, np.array([True]),
+                                 slack) == _lists.inside(point, 0, whole.centers, whole.minv,
+                                                         whole.rb, np.array([False]), slack)  # fmt: skip

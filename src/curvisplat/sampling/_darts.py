@@ -20,9 +20,8 @@ from numba import get_thread_id, prange
 
 from .._jit import inline, kernel, parallel_kernel
 from ..geometry._blocks import cell_of, finest
-from ..geometry._extents import inside_extent
 from ..geometry._trilinear import det3, map_point
-from ._lists import CONFLICT, EMPTY, OVERFLOWED, CellLists, Extents, list_find, register
+from ._lists import CONFLICT, EMPTY, OVERFLOWED, CellLists, Extents, inside, list_find, register
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
 #: the entries of the ``state`` array the dart kernels update: the next point's id, the
@@ -139,8 +138,8 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     out.uvw[n, 1] = v
     out.uvw[n, 2] = w
     register(
-        n, g, out.centers, out.minv, out.half, out.rb, grid.cell_boxes, blocks, grid.block_boxes,
-        lists, s.stamp, s.queue, s.slab_of, s.pending, s.links,
+        n, g, out.centers, out.minv, out.half, out.rb, out.is_sphere, grid.cell_boxes, blocks,
+        grid.block_boxes, lists, s.stamp, s.queue, s.slab_of, s.pending, s.links,
     )  # fmt: skip
 
 
@@ -160,13 +159,13 @@ def _cell_within(c: int, k: int, grid: SamplingGrid, out: Extents, q) -> bool:
     """Do all 8 corners of cell ``c`` lie well inside extent ``k`` (shrunk by 3 % so a
     slightly curved cell between them is covered too)?"""
     nodes = grid.blocks.nodes
-    centers, minv, rb = out.centers, out.minv, out.rb
+    centers, minv, rb, sphere = out.centers, out.minv, out.rb, out.is_sphere
     n, si, sj = grid.rows[c], grid.strides[c, 0], grid.strides[c, 1]
     for corner in range(8):
         r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
         for a in range(3):
             q[a] = nodes[r, a]
-        if not inside_extent(q, k, centers, minv, rb, 0.97):
+        if not inside(q, k, centers, minv, rb, sphere, 0.97):
             return False
     return True
 
@@ -190,6 +189,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
+    sphere = out.is_sphere
     rng, links = scratch.rng, scratch.links
     q = np.empty(3)
     p = np.empty(3)
@@ -210,7 +210,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
             u, v, w = uniform(rng), uniform(rng), uniform(rng)
             g = cells[c]
             map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
-            hit = list_find(p, g, centers, minv, rb, lists, slack)
+            hit = list_find(p, g, centers, minv, rb, sphere, lists, slack)
             if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
                 _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                 n += 1
@@ -268,6 +268,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
+    sphere = out.is_sphere
     rng = scratch.rng
     counts = np.empty(3, dtype=np.int64)
     p = np.empty(3)
@@ -293,12 +294,12 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     v = (b + uniform(rng)) / counts[1]
                     w = (d + uniform(rng)) / counts[2]
                     map_point(nodes, row, si, sj, u, v, w, p)
-                    if hint >= 0 and inside_extent(p, hint, centers, minv, rb, slack):
+                    if hint >= 0 and inside(p, hint, centers, minv, rb, sphere, slack):
                         hit = hint
-                    elif prev[d] >= 0 and inside_extent(p, prev[d], centers, minv, rb, slack):
+                    elif prev[d] >= 0 and inside(p, prev[d], centers, minv, rb, sphere, slack):
                         hit = prev[d]
                     else:
-                        hit = list_find(p, g, centers, minv, rb, lists, slack)
+                        hit = list_find(p, g, centers, minv, rb, sphere, lists, slack)
                     if hit < 0:
                         if overlap[g] and not _owned(grid, g, p, scratch):
                             continue  # another block's finer cell owns it

@@ -61,7 +61,10 @@ class CellLists(NamedTuple):
 
 
 class Extents(NamedTuple):
-    """The accepted points and their extents, in acceptance order (capacity rows)."""
+    """The accepted points and their extents, in acceptance order (capacity rows). A
+    sphere's rows of ``minv``, ``axes`` and ``half`` are never written (zeros that cost
+    no memory): its radius is ``rb``, and :func:`inside` and :func:`_meets` take the
+    rest from it."""
 
     centers: np.ndarray  #: (cap, 3) float64 world position
     minv: np.ndarray  #: (cap, 3, 3) float64 unit-ball map (see geometry.extents)
@@ -163,7 +166,33 @@ def box_hits(ids, balls, fill, h, x, y, z, slack) -> int:
 
 
 @inline
-def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
+def sphere_map(k, rb) -> float:
+    """The diagonal of sphere ``k``'s unit-ball map, r / r^2, computed as
+    :func:`._rate.store_extent` computes an extent's map (its radius ``rb[k]`` is r
+    exactly): a sphere's unit-ball coordinates m dx, m dy, m dz are then bit for bit
+    what the whole map gives, whose other terms add exact zeros."""
+    return rb[k] / rb[k] ** 2
+
+
+@inline
+def inside(p, k, centers, minv, rb, sphere, slack) -> bool:
+    """:func:`curvisplat.geometry._extents.inside_extent` of the sampler's extents, a
+    sphere's (``sphere[k]``) from its radius alone (:class:`Extents`)."""
+    if not sphere[k]:
+        return inside_extent(p, k, centers, minv, rb, slack)
+    dx = p[0] - centers[k, 0]
+    dy = p[1] - centers[k, 1]
+    dz = p[2] - centers[k, 2]
+    r = rb[k] * slack
+    if dx * dx + dy * dy + dz * dz >= r * r:
+        return False
+    m = sphere_map(k, rb)
+    a, b, c = m * dx, m * dy, m * dz
+    return a * a + b * b + c * c < slack * slack
+
+
+@inline
+def list_find(p, lid, centers, minv, rb, sphere, lists, slack) -> int:
     """An extent in cell ``lid``'s list that holds ``p`` (grown by ``slack``), or -1."""
     x, y, z = p[0], p[1], p[2]
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
@@ -174,7 +203,7 @@ def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
         while hits:
             if hits & 1:
                 k = ids[h, e]
-                if inside_extent(p, k, centers, minv, rb, slack):
+                if inside(p, k, centers, minv, rb, sphere, slack):
                     return k
             hits >>= 1
             e += 1
@@ -183,18 +212,19 @@ def list_find(p, lid, centers, minv, rb, lists, slack) -> int:
 
 
 @inline
-def _meets(k, g, n, si, sj, centers, minv, half, cell_boxes, nodes) -> bool:
+def _meets(k, g, n, si, sj, centers, minv, half, rb, sphere, cell_boxes, nodes) -> bool:
     """Can extent ``k`` overlap global cell ``g``, whose corner (i, j, k) is node row
     ``n`` of ``nodes`` and whose block's node strides are ``si``, ``sj``? First the two
     bounding boxes; then the cell's 8 corners mapped to the extent's unit-ball
     coordinates: the cell lies in the convex hull of its corners, so if the box around
-    the mapped corners misses the unit ball, so does the cell."""
+    the mapped corners misses the unit ball, so does the cell. A sphere's half widths
+    are its radius, its map :func:`sphere_map` (:class:`Extents`)."""
+    ball = sphere[k]
     for a in range(3):
-        if (
-            centers[k, a] + half[k, a] < cell_boxes[g, a]
-            or centers[k, a] - half[k, a] > cell_boxes[g, 3 + a]
-        ):
+        h = rb[k] if ball else half[k, a]
+        if centers[k, a] + h < cell_boxes[g, a] or centers[k, a] - h > cell_boxes[g, 3 + a]:
             return False
+    m = sphere_map(k, rb) if ball else 0.0
     lo0, lo1, lo2 = np.inf, np.inf, np.inf
     hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
     for corner in range(8):
@@ -202,9 +232,12 @@ def _meets(k, g, n, si, sj, centers, minv, half, cell_boxes, nodes) -> bool:
         dx = nodes[r, 0] - centers[k, 0]
         dy = nodes[r, 1] - centers[k, 1]
         dz = nodes[r, 2] - centers[k, 2]
-        u0 = minv[k, 0, 0] * dx + minv[k, 0, 1] * dy + minv[k, 0, 2] * dz
-        u1 = minv[k, 1, 0] * dx + minv[k, 1, 1] * dy + minv[k, 1, 2] * dz
-        u2 = minv[k, 2, 0] * dx + minv[k, 2, 1] * dy + minv[k, 2, 2] * dz
+        if ball:
+            u0, u1, u2 = m * dx, m * dy, m * dz
+        else:
+            u0 = minv[k, 0, 0] * dx + minv[k, 0, 1] * dy + minv[k, 0, 2] * dz
+            u1 = minv[k, 1, 0] * dx + minv[k, 1, 1] * dy + minv[k, 1, 2] * dz
+            u2 = minv[k, 2, 0] * dx + minv[k, 2, 1] * dy + minv[k, 2, 2] * dz
         lo0, hi0 = min(lo0, u0), max(hi0, u0)
         lo1, hi1 = min(lo1, u1), max(hi1, u1)
         lo2, hi2 = min(lo2, u2), max(hi2, u2)
@@ -244,8 +277,8 @@ def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
 
 
 @kernel
-def register(k, g, centers, minv, half, rb, cell_boxes, blocks, block_boxes, lists, stamp,
-             queue, slab_of, pending, links):  # fmt: skip
+def register(k, g, centers, minv, half, rb, sphere, cell_boxes, blocks, block_boxes, lists,
+             stamp, queue, slab_of, pending, links):  # fmt: skip
     """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in global cell
     ``g`` and every cell connected to it in its
     block that the extent can overlap (breadth-first over the 6 face neighbours,
@@ -299,29 +332,22 @@ def register(k, g, centers, minv, half, rb, cell_boxes, blocks, block_boxes, lis
             if stamp[nb] == k:
                 continue
             stamp[nb] = k
-            if _meets(k, nb, nrow, si, sj, centers, minv, half, cell_boxes, nodes):
+            if _meets(k, nb, nrow, si, sj, centers, minv, half, rb, sphere, cell_boxes, nodes):
                 queue[tail] = nb
                 tail += 1
     if block_boxes.shape[0] > 1:
-        _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
-                            stamp)  # fmt: skip
+        _register_elsewhere(k, b, centers, minv, half, rb, sphere, cell_boxes, blocks,
+                            block_boxes, lists, stamp)  # fmt: skip
 
 
 @kernel
-def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_boxes, lists,
-                        stamp) -> None:  # fmt: skip
+def _register_elsewhere(k, b, centers, minv, half, rb, sphere, cell_boxes, blocks, block_boxes,
+                        lists, stamp) -> None:  # fmt: skip
     """Enter extent ``k`` of block ``b`` in the valid cells of other blocks it can
     overlap, found through the blocks' tree of cell boxes over its bounding box."""
-    lo0, lo1, lo2 = (
-        centers[k, 0] - half[k, 0],
-        centers[k, 1] - half[k, 1],
-        centers[k, 2] - half[k, 2],
-    )
-    hi0, hi1, hi2 = (
-        centers[k, 0] + half[k, 0],
-        centers[k, 1] + half[k, 1],
-        centers[k, 2] + half[k, 2],
-    )
+    h0, h1, h2 = (rb[k], rb[k], rb[k]) if sphere[k] else (half[k, 0], half[k, 1], half[k, 2])
+    lo0, lo1, lo2 = centers[k, 0] - h0, centers[k, 1] - h1, centers[k, 2] - h2
+    hi0, hi1, hi2 = centers[k, 0] + h0, centers[k, 1] + h1, centers[k, 2] + h2
     reaches = False
     for o in range(block_boxes.shape[0]):
         if o != b and boxes_meet(block_boxes[o], lo0, lo1, lo2, hi0, hi1, hi2):
@@ -346,14 +372,16 @@ def _register_elsewhere(k, b, centers, minv, half, cell_boxes, blocks, block_box
         ni, nj = blocks.lattice[b2, 0], blocks.lattice[b2, 1]
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, lid % ni, (lid // ni) % nj,
                               lid // (ni * nj))  # fmt: skip
-        if _meets(k, g2, n, si, sj, centers, minv, half, cell_boxes, blocks.nodes):
+        if _meets(k, g2, n, si, sj, centers, minv, half, rb, sphere, cell_boxes, blocks.nodes):
             _list_add(g2, k, lists)
 
 
 @kernel
-def build_lists(centers, minv, half, rb, start, cell_boxes, blocks, block_boxes, lists) -> None:
+def build_lists(centers, minv, half, rb, sphere, start, cell_boxes, blocks, block_boxes,
+                lists) -> None:  # fmt: skip
     """Enter every extent of a finished set in the per-cell lists, as sampling does;
-    ``start[k]`` is the global id of the cell holding extent k's centre."""
+    ``start[k]`` is the global id of the cell holding extent k's centre, ``sphere[k]``
+    whether it is a sphere."""
     n_cells = cell_boxes.shape[0]
     stamp = np.full(n_cells, EMPTY, dtype=np.int32)
     queue = np.empty(n_cells, dtype=np.int64)
@@ -362,8 +390,8 @@ def build_lists(centers, minv, half, rb, start, cell_boxes, blocks, block_boxes,
     links = np.zeros(8, dtype=np.int64)
     links[DIVISOR] = links[LENGTH] = 1
     for k in range(centers.shape[0]):
-        register(k, start[k], centers, minv, half, rb, cell_boxes, blocks, block_boxes, lists,
-                 stamp, queue, one_slab, pending, links)  # fmt: skip
+        register(k, start[k], centers, minv, half, rb, sphere, cell_boxes, blocks, block_boxes,
+                 lists, stamp, queue, one_slab, pending, links)  # fmt: skip
 
 
 @parallel_kernel

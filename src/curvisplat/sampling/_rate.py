@@ -198,20 +198,24 @@ def local_extent(jp, sp, gp, rate: RateParams, axes) -> bool:
 
 @kernel
 def store_extent(n, p, axes, sphere, out) -> None:
-    """Store extent ``n`` of :class:`._lists.Extents` ``out``: centre ``p``, semi-axes
-    ``axes``, unit-ball map, bounding radius, and the half widths of its axis-aligned
-    bounding box."""
+    """Store extent ``n`` of :class:`._lists.Extents` ``out``: centre ``p``, bounding
+    radius, and for an ellipsoid its semi-axes ``axes``, unit-ball map and the half
+    widths of its axis-aligned bounding box. A sphere keeps its radius alone (the
+    bounding radius: sqrt(r^2) is r exactly), its other rows left untouched, so that
+    they cost no memory (:func:`._lists.inside`)."""
     for a in range(3):
         out.centers[n, a] = p[a]
-        for b in range(3):
-            out.axes[n, a, b] = axes[a, b]
     out.is_sphere[n] = sphere
     big = 0.0
     for a in range(3):
-        l2 = axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2
-        big = max(big, l2)
-        for b in range(3):
-            out.minv[n, a, b] = axes[a, b] / l2
+        big = max(big, axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
     out.rb[n] = np.sqrt(big)
+    if sphere:
+        return
+    for a in range(3):
+        l2 = axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2
+        for b in range(3):
+            out.axes[n, a, b] = axes[a, b]
+            out.minv[n, a, b] = axes[a, b] / l2
     for b in range(3):
         out.half[n, b] = np.sqrt(axes[0, b] ** 2 + axes[1, b] ** 2 + axes[2, b] ** 2)

@@ -9,7 +9,7 @@ from numba import prange
 from .._jit import inline, parallel_kernel
 from ..geometry._blocks import locate
 from ..geometry._trilinear import det3, map_frame, node_base
-from ._lists import BALL, CHUNK, EMPTY, box_hits
+from ._lists import BALL, CHUNK, EMPTY, box_hits, sphere_map
 
 #: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
 POINT_CHUNK = 256
@@ -72,15 +72,20 @@ def _keep_list(g, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill, owne
 
 
 @inline
-def _share(x, y, z, k, centers, minv, gaussian, sigma) -> float:
-    """Extent ``k``'s kernel at (x, y, z), 0 outside the extent."""
+def _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma) -> float:
+    """Extent ``k``'s kernel at (x, y, z), 0 outside the extent; a sphere's unit-ball
+    map r / r^2 on the diagonal (:func:`._lists.sphere_map`), bit for bit the map's."""
     dx = x - centers[k, 0]
     dy = y - centers[k, 1]
     dz = z - centers[k, 2]
     r2 = 0.0
-    for a in range(3):
-        u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
-        r2 += u * u
+    if sphere[k]:
+        m = sphere_map(k, radius)
+        r2 = (m * dx) * (m * dx) + (m * dy) * (m * dy) + (m * dz) * (m * dz)
+    else:
+        for a in range(3):
+            u = minv[k, a, 0] * dx + minv[k, a, 1] * dy + minv[k, a, 2] * dz
+            r2 += u * u
     return kernel_profile(r2, gaussian, sigma) if r2 < 1.0 else 0.0
 
 
@@ -92,14 +97,17 @@ def kernel_profile(r2, gaussian, sigma):
 
 
 @parallel_kernel
-def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, rows, gaussian,
-                  sigma):  # fmt: skip
+def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h, hints, uvws,
+                  rows, gaussian, sigma):  # fmt: skip
     """For each extent ``rows[i]``: the mean over its S pattern points of its Shepard share
     h_i / sum_j h_j (h the kernel of unit-ball radius), and the fraction of its kernel's
     mass inside the grid, the kernel's values ``h`` (S,) at the pattern points inside.
 
     A pattern point is ``centers[k] + pattern[s] @ axes[k]`` (``pattern`` (S, 3) in the
-    unit ball, ``axes`` (N, 3, 3) rows the semi-axes); it is located in the grid from
+    unit ball, ``axes`` (N, 3, 3) rows the semi-axes, ``minv`` (N, 3, 3) their unit-ball
+    maps); a sphere (``sphere`` (N,) bool) has its radius in ``radius`` (N,) float64
+    instead, its rows of ``axes`` and ``minv`` not read (they may be zeros that cost no
+    memory), and gives bit for bit what they would give. It is located in the grid from
     the extent's own cell, ``hints`` (N, 4) int64 (block, i, j, k), and offsets in it,
     ``uvws`` (N, 3): the walk starts in the cell, and the Newton solve at the offsets,
     that the trilinear map's Jacobian at the centre predicts; the extents holding
@@ -151,13 +159,17 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
                         frame[c, a] = (jac[a1, c1] * jac[a2, c2] - jac[a1, c2] * jac[a2, c1]) / det
             acc = 0.0
             mass = 0.0
+            ball = sphere[me]
             for s in range(ns):
                 for a in range(3):
-                    p[a] = centers[me, a] + (
-                        pattern[s, 0] * axes[me, 0, a]
-                        + pattern[s, 1] * axes[me, 1, a]
-                        + pattern[s, 2] * axes[me, 2, a]
-                    )
+                    if ball:  # (the map's other terms add exact zeros)
+                        p[a] = centers[me, a] + pattern[s, a] * radius[me]
+                    else:
+                        p[a] = centers[me, a] + (
+                            pattern[s, 0] * axes[me, 0, a]
+                            + pattern[s, 1] * axes[me, 1, a]
+                            + pattern[s, 2] * axes[me, 2, a]
+                        )
                 where[0] = b
                 for a in range(3):  # where the centre's frame puts the point
                     x = hints[me, 1 + a] + uvws[me, a]
@@ -190,7 +202,7 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
                     while hits:
                         if hits & 1:
                             k = kept_ids[m, e]
-                            v = _share(x, y, z, k, centers, minv, gaussian, sigma)
+                            v = _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma)
                             total += v
                             if k == me and v > 0.0:
                                 own = v
@@ -203,7 +215,7 @@ def point_weights(blocks, centers, axes, minv, lists, pattern, h, hints, uvws, r
                     while hits:
                         if hits & 1:
                             k = ids[c, e]
-                            v = _share(x, y, z, k, centers, minv, gaussian, sigma)
+                            v = _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma)
                             total += v
                             if k == me and v > 0.0:
                                 own = v

@@ -459,14 +459,15 @@ def sample_component(task: ComponentTask, bar=None) -> tuple[dict[str, np.ndarra
     arrays["blocks"] = task.block_ids[arrays["blocks"]].astype(np.int32)
     # what the set keeps, in its own precision: less to carry back from a worker
     kept = {k: arrays[k] for k in _KEPT if k in arrays}
-    for k in ("centers", "axes", "values", "uvw"):
+    for k in ("centers", "axes", "rb", "values", "uvw"):
         kept[k] = kept[k].astype(np.float32)
     kept["cells"] = kept["cells"].astype(np.int32)
     return kept, darts
 
 
 #: the sampler's arrays a splat set is made of (the rest serve the sampling only)
-_KEPT = ("centers", "axes", "is_sphere", "values", "blocks", "cells", "uvw", "weights", "inside")
+_KEPT = ("centers", "axes", "rb", "is_sphere", "values", "blocks", "cells", "uvw", "weights",
+         "inside")  # fmt: skip
 
 
 def join_components(results: list[tuple[dict[str, np.ndarray], int]]):
@@ -488,7 +489,7 @@ def _splat_set(result: dict[str, np.ndarray], multi: bool, boundary, meta: dict)
             more[f"ellipsoid_{key}"] = result[key][ell]
     return SplatSet(
         sphere_centers=result["centers"][sph],
-        sphere_radii=result["axes"][sph, 0, 0],  # (not the spheres' whole axes first)
+        sphere_radii=result["rb"][sph],  # (a sphere keeps no axes: _lists.Extents)
         sphere_values=result["values"][sph],
         ellipsoid_centers=result["centers"][ell],
         ellipsoid_axes=result["axes"][ell],
@@ -814,8 +815,8 @@ def resample(
                 )
     prep = _prepare(grids, values, nu, variances)
     params = SamplingParameters(lam, nu, ratio_threshold, variance_mode, max_misses, fill, seed)
-    finish = _Finish(grids, values, prep, scalar_name, target_points, max_points, weights,
-                     hierarchy)  # fmt: skip
+    finish = _Finish(grids, values, prep.grid.blocks, float(prep.cell_volume.sum()), scalar_name,
+                     target_points, max_points, weights, hierarchy)  # fmt: skip
     if client is not None:
         from .distributed import submit_parts
 
@@ -849,6 +850,9 @@ def resample(
         params, (result, darts, lists) = _lam_for_target(prep, int(target_points), params, trial)
     else:
         result, darts, lists = _run(prep, params, max_points, progress, weights)
+    # the node fields, cell boxes and rows the darts read go before the weights allocate
+    # theirs (some 250 bytes a node): the weights need only the grid's block set
+    prep = None
     return finish(params, result, darts, lists)
 
 
@@ -859,7 +863,8 @@ class _Finish:
 
     grids: list
     values: list
-    prep: _Prepared
+    blocks: object  # the grid's BlockSet
+    cell_volume: float  # the sampled cells' volume, world units cubed
     scalar_name: str
     target_points: int | None
     max_points: int | None
@@ -871,10 +876,10 @@ class _Finish:
         parameters and ``darts`` thrown (-1: not known, for a part of the set)."""
         from ..geometry.boundary import union_boundary
 
-        grids, values, prep = self.grids, self.values, self.prep
+        grids, values, blocks = self.grids, self.values, self.blocks
         multi = len(grids) > 1
         if multi or grids[0].iblank is not None:
-            boundary = union_boundary(prep.grid.blocks)
+            boundary = union_boundary(blocks)
         else:
             boundary = grids[0].boundary_surface()
         first = grids[0]
@@ -892,9 +897,7 @@ class _Finish:
             "seed": params.seed,
             "darts": darts,
             "grid_dims": [list(g.dims) for g in grids] if multi else list(first.dims),
-            "volume": union_volume(prep.grid.blocks, params.seed)
-            if multi
-            else float(prep.cell_volume.sum()),
+            "volume": union_volume(blocks, params.seed) if multi else self.cell_volume,
             "bounds": list(union_bounds(grids)),
             "scalar_range": [
                 float(min(v.min() for v in values)),
@@ -911,7 +914,7 @@ class _Finish:
         from .levels import hierarchical_order
         from .weights import kernel_weights
 
-        grids, prep = self.grids, self.prep
+        grids = self.grids
         multi, boundary, meta = self.header(params, darts)
         splats = _splat_set(result, multi, boundary, meta)
         weighed = "weights" in result
@@ -921,7 +924,7 @@ class _Finish:
         # the sampler's per-cell extent lists serve the weights too (no second build);
         # parts sampled apart come weighed
         if self.weights and not weighed:
-            splats = kernel_weights(splats, grids, lists=lists, blocks=prep.grid.blocks)
+            splats = kernel_weights(splats, grids, lists=lists, blocks=self.blocks)
         elif not self.weights and weighed:
             splats = replace(splats, sphere_weights=None, ellipsoid_weights=None,
                              sphere_inside=None, ellipsoid_inside=None)  # fmt: skip

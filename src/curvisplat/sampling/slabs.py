@@ -173,8 +173,15 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
     arrays = {}
     fields = dict(zip(run.out._fields, run.out, strict=True))
     run.out = None
+    sphere = fields["is_sphere"][perm]
+    ellipsoids = np.flatnonzero(~sphere)
     for name in list(fields):
-        arrays[name] = fields.pop(name)[perm]  # each capacity array let go once copied
+        a = fields.pop(name)  # each capacity array let go once copied
+        if name in ("minv", "axes", "half"):  # the ellipsoids' rows alone (_lists.Extents)
+            arrays[name] = sparse_zeros((n, *a.shape[1:]), a.dtype)
+            arrays[name][ellipsoids] = a[perm[ellipsoids]]
+        else:
+            arrays[name] = a[perm]
     whole = np.array([0, 0, int(run.pool[-1])], dtype=np.int64)
     balls = run.lists.balls[perm]  # by the new ids
     return arrays, run.darts(), run.lists._replace(balls=balls, state=whole)

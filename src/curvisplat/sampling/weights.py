@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .._sparse import with_small_pages
+from .._sparse import sparse_zeros, with_small_pages
 from ..errors import SplatFileError
 from ..geometry import bounding_radii, cell_boxes, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set
@@ -36,6 +36,7 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     minv = np.ascontiguousarray(unit_ball_maps(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     rb = np.ascontiguousarray(bounding_radii(axes))
+    sphere = np.ascontiguousarray((np.arange(splats.n_points) < splats.n_spheres)[order])
     ni = blocks.lattice[point_blocks, 0]
     nj = blocks.lattice[point_blocks, 1]
     start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
@@ -48,10 +49,41 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     block_boxes = np.ascontiguousarray(per[:, [0, 2, 4, 1, 3, 5]])
     while True:
         lists = _lists.new_lists(n_cells, chunks, centers.shape[0])
-        _lists.build_lists(centers, minv, half, rb, start, boxes, blocks, block_boxes, lists)
+        _lists.build_lists(centers, minv, half, rb, sphere, start, boxes, blocks, block_boxes,
+                           lists)  # fmt: skip
         if not lists.state[_lists.OVERFLOWED]:
             return lists
         chunks *= 2  # again with more room
+
+
+def _row_extents(splats: SplatSet, rows: np.ndarray):
+    """(axes, minv, radius, sphere) of the set's points ``rows`` (N,) in that order, as
+    :func:`._weights.point_weights` reads them: the ellipsoids' semi-axes and unit-ball
+    maps (N, 3, 3) float64, the spheres' rows zeros that cost no memory, and the
+    spheres' radii (N,) float64 (0 for an ellipsoid) and which rows are spheres."""
+    n, ns = rows.size, splats.n_spheres
+    sphere = np.ascontiguousarray(rows < ns)
+    radius = np.zeros(n)
+    radius[sphere] = splats.sphere_radii[rows[sphere]]
+    ell = np.flatnonzero(~sphere)
+    axes, minv = sparse_zeros((n, 3, 3)), sparse_zeros((n, 3, 3))
+    axes[ell] = splats.ellipsoid_axes[rows[ell] - ns]
+    minv[ell] = unit_ball_maps(axes[ell])
+    return axes, minv, radius, sphere
+
+
+def _volumes(splats: SplatSet, step: int = 1 << 18) -> np.ndarray:
+    """(N + M,) float64 :func:`extent_volumes` of the set's extents, a few at a time
+    (not the whole (N + M, 3, 3) axes at once)."""
+    out = np.empty(splats.n_points)
+    ns = splats.n_spheres
+    for lo in range(0, ns, step):
+        r = splats.sphere_radii[lo : lo + step].astype(np.float64)
+        out[lo : lo + r.size] = extent_volumes(r[:, None, None] * np.eye(3))
+    for lo in range(0, splats.n_ellipsoids, step):
+        ax = splats.ellipsoid_axes[lo : lo + step]
+        out[ns + lo : ns + lo + ax.shape[0]] = extent_volumes(ax)
+    return out
 
 
 @with_small_pages
@@ -126,8 +158,7 @@ def kernel_weights(
     lists = lists._replace(balls=np.ascontiguousarray(lists.balls[by_cell]))
     rows = order[by_cell]  # each row's point in the set's storage
     centers = np.ascontiguousarray(splats.centers()[rows])
-    axes = np.ascontiguousarray(splats.axes()[rows])
-    minv = np.ascontiguousarray(unit_ball_maps(axes))
+    axes, minv, radii, sphere = _row_extents(splats, rows)
     hints = np.ascontiguousarray(np.column_stack([point_blocks, cells]).astype(np.int64)[by_cell])
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
     if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
@@ -135,12 +166,12 @@ def kernel_weights(
     else:
         uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]).astype(np.float64)[rows]
     frac_sorted, inside_sorted = _weights.point_weights(
-        blocks, centers, axes, minv, lists, np.ascontiguousarray(pattern), h, hints,
+        blocks, centers, axes, minv, radii, sphere, lists, np.ascontiguousarray(pattern), h, hints,
         np.ascontiguousarray(uvw), np.arange(n, dtype=np.int64),
         kernel == "gaussian", SIGMA,
     )  # fmt: skip
     owned = np.empty(splats.n_points)
-    owned[rows] = frac_sorted * extent_volumes(axes)
+    owned[rows] = frac_sorted * _volumes(splats)[rows]
     inside = np.empty(splats.n_points)
     inside[rows] = inside_sorted
     n = splats.n_spheres
