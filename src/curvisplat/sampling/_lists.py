@@ -71,10 +71,12 @@ class Extents(NamedTuple):
     rb: np.ndarray  #: (cap,) float64 bounding radius (longest semi-axis)
     axes: np.ndarray  #: (cap, 3, 3) float64 semi-axis vectors (rows)
     is_sphere: np.ndarray  #: (cap,) bool
-    values: np.ndarray  #: (cap,) float64 the scalar at the centre
+    #: (cap,) float32 the scalar at the centre (the set's precision: nothing in the
+    #: sampling reads it back)
+    values: np.ndarray
     blocks: np.ndarray  #: (cap,) int32 the block of the centre
     cells: np.ndarray  #: (cap, 3) int32 the computational cell of the centre (in its block)
-    uvw: np.ndarray  #: (cap, 3) float64 the centre's offsets in that cell
+    uvw: np.ndarray  #: (cap, 3) float32 the centre's offsets in that cell (likewise)
     half: np.ndarray  #: (cap, 3) float64 half widths of the axis-aligned bounding box
 
 
@@ -87,10 +89,10 @@ def new_extents(capacity: int) -> Extents:
         sparse_zeros(capacity),
         sparse_zeros((capacity, 3, 3)),
         sparse_zeros(capacity, np.bool_),
-        sparse_zeros(capacity),
+        sparse_zeros(capacity, np.float32),
         sparse_zeros(capacity, np.int32),
         sparse_zeros((capacity, 3), np.int32),
-        sparse_zeros((capacity, 3)),
+        sparse_zeros((capacity, 3), np.float32),
         sparse_zeros((capacity, 3)),
     )
 
