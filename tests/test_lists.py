@@ -51,9 +51,10 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
     rb = np.ascontiguousarray(bounding_radii(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     lists = _lists.new_lists(int(cells.prod()), 4 * int(cells.prod()) + 4 * n, n)
-    # the spheres (rotated semi-axes of one length) by their radius alone, as sampled
-    sphere = np.full(n, spheres)
-    _lists.build_lists(centers, minv, half, rb, sphere, start.astype(np.int64), boxes, blocks,
+    # the spheres (rotated semi-axes of one length) by their radius alone, as sampled:
+    # their maps' diagonal r / r^2, 0 for an ellipsoid
+    unit = np.where(spheres, rb / rb**2, 0.0)
+    _lists.build_lists(centers, minv, half, rb, unit, start.astype(np.int64), boxes, blocks,
                        block_boxes, lists)  # fmt: skip
     assert not lists.state[_lists.OVERFLOWED]
     # query points: uniform in the grid, and just inside and outside the extents' surfaces
@@ -72,7 +73,7 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
         d = p - centers
         holds = (np.einsum("nab,nb->na", minv, d) ** 2).sum(axis=1) < 1.0
         holds &= (d**2).sum(axis=1) < rb**2
-        found = _lists.list_find(p, int(lid), centers, minv, rb, sphere, lists, 1.0)
+        found = _lists.list_find(p, int(lid), centers, minv, rb, unit, lists, 1.0)
         assert (found >= 0) == holds.any()
         if found >= 0:
             assert holds[found]
@@ -99,6 +100,7 @@ def test_a_sphere_kept_by_its_radius_alone_is_bit_for_bit_its_stored_map(r, cent
     assert kept.rb[0] == whole.rb[0] == r
     assert not kept.minv.any() and not kept.axes.any() and not kept.half.any()
     m = _lists.sphere_map(0, kept.rb)
+    assert kept.unit[0] == m and whole.unit[0] == 0.0  # what tells a sphere
     assert np.array_equal(whole.minv[0], m * np.eye(3))
     assert np.array_equal(whole.half[0], [r, r, r])
     d = np.array(offset)
@@ -110,6 +112,6 @@ def test_a_sphere_kept_by_its_radius_alone_is_bit_for_bit_its_stored_map(r, cent
     for slack in (0.5, 1.0, 1.01):
         q = p + d * (r / max(np.linalg.norm(d), 1e-300)) * slack  # on the grown surface
         for point in (q, p + d):
-            assert _lists.inside(point, 0, kept.centers, kept.minv, kept.rb, np.array([True]),
+            assert _lists.inside(point, 0, kept.centers, kept.minv, kept.rb, kept.unit,
                                  slack) == _lists.inside(point, 0, whole.centers, whole.minv,
-                                                         whole.rb, np.array([False]), slack)  # fmt: skip
+                                                         whole.rb, whole.unit, slack)  # fmt: skip

@@ -59,6 +59,8 @@ class Scratch(NamedTuple):
     pending: np.ndarray  #: (P, 2) int32 entries deferred to neighbouring slabs
     links: np.ndarray  #: (8,) int64 see :data:`._lists.PENDING`
     rng: np.ndarray  #: (1,) uint64 the random stream's state (:func:`uniform`)
+    #: (5, 3) float64 the list walk's view of the extent (:func:`._lists.register`)
+    frame: np.ndarray
 
 
 @kernel
@@ -81,6 +83,7 @@ def make_scratch(stamp, queue, slab_of, pending, links, rng) -> Scratch:
         pending,
         links,
         rng,
+        np.empty((5, 3)),
     )
 
 
@@ -138,8 +141,8 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     out.uvw[n, 1] = v
     out.uvw[n, 2] = w
     register(
-        n, g, out.centers, out.minv, out.half, out.rb, out.is_sphere, grid.cell_boxes, blocks,
-        grid.block_boxes, lists, s.stamp, s.queue, s.slab_of, s.pending, s.links,
+        n, g, out.centers, out.minv, out.half, out.rb, out.unit, grid.cell_boxes, blocks,
+        grid.block_boxes, lists, s.stamp, s.queue, s.frame, s.slab_of, s.pending, s.links,
     )  # fmt: skip
 
 
@@ -159,13 +162,13 @@ def _cell_within(c: int, k: int, grid: SamplingGrid, out: Extents, q) -> bool:
     """Do all 8 corners of cell ``c`` lie well inside extent ``k`` (shrunk by 3 % so a
     slightly curved cell between them is covered too)?"""
     nodes = grid.blocks.nodes
-    centers, minv, rb, sphere = out.centers, out.minv, out.rb, out.is_sphere
+    centers, minv, rb, unit = out.centers, out.minv, out.rb, out.unit
     n, si, sj = grid.rows[c], grid.strides[c, 0], grid.strides[c, 1]
     for corner in range(8):
         r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
         for a in range(3):
             q[a] = nodes[r, a]
-        if not inside(q, k, centers, minv, rb, sphere, 0.97):
+        if not inside(q, k, centers, minv, rb, unit, 0.97):
             return False
     return True
 
@@ -189,7 +192,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
-    sphere = out.is_sphere
+    unit = out.unit
     rng, links = scratch.rng, scratch.links
     q = np.empty(3)
     p = np.empty(3)
@@ -210,7 +213,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
             u, v, w = uniform(rng), uniform(rng), uniform(rng)
             g = cells[c]
             map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
-            hit = list_find(p, g, centers, minv, rb, sphere, lists, slack)
+            hit = list_find(p, g, centers, minv, rb, unit, lists, slack)
             if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
                 _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                 n += 1
@@ -268,7 +271,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
-    sphere = out.is_sphere
+    unit = out.unit
     rng = scratch.rng
     counts = np.empty(3, dtype=np.int64)
     p = np.empty(3)
@@ -294,12 +297,12 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     v = (b + uniform(rng)) / counts[1]
                     w = (d + uniform(rng)) / counts[2]
                     map_point(nodes, row, si, sj, u, v, w, p)
-                    if hint >= 0 and inside(p, hint, centers, minv, rb, sphere, slack):
+                    if hint >= 0 and inside(p, hint, centers, minv, rb, unit, slack):
                         hit = hint
-                    elif prev[d] >= 0 and inside(p, prev[d], centers, minv, rb, sphere, slack):
+                    elif prev[d] >= 0 and inside(p, prev[d], centers, minv, rb, unit, slack):
                         hit = prev[d]
                     else:
-                        hit = list_find(p, g, centers, minv, rb, sphere, lists, slack)
+                        hit = list_find(p, g, centers, minv, rb, unit, lists, slack)
                     if hit < 0:
                         if overlap[g] and not _owned(grid, g, p, scratch):
                             continue  # another block's finer cell owns it

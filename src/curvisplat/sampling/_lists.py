@@ -29,7 +29,6 @@ from numba import prange
 from .._jit import inline, kernel, parallel_kernel
 from .._sparse import sparse_zeros
 from ..geometry._bvh import boxes_meet, entries_meeting
-from ..geometry._extents import inside_extent
 from ..geometry._trilinear import node_base
 
 EMPTY = -1
@@ -63,8 +62,8 @@ class CellLists(NamedTuple):
 class Extents(NamedTuple):
     """The accepted points and their extents, in acceptance order (capacity rows). A
     sphere's rows of ``minv``, ``axes`` and ``half`` are never written (zeros that cost
-    no memory): its radius is ``rb``, and :func:`inside` and :func:`_meets` take the
-    rest from it."""
+    no memory): its radius is ``rb`` and its map's diagonal ``unit``, from which
+    :func:`inside` and :func:`_frame` take the rest."""
 
     centers: np.ndarray  #: (cap, 3) float64 world position
     minv: np.ndarray  #: (cap, 3, 3) float64 unit-ball map (see geometry.extents)
@@ -78,6 +77,9 @@ class Extents(NamedTuple):
     cells: np.ndarray  #: (cap, 3) int32 the computational cell of the centre (in its block)
     uvw: np.ndarray  #: (cap, 3) float32 the centre's offsets in that cell (likewise)
     half: np.ndarray  #: (cap, 3) float64 half widths of the axis-aligned bounding box
+    #: (cap,) float64 a sphere's unit-ball map r / r^2 (:func:`sphere_map`), 0 for an
+    #: ellipsoid: what tells the kernels a sphere from an ellipsoid
+    unit: np.ndarray
 
 
 def new_extents(capacity: int) -> Extents:
@@ -94,6 +96,7 @@ def new_extents(capacity: int) -> Extents:
         sparse_zeros((capacity, 3), np.int32),
         sparse_zeros((capacity, 3), np.float32),
         sparse_zeros((capacity, 3)),
+        sparse_zeros(capacity),
     )
 
 
@@ -177,24 +180,34 @@ def sphere_map(k, rb) -> float:
 
 
 @inline
-def inside(p, k, centers, minv, rb, sphere, slack) -> bool:
+def inside(p, k, centers, minv, rb, unit, slack) -> bool:
     """:func:`curvisplat.geometry._extents.inside_extent` of the sampler's extents, a
-    sphere's (``sphere[k]``) from its radius alone (:class:`Extents`)."""
-    if not sphere[k]:
-        return inside_extent(p, k, centers, minv, rb, slack)
+    sphere's (``unit[k]`` > 0, read only past the bounding ball's test) from its map's
+    diagonal ``unit[k]`` alone (:class:`Extents`)."""
     dx = p[0] - centers[k, 0]
     dy = p[1] - centers[k, 1]
     dz = p[2] - centers[k, 2]
     r = rb[k] * slack
     if dx * dx + dy * dy + dz * dz >= r * r:
         return False
-    m = sphere_map(k, rb)
-    a, b, c = m * dx, m * dy, m * dz
+    # both maps, one chosen without a branch (spheres and ellipsoids mix near walls: a
+    # branch there was mispredicted, the sampling of the 4-block fin 40 % slower); a
+    # sphere reads the ellipsoid map of row 0 instead of its own untouched row, which
+    # would cost the memory its page (read, it is counted resident)
+    m = unit[k]
+    ball = m > 0.0
+    e = 0 if ball else k
+    a = minv[e, 0, 0] * dx + minv[e, 0, 1] * dy + minv[e, 0, 2] * dz
+    b = minv[e, 1, 0] * dx + minv[e, 1, 1] * dy + minv[e, 1, 2] * dz
+    c = minv[e, 2, 0] * dx + minv[e, 2, 1] * dy + minv[e, 2, 2] * dz
+    a = m * dx if ball else a
+    b = m * dy if ball else b
+    c = m * dz if ball else c
     return a * a + b * b + c * c < slack * slack
 
 
 @inline
-def list_find(p, lid, centers, minv, rb, sphere, lists, slack) -> int:
+def list_find(p, lid, centers, minv, rb, unit, lists, slack) -> int:
     """An extent in cell ``lid``'s list that holds ``p`` (grown by ``slack``), or -1."""
     x, y, z = p[0], p[1], p[2]
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
@@ -205,7 +218,7 @@ def list_find(p, lid, centers, minv, rb, sphere, lists, slack) -> int:
         while hits:
             if hits & 1:
                 k = ids[h, e]
-                if inside(p, k, centers, minv, rb, sphere, slack):
+                if inside(p, k, centers, minv, rb, unit, slack):
                     return k
             hits >>= 1
             e += 1
@@ -214,32 +227,28 @@ def list_find(p, lid, centers, minv, rb, sphere, lists, slack) -> int:
 
 
 @inline
-def _meets(k, g, n, si, sj, centers, minv, half, rb, sphere, cell_boxes, nodes) -> bool:
-    """Can extent ``k`` overlap global cell ``g``, whose corner (i, j, k) is node row
-    ``n`` of ``nodes`` and whose block's node strides are ``si``, ``sj``? First the two
-    bounding boxes; then the cell's 8 corners mapped to the extent's unit-ball
-    coordinates: the cell lies in the convex hull of its corners, so if the box around
-    the mapped corners misses the unit ball, so does the cell. A sphere's half widths
-    are its radius, its map :func:`sphere_map` (:class:`Extents`)."""
-    ball = sphere[k]
+def _meets(g, n, si, sj, frame, cell_boxes, nodes) -> bool:
+    """Can an extent overlap global cell ``g``, whose corner (i, j, k) is node row ``n``
+    of ``nodes`` and whose block's node strides are ``si``, ``sj``? ``frame`` (5, 3):
+    the extent's unit-ball map (rows 0-2), the half widths of its axis-aligned box (row
+    3) and its centre (row 4), :func:`_frame`. First the two bounding boxes; then the
+    cell's 8 corners mapped to the extent's unit-ball coordinates: the cell lies in the
+    convex hull of its corners, so if the box around the mapped corners misses the unit
+    ball, so does the cell."""
+    c = frame[4]
     for a in range(3):
-        h = rb[k] if ball else half[k, a]
-        if centers[k, a] + h < cell_boxes[g, a] or centers[k, a] - h > cell_boxes[g, 3 + a]:
+        if c[a] + frame[3, a] < cell_boxes[g, a] or c[a] - frame[3, a] > cell_boxes[g, 3 + a]:
             return False
-    m = sphere_map(k, rb) if ball else 0.0
     lo0, lo1, lo2 = np.inf, np.inf, np.inf
     hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
     for corner in range(8):
         r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
-        dx = nodes[r, 0] - centers[k, 0]
-        dy = nodes[r, 1] - centers[k, 1]
-        dz = nodes[r, 2] - centers[k, 2]
-        if ball:
-            u0, u1, u2 = m * dx, m * dy, m * dz
-        else:
-            u0 = minv[k, 0, 0] * dx + minv[k, 0, 1] * dy + minv[k, 0, 2] * dz
-            u1 = minv[k, 1, 0] * dx + minv[k, 1, 1] * dy + minv[k, 1, 2] * dz
-            u2 = minv[k, 2, 0] * dx + minv[k, 2, 1] * dy + minv[k, 2, 2] * dz
+        dx = nodes[r, 0] - c[0]
+        dy = nodes[r, 1] - c[1]
+        dz = nodes[r, 2] - c[2]
+        u0 = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
+        u1 = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
+        u2 = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
         lo0, hi0 = min(lo0, u0), max(hi0, u0)
         lo1, hi1 = min(lo1, u1), max(hi1, u1)
         lo2, hi2 = min(lo2, u2), max(hi2, u2)
@@ -250,6 +259,27 @@ def _meets(k, g, n, si, sj, centers, minv, half, rb, sphere, cell_boxes, nodes) 
         elif hi < 0.0:
             d2 += hi * hi
     return d2 < 1.0001
+
+
+@inline
+def _frame(k, centers, minv, half, rb, unit, frame) -> None:
+    """Extent ``k``'s unit-ball map, half widths and centre into ``frame`` (5, 3) for
+    :func:`_meets`; a sphere's (:class:`Extents`) from its radius:
+    the map ``unit[k]`` on the diagonal, whose zeros add exact zeros, bit for bit what
+    its stored map would give, and half widths the radius."""
+    for a in range(3):
+        frame[4, a] = centers[k, a]
+    m = unit[k]
+    if m > 0.0:
+        for a in range(3):
+            for b in range(3):
+                frame[a, b] = m if a == b else 0.0
+            frame[3, a] = rb[k]
+    else:
+        for a in range(3):
+            for b in range(3):
+                frame[a, b] = minv[k, a, b]
+            frame[3, a] = half[k, a]
 
 
 @inline
@@ -279,8 +309,8 @@ def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
 
 
 @kernel
-def register(k, g, centers, minv, half, rb, sphere, cell_boxes, blocks, block_boxes, lists,
-             stamp, queue, slab_of, pending, links):  # fmt: skip
+def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxes, lists,
+             stamp, queue, frame, slab_of, pending, links):  # fmt: skip
     """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in global cell
     ``g`` and every cell connected to it in its
     block that the extent can overlap (breadth-first over the 6 face neighbours,
@@ -305,6 +335,7 @@ def register(k, g, centers, minv, half, rb, sphere, cell_boxes, blocks, block_bo
     sj = blocks.dims[b, 2]
     si = blocks.dims[b, 1] * sj
     set_ball(k, centers, rb, lists.balls)
+    _frame(k, centers, minv, half, rb, unit, frame)
     queue[0] = g
     stamp[g] = k
     head, tail = 0, 1
@@ -334,22 +365,21 @@ def register(k, g, centers, minv, half, rb, sphere, cell_boxes, blocks, block_bo
             if stamp[nb] == k:
                 continue
             stamp[nb] = k
-            if _meets(k, nb, nrow, si, sj, centers, minv, half, rb, sphere, cell_boxes, nodes):
+            if _meets(nb, nrow, si, sj, frame, cell_boxes, nodes):
                 queue[tail] = nb
                 tail += 1
     if block_boxes.shape[0] > 1:
-        _register_elsewhere(k, b, centers, minv, half, rb, sphere, cell_boxes, blocks,
-                            block_boxes, lists, stamp)  # fmt: skip
+        _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp)
 
 
 @kernel
-def _register_elsewhere(k, b, centers, minv, half, rb, sphere, cell_boxes, blocks, block_boxes,
-                        lists, stamp) -> None:  # fmt: skip
-    """Enter extent ``k`` of block ``b`` in the valid cells of other blocks it can
-    overlap, found through the blocks' tree of cell boxes over its bounding box."""
-    h0, h1, h2 = (rb[k], rb[k], rb[k]) if sphere[k] else (half[k, 0], half[k, 1], half[k, 2])
-    lo0, lo1, lo2 = centers[k, 0] - h0, centers[k, 1] - h1, centers[k, 2] - h2
-    hi0, hi1, hi2 = centers[k, 0] + h0, centers[k, 1] + h1, centers[k, 2] + h2
+def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp) -> None:
+    """Enter extent ``k`` of block ``b`` (``frame`` of :func:`_frame`) in the valid cells
+    of other blocks it can overlap, found through the blocks' tree of cell boxes over its
+    bounding box."""
+    c = frame[4]
+    lo0, lo1, lo2 = c[0] - frame[3, 0], c[1] - frame[3, 1], c[2] - frame[3, 2]
+    hi0, hi1, hi2 = c[0] + frame[3, 0], c[1] + frame[3, 1], c[2] + frame[3, 2]
     reaches = False
     for o in range(block_boxes.shape[0]):
         if o != b and boxes_meet(block_boxes[o], lo0, lo1, lo2, hi0, hi1, hi2):
@@ -374,16 +404,16 @@ def _register_elsewhere(k, b, centers, minv, half, rb, sphere, cell_boxes, block
         ni, nj = blocks.lattice[b2, 0], blocks.lattice[b2, 1]
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, lid % ni, (lid // ni) % nj,
                               lid // (ni * nj))  # fmt: skip
-        if _meets(k, g2, n, si, sj, centers, minv, half, rb, sphere, cell_boxes, blocks.nodes):
+        if _meets(g2, n, si, sj, frame, cell_boxes, blocks.nodes):
             _list_add(g2, k, lists)
 
 
 @kernel
-def build_lists(centers, minv, half, rb, sphere, start, cell_boxes, blocks, block_boxes,
+def build_lists(centers, minv, half, rb, unit, start, cell_boxes, blocks, block_boxes,
                 lists) -> None:  # fmt: skip
     """Enter every extent of a finished set in the per-cell lists, as sampling does;
-    ``start[k]`` is the global id of the cell holding extent k's centre, ``sphere[k]``
-    whether it is a sphere."""
+    ``start[k]`` is the global id of the cell holding extent k's centre, ``unit[k]``
+    a sphere's map r / r^2 (:func:`sphere_map`), 0 for an ellipsoid."""
     n_cells = cell_boxes.shape[0]
     stamp = np.full(n_cells, EMPTY, dtype=np.int32)
     queue = np.empty(n_cells, dtype=np.int64)
@@ -391,9 +421,10 @@ def build_lists(centers, minv, half, rb, sphere, start, cell_boxes, blocks, bloc
     pending = np.empty((0, 2), dtype=np.int32)
     links = np.zeros(8, dtype=np.int64)
     links[DIVISOR] = links[LENGTH] = 1
+    frame = np.empty((5, 3))
     for k in range(centers.shape[0]):
-        register(k, start[k], centers, minv, half, rb, sphere, cell_boxes, blocks, block_boxes,
-                 lists, stamp, queue, one_slab, pending, links)  # fmt: skip
+        register(k, start[k], centers, minv, half, rb, unit, cell_boxes, blocks, block_boxes,
+                 lists, stamp, queue, frame, one_slab, pending, links)  # fmt: skip
 
 
 @parallel_kernel

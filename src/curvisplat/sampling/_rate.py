@@ -16,6 +16,7 @@ from numba import prange
 
 from .._jit import inline, kernel, parallel_kernel
 from ..geometry._trilinear import cell_lerp, corners
+from ._lists import sphere_map
 
 #: the node fields' columns: Jacobian (9, row-major), grid size (3), scalar variance (3),
 #: the scalar (1)
@@ -200,9 +201,9 @@ def local_extent(jp, sp, gp, rate: RateParams, axes) -> bool:
 def store_extent(n, p, axes, sphere, out) -> None:
     """Store extent ``n`` of :class:`._lists.Extents` ``out``: centre ``p``, bounding
     radius, and for an ellipsoid its semi-axes ``axes``, unit-ball map and the half
-    widths of its axis-aligned bounding box. A sphere keeps its radius alone (the
-    bounding radius: sqrt(r^2) is r exactly), its other rows left untouched, so that
-    they cost no memory (:func:`._lists.inside`)."""
+    widths of its axis-aligned bounding box. A sphere keeps its radius (the bounding
+    radius: sqrt(r^2) is r exactly) and its map's diagonal r / r^2 (``unit``) alone, its
+    other rows left untouched, so that they cost no memory (:func:`._lists.inside`)."""
     for a in range(3):
         out.centers[n, a] = p[a]
     out.is_sphere[n] = sphere
@@ -211,6 +212,7 @@ def store_extent(n, p, axes, sphere, out) -> None:
         big = max(big, axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
     out.rb[n] = np.sqrt(big)
     if sphere:
+        out.unit[n] = sphere_map(n, out.rb)
         return
     for a in range(3):
         l2 = axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2

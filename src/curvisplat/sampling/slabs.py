@@ -177,7 +177,9 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
     ellipsoids = np.flatnonzero(~sphere)
     for name in list(fields):
         a = fields.pop(name)  # each capacity array let go once copied
-        if name in ("minv", "axes", "half"):  # the ellipsoids' rows alone (_lists.Extents)
+        if name in ("minv", "half", "unit"):
+            continue  # the tests' own: nothing after the sampling reads them
+        if name == "axes":  # the ellipsoids' rows alone (_lists.Extents)
             arrays[name] = sparse_zeros((n, *a.shape[1:]), a.dtype)
             arrays[name][ellipsoids] = a[perm[ellipsoids]]
         else:

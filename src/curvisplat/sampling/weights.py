@@ -36,7 +36,8 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     minv = np.ascontiguousarray(unit_ball_maps(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     rb = np.ascontiguousarray(bounding_radii(axes))
-    sphere = np.ascontiguousarray((np.arange(splats.n_points) < splats.n_spheres)[order])
+    # a sphere's unit-ball map r / r^2 (as _lists.sphere_map), 0 for an ellipsoid
+    unit = np.where((np.arange(splats.n_points) < splats.n_spheres)[order], rb / rb**2, 0.0)
     ni = blocks.lattice[point_blocks, 0]
     nj = blocks.lattice[point_blocks, 1]
     start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
@@ -49,7 +50,7 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     block_boxes = np.ascontiguousarray(per[:, [0, 2, 4, 1, 3, 5]])
     while True:
         lists = _lists.new_lists(n_cells, chunks, centers.shape[0])
-        _lists.build_lists(centers, minv, half, rb, sphere, start, boxes, blocks, block_boxes,
+        _lists.build_lists(centers, minv, half, rb, unit, start, boxes, blocks, block_boxes,
                            lists)  # fmt: skip
         if not lists.state[_lists.OVERFLOWED]:
             return lists
