@@ -173,6 +173,23 @@ def _cell_within(c: int, k: int, grid: SamplingGrid, out: Extents, q) -> bool:
     return True
 
 
+#: the dart passes visit the active cells brick by brick, bricks of BRICK^3 cells in a
+#: random order and the cells of each in a random order: the walks of neighbouring darts
+#: then meet the same lists and nodes, in cache (a random order over a whole slab made
+#: the passes half again as slow)
+BRICK_SHIFT = 3
+
+
+@inline
+def brick_key(blocks, g) -> int:
+    """The brick of global cell ``g``: its block and its lattice indices shifted by
+    :data:`BRICK_SHIFT` (:func:`.slabs.brick_order` groups the cells likewise)."""
+    b, i, j, k = cell_of(blocks, g)
+    key = np.int64(b) << 14 | np.int64(k) >> BRICK_SHIFT
+    key = key << 14 | np.int64(j) >> BRICK_SHIFT
+    return key << 14 | np.int64(i) >> BRICK_SHIFT
+
+
 @kernel
 def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellLists,
                 scratch: Scratch, misses, active, covered, state, max_misses, stop_at,
@@ -182,6 +199,10 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     consecutive misses, or at once when a dart's covering extent holds the whole cell
     (then ``covered[c]`` is set).
 
+    The order is random brick by brick (:data:`BRICK_SHIFT`): ``active``'s cells come
+    grouped by brick (:func:`.slabs.brick_order`), and each pass visits its bricks in a
+    random order and each brick's cells in a random order, keeping them grouped.
+
     ``state`` (4,) int64 holds [N_POINTS, N_DARTS, N_ACTIVE, LIMIT], updated in place;
     runs at most ``max_passes`` passes and stops when the next id reaches ``stop_at`` or
     the lists overflow.
@@ -189,43 +210,63 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     n, darts, n_active = state[N_POINTS], state[N_DARTS], state[N_ACTIVE]
     # the bundles' arrays taken out once: a namedtuple's field read in a loop costs a
     # reference count each time
-    nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
-    overlap = grid.blocks.overlap
+    blocks = grid.blocks
+    nodes, cells, rows, strides = blocks.nodes, grid.cells, grid.rows, grid.strides
+    overlap = blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     unit = out.unit
     rng, links = scratch.rng, scratch.links
     q = np.empty(3)
     p = np.empty(3)
+    first = np.empty(n_active + 1, dtype=np.int64)  # where each brick's cells start
+    bricks = np.empty(n_active, dtype=np.int64)  # the bricks' visiting order
+    kept = np.empty(n_active, dtype=np.int64)  # the cells still active, brick by brick
     for _ in range(max_passes):
         if n_active == 0 or n >= stop_at or lists.state[OVERFLOWED]:
             break
-        for a in range(n_active - 1, 0, -1):  # Fisher-Yates shuffle
-            b = min(a, int(uniform(rng) * (a + 1)))
-            active[a], active[b] = active[b], active[a]
-        keep = 0
+        m = 0
+        last = -1
         for a in range(n_active):
-            c = active[a]
-            if n >= stop_at or links[CONFLICT]:  # (a slab's run that must start again)
-                active[keep] = c
-                keep += 1
-                continue
-            darts += 1
-            u, v, w = uniform(rng), uniform(rng), uniform(rng)
-            g = cells[c]
-            map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
-            hit = list_find(p, g, centers, minv, rb, unit, lists, slack)
-            if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
-                _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
-                n += 1
-                misses[c] = 0
-            else:
-                misses[c] += 1  # covered, or another block's finer cell owns the point
-                if hit >= 0 and _cell_within(c, hit, grid, out, q):
-                    covered[c] = True
+            key = brick_key(blocks, cells[active[a]])
+            if key != last:
+                first[m] = a
+                bricks[m] = m
+                m += 1
+                last = key
+        first[m] = n_active
+        for a in range(m - 1, 0, -1):  # Fisher-Yates shuffle of the bricks
+            b = min(a, int(uniform(rng) * (a + 1)))
+            bricks[a], bricks[b] = bricks[b], bricks[a]
+        keep = 0
+        for t in range(m):
+            lo, hi = first[bricks[t]], first[bricks[t] + 1]
+            for a in range(hi - 1, lo, -1):  # and of the brick's cells
+                b = lo + min(a - lo, int(uniform(rng) * (a - lo + 1)))
+                active[a], active[b] = active[b], active[a]
+            for a in range(lo, hi):
+                c = active[a]
+                if n >= stop_at or links[CONFLICT]:  # (a slab's run that must start again)
+                    kept[keep] = c
+                    keep += 1
                     continue
-            if misses[c] < max_misses:
-                active[keep] = c
-                keep += 1
+                darts += 1
+                u, v, w = uniform(rng), uniform(rng), uniform(rng)
+                g = cells[c]
+                map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
+                hit = list_find(p, g, centers, minv, rb, unit, lists, slack)
+                if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
+                    _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
+                    n += 1
+                    misses[c] = 0
+                else:
+                    misses[c] += 1  # covered, or another block's finer cell owns the point
+                    if hit >= 0 and _cell_within(c, hit, grid, out, q):
+                        covered[c] = True
+                        continue
+                if misses[c] < max_misses:
+                    kept[keep] = c
+                    keep += 1
+        active[:keep] = kept[:keep]
         n_active = keep
     state[N_POINTS], state[N_DARTS], state[N_ACTIVE] = n, darts, n_active
 

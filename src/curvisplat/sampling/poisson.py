@@ -526,7 +526,7 @@ def _sample(
     and, if they or the per-cell lists fill up, grown and the run started again from the
     seed (so the result does not depend on the first guess)."""
     from . import _darts, _lists
-    from .slabs import ReachedTooFar, plan_slabs, sample_slabs
+    from .slabs import ReachedTooFar, brick_order, plan_slabs, sample_slabs
 
     if max_points is None and not serial and len(groups) == 1 and len(groups[0]) == 1:
         # (a pure function of the grid and the parameters: the set does not depend on
@@ -560,6 +560,7 @@ def _sample(
         # of the finer cells either way)
         for ranges in groups:
             active = np.concatenate([np.arange(lo, hi, dtype=np.int64) for lo, hi in ranges])
+            active = brick_order(prep.grid, active)
             state[_darts.N_ACTIVE] = active.size
             while (
                 state[_darts.N_ACTIVE] > 0 and state[_darts.N_POINTS] < limit and not overflowed()
