@@ -20,7 +20,7 @@ from numba import get_thread_id, prange
 
 from .._jit import inline, kernel, parallel_kernel
 from ..geometry._blocks import cell_of, finest
-from ..geometry._trilinear import det3, map_point
+from ..geometry._trilinear import cell_lerp, corners, det3, map_point
 from ._lists import CONFLICT, EMPTY, OVERFLOWED, CellLists, Extents, inside, list_find, register
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
@@ -105,16 +105,37 @@ def stream_states(seed: int, n: int) -> np.ndarray:
     return np.random.SeedSequence([seed, 0x5EED]).generate_state(n, np.uint64).reshape(n, 1)
 
 
+#: SplitMix64's step: its state advances by this for each number
+GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
 @inline
-def uniform(rng) -> float:
-    """The next number of the stream ``rng`` (1,) uint64 in [0, 1), 53 random bits
-    (SplitMix64, Steele, Lea and Flood 2014)."""
-    z = rng[0] + np.uint64(0x9E3779B97F4A7C15)
-    rng[0] = z
+def _mix(z) -> float:
+    """SplitMix64's output for the state ``z``, in [0, 1) (53 random bits)."""
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     z = z ^ (z >> np.uint64(31))
     return np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@inline
+def uniform(rng) -> float:
+    """The next number of the stream ``rng`` (1,) uint64 in [0, 1), 53 random bits
+    (SplitMix64, Steele, Lea and Flood 2014)."""
+    z = rng[0] + GOLDEN
+    rng[0] = z
+    return _mix(z)
+
+
+@inline
+def uniforms(rng, out, m) -> None:
+    """The next ``m`` numbers of the stream ``rng`` into ``out[:m]``, as ``m`` calls of
+    :func:`uniform` give them (SplitMix64's state is a counter: one loop without a
+    carried dependence, which vectorises)."""
+    z0 = rng[0]
+    for e in range(m):
+        out[e] = _mix(z0 + np.uint64(e + 1) * GOLDEN)
+    rng[0] = z0 + np.uint64(m) * GOLDEN
 
 
 @kernel
@@ -306,8 +327,9 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     jittered lattice of darts whose spacing is ``1 / beta`` of the local extent's radius
     along each grid direction (at most ``most`` darts a direction), so that no gap that
     wide stays uncovered. Neighbouring darts mostly fall in the same extent, so each is
-    first tested against the extent that held the previous one, then against the one
-    that held its neighbour in the previous row, before the cell's list."""
+    first tested against the extent that held the previous one, then against the ones
+    that held its neighbours in the previous row and in the previous plane, before the
+    cell's list (which extent rejects a dart does not change the set)."""
     n, darts = state[N_POINTS], state[N_DARTS]
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
@@ -315,8 +337,10 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     unit = out.unit
     rng = scratch.rng
     counts = np.empty(3, dtype=np.int64)
-    p = np.empty(3)
     prev = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
+    plane = np.empty((most, most), dtype=np.int64)  # per (v, w): that of the previous plane
+    draws = np.empty(3 * most)  # a row's darts' random numbers, u v w a dart
+    row_p = np.empty((most, 3))  # and their world positions
     links = scratch.links
     for idx in range(first, last):
         c = order[idx]
@@ -325,33 +349,55 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
         _fill_counts(c, grid, rate, beta, most, counts, scratch)
         g = cells[c]
         row, si, sj = rows[c], strides[c, 0], strides[c, 1]
+        x000, x100, x010, x110, x001, x101, x011, x111 = corners(nodes, row, si, sj, 0)
+        y000, y100, y010, y110, y001, y101, y011, y111 = corners(nodes, row, si, sj, 1)
+        z000, z100, z010, z110, z001, z101, z011, z111 = corners(nodes, row, si, sj, 2)
+        n0, n1, m = counts[0], counts[1], counts[2]
         hint = -1
         prev[:] = -1
-        for a in range(counts[0]):
-            for b in range(counts[1]):
-                for d in range(counts[2]):
+        plane[:, :] = -1
+        for a in range(n0):
+            for b in range(n1):
+                # the row's darts drawn and mapped at once (loops that vectorise), as
+                # map_point maps them one by one; then tested one after the other
+                uniforms(rng, draws, 3 * m)
+                for d in range(m):
+                    u = (a + draws[3 * d]) / n0
+                    v = (b + draws[3 * d + 1]) / n1
+                    w = (d + draws[3 * d + 2]) / m
+                    row_p[d, 0] = cell_lerp(x000, x100, x010, x110, x001, x101, x011, x111, u,
+                                            v, w)  # fmt: skip
+                    row_p[d, 1] = cell_lerp(y000, y100, y010, y110, y001, y101, y011, y111, u,
+                                            v, w)  # fmt: skip
+                    row_p[d, 2] = cell_lerp(z000, z100, z010, z110, z001, z101, z011, z111, u,
+                                            v, w)  # fmt: skip
+                for d in range(m):
                     if n >= stop_at or lists.state[OVERFLOWED]:
                         state[N_POINTS], state[N_DARTS] = n, darts
                         return
                     darts += 1
-                    u = (a + uniform(rng)) / counts[0]
-                    v = (b + uniform(rng)) / counts[1]
-                    w = (d + uniform(rng)) / counts[2]
-                    map_point(nodes, row, si, sj, u, v, w, p)
+                    p = row_p[d]
                     if hint >= 0 and inside(p, hint, centers, minv, rb, unit, slack):
                         hit = hint
                     elif prev[d] >= 0 and inside(p, prev[d], centers, minv, rb, unit, slack):
                         hit = prev[d]
+                    elif plane[b, d] >= 0 and inside(p, plane[b, d], centers, minv, rb, unit,
+                                                     slack):  # fmt: skip
+                        hit = plane[b, d]
                     else:
                         hit = list_find(p, g, centers, minv, rb, unit, lists, slack)
                     if hit < 0:
                         if overlap[g] and not _owned(grid, g, p, scratch):
                             continue  # another block's finer cell owns it
+                        u = (a + draws[3 * d]) / n0
+                        v = (b + draws[3 * d + 1]) / n1
+                        w = (d + draws[3 * d + 2]) / m
                         _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                         hit = n
                         n += 1
                     hint = hit
                     prev[d] = hit
+                    plane[b, d] = hit
     state[N_POINTS], state[N_DARTS] = n, darts
 
 
