@@ -211,6 +211,19 @@ def brick_key(blocks, g) -> int:
     return key << 14 | np.int64(i) >> BRICK_SHIFT
 
 
+@parallel_kernel
+def brick_keys(blocks, cells, rows, groups) -> np.ndarray:
+    """(R,) int64: for each of ``rows`` (rows of ``cells``) its group (``groups`` (R,)
+    int, below 256, or empty for none) above its :func:`brick_key`, so that a stable
+    sort by the keys groups the rows and, within a group, the bricks (in one array: the
+    orchestration's numpy took seven of that size)."""
+    out = np.empty(rows.size, dtype=np.int64)
+    for r in prange(rows.size):
+        top = np.int64(groups[r]) << 56 if groups.size else np.int64(0)
+        out[r] = top | brick_key(blocks, cells[rows[r]])
+    return out
+
+
 @kernel
 def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellLists,
                 scratch: Scratch, misses, active, covered, state, max_misses, stop_at,

@@ -120,17 +120,11 @@ def brick_order(grid, rows: np.ndarray, groups: np.ndarray | None = None) -> np.
     """``rows`` (rows of ``grid.cells``) grouped by ``groups`` (a slab's, the same shape)
     and within a group by brick (:func:`._darts.brick_key`), in their order within a
     brick: the order the dart passes start from."""
-    from ._darts import BRICK_SHIFT
+    from ._darts import brick_keys
 
-    blocks = grid.blocks
-    g = grid.cells[rows]
-    b = blocks.cell_block[g].astype(np.int64)
-    lid = g - blocks.offset[b]
-    ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
-    i, j, k = lid % ni, (lid // ni) % nj, lid // (ni * nj)
-    key = (((b << 14 | k >> BRICK_SHIFT) << 14 | j >> BRICK_SHIFT) << 14) | i >> BRICK_SHIFT
-    keys = (key,) if groups is None else (key, groups)
-    return rows[np.lexsort(keys)]
+    none = np.empty(0, dtype=np.int64)
+    keys = brick_keys(grid.blocks, grid.cells, rows, none if groups is None else groups)
+    return rows[np.argsort(keys, kind="stable")]
 
 
 class Retry(Exception):
@@ -238,9 +232,8 @@ class _SlabRun:
         self.pending = sparse_zeros((n_slabs, int(room.max()), 2), np.int32)
         self.rngs = np.zeros((n_slabs, 8), dtype=np.uint64)  # a state a cache line
         self.rngs[:, :1] = _darts.stream_states(seed, n_slabs)
-        self.active = brick_order(
-            prep.grid, plan.rows, np.repeat(np.arange(n_slabs), np.diff(plan.first))
-        )
+        slab = np.repeat(np.arange(n_slabs, dtype=np.int64), np.diff(plan.first))
+        self.active = brick_order(prep.grid, plan.rows, slab)
         threads = _threads()
         self.stamps = np.full((threads, prep.n_cells), _lists.EMPTY, dtype=np.int32)
         self.queues = sparse_zeros((threads, prep.n_cells), np.int64)
