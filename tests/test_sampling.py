@@ -382,6 +382,32 @@ def test_small_pages_turns_numpys_huge_pages_off_and_restores_them():
         switch(before)
 
 
+def test_trim_heap_hands_freed_heap_pages_back_on_glibc():
+    """Arrays that glibc served from its heap (below its grown mmap threshold) stay
+    resident when freed until trim_heap hands their pages back."""
+    import os
+    import sys
+
+    from curvisplat._sparse import _malloc_trim, trim_heap
+
+    if not sys.platform.startswith("linux") or _malloc_trim() is None:
+        pytest.skip("glibc only")
+
+    def rss() -> int:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+    big = np.ones(8 << 20, dtype=np.uint8)  # freed: the threshold grows past 1 MiB
+    del big
+    held = [np.ones(1 << 20, dtype=np.uint8) for _ in range(96)]  # 96 MiB from the heap
+    last = held.pop()  # keeps the heap's top in use: glibc cannot shrink it on its own
+    del held
+    before = rss()
+    trim_heap()
+    assert before - rss() > 48 << 20
+    assert last[0] == 1
+
+
 @settings(max_examples=50, deadline=None)
 @given(st.lists(st.tuples(*(st.integers(0, 2**21 - 1) for _ in range(3))), min_size=1))
 def test_the_weights_morton_codes_interleave_the_cells_bits(cells):

@@ -89,3 +89,26 @@ def with_small_pages(func: Callable) -> Callable:
             return func(*args, **kwargs)
 
     return wrapped
+
+
+@functools.cache
+def _malloc_trim() -> Callable[[int], int] | None:
+    """glibc's ``malloc_trim``, where the C library is glibc."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
+        return None
+
+
+def trim_heap() -> None:
+    """Hand the free pages of the C heap back to the system (glibc's ``malloc_trim``;
+    nothing elsewhere). glibc serves arrays below a threshold that grows with the
+    largest one freed (up to 32 MiB) from its heap, whose freed pages stay resident:
+    at the end of a sampling of 2 M points some 50 MB of them, called here before the
+    points are put in acceptance order (the sampling's peak)."""
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._sparse import sparse_zeros
+from .._sparse import sparse_zeros, trim_heap
 from ..splatset import PACKING
 
 #: at most this many slabs (enough to balance many threads; fixed, not the thread count)
@@ -170,6 +170,7 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
                 raise ReachedTooFar(why.args[0]) from None
             continue
         break
+    trim_heap()  # (the copies below are the sampling's peak)
     # the points in the order of the phases, each phase's slabs one after the other
     spans = np.array(run.spans, dtype=np.int64).reshape(-1, 2)
     lengths = spans[:, 1] - spans[:, 0]
