@@ -29,14 +29,15 @@ def in_unit_cube(uvw) -> bool:
 
 
 @inline
-def walk(blocks, b, p, cell, uvw, walk_steps, q, jac) -> bool:
+def walk(blocks, b, p, cell, uvw, walk_steps, q, jac, margin) -> bool:
     """Is world point ``p`` in cell ``cell`` (3,) int64 of block ``b``, or in one reached
     by a walk of at most ``walk_steps`` cells from it? ``cell`` and ``uvw`` (3,) receive
-    the cell and the offsets; ``q`` (3,) and ``jac`` (3, 3) are scratch."""
+    the cell and the offsets (with ``margin`` > 0, offsets that far inside the cell
+    only settled, :func:`.invert`); ``q`` (3,) and ``jac`` (3, 3) are scratch."""
     ni, nj, nk = blocks.lattice[b, 0], blocks.lattice[b, 1], blocks.lattice[b, 2]
     for _ in range(walk_steps):
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b, cell[0], cell[1], cell[2])
-        if invert(blocks.nodes, n, si, sj, p, uvw, q, jac) and in_unit_cube(uvw):
+        if invert(blocks.nodes, n, si, sj, p, uvw, q, jac, margin) and in_unit_cube(uvw):
             return True
         moved = False
         for a, m in ((0, ni), (1, nj), (2, nk)):
@@ -131,9 +132,11 @@ def finest(blocks, p, below_volume, below_block, skip_block, uvw, q, jac) -> int
 
 
 @inline
-def locate(blocks, p, where, uvw, walk_steps, q, jac, scratch_uvw) -> int:
+def locate(blocks, p, where, uvw, walk_steps, q, jac, scratch_uvw, margin) -> int:
     """Where world point ``p`` lies in the union: ``where`` (4,) int64 holds a nearby
-    (block, i, j, k) (block -1: none) and receives the owner's; ``uvw`` (3,) the offsets.
+    (block, i, j, k) (block -1: none) and receives the owner's; ``uvw`` (3,) the offsets
+    (with ``margin`` > 0, for a caller that needs only the cell, offsets that far inside
+    the walk's cell only settled: :func:`.walk`).
     Returns the global cell id, -1 outside the union (then ``where[0]`` is -1).
 
     Inlined: the common case (found by the walk in a cell no other block can overlap)
@@ -142,7 +145,7 @@ def locate(blocks, p, where, uvw, walk_steps, q, jac, scratch_uvw) -> int:
     found = False
     if b >= 0:
         cell = where[1:4]
-        found = walk(blocks, b, p, cell, uvw, walk_steps, q, jac)
+        found = walk(blocks, b, p, cell, uvw, walk_steps, q, jac, margin)
         if found:
             g = global_id(blocks, b, cell[0], cell[1], cell[2])
             if not blocks.blanked[g] and not blocks.overlap[g]:
@@ -184,7 +187,7 @@ def locate_all(blocks, queries, where, uvws, lids) -> None:
         jac = np.empty((3, 3))
         scratch = np.empty(3)
         for n in range(c * size, min(nq, (c + 1) * size)):
-            g = locate(blocks, queries[n], where[n], uvws[n], 8, q, jac, scratch)
+            g = locate(blocks, queries[n], where[n], uvws[n], 8, q, jac, scratch, 0.0)
             lids[n] = -1 if g < 0 else g - blocks.offset[where[n, 0]]
 
 

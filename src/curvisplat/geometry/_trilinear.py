@@ -149,12 +149,23 @@ def world_gradient(values, nodes, n, si, sj, u, v, w, q, jac, out) -> None:
         out[r] = acc / det
 
 
+#: :func:`invert` with a margin stops once a step is below this (and a tenth of the one
+#: before: convergence is fast, what is left of the error a fraction of the step) with
+#: the offsets that far inside the cell
+SETTLED = 1e-4
+
+
 @kernel
-def invert(nodes, n, si, sj, p, uvw, q, jac) -> bool:
+def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
     """Newton inversion of the trilinear map of the cell at row ``n`` at world point
     ``p``: ``uvw`` (3,) holds the start and receives the result; ``q`` (3,) and ``jac``
     (3, 3) are scratch. True when it converged (the result may lie outside [0, 1]^3: the
-    point is then outside the cell, in the direction it points to)."""
+    point is then outside the cell, in the direction it points to).
+
+    With ``margin`` > 0, for a caller that needs only the cell: stop as soon as a step
+    is below :data:`SETTLED` and a tenth of the step before with the offsets at least
+    ``margin`` inside [0, 1]^3, where the converged offsets lie too (less than a
+    ninth of the step away); ``uvw`` is then that iterate."""
     u, v, w = uvw[0], uvw[1], uvw[2]
     step = 1.0
     for _ in range(12):
@@ -183,8 +194,19 @@ def invert(nodes, n, si, sj, p, uvw, q, jac) -> bool:
         u = min(max(u + ddu, -1.0), 2.0)
         v = min(max(v + ddv, -1.0), 2.0)
         w = min(max(w + ddw, -1.0), 2.0)
+        last = step
         step = abs(ddu) + abs(ddv) + abs(ddw)
         if step < 1e-10:
+            break
+        if (
+            margin > 0.0
+            and step < SETTLED
+            and step < 0.1 * last
+            and margin <= u <= 1.0 - margin
+            and margin <= v <= 1.0 - margin
+            and margin <= w <= 1.0 - margin
+        ):
+            step = 0.0  # settled inside the cell
             break
     uvw[0], uvw[1], uvw[2] = u, v, w
     return step < 1e-6

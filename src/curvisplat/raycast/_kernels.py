@@ -48,7 +48,7 @@ def _inside_at(blocks, o, d, t, p, where, uvw, q, jac, scratch) -> bool:
     are scratch."""
     for a in range(3):
         p[a] = o[a] + t * d[a]
-    return locate(blocks, p, where, uvw, 6, q, jac, scratch) >= 0
+    return locate(blocks, p, where, uvw, 6, q, jac, scratch, 0.0) >= 0
 
 
 @inline

@@ -11,6 +11,9 @@ from ..geometry._blocks import locate
 from ..geometry._trilinear import det3, map_frame, node_base
 from ._lists import BALL, CHUNK, EMPTY, box_hits, sphere_map
 
+#: a pattern point's cell is all the weights need of its location: its Newton solve
+#: stops once settled this far inside the cell (:func:`..geometry._trilinear.invert`)
+LOCATE_MARGIN = 1e-3
 #: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
 POINT_CHUNK = 256
 #: the cells whose lists :func:`point_weights` keeps gathered (a power of 2), the
@@ -183,7 +186,7 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
                     c = min(int(x), blocks.lattice[b, a] - 1)
                     where[1 + a] = c
                     uvw[a] = x - c
-                g = locate(blocks, p, where, uvw, 8, q, jac, scratch)
+                g = locate(blocks, p, where, uvw, 8, q, jac, scratch, LOCATE_MARGIN)
                 if g < 0:
                     continue
                 mass += h[s]
