@@ -11,7 +11,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import curvisplat as cs
-from curvisplat.analysis import jacobian
+from curvisplat.analysis import jacobian, scalar_variance
 from curvisplat.geometry import trilinear
 
 
@@ -295,7 +295,6 @@ def test_same_seed_gives_a_byte_identical_file(tmp_path):
 
 
 def _numpy_fields(points: np.ndarray, values: np.ndarray) -> np.ndarray:
-    from curvisplat.analysis import scalar_variance
     from curvisplat.sampling.poisson import node_grid_size
 
     dims = values.shape
@@ -316,11 +315,13 @@ def test_node_fields_kernel_is_the_analysis_functions_bit_for_bit(blunt_fin):
     points = np.ascontiguousarray(blunt_fin.points, dtype=np.float64)
     values = blunt_fin.scalar_values("density")[0]
     fields, sigma = block_fields(points, values)
-    np.testing.assert_array_equal(fields, _numpy_fields(points, values))
-    np.testing.assert_array_equal(sigma, fields[..., 12:15])
+    assert fields.dtype == np.float32  # computed in float64, rounded once
+    np.testing.assert_array_equal(fields, _numpy_fields(points, values).astype(np.float32))
+    np.testing.assert_array_equal(sigma, scalar_variance(values))  # the float64 variance
+    np.testing.assert_array_equal(sigma.astype(np.float32), fields[..., 12:15])
     given = np.random.default_rng(1).random((*values.shape, 3))
     fields, sigma = block_fields(points, values, given)
-    np.testing.assert_array_equal(fields[..., 12:15], given)
+    np.testing.assert_array_equal(fields[..., 12:15], given.astype(np.float32))
     assert sigma is given or np.array_equal(sigma, given)
 
 
@@ -349,7 +350,7 @@ def test_node_fields_kernel_on_random_grids_with_collapsed_edges(dims, seed, col
             points[tuple(index)] = points[tuple(source)]
     values = rng.standard_normal(dims)
     fields, _ = block_fields(np.ascontiguousarray(points), values)
-    np.testing.assert_array_equal(fields, _numpy_fields(points, values))
+    np.testing.assert_array_equal(fields, _numpy_fields(points, values).astype(np.float32))
 
 
 def test_small_pages_turns_numpys_huge_pages_off_and_restores_them():

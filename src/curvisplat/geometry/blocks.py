@@ -45,10 +45,10 @@ class BlockSet(NamedTuple):
     box: np.ndarray  #: (6,) float64 the valid cells' nodes' box (nothing lies outside it)
 
 
-def flat_nodes(arrays: Sequence[np.ndarray]) -> np.ndarray:
-    """Per-block node arrays (I, J, K, ...) as one flat array of rows, block after block
-    (a single C-ordered block is a view, not a copy)."""
-    rows = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
+def flat_nodes(arrays: Sequence[np.ndarray], dtype: type = np.float64) -> np.ndarray:
+    """Per-block node arrays (I, J, K, ...) as one flat array of rows of ``dtype``,
+    block after block (a single C-ordered block of that type is a view, not a copy)."""
+    rows = [np.ascontiguousarray(a, dtype=dtype) for a in arrays]
     tail = rows[0].shape[3:]
     flat = [a.reshape(-1, *tail) for a in rows]
     return flat[0] if len(flat) == 1 else np.ascontiguousarray(np.concatenate(flat))

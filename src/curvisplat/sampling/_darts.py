@@ -33,7 +33,7 @@ class SamplingGrid(NamedTuple):
     """The grid (one block or several) as the dart kernels read it."""
 
     blocks: object  #: :class:`curvisplat.geometry.BlockSet` (flat nodes, global cell ids)
-    fields: np.ndarray  #: (nodes, NODE_FIELDS) float64 flat like the nodes, see :mod:`._rate`
+    fields: np.ndarray  #: (nodes, NODE_FIELDS) float32 flat like the nodes, see :mod:`._rate`
     cells: np.ndarray  #: (C,) int64 global ids of the cells to sample (the valid ones)
     rows: np.ndarray  #: (C,) int64 the node row of each such cell's corner (i, j, k)
     strides: np.ndarray  #: (C, 2) int64 its block's node strides (si, sj)

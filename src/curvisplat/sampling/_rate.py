@@ -2,7 +2,8 @@
 2-3): the node fields that decide it interpolated at the point, then a sphere or an
 ellipsoid along the Jacobian's columns.
 
-The node fields travel as one (I, J, K, NODE_FIELDS) float64 array per block, flat like
+The node fields travel as one (I, J, K, NODE_FIELDS) float32 array per block (computed
+in float64, stored rounded: half the bytes of the grid's largest array), flat like
 the nodes (:data:`JAC`, :data:`SIZE`, :data:`SIGMA`, :data:`SCALAR` say where each lies),
 so that one trilinear gather serves them all.
 """
@@ -22,6 +23,7 @@ from ._lists import sphere_map
 #: the scalar (1)
 JAC, SIZE, SIGMA, SCALAR = 0, 9, 12, 15
 NODE_FIELDS = 16
+NODE_DTYPE = np.float32  #: the node fields' storage
 
 
 class RateParams(NamedTuple):
@@ -37,10 +39,10 @@ class RateParams(NamedTuple):
 
 @parallel_kernel
 def node_fields(points, values, sigma, own, fields) -> None:
-    """Fill ``fields`` (I, J, K, NODE_FIELDS) float64 with the node fields of the
+    """Fill ``fields`` (I, J, K, NODE_FIELDS) float32 with the node fields of the
     block of ``points`` (I, J, K, 3) and ``values`` (I, J, K), and ``sigma`` (I, J, K,
     3) with the scalar variance when ``own`` (else take it from there), bit for bit as
-    :mod:`curvisplat.analysis` computes them; a grid size whose two neighbours are both
+    :mod:`curvisplat.analysis` computes them (then rounded to float32 in ``fields``); a grid size whose two neighbours are both
     at zero distance is left NaN (:func:`curvisplat.sampling.poisson.block_fields`)."""
     ni, nj, nk = values.shape
     for i in prange(ni):

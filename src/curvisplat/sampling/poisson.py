@@ -90,21 +90,22 @@ def block_fields(
 
     Returns
     -------
-    fields : (I, J, K, NODE_FIELDS) float64
+    fields : (I, J, K, NODE_FIELDS) float32
+        Computed in float64, rounded once.
     sigma : (I, J, K, 3) float64
         The variance (``given`` where it was).
     """
-    from ._rate import NODE_FIELDS, SIGMA, SIZE, node_fields
+    from ._rate import NODE_DTYPE, NODE_FIELDS, SIGMA, SIZE, node_fields
 
     dims = values.shape
-    fields = np.empty((*dims, NODE_FIELDS))
+    fields = np.empty((*dims, NODE_FIELDS), dtype=NODE_DTYPE)
     own = given is None
     sigma = np.empty((*dims, 3)) if own else np.ascontiguousarray(given, dtype=np.float64)
     node_fields(np.ascontiguousarray(points, dtype=np.float64),
                  np.ascontiguousarray(values, dtype=np.float64), sigma, own, fields)  # fmt: skip
     size = fields[..., SIZE:SIGMA]
-    if np.isnan(size).any():  # collapsed edges: the fallbacks of node_grid_size
-        size[...] = fill_collapsed(size.copy())
+    if np.isnan(size).any():  # collapsed edges: the fallbacks of node_grid_size (minima
+        size[...] = fill_collapsed(size.copy())  # and 1: the same rounded or not)
     return fields, sigma
 
 
@@ -136,6 +137,7 @@ def _prepare(
 
     from ..geometry.blocks import block_set, flat_nodes
     from ._darts import SamplingGrid
+    from ._rate import NODE_DTYPE
 
     def fields_of(block: tuple) -> tuple[np.ndarray, np.ndarray]:
         grid, v, given = block
@@ -165,7 +167,7 @@ def _prepare(
     return _Prepared(
         grid=SamplingGrid(
             blocks,
-            flat_nodes([f for f, _ in per_block]),
+            flat_nodes([f for f, _ in per_block], dtype=NODE_DTYPE),
             cells,
             rows,
             strides,
