@@ -185,3 +185,23 @@ def test_upsampling_reproduces_a_linear_image_between_pixel_centres(shape, big):
     sx, sy = np.broadcast_to(sx, big), np.broadcast_to(sy, big)
     want = np.stack([1.0 + 0.5 * sx - 0.25 * sy, 2.0 * sy, 0.125 * sx, np.full(big, 0.75)], -1)
     np.testing.assert_allclose(dst, want, atol=1e-5)
+
+
+def test_the_sets_extents_a_piece_at_a_time_are_its_axes_own(fin_splats):
+    """The hierarchical order reads a set's unit-ball maps, bounding radii and half widths
+    a piece at a time (no whole (N, 3, 3) axes): the very rows the axes give, and the
+    same levels."""
+    from curvisplat.geometry.extents import bounding_radii, unit_ball_maps
+    from curvisplat.sampling import levels
+
+    splats = fin_splats
+    assert splats.n_spheres > 1000 and splats.n_ellipsoids > 1000
+    minv, rb, half = levels._set_extents(splats, step=999)  # pieces across both kinds
+    axes = splats.axes()
+    np.testing.assert_array_equal(minv, unit_ball_maps(axes))
+    np.testing.assert_array_equal(rb, bounding_radii(axes))
+    np.testing.assert_array_equal(half, np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
+    want = levels.point_levels(splats.centers(), axes, splats.order())
+    got = levels._levels_of(splats.centers(), minv, rb, half, splats.order())
+    np.testing.assert_array_equal(got, want)
+    assert got.max() >= 2

@@ -222,3 +222,41 @@ def test_a_multi_block_set_saves_and_loads_its_blocks(split, tmp_path):
     back = cs.SplatSet.load(tmp_path / "s.npz")
     np.testing.assert_array_equal(back.blocks(), splats.blocks())
     assert back.meta["grid_dims"] == splats.meta["grid_dims"]
+
+
+@pytest.mark.parametrize("blanked", [False, True])
+def test_a_tree_built_later_is_the_block_sets_own(blunt_fin, blanked):
+    """One block's set without its tree (the sampler's: its darts never search it) gets,
+    from with_tree, the very tree block_set builds, and locates points as it does."""
+    import dataclasses
+
+    from curvisplat.geometry.blocks import has_tree, with_tree
+
+    grid = blunt_fin
+    if blanked:
+        iblank = np.ones(grid.dims, dtype=np.int32)
+        iblank[10:20, 5:15, :8] = 0
+        grid = dataclasses.replace(grid, iblank=iblank)
+    full = block_set([grid])
+    bare = block_set([grid], tree=False)
+    assert has_tree(full) and not has_tree(bare) and bare.tree_cells.size == 0
+    later = with_tree(bare)
+    assert has_tree(later) and with_tree(later) is later
+    for name in full._fields:
+        np.testing.assert_array_equal(getattr(later, name), getattr(full, name), err_msg=name)
+    rng = np.random.default_rng(4)
+    lo, hi = np.array(grid.bounds[0::2]), np.array(grid.bounds[1::2])
+    pts = lo + (hi - lo) * rng.random((3000, 3))
+    (ob, lb, ub), (of, lf, uf) = locate_points(bare, pts), locate_points(full, pts)
+    inside = of >= 0
+    assert 0 < np.count_nonzero(inside) < pts.shape[0]
+    np.testing.assert_array_equal(ob, of)
+    np.testing.assert_array_equal(lb[inside], lf[inside])
+    np.testing.assert_array_equal(ub[inside], uf[inside])
+    if blanked:
+        assert np.count_nonzero(full.blanked) > 0
+
+
+def test_a_multi_block_set_without_its_tree_is_refused(split):
+    with pytest.raises(cs.ParameterError, match="needs its tree"):
+        block_set(split, tree=False)

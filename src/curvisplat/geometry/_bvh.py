@@ -42,6 +42,18 @@ def morton_order(boxes) -> np.ndarray:
     return np.argsort(codes, kind="mergesort")
 
 
+@kernel
+def widen(boxes, rel: float) -> None:
+    """Grow each box of ``boxes`` (M, 6) float64 in place on every side by ``rel`` times
+    its longest side (plus 1e-300, so that a point box grows too)."""
+    for e in range(boxes.shape[0]):
+        side = max(boxes[e, 3] - boxes[e, 0], boxes[e, 4] - boxes[e, 1], boxes[e, 5] - boxes[e, 2])
+        pad = rel * side + 1e-300
+        for a in range(3):
+            boxes[e, a] -= pad
+            boxes[e, 3 + a] += pad
+
+
 def n_nodes(m: int) -> int:
     """Size of the implicit tree's node array for ``m`` entries."""
     leaves = 1

@@ -61,11 +61,18 @@ def _nodes_box(boxes: np.ndarray) -> np.ndarray:
     return np.concatenate([boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)])
 
 
-def block_set(grids: Sequence, boxes: np.ndarray | None = None) -> BlockSet:
+def block_set(grids: Sequence, boxes: np.ndarray | None = None, tree: bool = True) -> BlockSet:
     """The :class:`BlockSet` of a list of :class:`~curvisplat.CurvilinearGrid` blocks;
-    ``boxes``: their cells' :func:`cell_boxes`, concatenated, when already at hand."""
+    ``boxes``: their cells' :func:`cell_boxes`, concatenated, when already at hand.
+    ``tree=False`` (one block only: a multi-block set finds its overlaps through the
+    tree) leaves the tree out, empty: only the kernels that never search it may read such
+    a set, and :func:`with_tree` adds it where a search follows."""
     from . import _blocks
 
+    if not tree and len(grids) > 1:
+        from ..errors import ParameterError
+
+        raise ParameterError("a multi-block set needs its tree (it finds its overlaps by it)")
     points = [np.ascontiguousarray(g.points, dtype=np.float64) for g in grids]
     dims = np.array([g.dims for g in grids], dtype=np.int64)
     lattice = dims - 1
@@ -77,23 +84,56 @@ def block_set(grids: Sequence, boxes: np.ndarray | None = None) -> BlockSet:
         boxes = np.concatenate([cell_boxes(p) for p in points])
     blanked = np.concatenate([g.cell_blanked().transpose(2, 1, 0).ravel() for g in grids])
     volume = np.concatenate([lattice_volumes(p) for p in points])
-    from . import _bvh
-
     ids = np.nonzero(~blanked)[0]
-    pad = 1e-6 * (boxes[ids, 3:] - boxes[ids, :3]).max(axis=1, keepdims=True) + 1e-300
-    wide = np.concatenate([boxes[ids, :3] - pad, boxes[ids, 3:] + pad], axis=1)
-    order = _bvh.morton_order(wide) if ids.size else np.zeros(0, dtype=np.int64)
-    tree_boxes = boxes_float32(wide[order])
-    tree_nodes = np.empty((_bvh.n_nodes(ids.size), 6), dtype=np.float32)
-    _bvh.build_node_boxes(tree_boxes, tree_nodes)
+    none = np.zeros(0, dtype=np.int64), np.zeros((0, 6), np.float32), np.zeros((0, 6), np.float32)
     blocks = BlockSet(
         flat_nodes(points), node_offset, dims, lattice, offset, cell_block, blanked, volume,
-        np.zeros(int(offset[-1]), dtype=bool), ids[order].astype(np.int64), tree_boxes,
-        tree_nodes, _nodes_box(boxes[ids]),
+        np.zeros(int(offset[-1]), dtype=bool), *(_tree(boxes[ids], ids) if tree else none),
+        _nodes_box(boxes[ids]),
     )  # fmt: skip
     if len(grids) > 1:
         _blocks.mark_overlaps(blocks, boxes, blocks.overlap, _apart(boxes, offset))
     return blocks
+
+
+def _tree(wide: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tree's arrays (:class:`BlockSet` ``tree_cells``, ``tree_boxes``,
+    ``tree_nodes``) over the valid cells ``ids`` (M,) and their boxes ``wide`` (M, 6)
+    float64, which it widens in place (they are its own)."""
+    from . import _bvh
+
+    _bvh.widen(wide, 1e-6)
+    order = _bvh.morton_order(wide) if ids.size else np.zeros(0, dtype=np.int64)
+    tree_boxes = boxes_float32(wide)
+    del wide
+    tree_boxes = tree_boxes[order]  # (rounding, then sorting: the same boxes)
+    tree_nodes = np.empty((_bvh.n_nodes(ids.size), 6), dtype=np.float32)
+    _bvh.build_node_boxes(tree_boxes, tree_nodes)
+    return ids[order].astype(np.int64), tree_boxes, tree_nodes
+
+
+def has_tree(blocks: BlockSet) -> bool:
+    """Does ``blocks`` hold its tree (not a ``tree=False`` set of :func:`block_set`)?"""
+    return blocks.tree_cells.size == np.count_nonzero(~blocks.blanked)
+
+
+def with_tree(blocks: BlockSet) -> BlockSet:
+    """``blocks`` with its tree (:func:`block_set`): itself where it has one, else with the
+    tree built from its nodes, the same as :func:`block_set` builds (its cell boxes the
+    only large array made on the way)."""
+    if has_tree(blocks):
+        return blocks
+    parts = []
+    for b in range(blocks.dims.shape[0]):
+        rows = blocks.nodes[blocks.node_offset[b] : blocks.node_offset[b + 1]]
+        parts.append(cell_boxes(rows.reshape(*blocks.dims[b], 3)))
+    boxes = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    del parts
+    ids = np.nonzero(~blocks.blanked)[0]
+    if ids.size < boxes.shape[0]:
+        boxes = boxes[ids]
+    cells, tree_boxes, tree_nodes = _tree(boxes, ids)
+    return blocks._replace(tree_cells=cells, tree_boxes=tree_boxes, tree_nodes=tree_nodes)
 
 
 def _apart(boxes: np.ndarray, offset: np.ndarray) -> np.ndarray:

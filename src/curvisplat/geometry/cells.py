@@ -316,12 +316,12 @@ def cell_boxes(points: np.ndarray) -> np.ndarray:
 
 def boxes_float32(boxes: np.ndarray) -> np.ndarray:
     """(C, 6) float32 boxes (lower corner, upper corner) that hold the float64 ``boxes``:
-    each bound rounded outward."""
-    lo, hi = boxes[:, :3], boxes[:, 3:]
-    lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
-    lo32 = np.where(lo32 > lo, np.nextafter(lo32, np.float32(-np.inf)), lo32)
-    hi32 = np.where(hi32 < hi, np.nextafter(hi32, np.float32(np.inf)), hi32)
-    return np.ascontiguousarray(np.concatenate([lo32, hi32], axis=1))
+    each bound rounded outward (no float64 array made on the way)."""
+    out = boxes.astype(np.float32)
+    lo, hi = out[:, :3], out[:, 3:]
+    np.nextafter(lo, np.float32(-np.inf), out=lo, where=lo > boxes[:, :3])
+    np.nextafter(hi, np.float32(np.inf), out=hi, where=hi < boxes[:, 3:])
+    return out
 
 
 def cell_boxes_numpy(points: np.ndarray) -> np.ndarray:

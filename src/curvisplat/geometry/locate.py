@@ -32,7 +32,9 @@ def locate_points(blocks, queries: np.ndarray, hints: np.ndarray | None = None):
         The point's offsets in that cell (meaningless where ``block`` is -1).
     """
     from . import _blocks
+    from .blocks import with_tree
 
+    blocks = with_tree(blocks)  # (a search may need the tree)
     q = np.ascontiguousarray(np.asarray(queries, dtype=np.float64).reshape(-1, 3))
     where = (
         np.full((q.shape[0], 4), -1, dtype=np.int64)

@@ -34,9 +34,11 @@ class SamplingGrid(NamedTuple):
 
     blocks: object  #: :class:`curvisplat.geometry.BlockSet` (flat nodes, global cell ids)
     fields: np.ndarray  #: (nodes, NODE_FIELDS) float32 flat like the nodes, see :mod:`._rate`
-    cells: np.ndarray  #: (C,) int64 global ids of the cells to sample (the valid ones)
-    rows: np.ndarray  #: (C,) int64 the node row of each such cell's corner (i, j, k)
-    strides: np.ndarray  #: (C, 2) int64 its block's node strides (si, sj)
+    #: (C,) int32 (int64 past 2^31 cells) global ids of the cells to sample (the valid ones)
+    cells: np.ndarray
+    #: (C,) int32 (int64 past 2^31 nodes) the node row of each such cell's corner (i, j, k)
+    rows: np.ndarray
+    strides: np.ndarray  #: (C, 2) like ``rows``: its block's node strides (si, sj)
     #: (cells, 6) float32 every cell's box (:func:`curvisplat.geometry.cells.boxes_float32`), by global id
     cell_boxes: np.ndarray
     block_boxes: np.ndarray  #: (B, 6) float64 every block's box

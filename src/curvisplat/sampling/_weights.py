@@ -78,9 +78,9 @@ def _keep_list(g, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill, owne
 def _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma) -> float:
     """Extent ``k``'s kernel at (x, y, z), 0 outside the extent; a sphere's unit-ball
     map r / r^2 on the diagonal (:func:`._lists.sphere_map`), bit for bit the map's."""
-    dx = x - centers[k, 0]
-    dy = y - centers[k, 1]
-    dz = z - centers[k, 2]
+    dx = x - np.float64(centers[k, 0])
+    dy = y - np.float64(centers[k, 1])
+    dz = z - np.float64(centers[k, 2])
     r2 = 0.0
     if sphere[k]:
         m = sphere_map(k, radius)
@@ -106,17 +106,17 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
     h_i / sum_j h_j (h the kernel of unit-ball radius), and the fraction of its kernel's
     mass inside the grid, the kernel's values ``h`` (S,) at the pattern points inside.
 
-    A pattern point is ``centers[k] + pattern[s] @ axes[k]`` (``pattern`` (S, 3) in the
-    unit ball, ``axes`` (N, 3, 3) rows the semi-axes, ``minv`` (N, 3, 3) their unit-ball
+    A pattern point is ``centers[k] + pattern[s] @ axes[k]`` (``centers`` (N, 3) float32
+    or float64, read as float64; ``pattern`` (S, 3) in the unit ball, ``axes`` (N, 3, 3) rows the semi-axes, ``minv`` (N, 3, 3) their unit-ball
     maps); a sphere (``sphere`` (N,) bool) has its radius in ``radius`` (N,) float64
     instead, its rows of ``axes`` and ``minv`` not read (they may be zeros that cost no
     memory), and gives bit for bit what they would give. It is located in the grid from
-    the extent's own cell, ``hints`` (N, 4) int64 (block, i, j, k), and offsets in it,
-    ``uvws`` (N, 3): the walk starts in the cell, and the Newton solve at the offsets,
+    the extent's own cell, ``hints`` (N, 4) int32 or int64 (block, i, j, k), and offsets in it,
+    ``uvws`` (N, 3) float32 or float64: the walk starts in the cell, and the Newton solve at the offsets,
     that the trilinear map's Jacobian at the centre predicts; the extents holding
     it come from its cell's list (:class:`._lists.CellLists`), the lists of the last
     cells read kept gathered (neighbouring points read the same ones); a point outside
-    the grid owns nothing. ``rows`` (n,) int64 are best in cell order, so that neighbouring rows
+    the grid owns nothing. ``rows`` (n,) int32 or int64 are best in cell order, so that neighbouring rows
     read the same lists from cache.
 
     Returns
@@ -147,12 +147,12 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
         kept_fill = np.empty(KEPT_CHUNKS, dtype=np.int64)
         owner = np.full(KEPT_CHUNKS, -1, dtype=np.int64)
         for i in range(ch * POINT_CHUNK, min(n, (ch + 1) * POINT_CHUNK)):
-            me = rows[i]
-            b = hints[me, 0]
-            row, si, sj = node_base(blocks.node_offset, blocks.dims, b, hints[me, 1],
-                                    hints[me, 2], hints[me, 3])  # fmt: skip
-            map_frame(blocks.nodes, row, si, sj, uvws[me, 0], uvws[me, 1], uvws[me, 2], origin,
-                      jac)  # fmt: skip
+            me = np.int64(rows[i])
+            b = np.int64(hints[me, 0])
+            ci, cj, ck = np.int64(hints[me, 1]), np.int64(hints[me, 2]), np.int64(hints[me, 3])
+            u0, u1, u2 = np.float64(uvws[me, 0]), np.float64(uvws[me, 1]), np.float64(uvws[me, 2])
+            row, si, sj = node_base(blocks.node_offset, blocks.dims, b, ci, cj, ck)
+            map_frame(blocks.nodes, row, si, sj, u0, u1, u2, origin, jac)
             det = det3(jac)
             if det != 0.0:
                 for a in range(3):
@@ -166,16 +166,16 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
             for s in range(ns):
                 for a in range(3):
                     if ball:  # (the map's other terms add exact zeros)
-                        p[a] = centers[me, a] + pattern[s, a] * radius[me]
+                        p[a] = np.float64(centers[me, a]) + pattern[s, a] * radius[me]
                     else:
-                        p[a] = centers[me, a] + (
+                        p[a] = np.float64(centers[me, a]) + (
                             pattern[s, 0] * axes[me, 0, a]
                             + pattern[s, 1] * axes[me, 1, a]
                             + pattern[s, 2] * axes[me, 2, a]
                         )
                 where[0] = b
                 for a in range(3):  # where the centre's frame puts the point
-                    x = hints[me, 1 + a] + uvws[me, a]
+                    x = np.float64(hints[me, 1 + a]) + np.float64(uvws[me, a])
                     if det != 0.0:
                         x += (
                             frame[a, 0] * (p[0] - origin[0])

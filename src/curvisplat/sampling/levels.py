@@ -35,17 +35,47 @@ def point_levels(centers: np.ndarray, axes: np.ndarray, order: np.ndarray) -> np
     order : (N,) int
         The set's acceptance order (indices).
     """
+    ax = np.asarray(axes, dtype=np.float64)
+    return _levels_of(centers, unit_ball_maps(ax), bounding_radii(ax), _half_widths(ax), order)
+
+
+def _half_widths(axes: np.ndarray) -> np.ndarray:
+    """(N, 3) float64 axis-aligned half widths of extents of semi-axes ``axes`` (N, 3, 3)."""
+    return np.sqrt(np.einsum("nab,nab->nb", axes, axes))
+
+
+def _set_extents(splats, step: int = 1 << 18) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The unit-ball maps (N, 3, 3), bounding radii (N,) and axis-aligned half widths
+    (N, 3), float64, of a set's extents (spheres first, as :meth:`SplatSet.axes`), a
+    few at a time: the same rows as from the whole (N, 3, 3) axes, without them."""
+    n, ns = splats.n_points, splats.n_spheres
+    minv, rb, half = np.empty((n, 3, 3)), np.empty(n), np.empty((n, 3))
+
+    def pieces():  # (first row, (n, 3, 3) float64 axes), one piece alive at a time
+        for lo in range(0, ns, step):
+            r = splats.sphere_radii[lo : lo + step].astype(np.float64)
+            yield lo, r[:, None, None] * np.eye(3)
+        for lo in range(0, splats.n_ellipsoids, step):
+            yield ns + lo, splats.ellipsoid_axes[lo : lo + step].astype(np.float64)
+
+    for lo, ax in pieces():
+        rows = slice(lo, lo + ax.shape[0])
+        minv[rows], rb[rows], half[rows] = unit_ball_maps(ax), bounding_radii(ax), _half_widths(ax)
+    return minv, rb, half
+
+
+def _levels_of(centers, minv, rb, half, order) -> np.ndarray:
+    """:func:`point_levels` of extents given by their unit-ball maps ``minv`` (N, 3, 3),
+    bounding radii ``rb`` (N,) and axis-aligned half widths ``half`` (N, 3)."""
     from ..geometry import _extents as hx
     from . import _levels
 
     centers = np.ascontiguousarray(centers, dtype=np.float64)
-    minv = np.ascontiguousarray(unit_ball_maps(axes))
-    rb = np.ascontiguousarray(bounding_radii(axes))
+    minv = np.ascontiguousarray(minv)
+    rb = np.ascontiguousarray(rb)
     level = np.zeros(centers.shape[0], dtype=np.int8)
     candidates = np.ascontiguousarray(order, dtype=np.int64)
     lv = 0
-    ax = np.asarray(axes, dtype=np.float64)
-    half = np.sqrt(np.einsum("nab,nab->nb", ax, ax))  # (N, 3) axis-aligned half widths
     while candidates.size >= 2 * SMALLEST_LEVEL and lv < 60:
         factor = LEVEL_FACTOR ** (lv + 1)
         grown = np.ascontiguousarray(half * factor)
@@ -110,7 +140,7 @@ def hierarchical_order(splats, seed: int | None = None):
 
     require(splats, SplatSet, "splats", "a SplatSet")
     seed = int(splats.meta.get("seed", 0)) if seed is None else seed
-    level = point_levels(splats.centers(), splats.axes(), splats.order())
+    level = _levels_of(splats.centers(), *_set_extents(splats), splats.order())
     ranks = prefix_ranks(level, seed)
     n = splats.n_spheres
     meta = {**splats.meta, "levels": level_sizes(level), "level_factor": LEVEL_FACTOR}

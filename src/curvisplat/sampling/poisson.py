@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from .._sparse import with_small_pages
+from .._sparse import trim_heap, with_small_pages
 from ..analysis import grid_size
 from ..errors import FieldError, GridError, ParameterError, require
 from ..geometry import cell_boxes
@@ -150,8 +150,10 @@ def _prepare(
     else:
         per_block = [fields_of((grids[0], values[0], given[0]))]
     boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
-    blocks = block_set(grids, boxes)
-    cells = np.nonzero(~blocks.blanked)[0].astype(np.int64)
+    # one block's darts never search the tree (no cell of another block overlaps): it
+    # is built for the weights (:func:`.weights.kernel_weights`), after the sampling
+    blocks = block_set(grids, boxes, tree=len(grids) > 1)
+    cells = np.nonzero(~blocks.blanked)[0].astype(_index_dtype(int(blocks.offset[-1])))
     if cells.shape[0] == 0:
         raise GridError("every cell of the grid is blanked: nothing to resample")
     per = np.array([g.bounds for g in grids], dtype=np.float64)  # (a pass over the nodes each)
@@ -193,7 +195,8 @@ SIMILAR = 2.0
 
 def _cell_rows(blocks, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per global cell id in ``cells``: the node row of its corner (i, j, k) and its
-    block's node strides (si, sj), as the dart kernels read them."""
+    block's node strides (si, sj), as the dart kernels read them (:func:`_index_dtype`
+    of the nodes)."""
     b = blocks.cell_block[cells].astype(np.int64)
     lid = cells - blocks.offset[b]
     ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
@@ -201,7 +204,14 @@ def _cell_rows(blocks, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     sj = blocks.dims[b, 2]
     si = blocks.dims[b, 1] * sj
     rows = blocks.node_offset[b] + i * si + j * sj + k
-    return np.ascontiguousarray(rows), np.ascontiguousarray(np.stack([si, sj], axis=1))
+    index = _index_dtype(int(blocks.node_offset[-1]))
+    return rows.astype(index), np.stack([si, sj], axis=1).astype(index)
+
+
+def _index_dtype(n: int) -> type:
+    """int32 for indices below ``n`` where they fit (half the bytes of the per-cell arrays
+    the darts read), else int64."""
+    return np.int32 if n < 2**31 else np.int64
 
 
 def _finest_first(blocks, cells: np.ndarray) -> list[list[tuple[int, int]]]:
@@ -548,7 +558,7 @@ def _sample(
         out = _lists.new_extents(cap)
         lists = _lists.new_lists(prep.n_cells, chunks, cap)
         scratch = _darts.new_scratch(prep.n_cells, seed)
-        misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int64)
+        misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int32)  # (at most max_misses)
         covered = np.zeros(prep.grid.cells.shape[0], dtype=np.bool_)
         state = np.zeros(4, dtype=np.int64)  # points, darts, active cells, (limit)
         limit = min(cap, stop_at)
@@ -924,6 +934,7 @@ class _Finish:
         # the sampler's arrays (copied into the set) go before the weights allocate
         # theirs: the caller's dict is emptied, the peak memory lower by their size
         result.clear()
+        trim_heap()  # (their freed pages back before the weights allocate theirs)
         # the sampler's per-cell extent lists serve the weights too (no second build);
         # parts sampled apart come weighed
         if self.weights and not weighed:

@@ -52,7 +52,7 @@ class SlabPlan:
     n_slabs: int
     width: int  #: the least thickness of a slab, in cells
     slab_of: np.ndarray  #: (cells,) int32 each cell's slab (every cell, blanked ones too)
-    rows: np.ndarray  #: (C,) int64 the rows of ``grid.cells`` slab after slab
+    rows: np.ndarray  #: (C,) the rows of ``grid.cells`` slab after slab (its dtype)
     first: np.ndarray  #: (S + 1,) int64 where each slab's rows start in ``rows``
     expect: np.ndarray  #: (S,) float64 each slab's predicted count
     cells: np.ndarray  #: (S,) int64 each slab's cells, blanked ones too
@@ -94,7 +94,7 @@ def plan_slabs(prep, rate, reach: float = 0.0, axis: int | None = None) -> SlabP
     cuts = _cuts(index[grid.cells], stats[:, 3], int(lattice[axis]), count, int(width[axis]))
     slab_of = np.searchsorted(cuts, index, side="right").astype(np.int32)
     of_rows = slab_of[grid.cells]
-    rows = np.argsort(of_rows, kind="stable").astype(np.int64)
+    rows = np.argsort(of_rows, kind="stable").astype(grid.cells.dtype)
     first = np.searchsorted(of_rows[rows], np.arange(count + 1)).astype(np.int64)
     expect = PACKING * np.bincount(of_rows, weights=stats[:, 3], minlength=count)
     cells = np.bincount(slab_of, minlength=count).astype(np.int64)
@@ -170,7 +170,9 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
                 raise ReachedTooFar(why.args[0]) from None
             continue
         break
-    trim_heap()  # (the copies below are the sampling's peak)
+    # the passes' work arrays go before the copies below (the sampling's peak)
+    run.active = run.stamps = run.queues = run.misses = run.covered = run.pending = None
+    trim_heap()
     # the points in the order of the phases, each phase's slabs one after the other
     spans = np.array(run.spans, dtype=np.int64).reshape(-1, 2)
     lengths = spans[:, 1] - spans[:, 0]
@@ -239,7 +241,7 @@ class _SlabRun:
         self.stamps = np.full((threads, prep.n_cells), _lists.EMPTY, dtype=np.int32)
         self.queues = sparse_zeros((threads, prep.n_cells), np.int64)
         ncell = prep.grid.cells.shape[0]
-        self.misses = np.zeros(ncell, dtype=np.int64)
+        self.misses = np.zeros(ncell, dtype=np.int32)  # (at most max_misses)
         self.covered = np.zeros(ncell, dtype=np.bool_)
         self.spans: list[tuple[int, int]] = []  # (first id, end) per slab per phase, in order
 
@@ -303,6 +305,11 @@ class _SlabRun:
         self.links[:, _lists.PENDING] = 0
         after = states[members, _darts.N_POINTS]
         self.spans.extend((int(a), int(b)) for a, b in zip(before, after, strict=True) if b > a)
+        # the passes' per-slab work arrays (the size of a slab's cells: below glibc's grown
+        # mmap threshold, so from its heap) are freed by now, their pages handed back:
+        # else they stay resident, scattered among the live ones (128^3: a sampling peak
+        # of 1230 MB without, 1075 with; a trim takes a few milliseconds)
+        trim_heap()
         bar.update(int((after - before).sum()))
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from .._sparse import sparse_zeros, with_small_pages
 from ..errors import SplatFileError
 from ..geometry import bounding_radii, cell_boxes, extent_volumes, unit_ball_maps
-from ..geometry.blocks import block_set
+from ..geometry.blocks import block_set, with_tree
 from ..geometry.cells import boxes_float32, morton_codes
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
@@ -111,8 +111,8 @@ def kernel_weights(
     seed : int, default: 0
     lists : _lists.CellLists, optional
         The per-cell extent lists the sampler built (extents numbered in acceptance
-        order), instead of building them again; their ids are renumbered (in cell
-        order) on the way.
+        order), instead of building them again; they are the weights' own from then:
+        their ids are renumbered (in cell order) and their balls reordered in place.
     blocks : curvisplat.geometry.BlockSet, optional
         The block set of ``grid``, where the caller has built it already.
 
@@ -139,8 +139,7 @@ def kernel_weights(
     order = splats.order()  # acceptance order, as the lists are built
     cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
     point_blocks = splats.blocks()[order]
-    if blocks is None:
-        blocks = block_set(grids)
+    blocks = block_set(grids) if blocks is None else with_tree(blocks)
     if lists is None:
         lists = _build_lists(splats, grids, blocks, order, cells, point_blocks)
     # the extents renumbered in the order of their cells along a Morton curve: points
@@ -156,21 +155,31 @@ def kernel_weights(
     end = int(lists.state[_lists.END])
     cuts = np.linspace(0, end, 65).astype(np.int64)
     _lists.renumber(lists.ids, lists.fill, np.stack([cuts[:-1], cuts[1:]], axis=1), new_id)
-    lists = lists._replace(balls=np.ascontiguousarray(lists.balls[by_cell]))
+    del new_id
+    # the lists are the weights' own from here (their ids renumbered in place above): the
+    # balls follow in place too, the gathered copy freed at once
+    balls = lists.balls[by_cell]
+    lists.balls[:n] = balls  # (the rows past the points: room the sampler left)
+    del balls
     rows = order[by_cell]  # each row's point in the set's storage
-    centers = np.ascontiguousarray(splats.centers()[rows])
+    hints = np.empty((n, 4), dtype=np.int32)  # (block, i, j, k), read as int64
+    hints[:, 0] = point_blocks[by_cell]
+    hints[:, 1:] = cells[by_cell]
+    del order, cells, point_blocks, by_cell
+    # float32 where the set keeps float32 (the kernel reads them as float64: exact)
+    centers = np.concatenate([splats.sphere_centers, splats.ellipsoid_centers])[rows]
     axes, minv, radii, sphere = _row_extents(splats, rows)
-    hints = np.ascontiguousarray(np.column_stack([point_blocks, cells]).astype(np.int64)[by_cell])
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
     if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
         uvw = np.full((n, 3), 0.5)  # the walk's start: the cells' middles
     else:
-        uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]).astype(np.float64)[rows]
+        uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw])[rows]
     frac_sorted, inside_sorted = _weights.point_weights(
         blocks, centers, axes, minv, radii, sphere, lists, np.ascontiguousarray(pattern), h, hints,
-        np.ascontiguousarray(uvw), np.arange(n, dtype=np.int64),
+        np.ascontiguousarray(uvw), np.arange(n, dtype=np.int32),
         kernel == "gaussian", SIGMA,
     )  # fmt: skip
+    del centers, axes, minv, radii, sphere, hints, uvw
     owned = np.empty(splats.n_points)
     owned[rows] = frac_sorted * _volumes(splats)[rows]
     inside = np.empty(splats.n_points)
