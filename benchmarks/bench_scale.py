@@ -5,7 +5,7 @@ built (``_common.warped_grid``: cells clustered toward a wall, a thin shear laye
 resampled at ``target_points`` (default: one point per node) with the default
 parameters (the weights from the sampler's own lists, timed apart). Printed per size: nodes, points, seconds for the sampling, the weights and
 the hierarchical order, peak RSS of the whole process, peak bytes per point beyond the
-grid, and a 1024 x 1024 frame's ms in full, at a budget of 1/8 and at 250,000 points
+grid (the peak over the RSS with the grid loaded), and a 1024 x 1024 frame's ms in full, at a budget of 1/8 and at 250,000 points
 (median of 5). With ``--fixed``, also how many samplings the search made and what it
 cost against a resampling at the lambda it found (sampling and weights, after the
 frames: the issue's bar is 1.3x).
@@ -24,6 +24,19 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import machine, table
+
+
+def _rss() -> int:
+    """The process's resident bytes now (Linux), else its peak so far."""
+    import resource
+
+    try:
+        with open("/proc/self/statm") as f:
+            import os
+
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> dict:
@@ -45,7 +58,7 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
     from _common import warped_grid
 
     grid = warped_grid(n)
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    base = _rss()  # the process with the grid loaded (below the warm-up's peak)
     target = int(per_node * n**3)
     # the weights as resample computes them (from the sampler's own lists), timed apart
     weighing = []

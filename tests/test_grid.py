@@ -155,3 +155,16 @@ def test_uniform_points_fill_a_shell_by_its_area_and_do_not_depend_on_the_chunk(
     assert np.mean(r < 1.5) == pytest.approx(5 / 12, abs=0.015)
     monkeypatch.setattr(cell_module, "BOUND_CHUNK", 7)
     np.testing.assert_array_equal(uniform_points(g.points, g.cells(), 20_000, seed=4), pts)
+
+
+@settings(deadline=None)  # (the first example may compile the kernel)
+@given(st.integers(0, 400), st.integers(1, 6), st.integers(0, 2**32 - 1))
+def test_the_morton_order_is_a_stable_sort_of_the_codes(m, spread, seed):
+    """One sort of packed keys (code, index) gives the stable argsort of the codes: ties
+    (boxes of one centre, frequent on a coarse lattice) in index order."""
+    from curvisplat.geometry import _bvh
+
+    rng = np.random.default_rng(seed)
+    boxes = np.sort(rng.integers(0, spread, size=(m, 2, 3)).astype(float), axis=1).reshape(-1, 6)
+    codes = _bvh.morton_keys(boxes) >> 33
+    np.testing.assert_array_equal(_bvh.morton_order(boxes), np.argsort(codes, kind="stable"))

@@ -205,3 +205,19 @@ def test_the_sets_extents_a_piece_at_a_time_are_its_axes_own(fin_splats):
     got = levels._levels_of(splats.centers(), minv, rb, half, splats.order())
     np.testing.assert_array_equal(got, want)
     assert got.max() >= 2
+
+
+def test_the_prefix_ranks_sort_by_level_then_by_the_seeded_key():
+    """Coarsest level first, within a level by each point's seeded random key: the
+    ranks of lexsort((key, -level)), made by a stable sort of the levels."""
+    from curvisplat.sampling.levels import prefix_ranks
+
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 2, 17, 5000):
+        level = rng.integers(0, 6, n).astype(np.int8)
+        for seed in (0, 9):
+            key = np.random.default_rng([seed, 0x1E7E15]).permutation(n)
+            order = np.lexsort((key, -level.astype(np.int64)))
+            want = np.empty(n, dtype=np.int64)
+            want[order] = np.arange(n)
+            np.testing.assert_array_equal(prefix_ranks(level, seed), want)

@@ -19,8 +19,9 @@ STACK = 64  # deeper than any tree of 2^60 entries
 
 
 @kernel
-def morton_order(boxes) -> np.ndarray:
-    """The order of ``boxes`` (M, 6) along a 30-bit Morton curve of their centres."""
+def morton_keys(boxes) -> np.ndarray:
+    """(M,) int64 sort keys of ``boxes`` (M, 6) along a 30-bit Morton curve of their
+    centres: the code above bit 33, the box's index below (:func:`morton_order`)."""
     m = boxes.shape[0]
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
@@ -38,8 +39,16 @@ def morton_order(boxes) -> np.ndarray:
             q = int(1023.0 * (c - lo[a]) / span) if span > 0 else 0
             for bit in range(10):
                 code |= ((q >> bit) & 1) << (3 * bit + a)
-        codes[e] = code
-    return np.argsort(codes, kind="mergesort")
+        codes[e] = (code << 33) | e
+    return codes
+
+
+def morton_order(boxes) -> np.ndarray:
+    """The order of ``boxes`` (M, 6) along a 30-bit Morton curve of their centres, ties
+    in index order (a stable sort of the codes: one sort of the keys, no argsort)."""
+    if boxes.shape[0] >= 1 << 33:
+        raise ValueError("more than 2^33 boxes")
+    return np.sort(morton_keys(boxes)) & ((1 << 33) - 1)
 
 
 @kernel

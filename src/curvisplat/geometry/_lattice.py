@@ -64,3 +64,19 @@ def cell_boxes(points: np.ndarray, out: np.ndarray) -> None:
                         hi = max(hi, x)
                     out[n, r] = lo
                     out[n, 3 + r] = hi
+
+
+@parallel_kernel
+def boxes_float32(boxes: np.ndarray, out: np.ndarray) -> None:
+    """``out`` (C, 6) float32: the float64 ``boxes`` (C, 6) (lower corner, upper corner)
+    each bound rounded to float32 outward (:func:`.cells.boxes_float32`)."""
+    down, up = np.float32(-np.inf), np.float32(np.inf)
+    for e in prange(boxes.shape[0]):
+        for a in range(3):
+            lo = np.float32(boxes[e, a])
+            if lo > boxes[e, a]:
+                lo = np.nextafter(lo, down)
+            hi = np.float32(boxes[e, 3 + a])
+            if hi < boxes[e, 3 + a]:
+                hi = np.nextafter(hi, up)
+            out[e, a], out[e, 3 + a] = lo, hi

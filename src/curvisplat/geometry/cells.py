@@ -316,11 +316,11 @@ def cell_boxes(points: np.ndarray) -> np.ndarray:
 
 def boxes_float32(boxes: np.ndarray) -> np.ndarray:
     """(C, 6) float32 boxes (lower corner, upper corner) that hold the float64 ``boxes``:
-    each bound rounded outward (no float64 array made on the way)."""
-    out = boxes.astype(np.float32)
-    lo, hi = out[:, :3], out[:, 3:]
-    np.nextafter(lo, np.float32(-np.inf), out=lo, where=lo > boxes[:, :3])
-    np.nextafter(hi, np.float32(np.inf), out=hi, where=hi < boxes[:, 3:])
+    each bound rounded outward (a parallel numba kernel)."""
+    from . import _lattice
+
+    out = np.empty(boxes.shape, dtype=np.float32)
+    _lattice.boxes_float32(np.ascontiguousarray(boxes, dtype=np.float64), out)
     return out
 
 

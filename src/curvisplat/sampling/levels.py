@@ -103,8 +103,12 @@ def prefix_ranks(level: np.ndarray, seed: int = 0) -> np.ndarray:
     """(N,) int64: each point's place in the hierarchical order, coarsest level first,
     a random order (``seed``) within each level."""
     rng = np.random.default_rng([seed, 0x1E7E15])
-    shuffle = rng.permutation(level.size)
-    order = np.lexsort((shuffle, -level.astype(np.int64)))
+    shuffle = rng.permutation(level.size)  # each point's random key
+    # the points by key, then stably by level, coarsest first: the order of
+    # lexsort((shuffle, -level)), a radix sort of int8 levels instead of a lexsort
+    by_key = np.empty(level.size, dtype=np.int64)
+    by_key[shuffle] = np.arange(level.size)
+    order = by_key[np.argsort(np.negative(level[by_key], dtype=np.int16), kind="stable")]
     ranks = np.empty(level.size, dtype=np.int64)
     ranks[order] = np.arange(level.size)
     return ranks
