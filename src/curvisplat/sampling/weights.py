@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .._sparse import sparse_zeros, with_small_pages
+from .._sparse import sparse_zeros, trim_heap, with_small_pages
 from ..errors import SplatFileError
 from ..geometry import bounding_radii, cell_boxes, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set, with_tree
@@ -174,6 +174,7 @@ def kernel_weights(
         uvw = np.full((n, 3), 0.5)  # the walk's start: the cells' middles
     else:
         uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw])[rows]
+    trim_heap()  # (the freed temporaries' pages back before the kernel's peak)
     frac_sorted, inside_sorted = _weights.point_weights(
         blocks, centers, axes, minv, radii, sphere, lists, np.ascontiguousarray(pattern), h, hints,
         np.ascontiguousarray(uvw), np.arange(n, dtype=np.int32),
