@@ -459,9 +459,11 @@ def sample_component(task: ComponentTask, bar=None) -> tuple[dict[str, np.ndarra
     rate = _rate(prep, p.lam, p.variance_mode == "linear", p.ratio_threshold)
     arrays, darts, lists = _sample(prep, p, rate, prep.block_order, task.seed, task.expect, None,
                                    bar or _NoBar())  # fmt: skip
+    # the node fields, cell boxes and rows go before the weights allocate theirs
+    blocks, prep = prep.grid.blocks, None
     if task.weigh:
         part = _splat_set(arrays, multi=len(task.grids) > 1, boundary=None, meta={})
-        weighed = kernel_weights(part, task.grids, lists=lists, blocks=prep.grid.blocks)
+        weighed = kernel_weights(part, task.grids, lists=lists, blocks=blocks)
         sph = arrays["is_sphere"]
         for key in ("weights", "inside"):
             row = np.empty(sph.size, dtype=np.float32)
