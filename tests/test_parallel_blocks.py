@@ -63,3 +63,21 @@ def test_each_part_is_a_poisson_set_covering_its_block(shell):
     n0 = counts[0]
     c = splats.centers()[splats.order()]
     assert not np.allclose(c[:n0][:50], c[n0:][:50] - [6.0, 0.0, 0.0])
+
+
+def test_the_dart_arrays_let_go_during_parallel_parts_come_back_the_same(shell):
+    """While parts sample apart the whole grid's node fields, cell boxes, rows and
+    strides go (the parts make their own); a later run (the target search's next try)
+    makes them again: the very arrays."""
+    blocks = [shell, shifted(shell, 10.0)]
+    values = [b.scalar_values("density")[0] for b in blocks]
+    prep = poisson._prepare(blocks, values, 4.0)
+    before = {k: getattr(prep.grid, k).copy() for k in ("fields", "rows", "strides", "cell_boxes")}
+    poisson._drop_dart_arrays(prep)
+    assert all(getattr(prep.grid, k).shape[0] == 0 for k in before)
+    again = poisson._with_dart_arrays(prep)
+    assert again is prep and poisson._with_dart_arrays(prep) is prep
+    for k, want in before.items():
+        got = getattr(prep.grid, k)
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want, err_msg=k)

@@ -365,6 +365,7 @@ def _run(
 
     import numba
 
+    prep = _with_dart_arrays(prep)  # (a run in parallel parts before let them go)
     linear = params.variance_mode == "linear"
     expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
     if max_points is None and expect > MOST_POINTS:
@@ -389,10 +390,38 @@ def _run(
                 bar.update(n)
 
     tasks = component_tasks(prep, parts, params, expect, weigh)
+    _drop_dart_arrays(prep)  # the parts make their own while this one waits
     with ThreadPoolExecutor(max_workers=max(1, min(len(parts), numba.get_num_threads()))) as pool:
         results = list(pool.map(lambda t: sample_component(*t, bar=_Shared()), tasks))
     bar.close()
     return join_components(results)
+
+
+def _drop_dart_arrays(prep: _Prepared) -> None:
+    """Let go of ``prep``'s node fields, cell boxes, node rows and strides (what the
+    darts read; some 100 bytes a node) while parts sampled apart hold their own;
+    :func:`_with_dart_arrays` makes them again where a later run needs them."""
+    from ._rate import NODE_DTYPE, NODE_FIELDS
+
+    g = prep.grid
+    prep.grid = g._replace(
+        fields=np.zeros((0, NODE_FIELDS), dtype=NODE_DTYPE),
+        rows=g.rows[:0].copy(),
+        strides=g.strides[:0].copy(),
+        cell_boxes=np.zeros((0, 6), dtype=np.float32),
+    )
+
+
+def _with_dart_arrays(prep: _Prepared) -> _Prepared:
+    """``prep`` with the arrays :func:`_drop_dart_arrays` let go made again (the same
+    arrays: :func:`_prepare` is a pure function of the blocks)."""
+    if prep.grid.fields.shape[0] > 0 or prep.grid.cells.shape[0] == 0:
+        return prep
+    grids, values, variances = prep.source
+    fresh = _prepare(grids, values, 1.0, variances, nubar=prep.nubar, rmin=prep.rmin).grid
+    prep.grid = prep.grid._replace(fields=fresh.fields, rows=fresh.rows, strides=fresh.strides,
+                                   cell_boxes=fresh.cell_boxes)  # fmt: skip
+    return prep
 
 
 @dataclass
