@@ -490,21 +490,26 @@ def sample_component(task: ComponentTask, bar=None) -> tuple[dict[str, np.ndarra
                                    bar or _NoBar())  # fmt: skip
     # the node fields, cell boxes and rows go before the weights allocate theirs
     blocks, prep = prep.grid.blocks, None
+    # what the set keeps, in its own precision (the set's: a part weighed from these is
+    # the same set), each sampler's array let go as its copy is made: less to hold
+    # while weighing, less to carry back from a worker
+    kept = {k: arrays.pop(k) for k in _KEPT if k in arrays}
+    arrays.clear()
+    for k in ("centers", "axes", "rb", "values", "uvw"):
+        kept[k] = kept[k].astype(np.float32)
+    kept["cells"] = kept["cells"].astype(np.int32)
     if task.weigh:
-        part = _splat_set(arrays, multi=len(task.grids) > 1, boundary=None, meta={})
+        part = _splat_set(kept, multi=len(task.grids) > 1, boundary=None, meta={})
         weighed = kernel_weights(part, task.grids, lists=lists, blocks=blocks)
-        sph = arrays["is_sphere"]
+        sph = kept["is_sphere"]
         for key in ("weights", "inside"):
             row = np.empty(sph.size, dtype=np.float32)
             row[sph] = getattr(weighed, f"sphere_{key}")
             row[~sph] = getattr(weighed, f"ellipsoid_{key}")
-            arrays[key] = row
-    arrays["blocks"] = task.block_ids[arrays["blocks"]].astype(np.int32)
-    # what the set keeps, in its own precision: less to carry back from a worker
-    kept = {k: arrays[k] for k in _KEPT if k in arrays}
-    for k in ("centers", "axes", "rb", "values", "uvw"):
-        kept[k] = kept[k].astype(np.float32)
-    kept["cells"] = kept["cells"].astype(np.int32)
+            kept[key] = row
+        del part, weighed
+    del lists  # (the weights' own by now)
+    kept["blocks"] = task.block_ids[kept["blocks"]].astype(np.int32)
     return kept, darts
 
 
