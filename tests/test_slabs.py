@@ -106,6 +106,18 @@ def test_slabs_too_thin_for_the_extents_fall_back(monkeypatch):
     assert all(b > a for a, b in itertools.pairwise(widths))
     assert s.poisson_violations() == 0
     assert s.coverage(g, n=20_000) >= 0.999
+    # a phase stops at the first slab that reaches too far, the next plan twice as
+    # thick whatever the other slabs got to: the same plans and set at any threads
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            seen.clear()
+            again = cs.resample(g, values, lam=0.4, weights=False, hierarchy=False)
+            assert [p.width for p in seen if p is not None] == widths
+            assert _same(again, s)
+    finally:
+        numba.set_num_threads(before)
 
 
 def test_cuts_balance_the_predicted_count_and_keep_the_width():

@@ -229,7 +229,7 @@ def brick_keys(blocks, cells, rows, groups) -> np.ndarray:
 @kernel
 def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellLists,
                 scratch: Scratch, misses, active, covered, state, max_misses, stop_at,
-                max_passes) -> None:  # fmt: skip
+                max_passes, abort) -> None:  # fmt: skip
     """Phase 1 of sampling (section 4): passes over the active cells in a random order,
     one uniform dart in (u, v, w) per cell. A cell retires after ``max_misses``
     consecutive misses, or at once when a dart's covering extent holds the whole cell
@@ -241,7 +241,10 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
 
     ``state`` (4,) int64 holds [N_POINTS, N_DARTS, N_ACTIVE, LIMIT], updated in place;
     runs at most ``max_passes`` passes and stops when the next id reaches ``stop_at`` or
-    the lists overflow.
+    the lists overflow. ``abort`` (1,) int64, shared by the slabs of a phase: set when
+    this slab's extent reaches past its neighbour (``links[CONFLICT]``), and then every
+    slab stops throwing (the run starts again in thicker slabs: what it would make
+    further is thrown away).
     """
     n, darts, n_active = state[N_POINTS], state[N_DARTS], state[N_ACTIVE]
     # the bundles' arrays taken out once: a namedtuple's field read in a loop costs a
@@ -281,7 +284,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                 active[a], active[b] = active[b], active[a]
             for a in range(lo, hi):
                 c = active[a]
-                if n >= stop_at or links[CONFLICT]:  # (a slab's run that must start again)
+                if n >= stop_at or links[CONFLICT] or abort[0]:  # (a run to start again)
                     kept[keep] = c
                     keep += 1
                     continue
@@ -294,6 +297,8 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                     _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                     n += 1
                     misses[c] = 0
+                    if links[CONFLICT]:
+                        abort[0] = 1
                 else:
                     misses[c] += 1  # covered, or another block's finer cell owns the point
                     if hit >= 0 and _cell_within(c, hit, grid, out, q):
@@ -437,6 +442,7 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
     called with numba's parallel chunk size 1, so that slabs go to threads one at a
     time as they come free.
     """
+    abort = np.zeros(1, dtype=np.int64)  # (dart_passes: a slab that must start again)
     for t in prange(members.shape[0]):
         s = members[t]
         me = get_thread_id()
@@ -450,7 +456,7 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
         lo, hi = slab_first[s], slab_first[s + 1]
         if passes > 0:
             dart_passes(grid, rate, out, lists, scratch, misses, active[lo:hi], covered, state,
-                        max_misses, limit, passes)  # fmt: skip
+                        max_misses, limit, passes, abort)  # fmt: skip
         else:
             gap_fill(grid, rate, out, lists, scratch, covered, state, beta, most,
                      slab_rows[lo:hi], 0, hi - lo, limit)  # fmt: skip

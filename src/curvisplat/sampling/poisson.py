@@ -583,9 +583,10 @@ def _sample(
         while plan is not None:  # a single block: in slabs, in parallel
             try:
                 return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)
-            except ReachedTooFar as far:  # thicker slabs
-                plan = plan_slabs(prep, rate, max(far.reach, plan.width), plan.axis)
-                # (each plan's slabs are thicker than the last's: this ends)
+            except ReachedTooFar:  # slabs twice as thick (each plan's thicker: this ends)
+                # (not by the reach seen: the phase stops at the first slab that reached
+                # too far, so how far the others got depends on the threads' timing)
+                plan = plan_slabs(prep, rate, axis=plan.axis, least=2 * plan.width)
     ncell = sum(hi - lo for ranges in groups for lo, hi in ranges)
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))
@@ -616,7 +617,7 @@ def _sample(
                 before = state[_darts.N_POINTS]
                 _darts.dart_passes(
                     prep.grid, rate, out, lists, scratch, misses, active, covered, state,
-                    params.max_misses, limit, 4,
+                    params.max_misses, limit, 4, np.zeros(1, dtype=np.int64),
                 )  # fmt: skip
                 bar.update(int(state[_darts.N_POINTS] - before))
             order = np.concatenate([np.arange(lo, hi, dtype=np.int64) for lo, hi in ranges])

@@ -58,16 +58,15 @@ class SlabPlan:
     cells: np.ndarray  #: (S,) int64 each slab's cells, blanked ones too
 
 
-def plan_slabs(prep, rate, reach: float = 0.0, axis: int | None = None) -> SlabPlan | None:
+def plan_slabs(prep, rate, axis: int | None = None, least: int = 0) -> SlabPlan | None:
     """The slabs for sampling ``prep`` (a single block) in parallel; None when the block
     is better sampled serially: several blocks, or too few cells for
     :data:`LEAST_SLABS` slabs as thick as the extents reach.
 
     The extents' reach in cells is first taken from the local extents at the cells'
     middles; where the grid's layers lie askew to its lattice an extent reaches more
-    cells than that, and a run that found one reaching past a neighbouring slab says
-    how far (``reach``, in cells along ``axis``): the plan then keeps to that axis and
-    makes its slabs thicker."""
+    cells than that, and a run that found one reaching past a neighbouring slab plans
+    again along the same ``axis`` with slabs at least ``least`` cells thick."""
     from . import _darts
 
     grid = prep.grid
@@ -78,8 +77,8 @@ def plan_slabs(prep, rate, reach: float = 0.0, axis: int | None = None) -> SlabP
     stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
     local = np.quantile(stats[:, :3], 0.999, axis=0)
     width = np.ceil(MARGIN * np.minimum(local, 1e9)) + 1
-    if reach > 0 and axis is not None:  # thicker than an extent was found to reach
-        width[axis] = max(width[axis], np.ceil(MARGIN * reach) + 1, reach + 1)
+    if least > 0 and axis is not None:  # thicker than slabs an extent reached past
+        width[axis] = max(width[axis], least)
     possible = np.minimum(MOST_SLABS, lattice // width).astype(np.int64)
     if axis is None:
         # the slowest direction (k) where it allows nearly as many slabs as the best: its
