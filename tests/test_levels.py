@@ -221,3 +221,37 @@ def test_the_prefix_ranks_sort_by_level_then_by_the_seeded_key():
             want = np.empty(n, dtype=np.int64)
             want[order] = np.arange(n)
             np.testing.assert_array_equal(prefix_ranks(level, seed), want)
+
+
+@pytest.mark.parametrize("chunks", [1, None])
+def test_a_level_is_the_greedy_selection_of_a_brute_force(chunks):
+    """The hashed selection keeps exactly the candidates a brute force over all pairs
+    keeps: in order, each unless its centre lies in the grown extent of one kept before
+    it. Extents of mixed sizes and shapes (thin, tilted, big) land on several hash
+    levels; a pool of one chunk runs out and is grown again."""
+    from curvisplat.geometry.extents import bounding_radii, unit_ball_maps
+    from curvisplat.sampling import levels
+
+    rng = np.random.default_rng(5)
+    n = 1500
+    centers = rng.random((n, 3)) * [1.0, 2.0, 0.5] - 0.3
+    q, _ = np.linalg.qr(rng.normal(size=(n, 3, 3)))
+    scale = np.exp(rng.uniform(np.log(0.004), np.log(0.15), (n, 3)))
+    axes = q * scale[:, :, None]  # rows: the semi-axes
+    minv, rb = unit_ball_maps(axes), bounding_radii(axes)
+    half = np.sqrt(np.einsum("nab,nab->nb", axes, axes))
+    candidates = rng.permutation(n).astype(np.int64)
+    for factor in (1.0, LEVEL_FACTOR, LEVEL_FACTOR**3):
+        grown = np.ascontiguousarray(half * factor)
+        got = levels._select(candidates, centers, minv, rb, grown, factor, chunks)
+        want = np.zeros(n, dtype=bool)
+        kept: list[int] = []
+        for i, p in enumerate(candidates):
+            if kept:
+                u = np.einsum("kab,kb->ka", minv[kept], centers[p] - centers[kept])
+                if (np.einsum("ka,ka->k", u, u) < factor**2).any():
+                    continue
+            want[i] = True
+            kept.append(p)
+        assert 50 < want.sum() < n
+        np.testing.assert_array_equal(got, want)

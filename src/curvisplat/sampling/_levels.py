@@ -1,50 +1,152 @@
 """Numba kernels of the hierarchical order (:mod:`.levels`): one coarser Poisson level
 picked from the one below it.
 
-Kept extents enter a multi-level spatial hash (:mod:`curvisplat.geometry._extents`) by
-their axis-aligned box, on the level whose cell is at least twice the box's middle half
-width: a thin ellipsoid then sits on a fine level in a few more cells, instead of on the
-coarse level of its longest axis, where every point near it would walk past it (the
-spheres and ellipsoids of the blunt fin together: 0.33 s a level entered by the longest
-axis, against 0.07 s and 0.04 s for the spheres and the ellipsoids alone).
+Kept extents enter a multi-level spatial hash by their axis-aligned box, on the level
+whose cell is at least twice the box's middle half width: a thin ellipsoid then sits on a
+fine level in a few more cells, instead of on the coarse level of its longest axis, where
+every point near it would walk past it (the spheres and ellipsoids of the blunt fin
+together: 0.33 s a level entered by the longest axis, against 0.07 s and 0.04 s for the
+spheres and the ellipsoids alone).
+
+A bucket holds chunks of :data:`CHUNK` entries, each entry the extent's id and its
+padded bounding ball (float32) kept in the chunk itself, one row per coordinate: a query
+tests a chunk's balls at once from contiguous memory and reads an extent only when its
+ball holds the point (a chain of single entries, each pointing at its extent's arrays,
+read about 21 extents from all over memory per query at 128^3: three times as slow). The
+bucket of a hash cell keeps neighbouring cells together (:func:`bucket`), so that the
+queries of a brick of points read the same lines.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from .._jit import kernel
-from ..geometry._extents import HashIndex, index_find, index_insert_box, level_of
+from .._jit import inline, kernel
+from .._sparse import sparse_zeros
+from ..geometry._extents import N_LEVELS, _bucket, inside_extent, level_of
+
+#: entries per chunk of a bucket
+CHUNK = 16
+#: the rows of a chunk's balls: centre x, y, z and the padded grown bounding radius
+BALL = 4
+EMPTY = -1
+#: the entries of :attr:`BallBuckets.state`: chunks used, overflowed (1: the pool ran out)
+USED, OVERFLOWED = 0, 1
+#: the low bits of each hash cell coordinate that :func:`bucket` keeps in order
+LOCAL_BITS = 4
 
 
-@kernel
+class BallBuckets(NamedTuple):
+    """A multi-level spatial hash of kept extents (module docstring)."""
+
+    hbase: float  #: the finest level's cell size, world units
+    heads: np.ndarray  #: (buckets,) int32 each bucket's newest chunk (-1: none)
+    ids: np.ndarray  #: (chunks, CHUNK) int32 the entries' extents
+    #: (chunks, BALL, CHUNK) float32 the entries' balls, a row per coordinate
+    balls: np.ndarray
+    fill: np.ndarray  #: (chunks,) int32 entries used in each chunk
+    nxt: np.ndarray  #: (chunks,) int32 the older chunk of the bucket (-1: none)
+    level_count: np.ndarray  #: (N_LEVELS,) int64 extents entered per level
+    state: np.ndarray  #: (2,) int64 [USED, OVERFLOWED]
+
+
+def new_buckets(n: int, chunks: int, hbase: float) -> BallBuckets:
+    """Empty :class:`BallBuckets` for about ``n`` extents with a pool of ``chunks``
+    chunks (in memory maps: the chunks a run does not use cost nothing)."""
+    bits = max(10, int(np.ceil(np.log2(max(2, n)))) + 2)
+    return BallBuckets(
+        float(hbase),
+        np.full(1 << bits, EMPTY, dtype=np.int32),
+        sparse_zeros((chunks, CHUNK), np.int32),
+        sparse_zeros((chunks, BALL, CHUNK), np.float32),
+        sparse_zeros(chunks, np.int32),
+        sparse_zeros(chunks, np.int32),
+        np.zeros(N_LEVELS, dtype=np.int64),
+        np.zeros(2, dtype=np.int64),
+    )
+
+
+@inline
+def bucket(lv: int, ix: int, iy: int, iz: int, mask: int) -> int:
+    """The bucket of hash cell (``ix``, ``iy``, ``iz``) of level ``lv``: the low
+    :data:`LOCAL_BITS` bits of the coordinates interleaved (a Morton code: the cells of a
+    block of 16^3 lie in 4096 neighbouring buckets) under a scrambled hash of the rest
+    (:func:`curvisplat.geometry._extents._bucket`)."""
+    x, y, z = np.int64(ix), np.int64(iy), np.int64(iz)
+    low = np.int64(0)
+    for b in range(LOCAL_BITS):
+        low |= ((x >> b) & 1) << (3 * b)
+        low |= ((y >> b) & 1) << (3 * b + 1)
+        low |= ((z >> b) & 1) << (3 * b + 2)
+    high = np.int64(_bucket(lv, x >> LOCAL_BITS, y >> LOCAL_BITS, z >> LOCAL_BITS, mask))
+    return ((high << (3 * LOCAL_BITS)) | low) & mask
+
+
+@inline
 def _middle(half: np.ndarray, k: int) -> float:
+    """The middle of extent ``k``'s three half widths."""
     a, b, c = half[k, 0], half[k, 1], half[k, 2]
     return max(min(a, b), min(max(a, b), c))
 
 
 @kernel
-def box_entries(candidates: np.ndarray, centers: np.ndarray, half: np.ndarray, hbase: float) -> int:
-    """How many hash entries :func:`insert_box` makes for all of ``candidates``."""
-    total = 0
+def hash_base(candidates: np.ndarray, centers: np.ndarray, half: np.ndarray) -> float:
+    """The finest cell size of a level's hash: the smallest middle half width of
+    ``candidates``' boxes, at most the widest span of their centres (as
+    :func:`curvisplat.geometry.extents._hash_base` gives for the middle half widths)."""
+    small = np.inf
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
     for i in range(candidates.shape[0]):
         k = candidates[i]
-        h = hbase * 2.0 ** level_of(_middle(half, k), hbase)
-        cells = 1
+        small = min(small, _middle(half, k))
         for a in range(3):
-            lo = int(np.floor((centers[k, a] - half[k, a]) / h))
-            hi = int(np.floor((centers[k, a] + half[k, a]) / h))
-            cells *= hi - lo + 1
-        total += cells
-    return total
+            lo[a] = min(lo[a], centers[k, a])
+            hi[a] = max(hi[a], centers[k, a])
+    if candidates.shape[0] == 0:
+        return 1.0
+    span = 1.0
+    if candidates.shape[0] > 1:
+        span = max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
+    return max(min(small, span if span > 0 else 1.0), 1e-300)
 
 
-@kernel
-def insert_box(k: int, centers: np.ndarray, half: np.ndarray, index: HashIndex) -> None:
-    """Enter extent ``k`` (axis-aligned half widths ``half[k]``) in every cell that its
-    box touches on the level of its middle half width."""
-    lv = level_of(_middle(half, k), index.hbase)
-    index_insert_box(k, centers, half[k, 0], half[k, 1], half[k, 2], lv, index)
+@inline
+def _enter(p, x, y, z, rb, half_grown, factor, hbase, heads, ids, balls, fill, nxt,
+           level_count, state) -> None:  # fmt: skip
+    """Enter extent ``p`` (centre x, y, z) in every cell of the index (:class:`BallBuckets`'
+    fields) its grown box touches on the level of the box's middle half width; its ball is
+    its bounding radius grown by ``factor`` and padded against the float32 rounding of the
+    centre (half an ulp of each coordinate) and of the radius."""
+    mask = heads.size - 1
+    lv = level_of(_middle(half_grown, p), hbase)
+    h = hbase * 2.0**lv
+    radius = rb[p] * factor * 1.001 + (abs(x) + abs(y) + abs(z)) * 2.5e-7 + 1e-30
+    hx, hy, hz = half_grown[p, 0], half_grown[p, 1], half_grown[p, 2]
+    for ix in range(int(np.floor((x - hx) / h)), int(np.floor((x + hx) / h)) + 1):
+        for iy in range(int(np.floor((y - hy) / h)), int(np.floor((y + hy) / h)) + 1):
+            for iz in range(int(np.floor((z - hz) / h)), int(np.floor((z + hz) / h)) + 1):
+                b = bucket(lv, ix, iy, iz, mask)
+                c = heads[b]
+                if c == EMPTY or fill[c] == CHUNK:
+                    if state[USED] >= ids.shape[0]:
+                        state[OVERFLOWED] = 1
+                        return
+                    n = state[USED]
+                    state[USED] = n + 1
+                    nxt[n] = c
+                    heads[b] = n
+                    c = n
+                e = fill[c]
+                fill[c] = e + 1
+                ids[c, e] = p
+                balls[c, 0, e] = x
+                balls[c, 1, e] = y
+                balls[c, 2, e] = z
+                balls[c, 3, e] = radius
+    level_count[lv] += 1
 
 
 @kernel
@@ -55,7 +157,7 @@ def select_level(
     rb: np.ndarray,
     half_grown: np.ndarray,
     factor: float,
-    index: HashIndex,
+    index: BallBuckets,
 ) -> np.ndarray:
     """(K,) bool: which of ``candidates`` (K,) int64 point indices, in their order, are
     kept by dart throwing with every extent grown by ``factor``: a candidate is kept
@@ -63,15 +165,52 @@ def select_level(
 
     ``centers`` (N, 3), ``minv`` (N, 3, 3), ``rb`` (N,): the extents' centres, unit-ball
     maps and bounding radii; ``half_grown`` (N, 3) their axis-aligned half widths times
-    ``factor``, with which kept extents enter ``index``, an empty hash index with room
-    for :func:`box_entries` entries."""
-    n = centers.shape[0]
+    ``factor``, with which kept extents enter ``index``, empty :class:`BallBuckets`. When
+    its pool runs out, ``index.state[OVERFLOWED]`` is set and the result is not to be used
+    (the caller starts again with a larger pool)."""
     keep = np.zeros(candidates.shape[0], dtype=np.bool_)
+    # the index's arrays taken out once (a namedtuple's field read in the loop costs a
+    # reference count each time)
+    hbase, heads, ids, balls = index.hbase, index.heads, index.ids, index.balls
+    fill, nxt, level_count, state = index.fill, index.nxt, index.level_count, index.state
+    mask = heads.size - 1
     for i in range(candidates.shape[0]):
         p = candidates[i]
-        # index_find grows each stored extent by ``factor`` (its ``slack``); only kept
-        # extents are stored, so any it finds was kept before this one
-        if index_find(centers[p], centers, minv, rb, index, n, factor) < 0:
-            keep[i] = True
-            insert_box(p, centers, half_grown, index)
+        x, y, z = centers[p, 0], centers[p, 1], centers[p, 2]
+        # held by a kept extent? (in this loop, not a helper's: as a helper it ran a
+        # third slower)
+        found = False
+        for lv in range(N_LEVELS):
+            if level_count[lv] == 0:
+                continue
+            h = hbase * 2.0**lv
+            c = heads[bucket(lv, int(np.floor(x / h)), int(np.floor(y / h)),
+                             int(np.floor(z / h)), mask)]  # fmt: skip
+            while c != EMPTY and not found:
+                hits = 0  # the chunk's balls at once: no branch over its entries
+                for e in range(CHUNK):
+                    dx = x - np.float64(balls[c, 0, e])
+                    dy = y - np.float64(balls[c, 1, e])
+                    dz = z - np.float64(balls[c, 2, e])
+                    r = np.float64(balls[c, 3, e])
+                    hits |= np.int64(dx * dx + dy * dy + dz * dz < r * r) << e
+                hits &= (np.int64(1) << fill[c]) - 1
+                e = 0
+                while hits:
+                    if hits & 1:
+                        if inside_extent(centers[p], ids[c, e], centers, minv, rb, factor):
+                            found = True
+                            break
+                    hits >>= 1
+                    e += 1
+                c = nxt[c]
+            if found:
+                break
+        if found:
+            continue
+        keep[i] = True
+        _enter(p, x, y, z, rb, half_grown, factor, hbase, heads, ids, balls, fill, nxt,
+               level_count, state)  # fmt: skip
+        if state[OVERFLOWED]:
+            break
     return keep

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._sparse import with_small_pages
-from ..geometry.extents import _hash_base, bounding_radii, unit_ball_maps
+from ..geometry.extents import bounding_radii, unit_ball_maps
 
 #: how much each level grows the extents: about half the points of the level below
 LEVEL_FACTOR = 2.0 ** (1.0 / 3.0)
@@ -66,37 +66,48 @@ def _set_extents(splats, step: int = 1 << 18) -> tuple[np.ndarray, np.ndarray, n
 
 def _levels_of(centers, minv, rb, half, order) -> np.ndarray:
     """:func:`point_levels` of extents given by their unit-ball maps ``minv`` (N, 3, 3),
-    bounding radii ``rb`` (N,) and axis-aligned half widths ``half`` (N, 3)."""
-    from ..geometry import _extents as hx
-    from . import _levels
+    bounding radii ``rb`` (N,) and axis-aligned half widths ``half`` (N, 3).
+
+    After the first level the kept points' rows are gathered into arrays of their own,
+    in order, and the given arrays let go (the later levels then touch only their own
+    points' rows)."""
 
     centers = np.ascontiguousarray(centers, dtype=np.float64)
     minv = np.ascontiguousarray(minv)
     rb = np.ascontiguousarray(rb)
     level = np.zeros(centers.shape[0], dtype=np.int8)
-    candidates = np.ascontiguousarray(order, dtype=np.int64)
+    points = np.ascontiguousarray(order, dtype=np.int64)  # the candidates' points
+    candidates = points  # and their rows of the arrays
     lv = 0
     while candidates.size >= 2 * SMALLEST_LEVEL and lv < 60:
         factor = LEVEL_FACTOR ** (lv + 1)
         grown = np.ascontiguousarray(half * factor)
-        hbase = _hash_base(centers[candidates], np.median(grown[candidates], axis=1))
-        entries = _levels.box_entries(candidates, centers, grown, hbase)
-        bits = max(10, int(np.ceil(np.log2(max(2, candidates.size)))) + 2)
-        index = hx.HashIndex(
-            float(hbase),
-            np.full(1 << bits, hx.EMPTY, dtype=np.int32),
-            np.full(entries, hx.EMPTY, dtype=np.int32),
-            np.full(entries, hx.EMPTY, dtype=np.int32),
-            np.zeros(hx.N_LEVELS, dtype=np.int64),
-            np.zeros(1, dtype=np.int64),
-        )
-        keep = _levels.select_level(candidates, centers, minv, rb, grown, factor, index)
+        keep = _select(candidates, centers, minv, rb, grown, factor)
+        del grown
         if not keep.any() or keep.all():
             break
-        candidates = candidates[keep]
+        rows = candidates[keep]
+        points = points[keep]
+        centers, minv, rb, half = centers[rows], minv[rows], rb[rows], half[rows]
+        candidates = np.arange(rows.size, dtype=np.int64)
         lv += 1
-        level[candidates] = lv
+        level[points] = lv
     return level
+
+
+def _select(candidates, centers, minv, rb, grown, factor, chunks: int | None = None) -> np.ndarray:
+    """:func:`._levels.select_level` with a pool of ``chunks`` chunks (default a quarter
+    of the candidates: about twice what a level uses), doubled until it suffices."""
+    from . import _levels
+
+    hbase = _levels.hash_base(candidates, centers, grown)
+    chunks = candidates.size // 4 + 1024 if chunks is None else chunks
+    while True:
+        index = _levels.new_buckets(candidates.size, chunks, hbase)
+        keep = _levels.select_level(candidates, centers, minv, rb, grown, factor, index)
+        if not index.state[_levels.OVERFLOWED]:
+            return keep
+        chunks *= 2
 
 
 def prefix_ranks(level: np.ndarray, seed: int = 0) -> np.ndarray:
