@@ -149,12 +149,6 @@ def world_gradient(values, nodes, n, si, sj, u, v, w, q, jac, out) -> None:
         out[r] = acc / det
 
 
-#: :func:`invert` with a margin stops once a step is below this (and a tenth of the one
-#: before: convergence is fast, what is left of the error a fraction of the step) with
-#: the offsets that far inside the cell
-SETTLED = 1e-4
-
-
 @kernel
 def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
     """Newton inversion of the trilinear map of the cell at row ``n`` at world point
@@ -163,9 +157,11 @@ def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
     point is then outside the cell, in the direction it points to).
 
     With ``margin`` > 0, for a caller that needs only the cell: stop as soon as a step
-    is below :data:`SETTLED` and a tenth of the step before with the offsets at least
-    ``margin`` inside [0, 1]^3, where the converged offsets lie too (less than a
-    ninth of the step away); ``uvw`` is then that iterate."""
+    is below a tenth of the step before (convergence is fast: what is left of the error
+    is then less than a ninth of the step) with the offsets at least ``margin`` plus the
+    step inside [0, 1]^3, where the converged offsets lie too; ``uvw`` is then that
+    iterate. (Stopping only below a step of 1e-4 took 2.1 iterations a point for the
+    kernel weights at 128^3 where this takes 1.3, and found the same cells.)"""
     u, v, w = uvw[0], uvw[1], uvw[2]
     step = 1.0
     for _ in range(12):
@@ -198,13 +194,13 @@ def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
         step = abs(ddu) + abs(ddv) + abs(ddw)
         if step < 1e-10:
             break
+        edge = margin + step
         if (
             margin > 0.0
-            and step < SETTLED
             and step < 0.1 * last
-            and margin <= u <= 1.0 - margin
-            and margin <= v <= 1.0 - margin
-            and margin <= w <= 1.0 - margin
+            and edge <= u <= 1.0 - edge
+            and edge <= v <= 1.0 - edge
+            and edge <= w <= 1.0 - edge
         ):
             step = 0.0  # settled inside the cell
             break
