@@ -62,6 +62,14 @@ def test_windows_go_where_the_points_are_and_keep_to_their_share():
     )
 
 
+def test_a_big_grids_windows_hold_a_bounded_number_of_points():
+    assert pilot.window_share(10_000) == pilot.SHARE
+    big = 2 * pilot.PILOT_POINTS / pilot.SHARE
+    assert pilot.window_share(big) == pytest.approx(pilot.PILOT_POINTS / big)
+    assert pilot.window_share(1e12) == pilot.LEAST_SHARE
+    assert pilot.LEAST_SHARE < pilot.SHARE
+
+
 @pytest.fixture(scope="module")
 def clustered():
     g = wall_grid(64)
@@ -104,3 +112,27 @@ def test_target_points_samples_a_clustered_grid_once(clustered, monkeypatch):
     # the pilot's estimate within 3 % of the sampled ratio
     assert s.n_points / predicted > 1.08
     assert ratios[0] == pytest.approx(s.n_points / predicted, rel=0.03)
+
+
+@pytest.mark.parametrize("cap", [None, 0.1])
+def test_the_windows_keep_to_their_share_of_the_grids_points(clustered, monkeypatch, cap):
+    """The windows' predicted points (margins included) stay within the share, the
+    default's or one a cap on the pilot's points makes smaller."""
+    _, prep = clustered
+    lam = 0.6
+    params = poisson.SamplingParameters(lam, 4.0, 10.0, "sqrt", 4, 3.0, 0)
+    rate = poisson._rate(prep, lam, False, 10.0)
+    total = poisson._expected_points(prep, lam, False, 10.0)
+    if cap is not None:
+        monkeypatch.setattr(pilot, "PILOT_POINTS", cap * total)
+    share = pilot.window_share(total)
+    assert share == pytest.approx(pilot.SHARE if cap is None else max(cap, pilot.LEAST_SHARE))
+    seen = []
+    inner = poisson._window_sampler(prep, params)
+
+    def sample(grid, scalar, variance, seed, expect):
+        seen.append(expect)
+        return inner(grid, scalar, variance, seed, expect)
+
+    assert pilot.count_ratio(prep, rate, 0, sample) is not None
+    assert 0.3 * share * total < sum(seen) <= share * total * (1 + 1e-9)

@@ -19,7 +19,10 @@ probability-proportional-to-size sampling.
 Each window has its own seed (from the run's), so the estimate depends on the grid, the
 parameters and the seed only, not on the number of threads. The windows together hold
 at most ``SHARE`` of the predicted points, margins included: the pilot costs some
-tenth of a sampling. Where windows that large have cores under ``LEAST_CORE`` cells a
+tenth of a sampling. On a big grid they hold at most ``PILOT_POINTS`` (but at least
+``LEAST_SHARE`` of the points): the estimate's error comes from how the ratio varies
+from window to window, not from the windows' size (at 128^3, six seeds missed the
+ratio by at most 1.5 % with 3 %, 7 % or 15 % of the points in the windows). Where windows that large have cores under ``LEAST_CORE`` cells a
 side (a small grid, or extents many cells across), there is no pilot.
 """
 
@@ -33,6 +36,10 @@ from ..splatset import PACKING
 WINDOWS = 16
 #: the windows, margins included, hold at most this share of the predicted points
 SHARE = 0.15
+#: on a big grid the windows hold at most this many predicted points ...
+PILOT_POINTS = 150_000
+#: ... but at least this share of them
+LEAST_SHARE = 0.05
 #: a window's core is at least this many cells along each lattice direction
 LEAST_CORE = 4
 
@@ -119,6 +126,12 @@ def pick_windows(
     return None
 
 
+def window_share(total: float) -> float:
+    """The share of a grid's ``total`` predicted points its pilot's windows may hold:
+    :data:`SHARE`, at most :data:`PILOT_POINTS` of them, at least :data:`LEAST_SHARE`."""
+    return min(SHARE, max(LEAST_SHARE, PILOT_POINTS / max(total, 1.0)))
+
+
 def count_ratio(prep, rate, seed: int, sample) -> float | None:
     """An estimate of (the count of sampling ``prep`` at ``rate`` / its predicted count)
     from a pilot sampling of a few windows (the module docstring); None where there is
@@ -158,8 +171,9 @@ def count_ratio(prep, rate, seed: int, sample) -> float | None:
     per_cell[grid.cells - grid.blocks.offset[0]] = PACKING * stats[:, 3]
     table = summed_area(per_cell.reshape(lattice[::-1]).transpose(2, 1, 0))  # (i, j, k)
     seeds = np.random.SeedSequence([seed, 0x9170]).generate_state(WINDOWS + 1)
+    share = window_share(float(table[-1, -1, -1]))
     picks = pick_windows(
-        table, margin, float(np.random.default_rng(seeds[0]).random()), WINDOWS, SHARE
+        table, margin, float(np.random.default_rng(seeds[0]).random()), WINDOWS, share
     )
     if picks is None:
         return None
