@@ -135,3 +135,21 @@ def test_max_points_samples_serially(blunt_fin, monkeypatch):
                     hierarchy=False)  # fmt: skip
     assert s.n_points == 500 and not seen
     assert poisson.MOST_POINTS > 500
+
+
+def test_a_plan_from_given_stats_is_the_plan_and_their_count_the_prediction(blunt_fin):
+    """The sampler computes the cells' extents once for the predicted count and the
+    slabs: the plan from them is the plan made afresh, their count the prediction."""
+    from curvisplat.sampling import _darts
+    from curvisplat.splatset import PACKING
+
+    prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
+    rate = poisson._rate(prep, 0.6, False, 10.0)
+    g = prep.grid
+    stats = _darts.cell_stats(g.fields, g.rows, g.strides, rate, prep.cell_volume)
+    want = poisson._expected_points(prep, 0.6, False, 10.0)
+    assert PACKING * stats[:, 3].sum() == pytest.approx(want, rel=1e-12)
+    a, b = slabs.plan_slabs(prep, rate, stats=stats), slabs.plan_slabs(prep, rate)
+    assert a is not None and a.n_slabs >= 2
+    for name in vars(b):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))

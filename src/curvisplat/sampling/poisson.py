@@ -365,21 +365,34 @@ def _run(
 
     import numba
 
+    from . import _darts
+    from .slabs import plan_slabs
+
     prep = _with_dart_arrays(prep)  # (a run in parallel parts before let them go)
     linear = params.variance_mode == "linear"
-    expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
+    rate = _rate(prep, params.lam, linear, params.ratio_threshold)
+    plan = None
+    if _in_slabs(prep.block_order, max_points, False):
+        # the cells' extents once, for the predicted count and the slabs alike (they
+        # go before the sampling)
+        grid = prep.grid
+        stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
+        expect = PACKING * float(stats[:, 3].sum())
+        plan = plan_slabs(prep, rate, stats=stats)
+        del stats
+    else:
+        expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
     if max_points is None and expect > MOST_POINTS:
         raise ParameterError(
             f"lam={params.lam:g} would make about {expect:.3g} points, more than the"
             f" {MOST_POINTS:,} resample makes unless max_points allows it (each point needs"
             " about 0.3 kB while sampling); lower lam, or give target_points or max_points"
         )
-    rate = _rate(prep, params.lam, linear, params.ratio_threshold)
     parts = _components(prep, rate) if max_points is None else [list(range(len(prep.block_order)))]
     bar = _bar(progress, int(expect))
     if len(parts) == 1:
         arrays, darts, lists = _sample(prep, params, rate, prep.block_order, params.seed,
-                                       expect, max_points, bar)  # fmt: skip
+                                       expect, max_points, bar, plan=plan)  # fmt: skip
         bar.close()
         return arrays, darts, lists
     lock = threading.Lock()
@@ -557,6 +570,12 @@ def _splat_set(result: dict[str, np.ndarray], multi: bool, boundary, meta: dict)
     )
 
 
+def _in_slabs(groups: list, max_points: int | None, serial: bool) -> bool:
+    """Is a sampling of ``groups`` one that :func:`_sample` makes in slabs (where
+    :func:`.slabs.plan_slabs` finds them)?"""
+    return max_points is None and not serial and len(groups) == 1 and len(groups[0]) == 1
+
+
 def _sample(
     prep: _Prepared,
     params: SamplingParameters,
@@ -567,19 +586,21 @@ def _sample(
     max_points: int | None,
     bar,
     serial: bool = False,
+    plan=None,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """Sample ``groups`` (ranges of rows of ``prep.grid.cells``) one after the other with
     one set of structures and one random stream (``seed``); a single block in slabs, in
-    parallel, unless ``serial``. Arrays are sized from the predicted count ``expect``
+    parallel, unless ``serial`` (in those of ``plan``, :class:`.slabs.SlabPlan`, where
+    the caller has planned them). Arrays are sized from the predicted count ``expect``
     and, if they or the per-cell lists fill up, grown and the run started again from the
     seed (so the result does not depend on the first guess)."""
     from . import _darts, _lists
     from .slabs import ReachedTooFar, brick_order, plan_slabs, sample_slabs
 
-    if max_points is None and not serial and len(groups) == 1 and len(groups[0]) == 1:
+    if _in_slabs(groups, max_points, serial):
         # (a pure function of the grid and the parameters: the set does not depend on
         # what ran before, so a worker's equals this process's)
-        plan = plan_slabs(prep, rate)
+        plan = plan_slabs(prep, rate) if plan is None else plan
         while plan is not None:  # a single block: in slabs, in parallel
             try:
                 return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)

@@ -58,7 +58,8 @@ class SlabPlan:
     cells: np.ndarray  #: (S,) int64 each slab's cells, blanked ones too
 
 
-def plan_slabs(prep, rate, axis: int | None = None, least: int = 0) -> SlabPlan | None:
+def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
+               stats: np.ndarray | None = None) -> SlabPlan | None:  # fmt: skip
     """The slabs for sampling ``prep`` (a single block) in parallel; None when the block
     is better sampled serially: several blocks, or too few cells for
     :data:`LEAST_SLABS` slabs as thick as the extents reach.
@@ -66,7 +67,8 @@ def plan_slabs(prep, rate, axis: int | None = None, least: int = 0) -> SlabPlan 
     The extents' reach in cells is first taken from the local extents at the cells'
     middles; where the grid's layers lie askew to its lattice an extent reaches more
     cells than that, and a run that found one reaching past a neighbouring slab plans
-    again along the same ``axis`` with slabs at least ``least`` cells thick."""
+    again along the same ``axis`` with slabs at least ``least`` cells thick. ``stats``:
+    :func:`._darts.cell_stats` at ``rate``, where the caller has them."""
     from . import _darts
 
     grid = prep.grid
@@ -74,7 +76,8 @@ def plan_slabs(prep, rate, axis: int | None = None, least: int = 0) -> SlabPlan 
     if blocks.lattice.shape[0] != 1:
         return None
     lattice = blocks.lattice[0].astype(np.int64)
-    stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
+    if stats is None:
+        stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
     local = np.quantile(stats[:, :3], 0.999, axis=0)
     width = np.ceil(MARGIN * np.minimum(local, 1e9)) + 1
     if least > 0 and axis is not None:  # thicker than slabs an extent reached past
