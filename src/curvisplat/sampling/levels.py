@@ -66,17 +66,23 @@ def _set_extents(splats, step: int = 1 << 18) -> tuple[np.ndarray, np.ndarray, n
 
 def _levels_of(centers, minv, rb, half, order) -> np.ndarray:
     """:func:`point_levels` of extents given by their unit-ball maps ``minv`` (N, 3, 3),
-    bounding radii ``rb`` (N,) and axis-aligned half widths ``half`` (N, 3).
+    bounding radii ``rb`` (N,) and axis-aligned half widths ``half`` (N, 3)."""
+    return _levels([centers, minv, rb, half], order)
 
-    After the first level the kept points' rows are gathered into arrays of their own,
-    in order, and the given arrays let go (the later levels then touch only their own
-    points' rows)."""
 
+def _levels(extents: list, order) -> np.ndarray:
+    """:func:`_levels_of` of ``extents`` [centers, minv, rb, half], a list it empties:
+    after the first level the kept points' rows are gathered into arrays of their own,
+    in order, and the given arrays let go where nothing else holds them (the later
+    levels then touch only their own points' rows)."""
+    centers, minv, rb, half = extents
+    extents.clear()
     centers = np.ascontiguousarray(centers, dtype=np.float64)
     minv = np.ascontiguousarray(minv)
     rb = np.ascontiguousarray(rb)
     level = np.zeros(centers.shape[0], dtype=np.int8)
     points = np.ascontiguousarray(order, dtype=np.int64)  # the candidates' points
+    del order
     candidates = points  # and their rows of the arrays
     lv = 0
     while candidates.size >= 2 * SMALLEST_LEVEL and lv < 60:
@@ -155,7 +161,7 @@ def hierarchical_order(splats, seed: int | None = None):
 
     require(splats, SplatSet, "splats", "a SplatSet")
     seed = int(splats.meta.get("seed", 0)) if seed is None else seed
-    level = _levels_of(splats.centers(), *_set_extents(splats), splats.order())
+    level = _levels([splats.centers(), *_set_extents(splats)], splats.order())
     ranks = prefix_ranks(level, seed)
     n = splats.n_spheres
     meta = {**splats.meta, "levels": level_sizes(level), "level_factor": LEVEL_FACTOR}
