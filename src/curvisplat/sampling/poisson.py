@@ -371,14 +371,14 @@ def _run(
     prep = _with_dart_arrays(prep)  # (a run in parallel parts before let them go)
     linear = params.variance_mode == "linear"
     rate = _rate(prep, params.lam, linear, params.ratio_threshold)
-    plan = None
+    planned = []  # the slab plan made here, handed over (_sample empties the list)
     if _in_slabs(prep.block_order, max_points, False):
         # the cells' extents once, for the predicted count and the slabs alike (they
         # go before the sampling)
         grid = prep.grid
         stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
         expect = PACKING * float(stats[:, 3].sum())
-        plan = plan_slabs(prep, rate, stats=stats)
+        planned.append(plan_slabs(prep, rate, stats=stats))
         del stats
     else:
         expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
@@ -392,7 +392,7 @@ def _run(
     bar = _bar(progress, int(expect))
     if len(parts) == 1:
         arrays, darts, lists = _sample(prep, params, rate, prep.block_order, params.seed,
-                                       expect, max_points, bar, plan=plan)  # fmt: skip
+                                       expect, max_points, bar, planned=planned)  # fmt: skip
         bar.close()
         return arrays, darts, lists
     lock = threading.Lock()
@@ -586,12 +586,13 @@ def _sample(
     max_points: int | None,
     bar,
     serial: bool = False,
-    plan=None,
+    planned: list | None = None,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """Sample ``groups`` (ranges of rows of ``prep.grid.cells``) one after the other with
     one set of structures and one random stream (``seed``); a single block in slabs, in
-    parallel, unless ``serial`` (in those of ``plan``, :class:`.slabs.SlabPlan`, where
-    the caller has planned them). Arrays are sized from the predicted count ``expect``
+    parallel, unless ``serial`` (in those of the :class:`.slabs.SlabPlan` or None in
+    ``planned``, where the caller has planned them: a list this empties, so that a plan
+    thrown away goes). Arrays are sized from the predicted count ``expect``
     and, if they or the per-cell lists fill up, grown and the run started again from the
     seed (so the result does not depend on the first guess)."""
     from . import _darts, _lists
@@ -600,7 +601,7 @@ def _sample(
     if _in_slabs(groups, max_points, serial):
         # (a pure function of the grid and the parameters: the set does not depend on
         # what ran before, so a worker's equals this process's)
-        plan = plan_slabs(prep, rate) if plan is None else plan
+        plan = planned.pop() if planned else plan_slabs(prep, rate)
         while plan is not None:  # a single block: in slabs, in parallel
             try:
                 return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)
