@@ -34,10 +34,20 @@ def walk(blocks, b, p, cell, uvw, walk_steps, q, jac, margin) -> bool:
     by a walk of at most ``walk_steps`` cells from it? ``cell`` and ``uvw`` (3,) receive
     the cell and the offsets (with ``margin`` > 0, offsets that far inside the cell
     only settled, :func:`.invert`); ``q`` (3,) and ``jac`` (3, 3) are scratch."""
-    ni, nj, nk = blocks.lattice[b, 0], blocks.lattice[b, 1], blocks.lattice[b, 2]
+    return walk_nodes(blocks.nodes, blocks.node_offset, blocks.dims, blocks.lattice, b, p, cell,
+                      uvw, walk_steps, q, jac, margin)  # fmt: skip
+
+
+@inline
+def walk_nodes(nodes, node_offset, dims, lattice, b, p, cell, uvw, walk_steps, q, jac,
+               margin) -> bool:  # fmt: skip
+    """:func:`walk` given the block set's arrays (for a caller's loop: each array taken
+    out of the :class:`~curvisplat.geometry.BlockSet` there costs an atomic reference
+    count)."""
+    ni, nj, nk = lattice[b, 0], lattice[b, 1], lattice[b, 2]
     for _ in range(walk_steps):
-        n, si, sj = node_base(blocks.node_offset, blocks.dims, b, cell[0], cell[1], cell[2])
-        if invert(blocks.nodes, n, si, sj, p, uvw, q, jac, margin) and in_unit_cube(uvw):
+        n, si, sj = node_base(node_offset, dims, b, cell[0], cell[1], cell[2])
+        if invert(nodes, n, si, sj, p, uvw, q, jac, margin) and in_unit_cube(uvw):
             return True
         moved = False
         for a, m in ((0, ni), (1, nj), (2, nk)):
@@ -78,22 +88,23 @@ def finer(volume, block, than_volume, than_block) -> bool:
     return volume < than_volume or (volume == than_volume and block < than_block)
 
 
-@kernel
-def finest(blocks, p, below_volume, below_block, skip_block, uvw, q, jac) -> int:
+@inline
+def finest_in(blocks, p, below_volume, below_block, skip_block, uvw, q, jac, stack) -> int:
     """The global id of the finest valid cell holding ``p`` among those finer than
     (``below_volume``, ``below_block``), in blocks other than ``skip_block``; -1 if
     none. Cells of one block are not compared by volume (they do not overlap; a
     degenerate cell of zero volume must not win over its neighbour): the one of lowest
-    id holding ``p`` stands for the block. ``uvw`` receives the offsets in it."""
+    id holding ``p`` stands for the block. ``uvw`` receives the offsets in it; ``stack``
+    (3, :data:`._bvh.STACK`) int64 is the tree walk's scratch. Inlined into a caller's
+    loop (a call costs an atomic reference count for each of the block set's arrays);
+    :func:`finest` is its function."""
     m = blocks.tree_cells.size
     if m == 0 or not box_holds(blocks.box, p):
         return -1  # the cells lie inside their nodes' box, exactly
     best = -1
     best_volume, best_block = below_volume, below_block
     u0, u1, u2 = 0.0, 0.0, 0.0
-    stack_t = np.empty(STACK, dtype=np.int64)
-    stack_lo = np.empty(STACK, dtype=np.int64)
-    stack_hi = np.empty(STACK, dtype=np.int64)
+    stack_t, stack_lo, stack_hi = stack[0], stack[1], stack[2]
     top = 0
     stack_t[0], stack_lo[0], stack_hi[0] = 0, 0, m
     while top >= 0:
@@ -131,6 +142,13 @@ def finest(blocks, p, below_volume, below_block, skip_block, uvw, q, jac) -> int
     return best
 
 
+@kernel
+def finest(blocks, p, below_volume, below_block, skip_block, uvw, q, jac) -> int:
+    """:func:`finest_in` with a stack of its own."""
+    stack = np.empty((3, STACK), dtype=np.int64)
+    return finest_in(blocks, p, below_volume, below_block, skip_block, uvw, q, jac, stack)
+
+
 @inline
 def locate(blocks, p, where, uvw, walk_steps, q, jac, scratch_uvw, margin) -> int:
     """Where world point ``p`` lies in the union: ``where`` (4,) int64 holds a nearby
@@ -158,21 +176,37 @@ def locate_elsewhere(blocks, p, where, uvw, q, jac, scratch_uvw, walked) -> int:
     """:func:`locate` after the walk: the cell ``where`` holds if the walk found it
     (``walked``), it is valid and no finer cell of another block outdoes it; else the
     finest valid cell of any block holding ``p``."""
+    stack = np.empty((3, STACK), dtype=np.int64)
+    return locate_elsewhere_in(blocks, p, where, uvw, q, jac, scratch_uvw, walked, stack)
+
+
+@inline
+def locate_elsewhere_in(blocks, p, where, uvw, q, jac, scratch_uvw, walked, stack) -> int:
+    """:func:`locate_elsewhere` inlined, with the tree walk's ``stack`` given
+    (:func:`finest_in`)."""
     b = where[0]
-    if walked:
-        g = global_id(blocks, b, where[1], where[2], where[3])
-        if (
-            not blocks.blanked[g]
-            and finest(blocks, p, blocks.volume[g], b, b, scratch_uvw, q, jac) < 0
-        ):
-            return g
-    g = finest(blocks, p, np.inf, np.iinfo(np.int64).max, -1, uvw, q, jac)
-    if g < 0:
-        where[0] = -1
-        return -1
-    b, ci, cj, ck = cell_of(blocks, g)
-    where[0], where[1], where[2], where[3] = b, ci, cj, ck
-    return g
+    for search in range(2):  # (one finest_in for both searches: half the code inlined)
+        if search == 0:  # does a finer cell of another block outdo the walk's?
+            if not walked:
+                continue
+            g = global_id(blocks, b, where[1], where[2], where[3])
+            if blocks.blanked[g]:
+                continue
+            volume, block, skip, out = blocks.volume[g], b, b, scratch_uvw
+        else:  # the finest of any block
+            volume, block, skip, out = np.inf, np.iinfo(np.int64).max, -1, uvw
+        found = finest_in(blocks, p, volume, block, skip, out, q, jac, stack)
+        if search == 0:
+            if found < 0:
+                return g
+            continue
+        if found < 0:
+            where[0] = -1
+            return -1
+        b, ci, cj, ck = cell_of(blocks, found)
+        where[0], where[1], where[2], where[3] = b, ci, cj, ck
+        return found
+    return -1
 
 
 @parallel_kernel

@@ -12,7 +12,7 @@ keep everything in registers.
 
 from __future__ import annotations
 
-from .._jit import kernel
+from .._jit import inline, kernel
 
 
 @kernel
@@ -149,7 +149,7 @@ def world_gradient(values, nodes, n, si, sj, u, v, w, q, jac, out) -> None:
         out[r] = acc / det
 
 
-@kernel
+@inline
 def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
     """Newton inversion of the trilinear map of the cell at row ``n`` at world point
     ``p``: ``uvw`` (3,) holds the start and receives the result; ``q`` (3,) and ``jac``

@@ -7,7 +7,8 @@ import numpy as np
 from numba import prange
 
 from .._jit import inline, parallel_kernel
-from ..geometry._blocks import locate
+from ..geometry._blocks import locate_elsewhere_in, walk_nodes
+from ..geometry._bvh import STACK
 from ..geometry._trilinear import det3, map_frame, node_base
 from ._lists import BALL, CHUNK, EMPTY, box_hits, sphere_map
 
@@ -124,6 +125,15 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
     frac, inside : (n,) float64
     """
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
+    # the block set's arrays taken out once: each taken out in the loops below cost an
+    # atomic reference count, which took a third of the time at 2 threads
+    nodes, node_offset, dims, lattice = (
+        blocks.nodes,
+        blocks.node_offset,
+        blocks.dims,
+        blocks.lattice,
+    )
+    offset, blanked, overlap = blocks.offset, blocks.blanked, blocks.overlap
     n, ns = rows.shape[0], pattern.shape[0]
     frac = np.zeros(n)
     inside = np.zeros(n)
@@ -134,6 +144,8 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
     for ch in prange(chunks):
         p = np.empty(3)
         where = np.empty(4, dtype=np.int64)
+        cell = np.empty(3, dtype=np.int64)
+        stack = np.empty((3, STACK), dtype=np.int64)  # (the tree walk's, off the grid)
         uvw = np.empty(3)
         q = np.empty(3)
         jac = np.empty((3, 3))
@@ -151,8 +163,8 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
             b = np.int64(hints[me, 0])
             ci, cj, ck = np.int64(hints[me, 1]), np.int64(hints[me, 2]), np.int64(hints[me, 3])
             u0, u1, u2 = np.float64(uvws[me, 0]), np.float64(uvws[me, 1]), np.float64(uvws[me, 2])
-            row, si, sj = node_base(blocks.node_offset, blocks.dims, b, ci, cj, ck)
-            map_frame(blocks.nodes, row, si, sj, u0, u1, u2, origin, jac)
+            row, si, sj = node_base(node_offset, dims, b, ci, cj, ck)
+            map_frame(nodes, row, si, sj, u0, u1, u2, origin, jac)
             det = det3(jac)
             if det != 0.0:
                 for a in range(3):
@@ -173,7 +185,6 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
                             + pattern[s, 1] * axes[me, 1, a]
                             + pattern[s, 2] * axes[me, 2, a]
                         )
-                where[0] = b
                 for a in range(3):  # where the centre's frame puts the point
                     x = np.float64(hints[me, 1 + a]) + np.float64(uvws[me, a])
                     if det != 0.0:
@@ -182,11 +193,22 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
                             + frame[a, 1] * (p[1] - origin[1])
                             + frame[a, 2] * (p[2] - origin[2])
                         )
-                    x = min(max(x, 0.0), float(blocks.lattice[b, a]))
-                    c = min(int(x), blocks.lattice[b, a] - 1)
-                    where[1 + a] = c
+                    x = min(max(x, 0.0), float(lattice[b, a]))
+                    c = min(int(x), lattice[b, a] - 1)
+                    cell[a] = c
                     uvw[a] = x - c
-                g = locate(blocks, p, where, uvw, 8, q, jac, scratch, LOCATE_MARGIN)
+                # geometry._blocks.locate, the walk's common case here with the arrays
+                # taken out above (and a cell of its own, not a view of ``where``: a view
+                # made for each point cost a reference count)
+                walked = walk_nodes(nodes, node_offset, dims, lattice, b, p, cell, uvw, 8, q,
+                                    jac, LOCATE_MARGIN)  # fmt: skip
+                g = -1
+                if walked:
+                    g = offset[b] + cell[0] + lattice[b, 0] * (cell[1] + lattice[b, 1] * cell[2])
+                if g < 0 or blanked[g] or overlap[g]:
+                    where[0], where[1], where[2], where[3] = b, cell[0], cell[1], cell[2]
+                    g = locate_elsewhere_in(blocks, p, where, uvw, q, jac, scratch, walked,
+                                            stack)  # fmt: skip
                 if g < 0:
                     continue
                 mass += h[s]
