@@ -140,7 +140,7 @@ def uniforms(rng, out, m) -> None:
     rng[0] = z0 + np.uint64(m) * GOLDEN
 
 
-@kernel
+@inline
 def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents,
             lists: CellLists, scratch: Scratch) -> None:  # fmt: skip
     """Store the dart at (u, v, w) of cell ``grid.cells[c]`` (world position ``p``,
@@ -254,6 +254,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     overlap = blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     unit = out.unit
+    heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
     rng, links = scratch.rng, scratch.links
     q = np.empty(3)
     p = np.empty(3)
@@ -292,7 +293,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                 u, v, w = uniform(rng), uniform(rng), uniform(rng)
                 g = cells[c]
                 map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
-                hit = list_find(p, g, centers, minv, rb, unit, lists, slack)
+                hit = list_find(p, g, centers, minv, rb, unit, heads, ids, balls, fill, nxt, slack)
                 if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
                     _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                     n += 1
@@ -312,7 +313,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     state[N_POINTS], state[N_DARTS], state[N_ACTIVE] = n, darts, n_active
 
 
-@kernel
+@inline
 def _centre_extent(c, grid: SamplingGrid, rate: RateParams, scratch: Scratch) -> None:
     """The Jacobian (``scratch.jp``) and the local extent's axes (``scratch.axes``) at the
     centre of cell ``c``."""
@@ -322,7 +323,7 @@ def _centre_extent(c, grid: SamplingGrid, rate: RateParams, scratch: Scratch) ->
     local_extent(s.jp, s.sp, s.gp, rate, s.axes)
 
 
-@kernel
+@inline
 def _fill_counts(c, grid, rate, beta, most, counts, scratch) -> None:
     """Darts per lattice direction for cell ``c``: the cell's length along direction d
     over the local extent's radius along it, times ``beta``, in [1, most]."""
@@ -355,12 +356,14 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     unit = out.unit
+    heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
     rng = scratch.rng
     counts = np.empty(3, dtype=np.int64)
     prev = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
     plane = np.empty((most, most), dtype=np.int64)  # per (v, w): that of the previous plane
     draws = np.empty(3 * most)  # a row's darts' random numbers, u v w a dart
     row_p = np.empty((most, 3))  # and their world positions
+    p = np.empty(3)  # the dart's (a copy: a view of row_p made per dart cost a reference count)
     links = scratch.links
     for idx in range(first, last):
         c = order[idx]
@@ -396,7 +399,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                         state[N_POINTS], state[N_DARTS] = n, darts
                         return
                     darts += 1
-                    p = row_p[d]
+                    p[0], p[1], p[2] = row_p[d, 0], row_p[d, 1], row_p[d, 2]
                     if hint >= 0 and inside(p, hint, centers, minv, rb, unit, slack):
                         hit = hint
                     elif prev[d] >= 0 and inside(p, prev[d], centers, minv, rb, unit, slack):
@@ -405,7 +408,9 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                                                      slack):  # fmt: skip
                         hit = plane[b, d]
                     else:
-                        hit = list_find(p, g, centers, minv, rb, unit, lists, slack)
+                        hit = list_find(
+                            p, g, centers, minv, rb, unit, heads, ids, balls, fill, nxt, slack
+                        )
                     if hit < 0:
                         if overlap[g] and not _owned(grid, g, p, scratch):
                             continue  # another block's finer cell owns it

@@ -207,10 +207,11 @@ def inside(p, k, centers, minv, rb, unit, slack) -> bool:
 
 
 @inline
-def list_find(p, lid, centers, minv, rb, unit, lists, slack) -> int:
-    """An extent in cell ``lid``'s list that holds ``p`` (grown by ``slack``), or -1."""
+def list_find(p, lid, centers, minv, rb, unit, heads, ids, balls, fill, nxt, slack) -> int:
+    """An extent in cell ``lid``'s list (:class:`CellLists`' arrays) that holds ``p``
+    (grown by ``slack``), or -1. (The arrays, not the lists: an inlined helper given a
+    tuple of arrays takes a reference to each, an atomic count, at every call.)"""
     x, y, z = p[0], p[1], p[2]
-    heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
     h = heads[lid]
     while h != EMPTY:
         hits = box_hits(ids, balls, fill, h, x, y, z, slack)

@@ -128,40 +128,47 @@ def _rate_factor(sig: float, nubar: float, linear: bool) -> float:
 
 
 @inline
-def _unit(v: np.ndarray) -> float:
-    """Normalise the 3-vector ``v`` in place (unless zero); returns its length."""
-    n = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+def _unit_row(m: np.ndarray, r: int) -> float:
+    """Normalise row ``r`` of ``m`` (a 3-vector) in place (unless zero); returns its
+    length."""
+    n = np.sqrt(m[r, 0] * m[r, 0] + m[r, 1] * m[r, 1] + m[r, 2] * m[r, 2])
     if n > 0.0:
-        v /= n
+        for c in range(3):
+            m[r, c] = m[r, c] / n
     return n
 
 
 @inline
-def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
+def _of(b0: float, b1: float, b2: float, d: int) -> float:
+    """The ``d``-th of three numbers."""
+    return b0 if d == 0 else (b1 if d == 1 else b2)
 
 
-@kernel
-def _any_perpendicular(a: np.ndarray, out: np.ndarray) -> None:
-    """A unit vector perpendicular to the unit vector ``a``."""
-    t = np.zeros(3)
-    t[0 if abs(a[0]) < 0.9 else 1] = 1.0
-    _cross(a, t, out)
-    _unit(out)
+@inline
+def _radius(jp, sp, gp, rate: RateParams, d: int) -> float:
+    """The extent's radius along lattice direction ``d`` (section 2)."""
+    r = rate.lam * _rate_factor(gp[d], rate.nubar, rate.linear) / max(sp[d], rate.rmin)
+    return max(1.0 / r, rate.rmin)
 
 
 @kernel
 def local_extent(jp, sp, gp, rate: RateParams, axes) -> bool:
     """Sphere or ellipsoid at a point (sections 2-3) from the interpolated Jacobian
     ``jp``, grid size ``sp`` and variance ``gp``. Writes ``axes`` (3, 3), row a the a-th
-    semi-axis vector; returns True for a sphere (then all rows have the radius)."""
-    big_r = np.empty(3)
-    for d in range(3):
-        r = rate.lam * _rate_factor(gp[d], rate.nubar, rate.linear) / max(sp[d], rate.rmin)
-        big_r[d] = max(1.0 / r, rate.rmin)
-    rmax_, rmin_ = big_r.max(), big_r.min()
+    semi-axis vector; returns True for a sphere (then all rows have the radius).
+
+    Nothing allocated (the unit axes are made in ``axes``' rows, the radii are scalars):
+    the sampler calls this for every point it accepts, and four small arrays made each
+    time cost allocations and atomic reference counts."""
+    b0, b1, b2 = (
+        _radius(jp, sp, gp, rate, 0),
+        _radius(jp, sp, gp, rate, 1),
+        _radius(jp, sp, gp, rate, 2),
+    )
+    if np.isnan(b0) or np.isnan(b1) or np.isnan(b2):  # (as an array's max and min)
+        rmax_ = rmin_ = np.nan
+    else:
+        rmax_, rmin_ = max(b0, max(b1, b2)), min(b0, min(b1, b2))
     if rmax_ <= rate.ratio_threshold * rmin_:
         axes[:, :] = 0.0
         for d in range(3):
@@ -169,33 +176,41 @@ def local_extent(jp, sp, gp, rate: RateParams, axes) -> bool:
         return True
     # the dimensions by decreasing radius (three elements: sort by hand)
     o0, o1, o2 = 0, 1, 2
-    if big_r[o1] > big_r[o0]:
+    if _of(b0, b1, b2, o1) > _of(b0, b1, b2, o0):
         o0, o1 = o1, o0
-    if big_r[o2] > big_r[o1]:
+    if _of(b0, b1, b2, o2) > _of(b0, b1, b2, o1):
         o1, o2 = o2, o1
-        if big_r[o1] > big_r[o0]:
+        if _of(b0, b1, b2, o1) > _of(b0, b1, b2, o0):
             o0, o1 = o1, o0
-    order = (o0, o1, o2)
-    a1 = np.empty(3)
-    a2 = np.empty(3)
-    a3 = np.empty(3)
+    for r in range(3):  # the unit axes in the rows: a1, a2, a3
+        axes[0, r] = jp[r, o0]
+        axes[1, r] = jp[r, o1]
+    if _unit_row(axes, 0) == 0.0:
+        for r in range(3):
+            axes[0, r] = 0.0
+        axes[0, o0] = 1.0
+    dot = axes[1, 0] * axes[0, 0] + axes[1, 1] * axes[0, 1] + axes[1, 2] * axes[0, 2]
     for r in range(3):
-        a1[r] = jp[r, o0]
-        a2[r] = jp[r, o1]
-    if _unit(a1) == 0.0:
-        a1[:] = 0.0
-        a1[o0] = 1.0
-    dot = a2[0] * a1[0] + a2[1] * a1[1] + a2[2] * a1[2]
-    for r in range(3):
-        a2[r] -= dot * a1[r]
-    if _unit(a2) == 0.0:
-        _any_perpendicular(a1, a2)
-    _cross(a1, a2, a3)
-    _unit(a3)
+        axes[1, r] -= dot * axes[0, r]
+    if _unit_row(axes, 1) == 0.0:  # any unit vector perpendicular to a1: a1 x t
+        t0, t1, t2 = 0.0, 0.0, 0.0
+        if abs(axes[0, 0]) < 0.9:
+            t0 = 1.0
+        else:
+            t1 = 1.0
+        axes[1, 0] = axes[0, 1] * t2 - axes[0, 2] * t1
+        axes[1, 1] = axes[0, 2] * t0 - axes[0, 0] * t2
+        axes[1, 2] = axes[0, 0] * t1 - axes[0, 1] * t0
+        _unit_row(axes, 1)
+    axes[2, 0] = axes[0, 1] * axes[1, 2] - axes[0, 2] * axes[1, 1]
+    axes[2, 1] = axes[0, 2] * axes[1, 0] - axes[0, 0] * axes[1, 2]
+    axes[2, 2] = axes[0, 0] * axes[1, 1] - axes[0, 1] * axes[1, 0]
+    _unit_row(axes, 2)
+    r0, r1, r2 = _of(b0, b1, b2, o0), _of(b0, b1, b2, o1), _of(b0, b1, b2, o2)
     for c in range(3):  # loops, not array expressions: much quicker to compile
-        axes[0, c] = big_r[order[0]] * a1[c]
-        axes[1, c] = big_r[order[1]] * a2[c]
-        axes[2, c] = big_r[order[2]] * a3[c]
+        axes[0, c] = r0 * axes[0, c]
+        axes[1, c] = r1 * axes[1, c]
+        axes[2, c] = r2 * axes[2, c]
     return False
 
 
