@@ -73,7 +73,8 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
         d = p - centers
         holds = (np.einsum("nab,nb->na", minv, d) ** 2).sum(axis=1) < 1.0
         holds &= (d**2).sum(axis=1) < rb**2
-        found = _lists.list_find(p, int(lid), centers, minv, rb, unit, lists, 1.0)
+        found = _lists.list_find(p, int(lid), centers, minv, rb, unit, lists.heads, lists.ids,
+                                 lists.balls, lists.fill, lists.nxt, 1.0)  # fmt: skip
         assert (found >= 0) == holds.any()
         if found >= 0:
             assert holds[found]
