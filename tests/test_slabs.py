@@ -122,10 +122,10 @@ def test_slabs_too_thin_for_the_extents_fall_back(monkeypatch):
 
 def test_cuts_balance_the_predicted_count_and_keep_the_width():
     share = np.r_[np.full(50, 10.0), np.full(50, 1.0)]  # the first half holds 10/11
-    cuts = slabs._cuts(np.arange(100), share, 100, 4, 5)
+    cuts = slabs._cuts(share, 4, 5)
     assert np.all(np.diff(np.r_[0, cuts, 100]) >= 5)
     assert cuts[0] <= 20 and cuts[-1] <= 50  # three slabs in the dense half
-    cuts = slabs._cuts(np.arange(20), np.ones(20), 20, 4, 5)
+    cuts = slabs._cuts(np.ones(20), 4, 5)
     np.testing.assert_array_equal(cuts, [5, 10, 15])
 
 
@@ -153,3 +153,19 @@ def test_a_plan_from_given_stats_is_the_plan_and_their_count_the_prediction(blun
     assert a is not None and a.n_slabs >= 2
     for name in vars(b):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_a_thicker_plan_from_a_thinner_one_is_the_plan_made_afresh(blunt_fin):
+    """A run that reached past its slabs plans again from the first plan's reach and
+    profile, without a pass over the cells: the very plan a pass would make."""
+    prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
+    rate = poisson._rate(prep, 0.6, False, 10.0)
+    first = slabs.plan_slabs(prep, rate)
+    assert first is not None
+    np.testing.assert_allclose(first.profile.sum() * slabs.PACKING, first.expect.sum())
+    least = first.width + 1
+    again = slabs.plan_slabs(prep, rate, axis=first.axis, least=least, thinner=first)
+    fresh = slabs.plan_slabs(prep, rate, axis=first.axis, least=least)
+    assert again is not None and again.width == least and again.n_slabs < first.n_slabs
+    for name in vars(fresh):
+        np.testing.assert_array_equal(getattr(again, name), getattr(fresh, name))

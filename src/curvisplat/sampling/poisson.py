@@ -608,7 +608,8 @@ def _sample(
             except ReachedTooFar:  # slabs twice as thick (each plan's thicker: this ends)
                 # (not by the reach seen: the phase stops at the first slab that reached
                 # too far, so how far the others got depends on the threads' timing)
-                plan = plan_slabs(prep, rate, axis=plan.axis, least=2 * plan.width)
+                plan = plan_slabs(prep, rate, axis=plan.axis, least=2 * plan.width,
+                                  thinner=plan)  # fmt: skip
     ncell = sum(hi - lo for ranges in groups for lo, hi in ranges)
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))

@@ -56,10 +56,16 @@ class SlabPlan:
     first: np.ndarray  #: (S + 1,) int64 where each slab's rows start in ``rows``
     expect: np.ndarray  #: (S,) float64 each slab's predicted count
     cells: np.ndarray  #: (S,) int64 each slab's cells, blanked ones too
+    #: (3,) float64 the extents' reach in cells along i, j, k (its 99.9th percentile)
+    reach: np.ndarray
+    #: (length,) float64 the predicted count (before the packing factor) per lattice
+    #: index along ``axis``: with ``reach``, what a thicker plan is made from
+    profile: np.ndarray
 
 
 def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
-               stats: np.ndarray | None = None) -> SlabPlan | None:  # fmt: skip
+               stats: np.ndarray | None = None,
+               thinner: SlabPlan | None = None) -> SlabPlan | None:  # fmt: skip
     """The slabs for sampling ``prep`` (a single block) in parallel; None when the block
     is better sampled serially: several blocks, or too few cells for
     :data:`LEAST_SLABS` slabs as thick as the extents reach.
@@ -67,8 +73,9 @@ def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
     The extents' reach in cells is first taken from the local extents at the cells'
     middles; where the grid's layers lie askew to its lattice an extent reaches more
     cells than that, and a run that found one reaching past a neighbouring slab plans
-    again along the same ``axis`` with slabs at least ``least`` cells thick. ``stats``:
-    :func:`._darts.cell_stats` at ``rate``, where the caller has them."""
+    again along the same ``axis`` with slabs at least ``least`` cells thick, from the
+    reach and profile of that ``thinner`` plan (no second pass over the cells).
+    ``stats``: :func:`._darts.cell_stats` at ``rate``, where the caller has them."""
     from . import _darts
 
     grid = prep.grid
@@ -76,9 +83,13 @@ def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
     if blocks.lattice.shape[0] != 1:
         return None
     lattice = blocks.lattice[0].astype(np.int64)
-    if stats is None:
-        stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
-    local = np.quantile(stats[:, :3], 0.999, axis=0)
+    if thinner is not None:
+        local = thinner.reach
+    else:
+        if stats is None:
+            stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate,
+                                      prep.cell_volume)  # fmt: skip
+        local = np.quantile(stats[:, :3], 0.999, axis=0)
     width = np.ceil(MARGIN * np.minimum(local, 1e9)) + 1
     if least > 0 and axis is not None:  # thicker than slabs an extent reached past
         width[axis] = max(width[axis], least)
@@ -93,21 +104,28 @@ def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
         return None
     ids = np.arange(int(blocks.offset[-1]), dtype=np.int64)
     index = (ids // np.prod(lattice[:axis]).astype(np.int64)) % lattice[axis]
-    cuts = _cuts(index[grid.cells], stats[:, 3], int(lattice[axis]), count, int(width[axis]))
+    length = int(lattice[axis])
+    if thinner is not None and thinner.axis == axis:
+        profile = thinner.profile
+    else:
+        profile = np.bincount(index[grid.cells], weights=stats[:, 3], minlength=length)
+    cuts = _cuts(profile, count, int(width[axis]))
     slab_of = np.searchsorted(cuts, index, side="right").astype(np.int32)
     of_rows = slab_of[grid.cells]
     rows = np.argsort(of_rows, kind="stable").astype(grid.cells.dtype)
     first = np.searchsorted(of_rows[rows], np.arange(count + 1)).astype(np.int64)
-    expect = PACKING * np.bincount(of_rows, weights=stats[:, 3], minlength=count)
+    expect = PACKING * np.add.reduceat(profile, np.r_[0, cuts])
     cells = np.bincount(slab_of, minlength=count).astype(np.int64)
-    return SlabPlan(axis, count, int(width[axis]), slab_of, rows, first, expect, cells)
+    return SlabPlan(axis, count, int(width[axis]), slab_of, rows, first, expect, cells,
+                    np.asarray(local, dtype=np.float64), profile)  # fmt: skip
 
 
-def _cuts(index: np.ndarray, share: np.ndarray, length: int, count: int, width: int) -> np.ndarray:
+def _cuts(profile: np.ndarray, count: int, width: int) -> np.ndarray:
     """(count - 1,) the lattice indices where slabs 1 .. count - 1 start: near equal
-    shares of the predicted count (``share`` (C,) per cell, ``index`` (C,) its lattice
-    index along the cut direction, of ``length``), each slab at least ``width`` thick."""
-    cum = np.cumsum(np.bincount(index, weights=share, minlength=length))
+    shares of the predicted count (``profile`` (length,): its share per lattice index
+    along the cut direction), each slab at least ``width`` thick."""
+    length = profile.size
+    cum = np.cumsum(profile)
     cum /= cum[-1] if cum[-1] > 0 else 1.0
     cuts = np.empty(count - 1, dtype=np.int64)
     prev = 0
