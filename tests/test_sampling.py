@@ -424,6 +424,28 @@ def test_the_weights_morton_codes_interleave_the_cells_bits(cells):
     assert morton_codes(cells).tolist() == want
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 2), *(st.integers(0, 2**21 - 1) for _ in range(3))), max_size=300
+    ),
+    st.sampled_from([3, 300, 2**21 - 1]),
+)
+def test_the_weights_cell_order_is_lexsorts(rows, side):
+    """The weights' order of the points (by block, then by their cells' Morton codes,
+    stably) is np.lexsort's, packed into one sort where it fits and not where it does
+    not (cells up to 2^21 a side)."""
+    from curvisplat.geometry.cells import morton_codes
+    from curvisplat.sampling.weights import _cell_order
+
+    a = np.array(rows, dtype=np.int64).reshape(-1, 4)
+    blocks, cells = a[:, 0].astype(np.int32), a[:, 1:] % (side + 1)
+    want = np.lexsort((morton_codes(cells), blocks))
+    got = _cell_order(cells, blocks)
+    assert got.dtype == np.int64
+    np.testing.assert_array_equal(got, want)
+
+
 def test_the_weights_equal_a_brute_force_sum():
     """Each point's weight is its extent's volume times its mean Shepard share over its
     16 pattern points: recomputed here by testing every extent near each pattern point
