@@ -309,7 +309,7 @@ def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
         links[REACH] = far
 
 
-@kernel
+@inline
 def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxes, lists,
              stamp, queue, frame, slab_of, pending, links):  # fmt: skip
     """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in global cell
@@ -337,13 +337,35 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
     si = blocks.dims[b, 1] * sj
     set_ball(k, centers, rb, lists.balls)
     _frame(k, centers, minv, half, rb, unit, frame)
+    # the lists' arrays taken out once, and each entry made here, not by _enter: an
+    # inlined helper given the lists (or their arrays) took a reference to each of
+    # them, an atomic count, for every cell entered (about 25 a point: the walk's
+    # largest cost)
+    heads, ids, fill, nxt, state = lists.heads, lists.ids, lists.fill, lists.nxt, lists.state
+    me = links[SLAB]
     queue[0] = g
     stamp[g] = k
     head, tail = 0, 1
     while head < tail:
         cur = queue[head]
         head += 1
-        _enter(cur, g, k, lists, slab_of, pending, links)
+        if slab_of[cur] == me:  # _list_add's entry
+            h = heads[cur]
+            if h == EMPTY or fill[h] == CHUNK:
+                if state[USED] >= state[END]:
+                    state[OVERFLOWED] = 1
+                else:
+                    c = state[USED]
+                    state[USED] += 1
+                    nxt[c] = h
+                    heads[cur] = c
+                    h = c
+            if h != EMPTY and fill[h] < CHUNK:
+                e = fill[h]
+                fill[h] = e + 1
+                ids[h, e] = k
+        else:
+            _enter(cur, g, k, lists, slab_of, pending, links)  # (deferred or too far)
         lid = cur - first
         ci = lid % ni
         cj = (lid // ni) % nj
