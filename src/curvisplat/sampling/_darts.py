@@ -181,12 +181,13 @@ def _owned(grid: SamplingGrid, g, p, scratch: Scratch) -> bool:
 
 
 @inline
-def _cell_within(c: int, k: int, grid: SamplingGrid, out: Extents, q) -> bool:
-    """Do all 8 corners of cell ``c`` lie well inside extent ``k`` (shrunk by 3 % so a
-    slightly curved cell between them is covered too)?"""
-    nodes = grid.blocks.nodes
-    centers, minv, rb, unit = out.centers, out.minv, out.rb, out.unit
-    n, si, sj = grid.rows[c], grid.strides[c, 0], grid.strides[c, 1]
+def _cell_within(c: int, k: int, nodes, rows, strides, centers, minv, rb, unit, q) -> bool:
+    """Do all 8 corners of cell ``c`` (``rows`` and ``strides`` as in
+    :class:`SamplingGrid`) lie well inside extent ``k`` (:class:`Extents`' arrays,
+    shrunk by 3 % so a slightly curved cell between them is covered too)? (Arrays, not
+    the bundles: an inlined helper given a bundle takes a reference, an atomic count, to
+    each of its arrays at every call.)"""
+    n, si, sj = rows[c], strides[c, 0], strides[c, 1]
     for corner in range(8):
         r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
         for a in range(3):
@@ -302,7 +303,8 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                         abort[0] = 1
                 else:
                     misses[c] += 1  # covered, or another block's finer cell owns the point
-                    if hit >= 0 and _cell_within(c, hit, grid, out, q):
+                    if hit >= 0 and _cell_within(c, hit, nodes, rows, strides, centers, minv,
+                                                 rb, unit, q):  # fmt: skip
                         covered[c] = True
                         continue
                 if misses[c] < max_misses:
@@ -314,21 +316,11 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
 
 
 @inline
-def _centre_extent(c, grid: SamplingGrid, rate: RateParams, scratch: Scratch) -> None:
-    """The Jacobian (``scratch.jp``) and the local extent's axes (``scratch.axes``) at the
-    centre of cell ``c``."""
-    s = scratch
-    row, si, sj = grid.rows[c], grid.strides[c, 0], grid.strides[c, 1]
-    interpolate_fields(grid.fields, row, si, sj, 0.5, 0.5, 0.5, s.jp, s.sp, s.gp)
-    local_extent(s.jp, s.sp, s.gp, rate, s.axes)
-
-
-@inline
-def _fill_counts(c, grid, rate, beta, most, counts, scratch) -> None:
+def _fill_counts(c, fields, rows, strides, rate, beta, most, counts, jp, sp, gp, axes) -> None:
     """Darts per lattice direction for cell ``c``: the cell's length along direction d
-    over the local extent's radius along it, times ``beta``, in [1, most]."""
-    _centre_extent(c, grid, rate, scratch)
-    jp, axes = scratch.jp, scratch.axes
+    over the local extent's radius along it (the extent at the cell's middle, into
+    ``jp``, ``sp``, ``gp``, ``axes``), times ``beta``, in [1, most]."""
+    _middle_extent(fields, rows, strides, c, rate, jp, sp, gp, axes)
     for d in range(3):
         # |minv @ J_d|: the length of J_d in units of the extent's radius along it
         t = 0.0
@@ -365,11 +357,12 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     row_p = np.empty((most, 3))  # and their world positions
     p = np.empty(3)  # the dart's (a copy: a view of row_p made per dart cost a reference count)
     links = scratch.links
+    fields, jp, sp, gp, axes = grid.fields, scratch.jp, scratch.sp, scratch.gp, scratch.axes
     for idx in range(first, last):
         c = order[idx]
         if covered[c] or links[CONFLICT]:
             continue
-        _fill_counts(c, grid, rate, beta, most, counts, scratch)
+        _fill_counts(c, fields, rows, strides, rate, beta, most, counts, jp, sp, gp, axes)
         g = cells[c]
         row, si, sj = rows[c], strides[c, 0], strides[c, 1]
         x000, x100, x010, x110, x001, x101, x011, x111 = corners(nodes, row, si, sj, 0)
