@@ -15,7 +15,7 @@ from numba import prange
 
 from .._jit import inline, kernel, parallel_kernel
 from ._bvh import LEAF, STACK, box_holds, boxes_meet
-from ._trilinear import invert, node_base
+from ._trilinear import invert, invert_in, node_base
 
 EPS = 1e-7  # (u, v, w) tolerance of "inside a cell"
 
@@ -34,36 +34,57 @@ def walk(blocks, b, p, cell, uvw, walk_steps, q, jac, margin) -> bool:
     by a walk of at most ``walk_steps`` cells from it? ``cell`` and ``uvw`` (3,) receive
     the cell and the offsets (with ``margin`` > 0, offsets that far inside the cell
     only settled, :func:`.invert`); ``q`` (3,) and ``jac`` (3, 3) are scratch."""
-    return walk_nodes(blocks.nodes, blocks.node_offset, blocks.dims, blocks.lattice, b, p, cell,
-                      uvw, walk_steps, q, jac, margin)  # fmt: skip
+    nodes, node_offset, dims, lattice = (
+        blocks.nodes,
+        blocks.node_offset,
+        blocks.dims,
+        blocks.lattice,
+    )
+    for _ in range(walk_steps):
+        n, si, sj = node_base(node_offset, dims, b, cell[0], cell[1], cell[2])
+        if invert(nodes, n, si, sj, p, uvw, q, jac, margin) and in_unit_cube(uvw):
+            return True
+        if not _step(lattice, b, cell, uvw):
+            break
+    return False
 
 
 @inline
 def walk_nodes(nodes, node_offset, dims, lattice, b, p, cell, uvw, walk_steps, q, jac,
                margin) -> bool:  # fmt: skip
-    """:func:`walk` given the block set's arrays (for a caller's loop: each array taken
-    out of the :class:`~curvisplat.geometry.BlockSet` there costs an atomic reference
-    count)."""
-    ni, nj, nk = lattice[b, 0], lattice[b, 1], lattice[b, 2]
+    """:func:`walk` given the block set's arrays, its Newton solve inlined (for a
+    caller's loop whose threads share the arrays: each array taken out of the
+    :class:`~curvisplat.geometry.BlockSet` there, or handed to a function, costs an
+    atomic reference count)."""
     for _ in range(walk_steps):
         n, si, sj = node_base(node_offset, dims, b, cell[0], cell[1], cell[2])
-        if invert(nodes, n, si, sj, p, uvw, q, jac, margin) and in_unit_cube(uvw):
+        if invert_in(nodes, n, si, sj, p, uvw, q, jac, margin) and in_unit_cube(uvw):
             return True
-        moved = False
-        for a, m in ((0, ni), (1, nj), (2, nk)):
-            if uvw[a] < -EPS and cell[a] > 0:
-                cell[a] -= 1
-                uvw[a] += 1.0
-                moved = True
-            elif uvw[a] > 1.0 + EPS and cell[a] < m - 1:
-                cell[a] += 1
-                uvw[a] -= 1.0
-                moved = True
-        if not moved:
+        if not _step(lattice, b, cell, uvw):
             break
+    return False
+
+
+@inline
+def _step(lattice, b, cell, uvw) -> bool:
+    """A walk's step from ``cell`` (3,) toward the neighbour its offsets ``uvw`` (3,)
+    outside [0, 1]^3 point to, the offsets carried over and clamped; False where there
+    is none (the block ends there)."""
+    moved = False
+    for a in range(3):
+        m = lattice[b, a]
+        if uvw[a] < -EPS and cell[a] > 0:
+            cell[a] -= 1
+            uvw[a] += 1.0
+            moved = True
+        elif uvw[a] > 1.0 + EPS and cell[a] < m - 1:
+            cell[a] += 1
+            uvw[a] -= 1.0
+            moved = True
+    if moved:
         for a in range(3):
             uvw[a] = min(max(uvw[a], 0.0), 1.0)
-    return False
+    return moved
 
 
 @inline

@@ -150,7 +150,7 @@ def world_gradient(values, nodes, n, si, sj, u, v, w, q, jac, out) -> None:
 
 
 @inline
-def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
+def invert_in(nodes, n, si, sj, p, uvw, q, jac, margin) -> bool:
     """Newton inversion of the trilinear map of the cell at row ``n`` at world point
     ``p``: ``uvw`` (3,) holds the start and receives the result; ``q`` (3,) and ``jac``
     (3, 3) are scratch. True when it converged (the result may lie outside [0, 1]^3: the
@@ -206,3 +206,12 @@ def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
             break
     uvw[0], uvw[1], uvw[2] = u, v, w
     return step < 1e-6
+
+
+@kernel
+def invert(nodes, n, si, sj, p, uvw, q, jac, margin=0.0) -> bool:
+    """:func:`invert_in` as a function: inlined where a loop calls it many times with
+    arrays its threads share (the point location of the kernel weights: a call takes
+    an atomic reference to each array), called elsewhere (inlined into the ray caster's
+    many calls it doubled that kernel's compilation)."""
+    return invert_in(nodes, n, si, sj, p, uvw, q, jac, margin)
