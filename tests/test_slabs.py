@@ -146,10 +146,12 @@ def test_a_plan_from_given_stats_is_the_plan_and_their_count_the_prediction(blun
     prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
     rate = poisson._rate(prep, 0.6, False, 10.0)
     g = prep.grid
-    stats = _darts.cell_stats(g.fields, g.rows, g.strides, rate, prep.cell_volume)
+    stats = _darts.cell_stats(g.fields, g.rows, g.strides, rate, prep.cell_volume, 3.0,
+                              poisson.FILL_MOST)  # fmt: skip
     want = poisson._expected_points(prep, 0.6, False, 10.0)
     assert PACKING * stats[:, 3].sum() == pytest.approx(want, rel=1e-12)
-    a, b = slabs.plan_slabs(prep, rate, stats=stats), slabs.plan_slabs(prep, rate)
+    a = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST, stats=stats)
+    b = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST)
     assert a is not None and a.n_slabs >= 2
     for name in vars(b):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
@@ -160,12 +162,38 @@ def test_a_thicker_plan_from_a_thinner_one_is_the_plan_made_afresh(blunt_fin):
     profile, without a pass over the cells: the very plan a pass would make."""
     prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
     rate = poisson._rate(prep, 0.6, False, 10.0)
-    first = slabs.plan_slabs(prep, rate)
+    first = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST)
     assert first is not None
     np.testing.assert_allclose(first.profile.sum() * slabs.PACKING, first.expect.sum())
     least = first.width + 1
-    again = slabs.plan_slabs(prep, rate, axis=first.axis, least=least, thinner=first)
-    fresh = slabs.plan_slabs(prep, rate, axis=first.axis, least=least)
+    again = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST, axis=first.axis, least=least,
+                             thinner=first)  # fmt: skip
+    fresh = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST, axis=first.axis, least=least)
     assert again is not None and again.width == least and again.n_slabs < first.n_slabs
     for name in vars(fresh):
         np.testing.assert_array_equal(getattr(again, name), getattr(fresh, name))
+
+
+def test_the_predicted_fill_darts_are_the_darts_the_gap_filling_throws(blunt_fin):
+    """The slabs share out the gap filling's darts as ``cell_stats`` predicts them: a gap
+    filling of every cell, none known covered, throws exactly that many."""
+    from curvisplat.sampling import _darts, _lists
+
+    prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
+    rate = poisson._rate(prep, 0.6, False, 10.0)
+    g = prep.grid
+    for fill in (3.0, 1.7):
+        stats = _darts.cell_stats(g.fields, g.rows, g.strides, rate, prep.cell_volume, fill,
+                                  poisson.FILL_MOST)  # fmt: skip
+        cap = 200_000
+        out = _lists.new_extents(cap)
+        lists = _lists.new_lists(prep.n_cells, 4 * cap, cap)
+        scratch = _darts.new_scratch(prep.n_cells, 1)
+        covered = np.zeros(g.cells.shape[0], dtype=np.bool_)
+        state = np.zeros(4, dtype=np.int64)
+        order = np.arange(g.cells.shape[0], dtype=np.int64)
+        _darts.gap_fill(g, rate, out, lists, scratch, covered, state, fill, poisson.FILL_MOST,
+                        order, 0, order.size, cap)  # fmt: skip
+        assert not lists.state[_lists.OVERFLOWED] and 0 < state[_darts.N_POINTS] < cap
+        assert state[_darts.N_DARTS] == int(stats[:, 4].sum())
+        assert stats[:, 4].min() >= 1 and stats[:, 4].max() <= poisson.FILL_MOST**3

@@ -321,6 +321,13 @@ def _fill_counts(c, fields, rows, strides, rate, beta, most, counts, jp, sp, gp,
     over the local extent's radius along it (the extent at the cell's middle, into
     ``jp``, ``sp``, ``gp``, ``axes``), times ``beta``, in [1, most]."""
     _middle_extent(fields, rows, strides, c, rate, jp, sp, gp, axes)
+    _lattice_counts(jp, axes, beta, most, counts)
+
+
+@inline
+def _lattice_counts(jp, axes, beta, most, counts) -> None:
+    """:func:`_fill_counts` from the Jacobian ``jp`` and the extent ``axes`` at the
+    cell's middle."""
     for d in range(3):
         # |minv @ J_d|: the length of J_d in units of the extent's radius along it
         t = 0.0
@@ -461,20 +468,22 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
 
 
 @parallel_kernel
-def cell_stats(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarray:
-    """(C, 4) float64: per cell to sample, how many cells the local extent at its centre
+def cell_stats(fields, rows, strides, rate: RateParams, cell_volume, beta, most) -> np.ndarray:
+    """(C, 5) float64: per cell to sample, how many cells the local extent at its centre
     reaches along each lattice direction d (the range of the lattice coordinate d over
     the extent, to first order: the extent's semi-axes projected on the coordinate's
     world gradient, a row of the inverse Jacobian; where the grid's layers lie askew to
     the world axes this counts the layers the extent crosses), and the cell's volume
-    over the extent's (its share of the predicted count, before the packing factor), to
-    plan the slabs of a parallel sampling (the grid's fields as in
-    :class:`SamplingGrid`)."""
+    over the extent's (its share of the predicted count, before the packing factor), and
+    the darts the gap filling throws in it (:func:`gap_fill` with ``beta`` and
+    ``most``, unless the cell is found covered), to plan the slabs of a parallel
+    sampling (the grid's fields as in :class:`SamplingGrid`)."""
     n = rows.shape[0]
-    out = np.empty((n, 4))
+    out = np.empty((n, 5))
     chunks = (n + CELL_CHUNK - 1) // CELL_CHUNK
     for ch in prange(chunks):
         jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
+        counts = np.empty(3, dtype=np.int64)
         for c in range(ch * CELL_CHUNK, min(n, (ch + 1) * CELL_CHUNK)):
             _middle_extent(fields, rows, strides, c, rate, jp, sp, gp, axes)
             det = det3(jp)
@@ -495,6 +504,8 @@ def cell_stats(fields, rows, strides, rate: RateParams, cell_volume) -> np.ndarr
             for a in range(3):
                 vol *= np.sqrt(axes[a, 0] ** 2 + axes[a, 1] ** 2 + axes[a, 2] ** 2)
             out[c, 3] = cell_volume[c] / vol
+            _lattice_counts(jp, axes, beta, most, counts)
+            out[c, 4] = counts[0] * counts[1] * counts[2]
     return out
 
 

@@ -163,7 +163,9 @@ def count_ratio(prep, rate, seed: int, sample) -> float | None:
     if len(grids) != 1:
         return None
     grid = prep.grid
-    stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
+    # (the gap filling's darts, the last column, are not needed here: one a cell)
+    stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume,
+                              1.0, 1)  # fmt: skip
     # the margin: the median reach of the extents, in cells, and one more
     margin = np.ceil(np.minimum(np.median(stats[:, :3], axis=0), 1e6)).astype(np.int64) + 1
     lattice = grid.blocks.lattice[0].astype(np.int64)

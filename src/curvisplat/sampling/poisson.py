@@ -376,9 +376,10 @@ def _run(
         # the cells' extents once, for the predicted count and the slabs alike (they
         # go before the sampling)
         grid = prep.grid
-        stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume)
+        stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume,
+                                  params.fill, FILL_MOST)  # fmt: skip
         expect = PACKING * float(stats[:, 3].sum())
-        planned.append(plan_slabs(prep, rate, stats=stats))
+        planned.append(plan_slabs(prep, rate, params.fill, FILL_MOST, stats=stats))
         del stats
     else:
         expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)
@@ -601,15 +602,15 @@ def _sample(
     if _in_slabs(groups, max_points, serial):
         # (a pure function of the grid and the parameters: the set does not depend on
         # what ran before, so a worker's equals this process's)
-        plan = planned.pop() if planned else plan_slabs(prep, rate)
+        plan = planned.pop() if planned else plan_slabs(prep, rate, params.fill, FILL_MOST)
         while plan is not None:  # a single block: in slabs, in parallel
             try:
                 return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)
             except ReachedTooFar:  # slabs twice as thick (each plan's thicker: this ends)
                 # (not by the reach seen: the phase stops at the first slab that reached
                 # too far, so how far the others got depends on the threads' timing)
-                plan = plan_slabs(prep, rate, axis=plan.axis, least=2 * plan.width,
-                                  thinner=plan)  # fmt: skip
+                plan = plan_slabs(prep, rate, params.fill, FILL_MOST, axis=plan.axis,
+                                  least=2 * plan.width, thinner=plan)  # fmt: skip
     ncell = sum(hi - lo for ranges in groups for lo, hi in ranges)
     stop_at = max_points if max_points is not None else 2**62
     cap = int(min(max(4096, 1.6 * expect + ncell), 2**31 - 2, stop_at))

@@ -37,6 +37,10 @@ MARGIN = 1.25
 #: the gap filling runs in this many phases (every FILL_COLOURS-th slab in one), for
 #: blocks of at least twice as many slabs (else two)
 FILL_COLOURS = 4
+#: the work of a gap filling's dart against a point's (sampled, found and entered in
+#: its cells' lists, the passes' darts that missed it): about 50 ns against 3 us (128^3
+#: warped grid, one thread)
+DART_WORK = 1.0 / 60.0
 #: first guesses of a slab's room: ids per predicted point (plus one per cell), and
 #: deferred list entries per id; a slab that runs out gets more and the run starts again
 #: (the result does not depend on them)
@@ -59,16 +63,25 @@ class SlabPlan:
     #: (3,) float64 the extents' reach in cells along i, j, k (its 99.9th percentile)
     reach: np.ndarray
     #: (length,) float64 the predicted count (before the packing factor) per lattice
-    #: index along ``axis``: with ``reach``, what a thicker plan is made from
+    #: index along ``axis``: with ``reach`` and ``work``, what a thicker plan is made from
     profile: np.ndarray
+    #: (length,) float64 the predicted work per lattice index along ``axis``, in points
+    #: (:data:`DART_WORK`): what the slabs share out evenly
+    work: np.ndarray
 
 
-def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
+def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, least: int = 0,
                stats: np.ndarray | None = None,
                thinner: SlabPlan | None = None) -> SlabPlan | None:  # fmt: skip
-    """The slabs for sampling ``prep`` (a single block) in parallel; None when the block
-    is better sampled serially: several blocks, or too few cells for
-    :data:`LEAST_SLABS` slabs as thick as the extents reach.
+    """The slabs for sampling ``prep`` (a single block) in parallel, the gap filling
+    throwing ``fill`` darts per extent radius and at most ``most`` along a cell
+    direction; None when the block is better sampled serially: several blocks, or too
+    few cells for :data:`LEAST_SLABS` slabs as thick as the extents reach.
+
+    The slabs share out the predicted work as evenly as their least thickness allows:
+    the points (the random passes' work goes with them) and the gap filling's darts
+    (:data:`DART_WORK`; on a grid whose cells crowd toward a wall a cell there takes
+    several times the darts of one far from it).
 
     The extents' reach in cells is first taken from the local extents at the cells'
     middles; where the grid's layers lie askew to its lattice an extent reaches more
@@ -88,28 +101,50 @@ def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
     else:
         if stats is None:
             stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate,
-                                      prep.cell_volume)  # fmt: skip
+                                      prep.cell_volume, fill, most)  # fmt: skip
         local = np.quantile(stats[:, :3], 0.999, axis=0)
     width = np.ceil(MARGIN * np.minimum(local, 1e9)) + 1
     if least > 0 and axis is not None:  # thicker than slabs an extent reached past
         width[axis] = max(width[axis], least)
     possible = np.minimum(MOST_SLABS, lattice // width).astype(np.int64)
-    if axis is None:
-        # the slowest direction (k) where it allows nearly as many slabs as the best: its
-        # slabs' cells lie together in memory, so that no two threads write one cache
-        # line of the per-cell arrays
-        axis = 2 if possible[2] >= 0.7 * possible.max() else int(np.argmax(possible))
-    count = int(possible[axis])
-    if count < LEAST_SLABS:
-        return None
     ids = np.arange(int(blocks.offset[-1]), dtype=np.int64)
-    index = (ids // np.prod(lattice[:axis]).astype(np.int64)) % lattice[axis]
-    length = int(lattice[axis])
-    if thinner is not None and thinner.axis == axis:
-        profile = thinner.profile
+
+    def along(a: int):
+        """Each cell's index along direction ``a``, the profiles and the cuts."""
+        index = (ids // np.prod(lattice[:a]).astype(np.int64)) % lattice[a]
+        if thinner is not None and thinner.axis == a:
+            profile, work = thinner.profile, thinner.work
+        else:
+            at = index[grid.cells]
+            profile = np.bincount(at, weights=stats[:, 3], minlength=int(lattice[a]))
+            work = PACKING * profile + DART_WORK * np.bincount(
+                at, weights=stats[:, 4], minlength=int(lattice[a])
+            )
+        return index, profile, work, _cuts(work, int(possible[a]), int(width[a]))
+
+    if axis is None:
+        # the direction whose slabs share the work most evenly, counted as the slabs of
+        # equal work they amount to (their work over the largest one's); the slower
+        # directions (k, then j) where nearly as good: their slabs' cells lie together
+        # in memory, so that no two threads write one cache line of the per-cell arrays.
+        # (Where the cells crowd toward a wall across k, the slabs of k by the wall
+        # held several times the work of the others; 128^3 warped grid: 12 slabs' worth
+        # of 31 across k, 30 across j, the sampling 9.4 s against 7.7 s.)
+        tried = {a: along(a) for a in (2, 1, 0) if possible[a] >= LEAST_SLABS}
+        if not tried:
+            return None
+        worth = {}
+        for a, (_, _, work, cuts) in tried.items():
+            shares = np.add.reduceat(work, np.r_[0, cuts])
+            worth[a] = float(shares.sum() / shares.max()) if shares.max() > 0 else 0.0
+        best = max(worth.values())
+        axis = next(a for a in tried if worth[a] >= 0.7 * best)
+        index, profile, work, cuts = tried[axis]
     else:
-        profile = np.bincount(index[grid.cells], weights=stats[:, 3], minlength=length)
-    cuts = _cuts(profile, count, int(width[axis]))
+        if possible[axis] < LEAST_SLABS:
+            return None
+        index, profile, work, cuts = along(axis)
+    count = int(possible[axis])
     slab_of = np.searchsorted(cuts, index, side="right").astype(np.int32)
     of_rows = slab_of[grid.cells]
     rows = np.argsort(of_rows, kind="stable").astype(grid.cells.dtype)
@@ -117,12 +152,12 @@ def plan_slabs(prep, rate, axis: int | None = None, least: int = 0,
     expect = PACKING * np.add.reduceat(profile, np.r_[0, cuts])
     cells = np.bincount(slab_of, minlength=count).astype(np.int64)
     return SlabPlan(axis, count, int(width[axis]), slab_of, rows, first, expect, cells,
-                    np.asarray(local, dtype=np.float64), profile)  # fmt: skip
+                    np.asarray(local, dtype=np.float64), profile, work)  # fmt: skip
 
 
 def _cuts(profile: np.ndarray, count: int, width: int) -> np.ndarray:
     """(count - 1,) the lattice indices where slabs 1 .. count - 1 start: near equal
-    shares of the predicted count (``profile`` (length,): its share per lattice index
+    shares of the predicted work (``profile`` (length,): its share per lattice index
     along the cut direction), each slab at least ``width`` thick."""
     length = profile.size
     cum = np.cumsum(profile)
