@@ -5,6 +5,7 @@ import pytest
 from helpers import box_grid, curved_grid
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 import curvisplat as cs
 
@@ -168,3 +169,22 @@ def test_the_morton_order_is_a_stable_sort_of_the_codes(m, spread, seed):
     boxes = np.sort(rng.integers(0, spread, size=(m, 2, 3)).astype(float), axis=1).reshape(-1, 6)
     codes = _bvh.morton_keys(boxes) >> 33
     np.testing.assert_array_equal(_bvh.morton_order(boxes), np.argsort(codes, kind="stable"))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    arrays(
+        np.float64,
+        st.tuples(st.integers(1, 40), st.integers(1, 6)),
+        elements=st.floats(allow_nan=True, allow_infinity=True, width=64),
+    )
+)
+def test_column_extremes_are_numpys_reductions_along_the_rows(a):
+    """The boxes' per-column reductions (quicker for tall arrays) give what numpy's
+    reduction along axis 0 gives, NaN and infinities included."""
+    from curvisplat._columns import column_max, column_min
+
+    np.testing.assert_array_equal(column_min(a), a.min(axis=0))
+    np.testing.assert_array_equal(column_max(a), a.max(axis=0))
+    strided = a[::2]
+    np.testing.assert_array_equal(column_min(strided), strided.min(axis=0))

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ._columns import column_max, column_min
 from .errors import FieldError, GridError
 from .fields import derivable_names, derive
 from .geometry.cells import CORNERS, all_cells, trilinear
@@ -109,7 +110,7 @@ class CurvilinearGrid:
     def bounds(self) -> tuple[float, float, float, float, float, float]:
         """Axis-aligned box ``(xmin, xmax, ymin, ymax, zmin, zmax)`` of the nodes."""
         p = self.points.reshape(-1, 3)
-        lo, hi = p.min(axis=0), p.max(axis=0)
+        lo, hi = column_min(p), column_max(p)
         return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), float(lo[2]), float(hi[2]))
 
     def field_names(self) -> list[str]:

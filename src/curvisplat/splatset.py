@@ -56,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from ._columns import column_max, column_min
 from .errors import SplatFileError, located
 from .geometry import ExtentIndex, trilinear, trilinear_gradient, unit_ball_maps
 from .geometry import bounding_radii as _bounding_radii
@@ -390,7 +391,7 @@ class SplatSet:
         else:
             c = self.centers()
             r = self.bounding_radii()[:, None]
-            box = np.stack([(c - r).min(axis=0), (c + r).max(axis=0)], axis=1)
+            box = np.stack([column_min(c - r), column_max(c + r)], axis=1)
         box.setflags(write=False)
         return box
 

@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._columns import column_max, column_min
 from .cells import boxes_float32, cell_boxes, lattice_volumes
 
 
@@ -58,7 +59,7 @@ def _nodes_box(boxes: np.ndarray) -> np.ndarray:
     """(6,) the box of the given cell boxes (xmin, ymin, zmin, xmax, ymax, zmax)."""
     if boxes.shape[0] == 0:
         return np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
-    return np.concatenate([boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)])
+    return np.concatenate([column_min(boxes[:, :3]), column_max(boxes[:, 3:])])
 
 
 def block_set(grids: Sequence, boxes: np.ndarray | None = None, tree: bool = True) -> BlockSet:
@@ -141,8 +142,8 @@ def _apart(boxes: np.ndarray, offset: np.ndarray) -> np.ndarray:
     ``offset[b]:offset[b + 1]``), grown by 1e-5 of its diagonal (more than the tree's
     widening of its cells' boxes), meets no other block's."""
     n_blocks = offset.size - 1
-    lo = np.array([boxes[offset[b] : offset[b + 1], :3].min(axis=0) for b in range(n_blocks)])
-    hi = np.array([boxes[offset[b] : offset[b + 1], 3:].max(axis=0) for b in range(n_blocks)])
+    lo = np.array([column_min(boxes[offset[b] : offset[b + 1], :3]) for b in range(n_blocks)])
+    hi = np.array([column_max(boxes[offset[b] : offset[b + 1], 3:]) for b in range(n_blocks)])
     grow = 1e-5 * np.linalg.norm(hi - lo, axis=1, keepdims=True) + 1e-300
     lo, hi = lo - grow, hi + grow
     meet = np.all((lo[:, None] <= hi[None]) & (lo[None] <= hi[:, None]), axis=2)

@@ -356,6 +356,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     unit = out.unit
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
+    pool = lists.state  # (read for each dart: taken out of the bundle once, as the others)
     rng = scratch.rng
     counts = np.empty(3, dtype=np.int64)
     prev = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
@@ -395,7 +396,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     row_p[d, 2] = cell_lerp(z000, z100, z010, z110, z001, z101, z011, z111, u,
                                             v, w)  # fmt: skip
                 for d in range(m):
-                    if n >= stop_at or lists.state[OVERFLOWED]:
+                    if n >= stop_at or pool[OVERFLOWED]:
                         state[N_POINTS], state[N_DARTS] = n, darts
                         return
                     darts += 1

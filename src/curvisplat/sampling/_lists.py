@@ -33,6 +33,9 @@ from ..geometry._trilinear import node_base
 
 EMPTY = -1
 CHUNK = 16
+#: :func:`register`'s queue packs a cell's lattice indices i, j, k in PACK bits each
+PACK = 21
+LOW = (1 << PACK) - 1
 #: the columns of :attr:`CellLists.balls`: an extent's centre, then its radius
 BALL = 4
 #: the entries of :attr:`CellLists.state`
@@ -343,12 +346,20 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
     # largest cost)
     heads, ids, fill, nxt, state = lists.heads, lists.ids, lists.fill, lists.nxt, lists.state
     me = links[SLAB]
-    queue[0] = g
+    nij = ni * nj
+    # the queue holds the cells' lattice indices packed (PACK bits each), so that the
+    # walk never divides (three integer divisions a cell entered took a tenth of it)
+    lid = g - first
+    queue[0] = (lid % ni) | ((lid // ni) % nj) << PACK | (lid // nij) << (2 * PACK)
     stamp[g] = k
     head, tail = 0, 1
     while head < tail:
-        cur = queue[head]
+        packed = queue[head]
         head += 1
+        ci = packed & LOW
+        cj = (packed >> PACK) & LOW
+        ck = packed >> (2 * PACK)
+        cur = first + ci + ni * cj + nij * ck
         if slab_of[cur] == me:  # _list_add's entry
             h = heads[cur]
             if h == EMPTY or fill[h] == CHUNK:
@@ -366,30 +377,26 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
                 ids[h, e] = k
         else:
             _enter(cur, g, k, lists, slab_of, pending, links)  # (deferred or too far)
-        lid = cur - first
-        ci = lid % ni
-        cj = (lid // ni) % nj
-        ck = lid // (ni * nj)
         row = node0 + ci * si + cj * sj + ck
         for face in range(6):
             a, step = face >> 1, 2 * (face & 1) - 1
             if a == 0:
                 if not 0 <= ci + step < ni:
                     continue
-                nb, nrow = cur + step, row + step * si
+                nb, nrow, moved = cur + step, row + step * si, packed + step
             elif a == 1:
                 if not 0 <= cj + step < nj:
                     continue
-                nb, nrow = cur + step * ni, row + step * sj
+                nb, nrow, moved = cur + step * ni, row + step * sj, packed + (step << PACK)
             else:
                 if not 0 <= ck + step < nk:
                     continue
-                nb, nrow = cur + step * ni * nj, row + step
+                nb, nrow, moved = cur + step * nij, row + step, packed + (step << (2 * PACK))
             if stamp[nb] == k:
                 continue
             stamp[nb] = k
             if _meets(nb, nrow, si, sj, frame, cell_boxes, nodes):
-                queue[tail] = nb
+                queue[tail] = moved
                 tail += 1
     if block_boxes.shape[0] > 1:
         _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp)

@@ -137,7 +137,15 @@ def _prepare(
 
     from ..geometry.blocks import block_set, flat_nodes
     from ._darts import SamplingGrid
+    from ._lists import LOW
     from ._rate import NODE_DTYPE
+
+    for grid in grids:
+        if max(grid.points.shape[:3]) > LOW:
+            raise GridError(
+                f"a block of {grid.points.shape[:3]} nodes: the sampler takes at most {LOW:,}"
+                " along a lattice direction"
+            )
 
     def fields_of(block: tuple) -> tuple[np.ndarray, np.ndarray]:
         grid, v, given = block
