@@ -136,3 +136,27 @@ def test_the_windows_keep_to_their_share_of_the_grids_points(clustered, monkeypa
 
     assert pilot.count_ratio(prep, rate, 0, sample) is not None
     assert 0.3 * share * total < sum(seen) <= share * total * (1 + 1e-9)
+
+
+def test_windows_picked_from_a_share_of_the_cells_keep_exact_cores(clustered, monkeypatch):
+    """On a big grid the windows are picked from every s-th cell's extent; their cores'
+    predicted counts still come from all their cells (the summed table of every cell's
+    count gives the same), and the estimate stays near the one from every cell."""
+    _, prep = clustered
+    lam = 0.46
+    rate = poisson._rate(prep, lam, False, 10.0)
+    exact = _ratio(prep, lam)
+    g = prep.grid
+    every = pilot._stats(prep, rate, slice(None))
+    lattice = g.blocks.lattice[0].astype(np.int64)
+    per_cell = np.zeros(int(np.prod(lattice)))
+    per_cell[g.cells - g.blocks.offset[0]] = pilot.PACKING * every[:, 3]
+    table = pilot.summed_area(per_cell.reshape(lattice[::-1]).transpose(2, 1, 0))
+    lo = np.array([[0, 0, 0], [5, 9, 2], [30, 11, 40]])
+    hi = np.array([[4, 7, 5], [13, 20, 9], [41, 25, 60]])
+    got = pilot._core_counts(prep, rate, lo, hi, np.array([0, 2, 1, 2]))
+    np.testing.assert_allclose(got, pilot.box_sums(table, lo, hi), rtol=1e-9)
+    monkeypatch.setattr(pilot, "PICK_CELLS", g.cells.shape[0] // 5)
+    coarse = _ratio(prep, lam)
+    assert exact is not None and coarse is not None
+    assert coarse == pytest.approx(exact, rel=0.03)

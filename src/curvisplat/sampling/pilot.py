@@ -32,6 +32,9 @@ import numpy as np
 
 from ..splatset import PACKING
 
+#: on a big grid the windows are picked from about this many cells' extents (every s-th
+#: cell's: a pass over all of a 128^3 grid's took 0.27 s)
+PICK_CELLS = 250_000
 #: windows sampled
 WINDOWS = 16
 #: the windows, margins included, hold at most this share of the predicted points
@@ -126,6 +129,36 @@ def pick_windows(
     return None
 
 
+def _stats(prep, rate, rows) -> np.ndarray:
+    """:func:`._darts.cell_stats` of the cells ``rows`` (an index of ``prep.grid``'s rows;
+    the gap filling's darts, the last column, are not needed here: one a cell)."""
+    from . import _darts
+
+    grid = prep.grid
+    return _darts.cell_stats(
+        grid.fields, np.ascontiguousarray(grid.rows[rows]),
+        np.ascontiguousarray(grid.strides[rows]), rate,
+        np.ascontiguousarray(prep.cell_volume[rows]), 1.0, 1,
+    )  # fmt: skip
+
+
+def _core_counts(prep, rate, lo: np.ndarray, hi: np.ndarray, picked: np.ndarray) -> np.ndarray:
+    """(W,) the predicted counts of the boxes ``lo`` .. ``hi`` (W, 3) cells of a single
+    block from all their valid cells (0 for a box not in ``picked``)."""
+    grid = prep.grid
+    lattice = grid.blocks.lattice[0].astype(np.int64)
+    row_of = np.full(int(np.prod(lattice)), -1, dtype=np.int64)
+    row_of[grid.cells - grid.blocks.offset[0]] = np.arange(grid.cells.shape[0])
+    out = np.zeros(lo.shape[0])
+    for box in np.unique(picked).tolist():
+        i, j, k = (np.arange(lo[box, a], hi[box, a], dtype=np.int64) for a in range(3))
+        ids = i[None, None, :] + lattice[0] * (j[None, :, None] + lattice[1] * k[:, None, None])
+        rows = row_of[ids.ravel()]
+        rows = rows[rows >= 0]
+        out[box] = PACKING * float(_stats(prep, rate, rows)[:, 3].sum()) if rows.size else 0.0
+    return out
+
+
 def window_share(total: float) -> float:
     """The share of a grid's ``total`` predicted points its pilot's windows may hold:
     :data:`SHARE`, at most :data:`PILOT_POINTS` of them, at least :data:`LEAST_SHARE`."""
@@ -157,20 +190,21 @@ def count_ratio(prep, rate, seed: int, sample) -> float | None:
     import numba
 
     from ..grid import CurvilinearGrid
-    from . import _darts
 
     grids, values, variances = prep.source
     if len(grids) != 1:
         return None
     grid = prep.grid
-    # (the gap filling's darts, the last column, are not needed here: one a cell)
-    stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume,
-                              1.0, 1)  # fmt: skip
+    # the windows are picked, and the margin found, from every step-th cell's extent
+    # (times step); their cores' predicted counts come from all their cells
+    step = max(1, grid.rows.shape[0] // PICK_CELLS)
+    stats = _stats(prep, rate, slice(None, None, step))
     # the margin: the median reach of the extents, in cells, and one more
     margin = np.ceil(np.minimum(np.median(stats[:, :3], axis=0), 1e6)).astype(np.int64) + 1
     lattice = grid.blocks.lattice[0].astype(np.int64)
     per_cell = np.zeros(int(np.prod(lattice)))
-    per_cell[grid.cells - grid.blocks.offset[0]] = PACKING * stats[:, 3]
+    per_cell[grid.cells[::step] - grid.blocks.offset[0]] = step * PACKING * stats[:, 3]
+    del stats
     table = summed_area(per_cell.reshape(lattice[::-1]).transpose(2, 1, 0))  # (i, j, k)
     seeds = np.random.SeedSequence([seed, 0x9170]).generate_state(WINDOWS + 1)
     share = window_share(float(table[-1, -1, -1]))
@@ -180,7 +214,7 @@ def count_ratio(prep, rate, seed: int, sample) -> float | None:
     if picks is None:
         return None
     lo, hi, picked = picks
-    cores = box_sums(table, lo, hi)
+    cores = box_sums(table, lo, hi) if step == 1 else _core_counts(prep, rate, lo, hi, picked)
     source, scalar = grids[0], values[0]
 
     def window(box: int) -> float:

@@ -33,6 +33,10 @@ from ..splatset import PACKING, SplatSet
 
 FILL_MOST = 12  # gap filling throws at most this many darts along a cell direction
 SLACK = 1.0 + 1e-5  # darts must clear earlier extents by this factor (float32 storage)
+#: the lambda search's first guess predicts the count from about this many cells (every
+#: s-th): the pilot's windows then say how far off it is (a pass over all of a 128^3
+#: grid's cells took 0.21 s)
+GUESS_CELLS = 250_000
 #: a larger predicted set needs max_points (memory: about 0.3 kB a point while sampling)
 MOST_POINTS = 20_000_000
 
@@ -295,12 +299,23 @@ def _rate(prep: _Prepared, lam: float, linear: bool, ratio: float):
     return RateParams(float(lam), prep.nubar, bool(linear), float(ratio), prep.rmin, SLACK)
 
 
-def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float) -> float:
+def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float,
+                     cells: int | None = None) -> float:  # fmt: skip
+    """The predicted count at ``lam``: the packing factor times the number of extents
+    that would tile the grid; from every s-th cell only (times s) where ``cells`` are
+    given and the grid has more than twice as many (a first guess)."""
     from . import _darts
 
     rate = _rate(prep, lam, linear, ratio)
     scratch = _darts.new_scratch(1)
-    return PACKING * _darts.extent_volume_integral(prep.grid, rate, prep.cell_volume, scratch)
+    grid, volume = prep.grid, prep.cell_volume
+    step = 1 if cells is None else max(1, grid.rows.shape[0] // cells)
+    if step > 1:
+        grid = grid._replace(rows=np.ascontiguousarray(grid.rows[::step]),
+                             strides=np.ascontiguousarray(grid.strides[::step]))  # fmt: skip
+        volume = np.ascontiguousarray(volume[::step])
+    scale = prep.grid.rows.shape[0] / max(grid.rows.shape[0], 1)
+    return scale * PACKING * _darts.extent_volume_integral(grid, rate, volume, scratch)
 
 
 def _components(prep: _Prepared, rate) -> list[list[int]]:
@@ -704,7 +719,7 @@ def _lam_for_target(prep: _Prepared, target: int, base: SamplingParameters, run)
     from .pilot import count_ratio
 
     linear = base.variance_mode == "linear"
-    n1 = _expected_points(prep, 1.0, linear, base.ratio_threshold)
+    n1 = _expected_points(prep, 1.0, linear, base.ratio_threshold, GUESS_CELLS)
     lam = (target / max(n1, 1e-300)) ** (1.0 / 3.0)
     ratio = count_ratio(prep, _rate(prep, lam, linear, base.ratio_threshold), base.seed,
                         _window_sampler(prep, replace(base, lam=float(lam))))  # fmt: skip
