@@ -116,3 +116,27 @@ def test_a_sphere_kept_by_its_radius_alone_is_bit_for_bit_its_stored_map(r, cent
             assert _lists.inside(point, 0, kept.centers, kept.minv, kept.rb, kept.unit,
                                  slack) == _lists.inside(point, 0, whole.centers, whole.minv,
                                                          whole.rb, whole.unit, slack)  # fmt: skip
+
+
+def _lowest_bits():
+    from numba import njit
+
+    from curvisplat._bits import lowest_bit, lowest_bit_table
+
+    @njit
+    def both(m):
+        return lowest_bit(m), lowest_bit_table(m)
+
+    return both
+
+
+_both = _lowest_bits()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(1, 2**62))
+def test_the_lowest_set_bit_is_the_masks_trailing_zeros(mask):
+    """The kernels visit a chunk's hits by their lowest set bit: the intrinsic and the
+    de Bruijn table both give the count of trailing zeros."""
+    want = (mask & -mask).bit_length() - 1
+    assert _both(np.int64(mask)) == (want, want)

@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._bits import lowest_bit
 from .._jit import inline, kernel
 from .._sparse import sparse_zeros
 from ..geometry._extents import N_LEVELS, _bucket, inside_extent, level_of
@@ -195,14 +196,12 @@ def select_level(
                     r = np.float64(balls[c, 3, e])
                     hits |= np.int64(dx * dx + dy * dy + dz * dz < r * r) << e
                 hits &= (np.int64(1) << fill[c]) - 1
-                e = 0
-                while hits:
-                    if hits & 1:
-                        if inside_extent(centers[p], ids[c, e], centers, minv, rb, factor):
-                            found = True
-                            break
-                    hits >>= 1
-                    e += 1
+                while hits:  # the hits in slot order (_bits)
+                    e = lowest_bit(hits)
+                    hits &= hits - 1
+                    if inside_extent(centers[p], ids[c, e], centers, minv, rb, factor):
+                        found = True
+                        break
                 c = nxt[c]
             if found:
                 break

@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import prange
 
+from .._bits import lowest_bit
 from .._jit import inline, kernel, parallel_kernel
 from .._sparse import sparse_zeros
 from ..geometry._bvh import boxes_meet, entries_meeting
@@ -218,14 +219,11 @@ def list_find(p, lid, centers, minv, rb, unit, heads, ids, balls, fill, nxt, sla
     h = heads[lid]
     while h != EMPTY:
         hits = box_hits(ids, balls, fill, h, x, y, z, slack)
-        e = 0
-        while hits:
-            if hits & 1:
-                k = ids[h, e]
-                if inside(p, k, centers, minv, rb, unit, slack):
-                    return k
-            hits >>= 1
-            e += 1
+        while hits:  # the hits in slot order (_bits)
+            k = ids[h, lowest_bit(hits)]
+            hits &= hits - 1
+            if inside(p, k, centers, minv, rb, unit, slack):
+                return k
         h = nxt[h]
     return -1
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
+from .._bits import lowest_bit
 from .._jit import inline, parallel_kernel
 from ..geometry._blocks import locate_elsewhere_in, walk_nodes
 from ..geometry._bvh import STACK
@@ -223,29 +224,23 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
                 for m in range(held, held + kept[slot, 2] if held >= 0 else held):
                     # the list kept gathered: contiguous loads
                     hits = _kept_hits(kept_balls[m], kept_fill[m], x, y, z)
-                    e = 0
-                    while hits:
-                        if hits & 1:
-                            k = kept_ids[m, e]
-                            v = _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma)
-                            total += v
-                            if k == me and v > 0.0:
-                                own = v
-                        hits >>= 1
-                        e += 1
+                    while hits:  # the hits in slot order (_bits)
+                        k = kept_ids[m, lowest_bit(hits)]
+                        hits &= hits - 1
+                        v = _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma)
+                        total += v
+                        if k == me and v > 0.0:
+                            own = v
                 c = heads[g] if held < 0 else EMPTY  # a list too long to keep (or empty)
                 while c != EMPTY:
                     hits = box_hits(ids, balls, fill, c, x, y, z, 1.0)  # no gathers for misses
-                    e = 0
                     while hits:
-                        if hits & 1:
-                            k = ids[c, e]
-                            v = _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma)
-                            total += v
-                            if k == me and v > 0.0:
-                                own = v
-                        hits >>= 1
-                        e += 1
+                        k = ids[c, lowest_bit(hits)]
+                        hits &= hits - 1
+                        v = _share(x, y, z, k, centers, minv, radius, sphere, gaussian, sigma)
+                        total += v
+                        if k == me and v > 0.0:
+                            own = v
                     c = nxt[c]
                 if total > 0.0:
                     acc += own / total
