@@ -18,9 +18,14 @@ from ._lists import BALL, CHUNK, EMPTY, box_hits, sphere_map
 LOCATE_MARGIN = 1e-3
 #: points per chunk of :func:`point_weights`'s parallel loop (scratch made once a chunk)
 POINT_CHUNK = 256
-#: the cells whose lists :func:`point_weights` keeps gathered (a power of 2), the
-#: chunks they are kept in (a ring) and the most chunks a kept list may have
-CACHED_CELLS, KEPT_CHUNKS, LONGEST = 64, 512, 64
+#: the cells whose lists :func:`point_weights` keeps gathered (2^CACHED_BITS, found by
+#: a multiplicative hash of the cell's id: its low bits put a cell's neighbours across j
+#: and k in the slots of those across i, 39 % of the pattern points gathered a list
+#: again), the chunks they are kept in (a ring) and the most chunks a kept list may have
+CACHED_BITS, KEPT_CHUNKS, LONGEST = 8, 1024, 64
+CACHED_CELLS = 1 << CACHED_BITS
+#: Fibonacci hashing's multiplier (2^64 over the golden ratio)
+FIBONACCI = np.uint64(0x9E3779B97F4A7C15)
 
 
 @inline
@@ -216,7 +221,7 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
                 x, y, z = p[0], p[1], p[2]
                 total = 0.0
                 own = 0.0
-                slot = g & (CACHED_CELLS - 1)
+                slot = np.int64((np.uint64(g) * FIBONACCI) >> np.uint64(64 - CACHED_BITS))
                 held = kept[slot, 1]
                 if kept[slot, 0] != g or (held >= 0 and owner[held] != g):
                     _keep_list(g, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill, owner)
