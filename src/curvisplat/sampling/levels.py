@@ -49,17 +49,19 @@ def _set_extents(splats, step: int = 1 << 18) -> tuple[np.ndarray, np.ndarray, n
     (N, 3), float64, of a set's extents (spheres first, as :meth:`SplatSet.axes`), a
     few at a time: the same rows as from the whole (N, 3, 3) axes, without them."""
     n, ns = splats.n_points, splats.n_spheres
-    minv, rb, half = np.empty((n, 3, 3)), np.empty(n), np.empty((n, 3))
-
-    def pieces():  # (first row, (n, 3, 3) float64 axes), one piece alive at a time
-        for lo in range(0, ns, step):
-            r = splats.sphere_radii[lo : lo + step].astype(np.float64)
-            yield lo, r[:, None, None] * np.eye(3)
-        for lo in range(0, splats.n_ellipsoids, step):
-            yield ns + lo, splats.ellipsoid_axes[lo : lo + step].astype(np.float64)
-
-    for lo, ax in pieces():
-        rows = slice(lo, lo + ax.shape[0])
+    minv, rb, half = np.zeros((n, 3, 3)), np.empty(n), np.empty((n, 3))
+    # a sphere's rows from its radius r alone, bit for bit what its axes r I give: every
+    # sum of squares there is r * r plus exact zeros
+    r = splats.sphere_radii.astype(np.float64)
+    r2 = r * r
+    for d in range(3):
+        minv[:ns, d, d] = r / r2
+    rb[:ns] = np.sqrt(r2)
+    half[:ns] = rb[:ns, None]
+    del r, r2
+    for lo in range(0, splats.n_ellipsoids, step):  # a piece of the axes alive at a time
+        ax = splats.ellipsoid_axes[lo : lo + step].astype(np.float64)
+        rows = slice(ns + lo, ns + lo + ax.shape[0])
         minv[rows], rb[rows], half[rows] = unit_ball_maps(ax), bounding_radii(ax), _half_widths(ax)
     return minv, rb, half
 
