@@ -197,3 +197,22 @@ def test_the_predicted_fill_darts_are_the_darts_the_gap_filling_throws(blunt_fin
         assert not lists.state[_lists.OVERFLOWED] and 0 < state[_darts.N_POINTS] < cap
         assert state[_darts.N_DARTS] == int(stats[:, 4].sum())
         assert stats[:, 4].min() >= 1 and stats[:, 4].max() <= poisson.FILL_MOST**3
+
+
+def test_a_plan_from_every_sth_cell_is_near_the_plan_from_all(blunt_fin, monkeypatch):
+    """On a big grid the plan and the predicted count come from every s-th cell's
+    extent: the same slabs' count and thickness, the predictions within a few per cent."""
+    prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
+    rate = poisson._rate(prep, 0.6, False, 10.0)
+    full = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST)
+    stats, stride = slabs.cell_sample(prep, rate, 3.0, poisson.FILL_MOST)
+    assert stride == 1 and stats.shape[0] == prep.grid.cells.shape[0]
+    monkeypatch.setattr(slabs, "PLAN_CELLS", prep.grid.cells.shape[0] // 7)
+    stats, stride = slabs.cell_sample(prep, rate, 3.0, poisson.FILL_MOST)
+    assert stride == 7 and stats.shape[0] == -(-prep.grid.cells.shape[0] // 7)
+    part = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST, stats=stats, stride=stride)
+    assert full is not None and part is not None
+    assert (part.axis, part.n_slabs, part.width) == (full.axis, full.n_slabs, full.width)
+    assert part.expect.sum() == pytest.approx(full.expect.sum(), rel=0.02)
+    np.testing.assert_allclose(part.expect, full.expect, rtol=0.15)
+    assert np.abs(part.first - full.first).max() <= 0.1 * prep.grid.cells.shape[0] / full.n_slabs

@@ -388,8 +388,7 @@ def _run(
 
     import numba
 
-    from . import _darts
-    from .slabs import plan_slabs
+    from .slabs import cell_sample, plan_slabs
 
     prep = _with_dart_arrays(prep)  # (a run in parallel parts before let them go)
     linear = params.variance_mode == "linear"
@@ -398,11 +397,10 @@ def _run(
     if _in_slabs(prep.block_order, max_points, False):
         # the cells' extents once, for the predicted count and the slabs alike (they
         # go before the sampling)
-        grid = prep.grid
-        stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate, prep.cell_volume,
-                                  params.fill, FILL_MOST)  # fmt: skip
-        expect = PACKING * float(stats[:, 3].sum())
-        planned.append(plan_slabs(prep, rate, params.fill, FILL_MOST, stats=stats))
+        stats, stride = cell_sample(prep, rate, params.fill, FILL_MOST)
+        expect = stride * PACKING * float(stats[:, 3].sum())
+        planned.append(plan_slabs(prep, rate, params.fill, FILL_MOST, stats=stats,
+                                  stride=stride))  # fmt: skip
         del stats
     else:
         expect = _expected_points(prep, params.lam, linear, params.ratio_threshold)

@@ -37,6 +37,9 @@ MARGIN = 1.25
 #: the gap filling runs in this many phases (every FILL_COLOURS-th slab in one), for
 #: blocks of at least twice as many slabs (else two)
 FILL_COLOURS = 4
+#: on a big grid the slab plan comes from about this many cells' extents (every s-th
+#: cell's: a pass over all of a 128^3 grid's cells took 0.26 s)
+PLAN_CELLS = 250_000
 #: the work of a gap filling's dart against a point's (sampled, found and entered in
 #: its cells' lists, the passes' darts that missed it): about 50 ns against 3 us (128^3
 #: warped grid, one thread)
@@ -70,9 +73,26 @@ class SlabPlan:
     work: np.ndarray
 
 
+def cell_sample(prep, rate, fill: float, most: int) -> tuple[np.ndarray, int]:
+    """:func:`._darts.cell_stats` of every s-th cell to sample (all of them on a grid
+    of at most twice :data:`PLAN_CELLS`), and s: what the slab plan and the predicted
+    count are made from (each such cell standing for s)."""
+    from . import _darts
+
+    grid = prep.grid
+    stride = max(1, grid.rows.shape[0] // PLAN_CELLS)
+    pick = slice(None, None, stride)
+    stats = _darts.cell_stats(
+        grid.fields, np.ascontiguousarray(grid.rows[pick]),
+        np.ascontiguousarray(grid.strides[pick]), rate,
+        np.ascontiguousarray(prep.cell_volume[pick]), fill, most,
+    )  # fmt: skip
+    return stats, stride
+
+
 def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, least: int = 0,
-               stats: np.ndarray | None = None,
-               thinner: SlabPlan | None = None) -> SlabPlan | None:  # fmt: skip
+               stats: np.ndarray | None = None, thinner: SlabPlan | None = None,
+               stride: int = 1) -> SlabPlan | None:  # fmt: skip
     """The slabs for sampling ``prep`` (a single block) in parallel, the gap filling
     throwing ``fill`` darts per extent radius and at most ``most`` along a cell
     direction; None when the block is better sampled serially: several blocks, or too
@@ -88,9 +108,8 @@ def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, leas
     cells than that, and a run that found one reaching past a neighbouring slab plans
     again along the same ``axis`` with slabs at least ``least`` cells thick, from the
     reach and profile of that ``thinner`` plan (no second pass over the cells).
-    ``stats``: :func:`._darts.cell_stats` at ``rate``, where the caller has them."""
-    from . import _darts
-
+    ``stats``: :func:`cell_sample`'s at ``rate`` (of every ``stride``-th cell), where
+    the caller has them."""
     grid = prep.grid
     blocks = grid.blocks
     if blocks.lattice.shape[0] != 1:
@@ -100,8 +119,7 @@ def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, leas
         local = thinner.reach
     else:
         if stats is None:
-            stats = _darts.cell_stats(grid.fields, grid.rows, grid.strides, rate,
-                                      prep.cell_volume, fill, most)  # fmt: skip
+            stats, stride = cell_sample(prep, rate, fill, most)
         local = np.quantile(stats[:, :3], 0.999, axis=0)
     width = np.ceil(MARGIN * np.minimum(local, 1e9)) + 1
     if least > 0 and axis is not None:  # thicker than slabs an extent reached past
@@ -115,9 +133,9 @@ def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, leas
         if thinner is not None and thinner.axis == a:
             profile, work = thinner.profile, thinner.work
         else:
-            at = index[grid.cells]
-            profile = np.bincount(at, weights=stats[:, 3], minlength=int(lattice[a]))
-            work = PACKING * profile + DART_WORK * np.bincount(
+            at = index[grid.cells[::stride]]
+            profile = stride * np.bincount(at, weights=stats[:, 3], minlength=int(lattice[a]))
+            work = PACKING * profile + stride * DART_WORK * np.bincount(
                 at, weights=stats[:, 4], minlength=int(lattice[a])
             )
         return index, profile, work, _cuts(work, int(possible[a]), int(width[a]))
@@ -147,7 +165,8 @@ def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, leas
     count = int(possible[axis])
     slab_of = np.searchsorted(cuts, index, side="right").astype(np.int32)
     of_rows = slab_of[grid.cells]
-    rows = np.argsort(of_rows, kind="stable").astype(grid.cells.dtype)
+    # (a stable sort of 16-bit keys is a radix sort: 2 M rows of int32 took 0.1 s)
+    rows = np.argsort(of_rows.astype(np.int16), kind="stable").astype(grid.cells.dtype)
     first = np.searchsorted(of_rows[rows], np.arange(count + 1)).astype(np.int64)
     expect = PACKING * np.add.reduceat(profile, np.r_[0, cuts])
     cells = np.bincount(slab_of, minlength=count).astype(np.int64)
