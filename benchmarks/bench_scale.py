@@ -3,8 +3,10 @@
 Each size runs in its own process (so that its peak memory is its own): the grid is
 built (``_common.warped_grid``: cells clustered toward a wall, a thin shear layer), then
 resampled at ``target_points`` (default: one point per node) with the default
-parameters (the weights from the sampler's own lists, timed apart). Printed per size: nodes, points, seconds for the sampling, the weights and
-the hierarchical order, peak RSS of the whole process, peak bytes per point beyond the
+parameters, first as a whole (``resample``'s default: the weights, and the hierarchical
+order beside them), then again with the weights (from the sampler's own lists) and the
+order timed apart. Printed per size: nodes, points, seconds for the sampling, the
+weights, the hierarchical order and the whole default resampling, peak RSS of the whole process, peak bytes per point beyond the
 grid (the peak over the RSS with the grid loaded), and a 1024 x 1024 frame's ms in full, at a budget of 1/8 and at 250,000 points
 (median of 5). With ``--fixed``, also how many samplings the search made and what it
 cost against a resampling at the lambda it found (sampling and weights, after the
@@ -69,6 +71,12 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
         weighing.append(time.perf_counter() - t)
         return out
 
+    # the whole default resampling first (weights and order, the order beside the
+    # weights): the issue's bar, and the process's peak
+    t = time.perf_counter()
+    whole = cs.resample(grid, "density", target_points=target)
+    total = time.perf_counter() - t
+    del whole
     weights_module.kernel_weights = timed
     samplings = []  # the search's full samplings (not its pilot's windows)
     run = poisson._run
@@ -113,6 +121,7 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
         "sampling": t1 - t0,
         "weights": t2 - t1,
         "order": t3 - t2,
+        "total": total,
         "peak": peak,
         "per_point": (peak - base) / points,
         "frame": frames["full"],
@@ -144,7 +153,7 @@ def main() -> None:
         )
         out = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if out.returncode:
-            rows.append([f"{n}^3", "failed: " + out.stderr.strip().splitlines()[-1]] + [""] * 9)
+            rows.append([f"{n}^3", "failed: " + out.stderr.strip().splitlines()[-1]] + [""] * 10)
             continue
         r = json.loads(out.stdout.strip().splitlines()[-1])
         rows.append(
@@ -156,6 +165,7 @@ def main() -> None:
                 f"{r['sampling']:.1f}",
                 f"{r['weights']:.1f}",
                 f"{r['order']:.2f}",
+                f"{r['total']:.1f}",
                 f"{r['points'] / (r['sampling'] + r['weights']) / 1e3:.0f}",
                 f"{r['peak'] / 2**30:.2f}",
                 f"{r['per_point']:.0f}",
@@ -167,6 +177,7 @@ def main() -> None:
         print(f"  {n}^3 done", file=sys.stderr, flush=True)
     print(f"big grids, {machine()}, threads {args.threads or 'all'}")
     header = ["grid", "nodes", "points", "lam", "sampling s", "weights s", "order s"]
+    header += ["whole resample s"]
     header += ["k points/s", "peak GB", "peak B/point", "1024 frame ms (full / 1/8 / 250k)"]
     header += ["samplings", "search / fixed lambda"] if args.fixed else []
     print(table(header, rows))

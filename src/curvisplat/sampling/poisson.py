@@ -948,7 +948,9 @@ def resample(
     # the node fields, cell boxes and rows the darts read go before the weights allocate
     # theirs (some 250 bytes a node): the weights need only the grid's block set
     prep = None
-    return finish(params, result, darts, lists)
+    held = [lists]  # handed over: they go once weighed, before the order allocates
+    del lists
+    return finish(params, result, darts, held)
 
 
 @dataclass
@@ -1005,7 +1007,9 @@ class _Finish:
 
     def __call__(self, params: SamplingParameters, result, darts: int, lists) -> SplatSet:
         """The set of the sampler's arrays ``result`` (a dict, emptied on the way), with
-        its weights (from ``lists``) and hierarchical order as asked."""
+        its weights (from ``lists``, the sampler's :class:`._lists.CellLists` or None, or
+        a list holding them that this empties) and hierarchical order as asked."""
+        lists = lists.pop() if isinstance(lists, list) else lists
         from .levels import hierarchical_order
         from .weights import kernel_weights
 
@@ -1024,6 +1028,10 @@ class _Finish:
         elif not self.weights and weighed:
             splats = replace(splats, sphere_weights=None, ellipsoid_weights=None,
                              sphere_inside=None, ellipsoid_inside=None)  # fmt: skip
+        # the lists (some 100 bytes a point) go before the order allocates its arrays:
+        # kept to here they made the 128^3 resampling's peak 1.28 GB, not 1.02
+        del lists
+        trim_heap()
         return hierarchical_order(splats) if self.hierarchy else splats
 
 
