@@ -216,3 +216,30 @@ def test_a_plan_from_every_sth_cell_is_near_the_plan_from_all(blunt_fin, monkeyp
     assert part.expect.sum() == pytest.approx(full.expect.sum(), rel=0.02)
     np.testing.assert_allclose(part.expect, full.expect, rtol=0.15)
     assert np.abs(part.first - full.first).max() <= 0.1 * prep.grid.cells.shape[0] / full.n_slabs
+
+
+def test_the_slabs_go_across_the_direction_that_shares_the_work_evenly():
+    """A grid whose cells crowd toward the wall z = 0 (k) has most of its work by the
+    wall: its slabs go across another direction, each with a near equal share of the
+    predicted work; a uniform box's go across k, the preferred one."""
+    from helpers import box_grid, wall_grid
+
+    from curvisplat.sampling import _darts
+
+    for grid, crowded in ((wall_grid(48), True), (box_grid((40, 40, 40)), False)):
+        prep = poisson._prepare([grid], [np.ones(grid.points.shape[:3])], 4.0)
+        rate = poisson._rate(prep, 0.5, False, 10.0)
+        plan = slabs.plan_slabs(prep, rate, 3.0, poisson.FILL_MOST)
+        assert plan is not None and plan.n_slabs >= slabs.LEAST_SLABS
+        assert (plan.axis != 2) if crowded else (plan.axis == 2)
+        g = prep.grid
+        stats = _darts.cell_stats(g.fields, g.rows, g.strides, rate, prep.cell_volume, 3.0,
+                                  poisson.FILL_MOST)  # fmt: skip
+        work = slabs.PACKING * stats[:, 3] + slabs.DART_WORK * stats[:, 4]
+        shares = np.bincount(plan.slab_of[g.cells], weights=work, minlength=plan.n_slabs)
+        assert shares.max() <= 1.5 * shares.mean()
+        if crowded:  # across k the slab by the wall would hold far more
+            k = (g.cells // (47 * 47)) % 47
+            across_k = np.bincount(np.minimum(k * plan.n_slabs // 47, plan.n_slabs - 1),
+                                   weights=work, minlength=plan.n_slabs)  # fmt: skip
+            assert across_k.max() > 2.0 * across_k.mean()
