@@ -260,3 +260,26 @@ def test_a_tree_built_later_is_the_block_sets_own(blunt_fin, blanked):
 def test_a_multi_block_set_without_its_tree_is_refused(split):
     with pytest.raises(cs.ParameterError, match="needs its tree"):
         block_set(split, tree=False)
+
+
+def test_the_dart_kernels_rows_of_cells_are_their_corners_node_rows(blunt_fin):
+    """The sampler's node row of each cell's corner (i, j, k), made block by block from
+    the lattice strides, is the row the cell's global id gives by division."""
+    from curvisplat.sampling import poisson
+
+    grids = [*cs.datasets.blunt_fin_blocks(blunt_fin), blunt_fin]
+    blocks = block_set(grids)
+    rng = np.random.default_rng(3)
+    cells = np.sort(rng.choice(int(blocks.offset[-1]), 5000, replace=False))
+    rows, strides = poisson._cell_rows(blocks, cells)
+    b = blocks.cell_block[cells].astype(np.int64)
+    lid = cells - blocks.offset[b]
+    ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
+    i, j, k = lid % ni, (lid // ni) % nj, lid // (ni * nj)
+    sj = blocks.dims[b, 2]
+    si = blocks.dims[b, 1] * sj
+    np.testing.assert_array_equal(rows, blocks.node_offset[b] + i * si + j * sj + k)
+    np.testing.assert_array_equal(strides, np.stack([si, sj], axis=1))
+    nodes = blocks.nodes[rows]  # the corner (i, j, k) of each cell, its block's node
+    for c in (0, 1234, 4999):
+        np.testing.assert_array_equal(nodes[c], grids[b[c]].points[i[c], j[c], k[c]])

@@ -175,9 +175,11 @@ def select_level(
     hbase, heads, ids, balls = index.hbase, index.heads, index.ids, index.balls
     fill, nxt, level_count, state = index.fill, index.nxt, index.level_count, index.state
     mask = heads.size - 1
+    q = np.empty(3)  # the candidate's centre (a copy: a view made for each hit cost a count)
     for i in range(candidates.shape[0]):
         p = candidates[i]
         x, y, z = centers[p, 0], centers[p, 1], centers[p, 2]
+        q[0], q[1], q[2] = x, y, z
         # held by a kept extent? (in this loop, not a helper's: as a helper it ran a
         # third slower)
         found = False
@@ -199,7 +201,7 @@ def select_level(
                 while hits:  # the hits in slot order (_bits)
                     e = lowest_bit(hits)
                     hits &= hits - 1
-                    if inside_extent(centers[p], ids[c, e], centers, minv, rb, factor):
+                    if inside_extent(q, ids[c, e], centers, minv, rb, factor):
                         found = True
                         break
                 c = nxt[c]

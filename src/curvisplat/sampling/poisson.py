@@ -209,15 +209,22 @@ def _cell_rows(blocks, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per global cell id in ``cells``: the node row of its corner (i, j, k) and its
     block's node strides (si, sj), as the dart kernels read them (:func:`_index_dtype`
     of the nodes)."""
-    b = blocks.cell_block[cells].astype(np.int64)
-    lid = cells - blocks.offset[b]
-    ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
-    i, j, k = lid % ni, (lid // ni) % nj, lid // (ni * nj)
-    sj = blocks.dims[b, 2]
-    si = blocks.dims[b, 1] * sj
-    rows = blocks.node_offset[b] + i * si + j * sj + k
     index = _index_dtype(int(blocks.node_offset[-1]))
-    return rows.astype(index), np.stack([si, sj], axis=1).astype(index)
+    # every cell's row block by block as sums of the lattice directions' strides (in
+    # lattice id order, i fastest: no integer division), then the given cells'
+    every = np.empty(int(blocks.offset[-1]), dtype=index)
+    stride = np.empty((blocks.lattice.shape[0], 2), dtype=index)
+    for b in range(blocks.lattice.shape[0]):
+        ni, nj, nk = (int(n) for n in blocks.lattice[b])
+        sj = int(blocks.dims[b, 2])
+        si = int(blocks.dims[b, 1]) * sj
+        stride[b] = si, sj
+        part = every[int(blocks.offset[b]) : int(blocks.offset[b + 1])].reshape(nk, nj, ni)
+        part[...] = int(blocks.node_offset[b])
+        part += np.arange(nk, dtype=index)[:, None, None]
+        part += (np.arange(nj, dtype=index) * sj)[None, :, None]
+        part += (np.arange(ni, dtype=index) * si)[None, None, :]
+    return every[cells], stride[blocks.cell_block[cells]]
 
 
 def _index_dtype(n: int) -> type:
