@@ -22,8 +22,10 @@ at most ``SHARE`` of the predicted points, margins included: the pilot costs som
 tenth of a sampling. On a big grid they hold at most ``PILOT_POINTS`` (but at least
 ``LEAST_SHARE`` of the points): the estimate's error comes from how the ratio varies
 from window to window, not from the windows' size (at 128^3, six seeds missed the
-ratio by at most 1.5 % with 3 %, 7 % or 15 % of the points in the windows). Where windows that large have cores under ``LEAST_CORE`` cells a
-side (a small grid, or extents many cells across), there is no pilot.
+ratio by at most 1.5 % with 3 %, 7 % or 15 % of the points in the windows; by at most
+2.0 % with 150 k points in them and 2.2 % with 100 k, the pilot 0.50 against 0.33 s).
+Where windows that large have cores under ``LEAST_CORE`` cells a side (a small grid, or
+extents many cells across), there is no pilot.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ WINDOWS = 16
 #: the windows, margins included, hold at most this share of the predicted points
 SHARE = 0.15
 #: on a big grid the windows hold at most this many predicted points ...
-PILOT_POINTS = 150_000
+PILOT_POINTS = 100_000
 #: ... but at least this share of them
 LEAST_SHARE = 0.05
 #: a window's core is at least this many cells along each lattice direction
