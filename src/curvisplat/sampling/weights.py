@@ -98,9 +98,11 @@ def _volumes(splats: SplatSet, step: int = 1 << 18) -> np.ndarray:
     (not the whole (N + M, 3, 3) axes at once)."""
     out = np.empty(splats.n_points)
     ns = splats.n_spheres
-    for lo in range(0, ns, step):
-        r = splats.sphere_radii[lo : lo + step].astype(np.float64)
-        out[lo : lo + r.size] = extent_volumes(r[:, None, None] * np.eye(3))
+    # a sphere's from its radius r alone, bit for bit what its axes r I give: the
+    # squared lengths are r * r (plus exact zeros), their product taken in order
+    r2 = splats.sphere_radii.astype(np.float64) ** 2
+    out[:ns] = 4.0 / 3.0 * np.pi * np.sqrt(r2 * r2 * r2)
+    del r2
     for lo in range(0, splats.n_ellipsoids, step):
         ax = splats.ellipsoid_axes[lo : lo + step]
         out[ns + lo : ns + lo + ax.shape[0]] = extent_volumes(ax)
