@@ -446,29 +446,20 @@ def test_the_weights_cell_order_is_lexsorts(rows, side):
     np.testing.assert_array_equal(got, want)
 
 
-def test_the_weights_equal_a_brute_force_sum():
-    """Each point's weight is its extent's volume times its mean Shepard share over its
-    16 pattern points: recomputed here by testing every extent near each pattern point
-    (no cell lists, no point location: in a box, a point is in the grid when it is in
-    the box), on a set big enough that the ring of lists the weights keep gathered wraps
-    (this fails when a kept list is not dropped once the ring writes over it, or when a
-    kept list loses its last chunk)."""
+def _pattern_weights(centers, axes, lengths, which, samples=16, seed=0):
+    """Brute force of the weights over each extent's own pattern points (those
+    kernel_weights draws for ``seed``), for the extents ``which`` of a set in the box
+    [0, ``lengths``]: every extent near each pattern point tested (no cell lists, no point
+    location: in a box, a point is in the grid when it is in the box). Returns the
+    weights and the inside fractions (N,) (zero and one for the others)."""
     from curvisplat.geometry import unit_ball_maps
     from curvisplat.geometry.extents import extent_volumes
     from curvisplat.kernels import SIGMA
 
-    lengths = np.array([1.0, 0.8, 0.6])
-    g = box_grid((17, 14, 11), tuple(lengths))
-    x = g.points[..., 0]
-    s = cs.resample(g, np.sin(6.0 * x) + 2.0 * x, lam=1.4, hierarchy=False)
-    n, samples = s.n_points, 16
-    assert n > 3000
-    centers = s.centers().astype(np.float64)
-    axes = s.axes().astype(np.float64)
+    n = centers.shape[0]
     minv = unit_ball_maps(axes)
     rb = np.sqrt(np.einsum("nab,nab->na", axes, axes)).max(axis=1)
-    # the pattern kernel_weights draws (seed 0)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     radius = ((np.arange(samples) + rng.random(samples)) / samples) ** (1.0 / 3.0)
     direction = rng.normal(size=(samples, 3))
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
@@ -477,12 +468,14 @@ def test_the_weights_equal_a_brute_force_sum():
     by_x = np.argsort(centers[:, 0])
     xs = centers[by_x, 0]
     reach = rb.max()
-    frac, inside = np.zeros(n), np.zeros(n)
-    for i in range(n):
+    frac, inside = np.zeros(n), np.ones(n)
+    for i in which:
         p = centers[i] + pattern @ axes[i]  # (S, 3)
         keep = np.all((p >= 0.0) & (p <= lengths), axis=1)
         lo, hi = np.searchsorted(xs, [p[:, 0].min() - reach, p[:, 0].max() + reach])
         near = by_x[lo:hi]
+        box = (centers[near] > p.min(axis=0) - reach) & (centers[near] < p.max(axis=0) + reach)
+        near = near[np.all(box, axis=1)]
         d = p[:, None, :] - centers[near][None, :, :]  # (S, M, 3)
         u = np.einsum("mab,smb->sma", minv[near], d)
         r2 = np.einsum("sma,sma->sm", u, u)
@@ -491,7 +484,95 @@ def test_the_weights_equal_a_brute_force_sum():
         share = own / v.sum(axis=1)
         frac[i] = share[keep].sum() / samples
         inside[i] = h[keep].sum() / h.sum()
+    return frac * extent_volumes(axes), inside
+
+
+def test_the_weights_near_the_boundary_equal_a_brute_force_sum():
+    """A point whose extent crosses the grid's boundary gets its extent's volume times
+    its mean Shepard share over its 16 pattern points (:func:`_pattern_weights`), on a
+    set big enough that the ring of lists the weights keep gathered wraps (this fails
+    when a kept list is not dropped once the ring writes over it, or when a kept list
+    loses its last chunk). Every inside fraction is checked: all of an extent is inside
+    when it does not reach a face."""
+    lengths = np.array([1.0, 0.8, 0.6])
+    g = box_grid((17, 14, 11), tuple(lengths))
+    x = g.points[..., 0]
+    s = cs.resample(g, np.sin(6.0 * x) + 2.0 * x, lam=1.4, hierarchy=False)
+    assert s.n_points > 3000
+    centers = s.centers().astype(np.float64)
+    axes = s.axes().astype(np.float64)
+    rb = np.sqrt(np.einsum("nab,nab->na", axes, axes)).max(axis=1)
+    gap = np.minimum(centers, lengths - centers).min(axis=1)
+    crossing = np.flatnonzero(gap < rb)  # (an extent's bounding ball reaches a face)
+    assert crossing.size > 1000
+    want, inside = _pattern_weights(centers, axes, lengths, crossing)
     # (the set keeps them in float32: 6e-8 of rounding; an extent missed from a list moves
     # a share by about its kernel's value there over the sum, 1e-3 and more)
-    np.testing.assert_allclose(s.weights(), frac * extent_volumes(axes), rtol=1e-6, atol=0)
+    np.testing.assert_allclose(s.weights()[crossing], want[crossing], rtol=1e-6, atol=0)
     np.testing.assert_allclose(s.inside_fractions(), inside, rtol=1e-6, atol=0)
+
+
+def test_the_weights_inside_equal_a_brute_force_sum_over_the_cells_points():
+    """A point whose extent lies inside the grid gets its extent's volume times the
+    ratio of the sums of its Shepard share and of its kernel's value over the cells'
+    points, times the kernel's mean over the unit ball: recomputed here by testing every
+    extent at every point of every cell, on a box whose extents are all alike (so that
+    every cell gets the same number of points). The estimate is also checked against a
+    fine Monte Carlo sum of the share over each extent."""
+    from curvisplat.geometry import unit_ball_maps
+    from curvisplat.geometry.extents import extent_volumes
+    from curvisplat.kernels import SIGMA
+    from curvisplat.sampling import _weights
+    from curvisplat.sampling.weights import CELL_SHARE, _ball_mean, _cell_seed
+
+    lengths = np.array([1.0, 0.9, 0.8])
+    dims = (16, 15, 13)
+    g = box_grid(dims, tuple(lengths))
+    s = cs.resample(g, np.ones(dims), lam=1.2, hierarchy=False)
+    n = s.n_points
+    centers = s.centers().astype(np.float64)
+    axes = s.axes().astype(np.float64)
+    volumes = extent_volumes(axes)
+    assert n > 2000 and np.ptp(volumes) < 1e-6 * volumes.max()  # alike
+    minv = unit_ball_maps(axes)
+    rb = np.sqrt(np.einsum("nab,nab->na", axes, axes)).max(axis=1)
+    gap = np.minimum(centers, lengths - centers).min(axis=1)
+    inner = np.flatnonzero(gap > 1.01 * rb)
+    assert inner.size > 500
+    cells = np.array(dims) - 1
+    size = lengths / cells
+    cell_volume = float(np.prod(size))
+    count = int(np.ceil(16 * CELL_SHARE * cell_volume / volumes.max()))
+    offsets = np.empty((count, 3))
+    points = []
+    for gid in range(int(np.prod(cells))):
+        ijk = np.array([gid % cells[0], (gid // cells[0]) % cells[1], gid // (cells[0] * cells[1])])
+        corner = np.ascontiguousarray(g.points[ijk[0], ijk[1], ijk[2]][None, :])
+        key = np.uint64(_weights.cell_key(corner.view(np.uint64), 0, _cell_seed(0)))
+        _weights.cell_points(key, count, offsets)
+        points.append((ijk + offsets) * size)  # (count, 3)
+    points = np.concatenate(points)
+    shares, kernels = np.zeros(n), np.zeros(n)
+    reach = rb.max()
+    for lo in range(0, points.shape[0], 256):
+        p = points[lo : lo + 256]
+        box = (centers > p.min(axis=0) - reach) & (centers < p.max(axis=0) + reach)
+        close = np.flatnonzero(np.all(box, axis=1))
+        d = p[:, None, :] - centers[None, close, :]
+        u = np.einsum("nab,snb->sna", minv[close], d)
+        r2 = np.einsum("sna,sna->sn", u, u)
+        v = np.where(r2 < 1.0, np.exp(-r2 / (2.0 * SIGMA**2)), 0.0)
+        total = v.sum(axis=1, keepdims=True)
+        shares[close] += (v / np.where(total > 0, total, 1.0)).sum(axis=0)
+        kernels[close] += v.sum(axis=0)
+    ratio = np.divide(shares, kernels, out=np.zeros(n), where=kernels > 0)
+    want = volumes * _ball_mean("gaussian") * ratio
+    np.testing.assert_allclose(s.weights()[inner], want[inner], rtol=1e-6, atol=0)
+    assert np.all(s.inside_fractions()[inner] == 1.0)
+    # closer to the extents' mean shares (a fine sum: 256 pattern points of their own) than
+    # their own 16 pattern points come
+    fine = _pattern_weights(centers, axes, lengths, inner, samples=256)[0][inner]
+    pattern = _pattern_weights(centers, axes, lengths, inner)[0][inner]
+    cells_error = np.sqrt(np.mean((want[inner] / fine - 1.0) ** 2))
+    pattern_error = np.sqrt(np.mean((pattern / fine - 1.0) ** 2))
+    assert cells_error < pattern_error

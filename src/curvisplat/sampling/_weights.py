@@ -1,5 +1,8 @@
 """Numba kernels of the per-point kernel weights: each point's Shepard share of the
-volume its extent covers, and the part of its kernel inside the grid (see :mod:`.weights`)."""
+volume its extent covers, and the part of its kernel inside the grid (see :mod:`.weights`):
+over points of the grid's cells shared by every extent holding them
+(:func:`cell_shares`), and over each extent's own pattern points where it meets the
+grid's boundary (:func:`point_weights`)."""
 
 from __future__ import annotations
 
@@ -7,8 +10,8 @@ import numpy as np
 from numba import prange
 
 from .._bits import lowest_bit
-from .._jit import inline, parallel_kernel
-from ..geometry._blocks import locate_elsewhere_in, walk_nodes
+from .._jit import inline, kernel, parallel_kernel
+from ..geometry._blocks import finest_in, locate_elsewhere_in, walk_nodes
 from ..geometry._bvh import STACK
 from ..geometry._trilinear import det3, map_frame, node_base
 from ._lists import BALL, CHUNK, EMPTY, box_hits, sphere_map
@@ -26,6 +29,15 @@ CACHED_BITS, KEPT_CHUNKS, LONGEST = 8, 1024, 64
 CACHED_CELLS = 1 << CACHED_BITS
 #: Fibonacci hashing's multiplier (2^64 over the golden ratio)
 FIBONACCI = np.uint64(0x9E3779B97F4A7C15)
+#: cells per chunk of :func:`cell_shares`'s parallel loop, and the most points a cell
+#: gets there
+CELL_CHUNK, MOST_PER_CELL = 256, 1024
+#: :func:`cell_shares` sums in fixed point, 2^-FIXED_BITS of an extent's volume a unit:
+#: integer sums do not depend on their order, so neither do the weights on the threads
+FIXED_BITS = 40
+#: the steps of the R3 sequence (powers of the inverse of the plastic number): a
+#: cell's points, evenly spread over its unit cube in computational space
+R3 = (0.8191725133961645, 0.6710436067037893, 0.5497004779019703)
 
 
 @inline
@@ -252,3 +264,289 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
             frac[i] = acc / ns
             inside[i] = mass / h_total
     return frac, inside
+
+
+@inline
+def _meets_face(k, nodes, row, du, dv, centers, minv, radius, sphere) -> bool:
+    """Can extent ``k`` meet the cell face whose corners are node rows ``row``, ``row``
+    + ``du``, ``row`` + ``dv`` and ``row`` + ``du`` + ``dv``? The face lies in the convex
+    hull of its corners, so if the box around the corners mapped to the extent's
+    unit-ball coordinates misses the unit ball, so does the face."""
+    lo0, lo1, lo2 = np.inf, np.inf, np.inf
+    hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
+    ball = sphere[k]
+    r = sphere_map(k, radius) if ball else 0.0
+    for corner in range(4):
+        n = row + (corner & 1) * du + (corner >> 1) * dv
+        dx = nodes[n, 0] - np.float64(centers[k, 0])
+        dy = nodes[n, 1] - np.float64(centers[k, 1])
+        dz = nodes[n, 2] - np.float64(centers[k, 2])
+        if ball:
+            u0, u1, u2 = r * dx, r * dy, r * dz
+        else:
+            u0 = minv[k, 0, 0] * dx + minv[k, 0, 1] * dy + minv[k, 0, 2] * dz
+            u1 = minv[k, 1, 0] * dx + minv[k, 1, 1] * dy + minv[k, 1, 2] * dz
+            u2 = minv[k, 2, 0] * dx + minv[k, 2, 1] * dy + minv[k, 2, 2] * dz
+        lo0, hi0 = min(lo0, u0), max(hi0, u0)
+        lo1, hi1 = min(lo1, u1), max(hi1, u1)
+        lo2, hi2 = min(lo2, u2), max(hi2, u2)
+    d2 = 0.0
+    for lo, hi in ((lo0, hi0), (lo1, hi1), (lo2, hi2)):
+        if lo > 0.0:
+            d2 += lo * lo
+        elif hi < 0.0:
+            d2 += hi * hi
+    return d2 < 1.0001
+
+
+@parallel_kernel
+def boundary_extents(blocks, lists, centers, minv, radius, sphere, near) -> None:
+    """Mark in ``near`` (extents,) bool every extent that can meet a face of its block's
+    lattice (:func:`_meets_face`, of the extents in the face's cell's list) or a blanked
+    cell (those in its list): an extent marked by neither lies wholly in its block's
+    valid cells (the lists hold every cell it meets, connected to its own,
+    :mod:`._lists`; a path inside it from its centre to a point outside the block or in
+    a blanked cell crosses such a face or cell first), so all of its kernel is inside
+    the grid. ``centers``, ``minv``, ``radius`` and ``sphere`` as :func:`point_weights`
+    reads them."""
+    heads, ids, fill, nxt = lists.heads, lists.ids, lists.fill, lists.nxt
+    lattice, offset, blanked = blocks.lattice, blocks.offset, blocks.blanked
+    nodes, node_offset, dims = blocks.nodes, blocks.node_offset, blocks.dims
+    for b in range(lattice.shape[0]):
+        ni, nj, nk = lattice[b, 0], lattice[b, 1], lattice[b, 2]
+        for ck in prange(nk):
+            for cj in range(nj):
+                for ci in range(ni):
+                    g = offset[b] + ci + ni * (cj + nj * ck)
+                    if blanked[g]:
+                        c = heads[g]
+                        while c != EMPTY:
+                            for e in range(fill[c]):
+                                near[ids[c, e]] = True  # (the same value from every thread)
+                            c = nxt[c]
+                        continue
+                    for face in range(6):
+                        a, side = face >> 1, face & 1
+                        at = ci if a == 0 else (cj if a == 1 else ck)
+                        if at != (lattice[b, a] - 1 if side else 0):
+                            continue
+                        row, si, sj = node_base(node_offset, dims, b, ci + side * (a == 0),
+                                                cj + side * (a == 1), ck + side * (a == 2))  # fmt: skip
+                        # the face's two other directions' node strides
+                        du = sj if a == 0 else (np.int64(1) if a == 1 else si)
+                        dv = np.int64(1) if a == 0 else (si if a == 1 else sj)
+                        c = heads[g]
+                        while c != EMPTY:
+                            for e in range(fill[c]):
+                                k = ids[c, e]
+                                if not near[k] and _meets_face(k, nodes, row, du, dv, centers,
+                                                               minv, radius, sphere):  # fmt: skip
+                                    near[k] = True
+                            c = nxt[c]
+
+
+@inline
+def _mix(x):
+    """splitmix64's finaliser of a uint64: a cell's seed."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@kernel
+def cell_key(bits, row, seed):
+    """A cell's key for its points (:func:`cell_points`): a hash of the bits of its first
+    node's coordinates (``bits`` (nodes, 3) uint64, the nodes' float64 bits; ``row`` the
+    node) and ``seed``, so that a cell gets the same points however the blocks are
+    numbered (a part of a grid weighed apart, on a cluster, as in the whole)."""
+    x = _mix(bits[row, 0] ^ np.uint64(seed))
+    x = _mix(x ^ bits[row, 1])
+    return _mix(x ^ bits[row, 2])
+
+
+@kernel
+def cell_points(key, count, out) -> None:
+    """The offsets (count, 3) of the ``count`` points of the cell of ``key`` (:func:`cell_key`)
+    in its unit cube, into ``out``: point m at the cell's start plus m + 1 steps of
+    :data:`R3`, modulo 1."""
+    for a in range(3):
+        x = _mix(key + np.uint64(a) * FIBONACCI)
+        start = np.float64(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)  # [0, 1)
+        for m in range(count):
+            y = start + (m + 1) * R3[a]
+            out[m, a] = y - np.floor(y)
+
+
+@inline
+def _gather_list(g, heads, ids, fill, nxt, centers, minv, radius, sphere, inverse, kid, maps,
+                 inv) -> float:  # fmt: skip
+    """Cell ``g``'s list gathered for :func:`cell_shares`: the extents' ids into ``kid``,
+    their centres and unit-ball maps into the columns of ``maps`` (12, cap) (rows: x, y,
+    z, then the map row by row; a sphere's its r / r^2 on the diagonal), one over their
+    volumes (``inverse``) into ``inv``; the columns up to the next multiple of CHUNK padded with
+    extents no point is in. Returns the largest of ``inv``."""
+    m = 0
+    most = 0.0
+    c = heads[g]
+    while c != EMPTY:
+        for e in range(fill[c]):
+            k = np.int64(ids[c, e])
+            kid[m] = k
+            for a in range(3):
+                maps[a, m] = np.float64(centers[k, a])
+            # a sphere's map or an ellipsoid's, chosen without a branch (they mix near
+            # walls); a sphere reads the (unused) map of row 0, an ellipsoid a radius 1
+            ball = sphere[k]
+            row = 0 if ball else k
+            r = radius[k] if ball else 1.0
+            d = r / r**2  # (:func:`._lists.sphere_map`)
+            for a in range(3):
+                for b in range(3):
+                    mine = d if a == b else 0.0
+                    maps[3 + 3 * a + b, m] = mine if ball else minv[row, a, b]
+            inv[m] = inverse[k]
+            most = max(most, inv[m])
+            m += 1
+        c = nxt[c]
+    while m % CHUNK:
+        for a in range(12):
+            maps[a, m] = 1e30 if a < 3 else (1.0 if a % 4 == 3 else 0.0)
+        kid[m] = -1
+        inv[m] = 0.0
+        m += 1
+    return most
+
+
+@inline
+def _held_by(maps, lo, x, y, z, r2) -> int:
+    """The extents of columns lo, ..., lo + CHUNK - 1 of ``maps`` (:func:`_gather_list`)
+    that hold (x, y, z): bit e set for column lo + e, their squared unit-ball radii into
+    ``r2``. Free of branches, so that the compiler computes them in vector lanes."""
+    hits = 0
+    for e in range(CHUNK):
+        j = lo + e
+        dx = x - maps[0, j]
+        dy = y - maps[1, j]
+        dz = z - maps[2, j]
+        u0 = maps[3, j] * dx + maps[4, j] * dy + maps[5, j] * dz
+        u1 = maps[6, j] * dx + maps[7, j] * dy + maps[8, j] * dz
+        u2 = maps[9, j] * dx + maps[10, j] * dy + maps[11, j] * dz
+        d = u0 * u0 + u1 * u1 + u2 * u2
+        r2[j] = d
+        hits |= np.int64(d < 1.0) << e
+    return hits
+
+
+@parallel_kernel
+def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, lists, samples, seed,
+                gaussian, sigma, shares, owned, counts):  # fmt: skip
+    """Each valid cell's points (:func:`cell_points`), shared among the extents that
+    hold them: for each extent not ``near`` (:func:`boundary_extents`), the sums over the
+    points it holds of the point's Shepard share h_k / sum_j h_j times the volume the
+    point stands for, and of the kernel's value times that volume, both times
+    ``inverse`` (N,), one over the extent's volume, in fixed point (:data:`FIXED_BITS`), and the points' count, into the calling thread's
+    lane's row of ``shares``, ``owned`` (T, N) int64 and ``counts`` (T, N) int32: T
+    lanes, each run by one thread, take every T-th chunk of cells, so no two threads add
+    to one row.
+
+    A cell of volume V whose list's smallest extent has volume v gets ``samples`` V / v
+    points (at least 1, at most :data:`MOST_PER_CELL`), each standing for its part
+    |det J| / count of the cell's volume (J the trilinear map's Jacobian there). A point
+    in a cell another block's finer cell overlaps belongs to the finest cell holding it
+    (as :func:`..geometry._blocks.locate` finds it), and is that cell's (``blocks`` needs
+    its tree; ``bits`` its nodes' float64 bits as uint64, :func:`cell_key`). ``centers`` (N, 3) float32 or float64, ``minv`` (N, 3, 3), ``radius`` and
+    ``sphere`` (N,) as :func:`point_weights` reads them."""
+    heads, ids, fill, nxt = lists.heads, lists.ids, lists.fill, lists.nxt
+    nodes, node_offset, dims, lattice = (
+        blocks.nodes,
+        blocks.node_offset,
+        blocks.dims,
+        blocks.lattice,
+    )
+    offset, blanked, overlap, cell_volume = (
+        blocks.offset,
+        blocks.blanked,
+        blocks.overlap,
+        blocks.volume,
+    )
+    cell_block = blocks.cell_block
+    n_cells = offset[-1]
+    scale = np.float64(np.int64(1) << FIXED_BITS)
+    chunks = (n_cells + CELL_CHUNK - 1) // CELL_CHUNK
+    lanes = shares.shape[0]
+    for t in prange(lanes):  # lane t: chunks t, t + T, ... (each lane one thread's)
+        cap = 256
+        kid = np.empty(cap, dtype=np.int64)
+        maps = np.empty((12, cap))
+        inv = np.empty(cap)
+        r2 = np.empty(cap)
+        v = np.empty(cap)
+        masks = np.empty(cap // CHUNK, dtype=np.int64)
+        offsets = np.empty((MOST_PER_CELL, 3))
+        p = np.empty(3)
+        jac = np.empty((3, 3))
+        uvw = np.empty(3)
+        q = np.empty(3)
+        stack = np.empty((3, STACK), dtype=np.int64)
+        for ch in range(t, chunks, lanes):
+            for g in range(ch * CELL_CHUNK, min(n_cells, (ch + 1) * CELL_CHUNK)):
+                if blanked[g] or heads[g] == EMPTY:
+                    continue
+                m = 0
+                c = heads[g]
+                while c != EMPTY:
+                    m += CHUNK
+                    c = nxt[c]
+                if m > cap:
+                    cap = 2 * m
+                    kid = np.empty(cap, dtype=np.int64)
+                    maps = np.empty((12, cap))
+                    inv = np.empty(cap)
+                    r2 = np.empty(cap)
+                    v = np.empty(cap)
+                    masks = np.empty(cap // CHUNK, dtype=np.int64)
+                most = _gather_list(g, heads, ids, fill, nxt, centers, minv, radius, sphere, inverse,
+                                    kid, maps, inv)  # fmt: skip
+                count = int(np.ceil(samples * cell_volume[g] * most))
+                count = min(max(count, 1), MOST_PER_CELL)
+                b = cell_block[g]
+                lid = g - offset[b]
+                ni, nj = lattice[b, 0], lattice[b, 1]
+                row, si, sj = node_base(node_offset, dims, b, lid % ni, (lid // ni) % nj,
+                                        lid // (ni * nj))  # fmt: skip
+                cell_points(cell_key(bits, row, seed), count, offsets)
+                groups = m // CHUNK
+                for s in range(count):
+                    map_frame(
+                        nodes, row, si, sj, offsets[s, 0], offsets[s, 1], offsets[s, 2], p, jac
+                    )
+                    if overlap[g]:
+                        if finest_in(blocks, p, cell_volume[g], b, b, uvw, q, jac, stack) >= 0:
+                            continue  # a finer cell of another block holds it
+                        map_frame(nodes, row, si, sj, offsets[s, 0], offsets[s, 1], offsets[s, 2],
+                                  p, jac)  # fmt: skip
+                    dv = abs(det3(jac)) / count
+                    x, y, z = p[0], p[1], p[2]
+                    total = 0.0
+                    for gr in range(groups):
+                        hits = _held_by(maps, gr * CHUNK, x, y, z, r2)
+                        masks[gr] = hits
+                        while hits:
+                            e = gr * CHUNK + lowest_bit(hits)
+                            hits &= hits - 1
+                            h = kernel_profile(r2[e], gaussian, sigma)
+                            v[e] = h
+                            total += h
+                    if total <= 0.0:
+                        continue
+                    for gr in range(groups):
+                        hits = masks[gr]
+                        while hits:
+                            e = gr * CHUNK + lowest_bit(hits)
+                            hits &= hits - 1
+                            k = kid[e]
+                            if not near[k]:
+                                part = dv * inv[e] * scale
+                                shares[t, k] += np.int64(v[e] / total * part + 0.5)
+                                owned[t, k] += np.int64(v[e] * part + 0.5)
+                                counts[t, k] += 1

@@ -1,18 +1,27 @@
 """Per-point kernel weights: the volume each point of a splat set owns.
 
-``samples`` stratified points inside each extent are shared among the kernels holding
-them in proportion to the kernels' values (Shepard); an extent's weight is its volume
-times its mean share, world units cubed; the part of an extent outside the grid (or in
-blanked cells) owns nothing. Rendering with ``normalisation="weights"`` scales each
-kernel to hold that volume, so that overlapping truncated kernels sum to about one (the
-paper's "not summing to one"). The same points give the fraction of each kernel's mass
-inside the grid, which a renderer that cuts kernels at the grid's boundary divides by.
+An extent's weight is its volume times its mean Shepard share: its kernel's value over
+the sum of the values of all the kernels holding a point (world units cubed); the part
+of an extent outside the grid (or in blanked cells) owns nothing. Rendering with
+``normalisation="weights"`` scales each kernel to hold that volume, so that overlapping
+truncated kernels sum to about one (the paper's "not summing to one"). The same points
+give the fraction of each kernel's mass inside the grid, which a renderer that cuts
+kernels at the grid's boundary divides by.
+
+The mean share of an extent wholly inside the grid comes from points spread evenly over
+each cell, shared by every extent holding them: the ratio of the sums of its share and
+of its kernel's value over them, times the kernel's mean over the unit ball (the share
+goes mostly with the kernel's value, so the ratio leaves little of the points' uneven
+fall in radius), and all of its kernel is inside. An extent that can meet the grid's
+boundary (or too small to hold enough of the cells' points) has ``samples`` points of its
+own, stratified in radius, located in the grid.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
 
+import numba
 import numpy as np
 
 from .._sparse import sparse_zeros, trim_heap, with_small_pages
@@ -109,6 +118,25 @@ def _volumes(splats: SplatSet, step: int = 1 << 18) -> np.ndarray:
     return out
 
 
+#: the points of the cells per extent (:func:`._weights.cell_shares`), over its pattern
+#: points ``samples``: the ratio of the shares' sum to the kernel's over the same points
+#: leaves the mean share of a kernel whose points fall unevenly in its radius as close
+#: as (at 128^3, 64^3 and on the blunt fin) the pattern's
+CELL_SHARE = 0.75
+
+
+def _ball_mean(kernel: str, steps: int = 1 << 20) -> float:
+    """The mean of the kernel's profile over the unit ball, 3 int_0^1 h(r) r^2 dr (the
+    midpoint rule: 1e-12 close)."""
+    r = (np.arange(steps) + 0.5) / steps
+    return float(3.0 * np.sum(profile(kernel, r * r) * r * r) / steps)
+
+
+def _cell_seed(seed: int) -> int:
+    """The cells' points' seed (:func:`._weights.cell_key`) from the weights' ``seed``."""
+    return int(np.random.default_rng([seed, 1]).integers(0, 2**63))
+
+
 @with_small_pages
 def kernel_weights(
     splats: SplatSet,
@@ -129,7 +157,8 @@ def kernel_weights(
     kernel : {"gaussian", "tent", "tent-table"}, default: "gaussian"
         The kernel whose values share the volume.
     samples : int, default: 16
-        Points per extent.
+        Points of its own per extent near the boundary; an extent inside gets about
+        :data:`CELL_SHARE` times as many of the cells' points (at least half that).
     seed : int, default: 0
     lists : _lists.CellLists, optional
         The per-cell extent lists the sampler built (extents numbered in acceptance
@@ -191,20 +220,40 @@ def kernel_weights(
     # float32 where the set keeps float32 (the kernel reads them as float64: exact)
     centers = np.concatenate([splats.sphere_centers, splats.ellipsoid_centers])[rows]
     axes, minv, radii, sphere = _row_extents(splats, rows)
+    volume = _volumes(splats)[rows]
+    trim_heap()  # (the freed temporaries' pages back before the kernels' peak)
+    # the extents wholly inside the grid: shares at the cells' points
+    near = np.zeros(n, dtype=np.bool_)
+    _weights.boundary_extents(blocks, lists, centers, minv, radii, sphere, near)
+    threads = numba.get_num_threads()
+    shares = np.zeros((threads, n), dtype=np.int64)
+    held = np.zeros((threads, n), dtype=np.int64)
+    counts = np.zeros((threads, n), dtype=np.int32)
+    _weights.cell_shares(blocks, blocks.nodes.view(np.uint64), centers, minv, radii, sphere, 1.0 / volume, near, lists, samples * CELL_SHARE,
+                         _cell_seed(seed), kernel == "gaussian", SIGMA, shares, held, counts)  # fmt: skip
+    share_sum, held_sum = shares.sum(axis=0), held.sum(axis=0)
+    count = counts.sum(axis=0)
+    del shares, held, counts
+    near |= count < max(1.0, samples * CELL_SHARE / 2)  # too few points: its own pattern
+    frac_sorted = np.divide(share_sum, held_sum, out=np.zeros(n), where=held_sum > 0)
+    frac_sorted *= _ball_mean(kernel)
+    inside_sorted = np.ones(n)
+    del share_sum, held_sum, count
+    # the rest (those near the boundary, or too small for the cells' points): over their
+    # own pattern points
+    mine = np.flatnonzero(near).astype(np.int32)
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
     if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
         uvw = np.full((n, 3), 0.5)  # the walk's start: the cells' middles
     else:
         uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw])[rows]
-    trim_heap()  # (the freed temporaries' pages back before the kernel's peak)
-    frac_sorted, inside_sorted = _weights.point_weights(
+    frac_sorted[mine], inside_sorted[mine] = _weights.point_weights(
         blocks, centers, axes, minv, radii, sphere, lists, np.ascontiguousarray(pattern), h, hints,
-        np.ascontiguousarray(uvw), np.arange(n, dtype=np.int32),
-        kernel == "gaussian", SIGMA,
+        np.ascontiguousarray(uvw), mine, kernel == "gaussian", SIGMA,
     )  # fmt: skip
     del centers, axes, minv, radii, sphere, hints, uvw
     owned = np.empty(splats.n_points)
-    owned[rows] = frac_sorted * _volumes(splats)[rows]
+    owned[rows] = frac_sorted * volume
     inside = np.empty(splats.n_points)
     inside[rows] = inside_sorted
     n = splats.n_spheres
