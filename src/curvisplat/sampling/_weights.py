@@ -379,42 +379,62 @@ def cell_points(key, count, out) -> None:
 
 @inline
 def _gather_list(g, heads, ids, fill, nxt, centers, minv, radius, sphere, inverse, kid, maps,
-                 inv) -> float:  # fmt: skip
-    """Cell ``g``'s list gathered for :func:`cell_shares`: the extents' ids into ``kid``,
-    their centres and unit-ball maps into the columns of ``maps`` (12, cap) (rows: x, y,
-    z, then the map row by row; a sphere's its r / r^2 on the diagonal), one over their
-    volumes (``inverse``) into ``inv``; the columns up to the next multiple of CHUNK padded with
-    extents no point is in. Returns the largest of ``inv``."""
+                 inv, spheres) -> int:  # fmt: skip
+    """Cell ``g``'s list gathered for :func:`cell_shares`, its spheres first, then its
+    ellipsoids, each padded to a multiple of CHUNK with extents no point is in: the
+    extents' ids into ``kid``, one over their volumes (``inverse``) into ``inv``, their
+    centres into rows 0-2 of ``maps`` (12, cap), then a sphere's r / r^2
+    (:func:`._lists.sphere_map`) into row 3, an ellipsoid's unit-ball map row by row into
+    rows 3-11. Returns the number of columns, and the spheres' (padded) in ``spheres[0]``
+    and the largest of ``inv`` in ``spheres[1]``."""
     m = 0
     most = 0.0
-    c = heads[g]
-    while c != EMPTY:
-        for e in range(fill[c]):
-            k = np.int64(ids[c, e])
-            kid[m] = k
-            for a in range(3):
-                maps[a, m] = np.float64(centers[k, a])
-            # a sphere's map or an ellipsoid's, chosen without a branch (they mix near
-            # walls); a sphere reads the (unused) map of row 0, an ellipsoid a radius 1
-            ball = sphere[k]
-            row = 0 if ball else k
-            r = radius[k] if ball else 1.0
-            d = r / r**2  # (:func:`._lists.sphere_map`)
-            for a in range(3):
-                for b in range(3):
-                    mine = d if a == b else 0.0
-                    maps[3 + 3 * a + b, m] = mine if ball else minv[row, a, b]
-            inv[m] = inverse[k]
-            most = max(most, inv[m])
+    for ellipsoids in range(2):
+        c = heads[g]
+        while c != EMPTY:
+            for e in range(fill[c]):
+                k = np.int64(ids[c, e])
+                if sphere[k] == (ellipsoids == 1):
+                    continue
+                kid[m] = k
+                for a in range(3):
+                    maps[a, m] = np.float64(centers[k, a])
+                if ellipsoids:
+                    for a in range(3):
+                        for b in range(3):
+                            maps[3 + 3 * a + b, m] = minv[k, a, b]
+                else:
+                    maps[3, m] = sphere_map(k, radius)
+                inv[m] = inverse[k]
+                most = max(most, inv[m])
+                m += 1
+            c = nxt[c]
+        while m % CHUNK:
+            for a in range(12):
+                maps[a, m] = 1e30 if a < 3 else (1.0 if a % 4 == 3 else 0.0)
+            kid[m] = -1
+            inv[m] = 0.0
             m += 1
-        c = nxt[c]
-    while m % CHUNK:
-        for a in range(12):
-            maps[a, m] = 1e30 if a < 3 else (1.0 if a % 4 == 3 else 0.0)
-        kid[m] = -1
-        inv[m] = 0.0
-        m += 1
-    return most
+        if not ellipsoids:
+            spheres[0] = m
+    spheres[1] = most
+    return m
+
+
+@inline
+def _held_by_sphere(maps, lo, x, y, z, r2) -> int:
+    """:func:`_held_by` of columns of spheres (their maps' diagonal in row 3)."""
+    hits = 0
+    for e in range(CHUNK):
+        j = lo + e
+        m = maps[3, j]
+        dx = m * (x - maps[0, j])
+        dy = m * (y - maps[1, j])
+        dz = m * (z - maps[2, j])
+        d = dx * dx + dy * dy + dz * dz
+        r2[j] = d
+        hits |= np.int64(d < 1.0) << e
+    return hits
 
 
 @inline
@@ -483,6 +503,7 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
         v = np.empty(cap)
         masks = np.empty(cap // CHUNK, dtype=np.int64)
         offsets = np.empty((MOST_PER_CELL, 3))
+        split = np.empty(2)
         p = np.empty(3)
         jac = np.empty((3, 3))
         uvw = np.empty(3)
@@ -492,7 +513,7 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
             for g in range(ch * CELL_CHUNK, min(n_cells, (ch + 1) * CELL_CHUNK)):
                 if blanked[g] or heads[g] == EMPTY:
                     continue
-                m = 0
+                m = 2 * CHUNK  # (room for both paddings)
                 c = heads[g]
                 while c != EMPTY:
                     m += CHUNK
@@ -505,9 +526,10 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
                     r2 = np.empty(cap)
                     v = np.empty(cap)
                     masks = np.empty(cap // CHUNK, dtype=np.int64)
-                most = _gather_list(g, heads, ids, fill, nxt, centers, minv, radius, sphere, inverse,
-                                    kid, maps, inv)  # fmt: skip
-                count = int(np.ceil(samples * cell_volume[g] * most))
+                m = _gather_list(g, heads, ids, fill, nxt, centers, minv, radius, sphere, inverse,
+                                 kid, maps, inv, split)  # fmt: skip
+                first = np.int64(split[0]) // CHUNK  # the first group of ellipsoids
+                count = int(np.ceil(samples * cell_volume[g] * split[1]))
                 count = min(max(count, 1), MOST_PER_CELL)
                 b = cell_block[g]
                 lid = g - offset[b]
@@ -529,7 +551,10 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
                     x, y, z = p[0], p[1], p[2]
                     total = 0.0
                     for gr in range(groups):
-                        hits = _held_by(maps, gr * CHUNK, x, y, z, r2)
+                        if gr < first:
+                            hits = _held_by_sphere(maps, gr * CHUNK, x, y, z, r2)
+                        else:
+                            hits = _held_by(maps, gr * CHUNK, x, y, z, r2)
                         masks[gr] = hits
                         while hits:
                             e = gr * CHUNK + lowest_bit(hits)
