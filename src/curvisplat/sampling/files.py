@@ -235,17 +235,19 @@ def resample(grid, scalar="density", **options):
             )
         return poisson.resample([r.load() for r in refs], scalar, **options)
     keywords = {k: v for k, v in options.items() if k not in ("client", "progress")}
+    # resample's own defaults for what is not given (one place says them)
+    given = {
+        name: keywords.get(name, parameter.default)
+        for name, parameter in inspect.signature(poisson.resample).parameters.items()
+    }
     # the same checks as resample, before anything is read
     poisson._check_parameters(
-        keywords.get("lam", 0.79), keywords.get("nu", 4.0),
-        keywords.get("ratio_threshold", 10.0), keywords.get("variance_mode", "sqrt"),
-        keywords.get("max_misses", 4), keywords.get("fill", 3.0), None, None,
-        keywords.get("seed", 0), keywords.get("weights", True),
+        given["lam"], given["nu"], given["ratio_threshold"], given["variance_mode"],
+        given["max_misses"], given["fill"], None, None, given["seed"], given["weights"],
     )  # fmt: skip
     params = poisson.SamplingParameters(
-        keywords.get("lam", 0.79), keywords.get("nu", 4.0), keywords.get("ratio_threshold", 10.0),
-        keywords.get("variance_mode", "sqrt"), keywords.get("max_misses", 4),
-        keywords.get("fill", 3.0), keywords.get("seed", 0),
+        given["lam"], given["nu"], given["ratio_threshold"], given["variance_mode"],
+        given["max_misses"], given["fill"], given["seed"],
     )  # fmt: skip
     return resample_files(
         list(refs), scalar, params, weights=keywords.get("weights", True),
