@@ -310,7 +310,7 @@ def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
         links[REACH] = far
 
 
-@kernel
+@inline
 def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxes, lists,
              stamp, queue, frame, slab_of, pending, links):  # fmt: skip
     """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in global cell

@@ -214,7 +214,7 @@ def local_extent(jp, sp, gp, rate: RateParams, axes) -> bool:
     return False
 
 
-@kernel
+@inline
 def store_extent(n, p, axes, sphere, out) -> None:
     """Store extent ``n`` of :class:`._lists.Extents` ``out``: centre ``p``, bounding
     radius, and for an ellipsoid its semi-axes ``axes``, unit-ball map and the half
