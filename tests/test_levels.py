@@ -223,18 +223,24 @@ def test_the_prefix_ranks_sort_by_level_then_by_the_seeded_key():
             np.testing.assert_array_equal(prefix_ranks(level, seed), want)
 
 
-@pytest.mark.parametrize("chunks", [1, None])
-def test_a_level_is_the_greedy_selection_of_a_brute_force(chunks):
+@pytest.mark.parametrize(("chunks", "slabs"), [(1, False), (None, False), (1, True), (None, True)])
+def test_a_level_is_the_greedy_selection_of_a_brute_force(chunks, slabs, monkeypatch):
     """The hashed selection keeps exactly the candidates a brute force over all pairs
     keeps: in order, each unless its centre lies in the grown extent of one kept before
     it. Extents of mixed sizes and shapes (thin, tilted, big) land on several hash
-    levels; a pool of one chunk runs out and is grown again."""
-    from curvisplat.geometry.extents import bounding_radii, unit_ball_maps
-    from curvisplat.sampling import levels
+    levels; a pool of one chunk runs out and is grown again. In slabs (a big level's),
+    the order is the even slabs' candidates, then the odd slabs' (each slab's in their
+    own order), whatever the threads."""
+    import numba
 
+    from curvisplat.geometry.extents import bounding_radii, unit_ball_maps
+    from curvisplat.sampling import _levels, levels
+
+    if slabs:
+        monkeypatch.setattr(levels, "SLABS_FROM", 100)
     rng = np.random.default_rng(5)
     n = 1500
-    centers = rng.random((n, 3)) * [1.0, 2.0, 0.5] - 0.3
+    centers = rng.random((n, 3)) * [1.0, 3.0, 0.5] - 0.3
     q, _ = np.linalg.qr(rng.normal(size=(n, 3, 3)))
     scale = np.exp(rng.uniform(np.log(0.004), np.log(0.15), (n, 3)))
     axes = q * scale[:, :, None]  # rows: the semi-axes
@@ -244,9 +250,23 @@ def test_a_level_is_the_greedy_selection_of_a_brute_force(chunks):
     for factor in (1.0, LEVEL_FACTOR, LEVEL_FACTOR**3):
         grown = np.ascontiguousarray(half * factor)
         got = levels._select(candidates, centers, minv, rb, grown, factor, chunks)
+        before = numba.get_num_threads()
+        try:
+            numba.set_num_threads(1)
+            assert np.array_equal(levels._select(candidates, centers, minv, rb, grown, factor), got)
+        finally:
+            numba.set_num_threads(before)
+        order = np.arange(n)  # the positions in the order the selection goes through them
+        by_slab, starts = _levels.slab_order(candidates, centers, rb, factor, levels.MOST_SLABS)
+        if slabs and factor < 2.0:
+            assert starts.size - 1 >= 4  # (slabs indeed)
+        if slabs and starts.size > 2:
+            parts = [by_slab[starts[t] : starts[t + 1]] for t in range(starts.size - 1)]
+            order = np.concatenate(parts[0::2] + parts[1::2])
         want = np.zeros(n, dtype=bool)
         kept: list[int] = []
-        for i, p in enumerate(candidates):
+        for i in order:
+            p = candidates[i]
             if kept:
                 u = np.einsum("kab,kb->ka", minv[kept], centers[p] - centers[kept])
                 if (np.einsum("ka,ka->k", u, u) < factor**2).any():

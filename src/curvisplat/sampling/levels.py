@@ -22,6 +22,9 @@ from ..geometry.extents import bounding_radii, unit_ball_maps
 LEVEL_FACTOR = 2.0 ** (1.0 / 3.0)
 #: no coarser level once a level holds fewer points than this
 SMALLEST_LEVEL = 256
+#: a level of this many candidates or more is picked in slabs, the even ones in parallel,
+#: then the odd ones (:func:`._levels.select_level`), of at most MOST_SLABS
+SLABS_FROM, MOST_SLABS = 200_000, 64
 
 
 def point_levels(centers: np.ndarray, axes: np.ndarray, order: np.ndarray) -> np.ndarray:
@@ -104,18 +107,32 @@ def _levels(extents: list, order) -> np.ndarray:
 
 
 def _select(candidates, centers, minv, rb, grown, factor, chunks: int | None = None) -> np.ndarray:
-    """:func:`._levels.select_level` with a pool of ``chunks`` chunks (default a quarter
-    of the candidates: about twice what a level uses), doubled until it suffices."""
+    """:func:`._levels.select_level` of ``candidates`` in slabs (:func:`._levels.slab_order`
+    from :data:`SLABS_FROM` candidates on), each
+    slab with a pool of ``chunks`` chunks (default a quarter of its candidates: about
+    twice what a level uses), doubled until it suffices; the result in the candidates'
+    order."""
     from . import _levels
 
     hbase = _levels.hash_base(candidates, centers, grown)
-    chunks = candidates.size // 4 + 1024 if chunks is None else chunks
+    by_slab, starts = None, np.array([0, candidates.size], dtype=np.int64)
+    if candidates.size >= SLABS_FROM:
+        by_slab, starts = _levels.slab_order(candidates, centers, rb, factor, MOST_SLABS)
+        by_slab = None if starts.size == 2 else by_slab
+    order = candidates if by_slab is None else candidates[by_slab]
+    sizes = np.diff(starts)
+    chunks = sizes // 4 + 1024 if chunks is None else np.full(sizes.size, chunks)
     while True:
-        index = _levels.new_buckets(candidates.size, chunks, hbase)
-        keep = _levels.select_level(candidates, centers, minv, rb, grown, factor, index)
-        if not index.state[_levels.OVERFLOWED]:
-            return keep
+        index = _levels.new_buckets(sizes, chunks, hbase)
+        kept = _levels.select_level(order, starts, centers, minv, rb, grown, factor, index)
+        if not index.state[:, _levels.OVERFLOWED].any():
+            break
         chunks *= 2
+    if by_slab is None:
+        return kept
+    keep = np.empty_like(kept)
+    keep[by_slab] = kept
+    return keep
 
 
 def prefix_ranks(level: np.ndarray, seed: int = 0) -> np.ndarray:
