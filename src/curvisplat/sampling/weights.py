@@ -27,7 +27,7 @@ import numpy as np
 from .._sparse import sparse_zeros, trim_heap, with_small_pages
 from ..errors import SplatFileError
 from ..geometry import bounding_radii, cell_boxes, extent_volumes, unit_ball_maps
-from ..geometry.blocks import block_set, has_tree, with_tree
+from ..geometry.blocks import block_set, with_tree
 from ..geometry.cells import boxes_float32, morton_codes
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
@@ -190,19 +190,7 @@ def kernel_weights(
     order = splats.order()  # acceptance order, as the lists are built
     cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
     point_blocks = splats.blocks()[order]
-    blocks = block_set(grids) if blocks is None else blocks
-    # the tree (for the pattern points the walk does not find) built beside the cells'
-    # points where those never search it (no cell of another block overlaps theirs)
-    tree = None
-    if not has_tree(blocks):
-        from concurrent.futures import ThreadPoolExecutor
-
-        if blocks.overlap.any():  # (a one-block set has no overlaps: never here)
-            blocks = with_tree(blocks)
-        else:
-            pool = ThreadPoolExecutor(max_workers=1)
-            tree = pool.submit(with_tree, blocks)
-            pool.shutdown(wait=False)
+    blocks = block_set(grids) if blocks is None else with_tree(blocks)
     if lists is None:
         lists = _build_lists(splats, grids, blocks, order, cells, point_blocks)
     # the extents renumbered in the order of their cells along a Morton curve: points
@@ -259,8 +247,6 @@ def kernel_weights(
         uvw = np.full((n, 3), 0.5)  # the walk's start: the cells' middles
     else:
         uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw])[rows]
-    if tree is not None:
-        blocks = tree.result()
     frac_sorted[mine], inside_sorted[mine] = _weights.point_weights(
         blocks, centers, axes, minv, radii, sphere, lists, np.ascontiguousarray(pattern), h, hints,
         np.ascontiguousarray(uvw), mine, kernel == "gaussian", SIGMA,
