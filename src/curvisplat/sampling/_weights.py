@@ -10,10 +10,10 @@ import numpy as np
 from numba import prange
 
 from .._bits import lowest_bit
-from .._jit import inline, kernel, parallel_kernel
+from .._jit import inline, parallel_kernel
 from ..geometry._blocks import finest_in, locate_elsewhere_in, walk_nodes
 from ..geometry._bvh import STACK
-from ..geometry._trilinear import det3, map_frame, node_base
+from ..geometry._trilinear import cell_gradient, cell_lerp, corners, det3, map_frame, node_base
 from ._lists import BALL, CHUNK, EMPTY, box_hits, sphere_map
 
 #: a pattern point's cell is all the weights need of its location: its Newton solve
@@ -353,7 +353,7 @@ def _mix(x):
     return x ^ (x >> np.uint64(31))
 
 
-@kernel
+@inline
 def cell_key(bits, row, seed):
     """A cell's key for its points (:func:`cell_points`): a hash of the bits of its first
     node's coordinates (``bits`` (nodes, 3) uint64, the nodes' float64 bits; ``row`` the
@@ -364,7 +364,7 @@ def cell_key(bits, row, seed):
     return _mix(x ^ bits[row, 2])
 
 
-@kernel
+@inline
 def cell_points(key, count, out) -> None:
     """The offsets (count, 3) of the ``count`` points of the cell of ``key`` (:func:`cell_key`)
     in its unit cube, into ``out``: point m at the cell's start plus m + 1 steps of
@@ -538,17 +538,29 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
                                         lid // (ni * nj))  # fmt: skip
                 cell_points(cell_key(bits, row, seed), count, offsets)
                 groups = m // CHUNK
+                # the cell's corners once (:func:`map_frame`'s map, without a call and its
+                # reference counts at each point)
+                x0, x1, x2, x3, x4, x5, x6, x7 = corners(nodes, row, si, sj, 0)
+                y0, y1, y2, y3, y4, y5, y6, y7 = corners(nodes, row, si, sj, 1)
+                z0, z1, z2, z3, z4, z5, z6, z7 = corners(nodes, row, si, sj, 2)
                 for s in range(count):
-                    map_frame(
-                        nodes, row, si, sj, offsets[s, 0], offsets[s, 1], offsets[s, 2], p, jac
-                    )
+                    u0, u1, u2 = offsets[s, 0], offsets[s, 1], offsets[s, 2]
+                    x = cell_lerp(x0, x1, x2, x3, x4, x5, x6, x7, u0, u1, u2)
+                    y = cell_lerp(y0, y1, y2, y3, y4, y5, y6, y7, u0, u1, u2)
+                    z = cell_lerp(z0, z1, z2, z3, z4, z5, z6, z7, u0, u1, u2)
                     if overlap[g]:
+                        p[0], p[1], p[2] = x, y, z
                         if finest_in(blocks, p, cell_volume[g], b, b, uvw, q, jac, stack) >= 0:
                             continue  # a finer cell of another block holds it
-                        map_frame(nodes, row, si, sj, offsets[s, 0], offsets[s, 1], offsets[s, 2],
-                                  p, jac)  # fmt: skip
-                    dv = abs(det3(jac)) / count
-                    x, y, z = p[0], p[1], p[2]
+                    a0, a1, a2 = cell_gradient(x0, x1, x2, x3, x4, x5, x6, x7, u0, u1, u2)
+                    b0, b1, b2 = cell_gradient(y0, y1, y2, y3, y4, y5, y6, y7, u0, u1, u2)
+                    c0, c1, c2 = cell_gradient(z0, z1, z2, z3, z4, z5, z6, z7, u0, u1, u2)
+                    det = (
+                        a0 * (b1 * c2 - b2 * c1)
+                        - a1 * (b0 * c2 - b2 * c0)
+                        + a2 * (b0 * c1 - b1 * c0)
+                    )
+                    dv = abs(det) / count
                     total = 0.0
                     for gr in range(groups):
                         if gr < first:
