@@ -19,6 +19,7 @@ own, stratified in radius, located in the grid.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import replace
 
 import numba
@@ -125,9 +126,10 @@ def _volumes(splats: SplatSet, step: int = 1 << 18) -> np.ndarray:
 CELL_SHARE = 0.75
 
 
-def _ball_mean(kernel: str, steps: int = 1 << 20) -> float:
+@functools.cache
+def _ball_mean(kernel: str, steps: int = 1 << 16) -> float:
     """The mean of the kernel's profile over the unit ball, 3 int_0^1 h(r) r^2 dr (the
-    midpoint rule: 1e-12 close)."""
+    midpoint rule: 1e-9 close), once per kernel."""
     r = (np.arange(steps) + 0.5) / steps
     return float(3.0 * np.sum(profile(kernel, r * r) * r * r) / steps)
 
