@@ -243,3 +243,82 @@ def test_the_slabs_go_across_the_direction_that_shares_the_work_evenly():
             across_k = np.bincount(np.minimum(k * plan.n_slabs // 47, plan.n_slabs - 1),
                                    weights=work, minlength=plan.n_slabs)  # fmt: skip
             assert across_k.max() > 2.0 * across_k.mean()
+
+
+def _estimates(grid, monkeypatch, **options) -> tuple[list[tuple[float, float]], int]:
+    """The estimates a sampling in slabs gives its ``check`` (every one accepted), and
+    the count it then makes."""
+    seen = []
+    sample = slabs.sample_slabs
+
+    def spy(*args):
+        return sample(*args[:7], lambda estimate, share: seen.append((estimate, share)) or True)
+
+    monkeypatch.setattr(slabs, "sample_slabs", spy)
+    s = cs.resample(grid, "density", weights=False, hierarchy=False, **options)
+    return seen, s.n_points
+
+
+EARLY = [
+    {},
+    {"variance_mode": "linear", "lam": 0.69},
+    {"ratio_threshold": 15.0, "lam": 0.63},
+    {"lam": 0.5, "seed": 3},
+]
+
+
+@pytest.mark.parametrize("options", EARLY)
+def test_the_early_estimates_are_near_the_count_the_run_makes(blunt_fin, monkeypatch, options):
+    """Midway through the gap filling the estimate is within 6 % of the count the run
+    ends with, and within 5 % once half the predicted points are in filled slabs (a
+    search stops a sampling on them: :func:`.poisson._lam_for_target`)."""
+    seen, count = _estimates(blunt_fin, monkeypatch, **options)
+    assert 1 <= len(seen) <= 2 and seen[0][1] < 1.0
+    for estimate, share in seen:
+        assert abs(estimate / count - 1) <= (0.05 if share >= slabs.CHECK_SHARE else 0.06)
+
+
+def test_the_early_estimate_on_a_clustered_grid(monkeypatch):
+    from helpers import wall_grid
+
+    seen, count = _estimates(wall_grid(40), monkeypatch, lam=0.5)
+    assert len(seen) == 2
+    assert all(abs(estimate / count - 1) <= 0.04 for estimate, _ in seen)
+
+
+def test_a_check_that_turns_the_estimate_down_stops_the_run(blunt_fin):
+    prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
+    params = poisson.SamplingParameters(0.6, 4.0, 10.0, "sqrt", 2, 3.0, 0)
+    asked = []
+    with pytest.raises(slabs.StoppedEarly) as stopped:
+        poisson._run(prep, params, None, False, False, lambda e, s: asked.append(s) or False)
+    assert len(asked) == 1 and asked[0] < 1.0
+    full = poisson._run(prep, params, None, False, False)[0]["is_sphere"].shape[0]
+    assert stopped.value.estimate == pytest.approx(full, rel=0.06)
+
+
+def test_a_search_stops_the_sampling_it_will_throw_away(blunt_fin, monkeypatch):
+    """With linear variance the prediction is 12 % high on the fin: the first sampling
+    stops midway, the second holds the target, and the set is the one a fixed run at the
+    lambda found makes."""
+    outcomes = []
+    run = poisson._run
+
+    def spy(*args, **kwargs):
+        try:
+            out = run(*args, **kwargs)
+        except slabs.StoppedEarly:
+            outcomes.append("stopped")
+            raise
+        outcomes.append("full")
+        return out
+
+    monkeypatch.setattr(poisson, "_run", spy)
+    s = cs.resample(blunt_fin, "density", variance_mode="linear", target_points=85_000,
+                    hierarchy=False)  # fmt: skip
+    assert outcomes == ["stopped", "full"]
+    assert abs(s.n_points - 85_000) <= 0.05 * 85_000
+    monkeypatch.setattr(poisson, "_run", run)
+    fixed = cs.resample(blunt_fin, "density", variance_mode="linear", hierarchy=False,
+                        lam=s.meta["parameters"]["lam"])  # fmt: skip
+    assert _same(s, fixed) and np.array_equal(s.sphere_weights, fixed.sphere_weights)

@@ -32,6 +32,7 @@ from ..grid import CurvilinearGrid, union_bounds
 from ..splatset import PACKING, SplatSet
 
 FILL_MOST = 12  # gap filling throws at most this many darts along a cell direction
+TARGET_TOLERANCE = 0.05  # target_points: the set holds the target within this share
 SLACK = 1.0 + 1e-5  # darts must clear earlier extents by this factor (float32 storage)
 #: the lambda search's first guess predicts the count from about this many cells (every
 #: s-th): the pilot's windows then say how far off it is (a pass over all of a 128^3
@@ -382,6 +383,7 @@ def _run(
     max_points: int | None,
     progress: bool,
     weigh: bool = True,
+    check=None,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """One sampling at fixed lambda. Groups of blocks that cannot meet
     (:func:`_components`) are sampled in parallel threads, each with its own seed and
@@ -389,7 +391,8 @@ def _run(
     ``weigh``), and their points concatenated in order; the rest one group after the
     other. Returns the points' arrays, the number of darts thrown and the per-cell
     extent lists (None when sampled in parallel parts: their extents are numbered per
-    part)."""
+    part). ``check``: a single block's sampling in slabs asks it midway whether the
+    count it is heading for will do, and stops if not (:func:`.slabs.sample_slabs`)."""
     import threading
     from concurrent.futures import ThreadPoolExecutor
 
@@ -420,9 +423,12 @@ def _run(
     parts = _components(prep, rate) if max_points is None else [list(range(len(prep.block_order)))]
     bar = _bar(progress, int(expect))
     if len(parts) == 1:
-        arrays, darts, lists = _sample(prep, params, rate, prep.block_order, params.seed,
-                                       expect, max_points, bar, planned=planned)  # fmt: skip
-        bar.close()
+        try:
+            arrays, darts, lists = _sample(prep, params, rate, prep.block_order, params.seed,
+                                           expect, max_points, bar, planned=planned,
+                                           check=check)  # fmt: skip
+        finally:
+            bar.close()
         return arrays, darts, lists
     lock = threading.Lock()
 
@@ -616,6 +622,7 @@ def _sample(
     bar,
     serial: bool = False,
     planned: list | None = None,
+    check=None,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """Sample ``groups`` (ranges of rows of ``prep.grid.cells``) one after the other with
     one set of structures and one random stream (``seed``); a single block in slabs, in
@@ -623,7 +630,8 @@ def _sample(
     ``planned``, where the caller has planned them: a list this empties, so that a plan
     thrown away goes). Arrays are sized from the predicted count ``expect``
     and, if they or the per-cell lists fill up, grown and the run started again from the
-    seed (so the result does not depend on the first guess)."""
+    seed (so the result does not depend on the first guess). ``check``: see
+    :func:`_run` (slabs only)."""
     from . import _darts, _lists
     from .slabs import ReachedTooFar, brick_order, plan_slabs, sample_slabs
 
@@ -633,7 +641,7 @@ def _sample(
         plan = planned.pop() if planned else plan_slabs(prep, rate, params.fill, FILL_MOST)
         while plan is not None:  # a single block: in slabs, in parallel
             try:
-                return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar)
+                return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar, check)
             except ReachedTooFar:  # slabs twice as thick (each plan's thicker: this ends)
                 # (not by the reach seen: the phase stops at the first slab that reached
                 # too far, so how far the others got depends on the threads' timing)
@@ -719,9 +727,15 @@ def _lam_for_target(prep: _Prepared, target: int, base: SamplingParameters, run)
     first guess, a pilot sampling of a few windows of the grid at that lambda says how
     far the prediction is off there (:func:`.pilot.count_ratio`: a single block large
     enough for it), and the corrected guess is sampled; where its count misses, the
-    measured counts correct it (secant steps in log-log).
+    measured counts correct it (secant steps in log-log). ``run(params, check)`` may
+    stop a sampling during its gap filling, when ``check`` turns the count it is
+    heading for down (:class:`.slabs.StoppedEarly`): that estimate then stands for its
+    count, and the sampling it would have thrown away costs half as much or less. The
+    check allows twice the tolerance while the filled slabs hold less than
+    :data:`.slabs.CHECK_SHARE` of the predicted points (the estimate is rougher then).
     """
     from .pilot import count_ratio
+    from .slabs import CHECK_SHARE, StoppedEarly
 
     linear = base.variance_mode == "linear"
     n1 = _expected_points(prep, 1.0, linear, base.ratio_threshold, GUESS_CELLS)
@@ -730,13 +744,23 @@ def _lam_for_target(prep: _Prepared, target: int, base: SamplingParameters, run)
                         _window_sampler(prep, replace(base, lam=float(lam))))  # fmt: skip
     if ratio is not None and ratio > 0.0:
         lam /= ratio ** (1.0 / 3.0)
-    history: list[tuple[float, int]] = []
+
+    def will_do(count: float, share: float = 1.0) -> bool:
+        band = TARGET_TOLERANCE if share >= CHECK_SHARE else 2.0 * TARGET_TOLERANCE
+        return abs(count - target) <= band * target
+
+    history: list[tuple[float, float]] = []
+    n = 0.0
     for _ in range(12):
         params = SamplingParameters(**{**asdict(base), "lam": float(lam)})
         kept = None  # the last run's arrays go before the next one allocates
-        n, kept = run(params)
-        if abs(n - target) <= 0.05 * target:
-            return params, kept
+        try:
+            n, kept = run(params, will_do)
+        except StoppedEarly as early:
+            n = early.estimate
+        else:
+            if will_do(n):
+                return params, kept
         history.append((np.log(lam), np.log(max(n, 1))))
         if len(history) >= 2 and history[-1][1] != history[-2][1]:
             (x0, y0), (x1, y1) = history[-2], history[-1]
@@ -745,7 +769,7 @@ def _lam_for_target(prep: _Prepared, target: int, base: SamplingParameters, run)
         else:
             slope = 3.0
         lam = float(np.exp(np.log(lam) + (np.log(target) - np.log(max(n, 1))) / slope))
-    raise ParameterError(f"could not reach {target} points within 5 % (last: {n} points)")
+    raise ParameterError(f"could not reach {target} points within 5 % (last: {n:.0f} points)")
 
 
 def _window_sampler(prep: _Prepared, params: SamplingParameters):
@@ -940,7 +964,7 @@ def resample(
         if target_points is None:
             return submit(params, weights)
 
-        def trial(p: SamplingParameters):
+        def trial(p: SamplingParameters, check=None):
             dset = submit(p, False)
             return sum(dset.counts()), None
 
@@ -948,8 +972,8 @@ def resample(
         return submit(params, weights)  # the found lambda's set, weighed on the workers
     if target_points is not None:
 
-        def trial(p: SamplingParameters):
-            result, darts, lists = _run(prep, p, None, progress, False)
+        def trial(p: SamplingParameters, check=None):
+            result, darts, lists = _run(prep, p, None, progress, False, check)
             return result["is_sphere"].shape[0], (result, darts, lists)
 
         params, (result, darts, lists) = _lam_for_target(prep, int(target_points), params, trial)

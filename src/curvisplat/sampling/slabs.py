@@ -49,6 +49,10 @@ DART_WORK = 1.0 / 60.0
 #: (the result does not depend on them)
 IDS_PER_POINT = 1.6
 ENTRIES_PER_ID = 4
+#: a run given a ``check`` (:func:`sample_slabs`) estimates its count after its first
+#: gap filling phase, and again once the filled slabs hold at least this share of the
+#: predicted points (each time only with a phase still to come)
+CHECK_SHARE = 0.5
 
 
 @dataclass
@@ -206,6 +210,15 @@ class Retry(Exception):
     its neighbours."""
 
 
+class StoppedEarly(Exception):
+    """A run's ``check`` turned down the count it was heading for, ``estimate``
+    (:meth:`_SlabRun.estimate`); the run stopped there."""
+
+    def __init__(self, estimate: float):
+        super().__init__(f"the run was heading for about {estimate:.0f} points")
+        self.estimate = estimate
+
+
 class ReachedTooFar(Exception):
     """An extent reached past a neighbouring slab: ``reach`` cells along the cut."""
 
@@ -214,9 +227,14 @@ class ReachedTooFar(Exception):
         self.reach = reach
 
 
-def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
+def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar, check=None):
     """Sample the block of ``prep`` in the slabs of ``plan`` (module docstring), the gap
-    filling throwing at most ``most`` darts along a cell direction.
+    filling throwing at most ``most`` darts along a cell direction. ``check``, where
+    given, is asked during the gap filling (:meth:`_SlabRun.sample`) whether the count
+    the run is heading for will do: ``check(estimate, share)`` with the estimate
+    (:meth:`_SlabRun.estimate`) and the share of the predicted points in the slabs
+    filled so far; on False the run stops (:class:`StoppedEarly`), so that a search
+    for lambda need not finish a sampling it will throw away.
 
     Returns
     -------
@@ -229,6 +247,8 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
     ------
     ReachedTooFar
         When an extent reached past a neighbouring slab.
+    StoppedEarly
+        When ``check`` turned the run's estimate down.
     """
     from . import _lists
 
@@ -238,7 +258,7 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar):
     while True:  # a slab out of room gets more (_check), and the run starts again
         try:
             run = _SlabRun(prep, params, rate, plan, seed, most, caps, chunks, room)
-            run.sample(bar)
+            run.sample(bar, check)
         except Retry as why:
             if why.args:  # an extent reached past a neighbouring slab, this far
                 raise ReachedTooFar(why.args[0]) from None
@@ -298,6 +318,7 @@ class _SlabRun:
         self.list_states[:, _lists.USED] = self.pool[:-1]
         self.list_states[:, _lists.END] = self.pool[1:]
         self.states = np.zeros((n_slabs, 8), dtype=np.int64)
+        self.first_id = base[:-1]  # each slab's first point id
         self.states[:, _darts.N_POINTS] = base[:-1]
         self.states[:, _darts.N_ACTIVE] = np.diff(plan.first)
         self.states[:, _darts.LIMIT] = base[1:]
@@ -324,10 +345,13 @@ class _SlabRun:
 
         return int(self.states[:, _darts.N_DARTS].sum())
 
-    def sample(self, bar) -> None:
+    def sample(self, bar, check=None) -> None:
         """Rounds of one random pass per slab, the even slabs' phase and the odd slabs'
         taking turns to go first, until no cell is active; then the gap filling, in
-        phases of every :data:`FILL_COLOURS`-th slab."""
+        phases of every :data:`FILL_COLOURS`-th slab. ``check``: as in
+        :func:`sample_slabs`, asked after the first gap filling phase and after the
+        first that brings the filled slabs to :data:`CHECK_SHARE` of the predicted
+        points, each time only if another phase follows."""
         from . import _darts
 
         states = self.states
@@ -345,8 +369,39 @@ class _SlabRun:
         # colours wrap around (with two phases that was every other seam)
         colours = FILL_COLOURS if self.plan.n_slabs >= 2 * FILL_COLOURS else 2
         colour = np.arange(self.plan.n_slabs) % colours
+        passed = self.counts()  # each slab's points from the random passes
+        expect = self.plan.expect
+        asked = False
         for side in range(colours):
             self.phase(np.nonzero(colour == side)[0], 0, bar)
+            filled = colour <= side
+            if check is None or side == colours - 1:
+                continue
+            share = float(expect[filled].sum() / expect.sum()) if expect.sum() > 0 else 1.0
+            if share >= CHECK_SHARE or not asked:
+                asked = True
+                estimate = self.estimate(passed, filled)
+                if not check(estimate, share):
+                    raise StoppedEarly(estimate)
+                if share >= CHECK_SHARE:
+                    check = None
+
+    def counts(self) -> np.ndarray:
+        """(S,) int64: each slab's points so far."""
+        from . import _darts
+
+        return self.states[:, _darts.N_POINTS] - self.first_id
+
+    def estimate(self, passed: np.ndarray, filled: np.ndarray) -> float:
+        """The count this run is heading for, midway through its gap filling: the
+        points of the random passes (``passed`` (S,), every slab's), and the gap
+        filling's points per predicted point in the ``filled`` slabs ((S,) bool) for
+        the rest (the random passes' share of a slab's points varies with the grid
+        more than the gap filling's points per predicted point do)."""
+        expect = self.plan.expect
+        gained = float((self.counts() - passed)[filled].sum())
+        share = float(expect[filled].sum())
+        return float(passed.sum()) + gained / share * float(expect.sum()) if share > 0 else 0.0
 
     def phase(self, members: np.ndarray, passes: int, bar) -> None:
         """One phase (:func:`._darts.sample_phase`), then the deferred entries entered."""
