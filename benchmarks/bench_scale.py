@@ -8,8 +8,8 @@ order beside them), then again with the weights (from the sampler's own lists) a
 order timed apart. Printed per size: nodes, points, seconds for the sampling, the
 weights, the hierarchical order and the whole default resampling, peak RSS of the whole process, peak bytes per point beyond the
 grid (the peak over the RSS with the grid loaded), and a 1024 x 1024 frame's ms in full, at a budget of 1/8 and at 250,000 points
-(median of 5). With ``--fixed``, also how many samplings the search made and what it
-cost against a resampling at the lambda it found (sampling and weights, after the
+(median of 5). With ``--fixed``, also how many samplings the search made (and how many
+of them it stopped midway) and what it cost against a resampling at the lambda it found (sampling and weights, after the
 frames: the issue's bar is 1.3x).
 
     python benchmarks/bench_scale.py [--sizes 64 96 128] [--points-per-node 1.0] [--fixed]
@@ -51,6 +51,7 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
     import curvisplat as cs
     from curvisplat.sampling import hierarchical_order, kernel_weights, poisson
     from curvisplat.sampling import weights as weights_module
+    from curvisplat.sampling.slabs import StoppedEarly
     from curvisplat.splatting import RenderOptions, SplatRenderer
 
     if threads:
@@ -78,12 +79,17 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
     total = time.perf_counter() - t
     del whole
     weights_module.kernel_weights = timed
-    samplings = []  # the search's full samplings (not its pilot's windows)
+    samplings = []  # the search's samplings (not its pilot's windows), and how they ended
     run = poisson._run
 
     def counted(*args, **kwargs):
-        samplings.append(args[1].lam)
-        return run(*args, **kwargs)
+        try:
+            out = run(*args, **kwargs)
+        except StoppedEarly:
+            samplings.append("stopped")
+            raise
+        samplings.append("full")
+        return out
 
     poisson._run = counted
     t0 = time.perf_counter()
@@ -108,7 +114,9 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
         frames[name] = statistics.median(ms)
     points, lam = splats.n_points, splats.meta["parameters"]["lam"]
     del r, splats
-    search, fixed_cost = len(samplings), None
+    stopped = samplings.count("stopped")
+    search = f"{len(samplings)}" + (f" ({stopped} stopped midway)" if stopped else "")
+    fixed_cost = None
     if fixed:  # the same grid at the lambda found, weighed as above
         t = time.perf_counter()
         cs.resample(grid, "density", lam=lam, hierarchy=False)
