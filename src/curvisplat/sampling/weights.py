@@ -215,14 +215,13 @@ def kernel_weights(
     lists.balls[:n] = balls  # (the rows past the points: room the sampler left)
     del balls
     rows = order[by_cell]  # each row's point in the set's storage
-    hints = np.empty((n, 4), dtype=np.int32)  # (block, i, j, k), read as int64
-    hints[:, 0] = point_blocks[by_cell]
-    hints[:, 1:] = cells[by_cell]
     del order, cells, point_blocks, by_cell
     # float32 where the set keeps float32 (the kernel reads them as float64: exact)
     centers = np.concatenate([splats.sphere_centers, splats.ellipsoid_centers])[rows]
     axes, minv, radii, sphere = _row_extents(splats, rows)
-    volume = _volumes(splats)[rows]
+    # (the volumes themselves made again at the end, and the walks' start cells after
+    # the cells' points: neither held through the peak of those)
+    inverse_volume = 1.0 / _volumes(splats)[rows]
     trim_heap()  # (the freed temporaries' pages back before the kernels' peak)
     # the extents wholly inside the grid: shares at the cells' points
     near = np.zeros(n, dtype=np.bool_)
@@ -231,11 +230,11 @@ def kernel_weights(
     shares = np.zeros((threads, n), dtype=np.int64)
     held = np.zeros((threads, n), dtype=np.int64)
     counts = np.zeros((threads, n), dtype=np.int32)
-    _weights.cell_shares(blocks, blocks.nodes.view(np.uint64), centers, minv, radii, sphere, 1.0 / volume, near, lists, samples * CELL_SHARE,
+    _weights.cell_shares(blocks, blocks.nodes.view(np.uint64), centers, minv, radii, sphere, inverse_volume, near, lists, samples * CELL_SHARE,
                          _cell_seed(seed), kernel == "gaussian", SIGMA, shares, held, counts)  # fmt: skip
     share_sum, held_sum = shares.sum(axis=0), held.sum(axis=0)
     count = counts.sum(axis=0)
-    del shares, held, counts
+    del shares, held, counts, inverse_volume
     near |= count < max(1.0, samples * CELL_SHARE / 2)  # too few points: its own pattern
     frac_sorted = np.divide(share_sum, held_sum, out=np.zeros(n), where=held_sum > 0)
     frac_sorted *= _ball_mean(kernel)
@@ -244,6 +243,9 @@ def kernel_weights(
     # the rest (those near the boundary, or too small for the cells' points): over their
     # own pattern points
     mine = np.flatnonzero(near).astype(np.int32)
+    hints = np.empty((n, 4), dtype=np.int32)  # (block, i, j, k), read as int64
+    hints[:, 0] = splats.blocks()[rows]
+    hints[:, 1:] = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells])[rows]
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
     if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
         uvw = np.full((n, 3), 0.5)  # the walk's start: the cells' middles
@@ -255,7 +257,7 @@ def kernel_weights(
     )  # fmt: skip
     del centers, axes, minv, radii, sphere, hints, uvw
     owned = np.empty(splats.n_points)
-    owned[rows] = frac_sorted * volume
+    owned[rows] = frac_sorted * _volumes(splats)[rows]
     inside = np.empty(splats.n_points)
     inside[rows] = inside_sorted
     n = splats.n_spheres
