@@ -54,6 +54,14 @@ def main() -> None:
         ("blunt fin", fin, "density", {"ratio_threshold": 15.0, "target_points": 85_000}),
         ("sheared shell 40x40x20", sheared_shell(), "front", {}),
         ("blunt fin, 4 blocks", cs.datasets.blunt_fin_blocks(fin), "density", {}),
+        # (sampled serially, its gap filling in lattice order: a search does not stop a
+        # sampling midway here)
+        (
+            "blunt fin, 4 blocks",
+            cs.datasets.blunt_fin_blocks(fin),
+            "density",
+            {"variance_mode": "linear", "target_points": 85_000},
+        ),
         ("blunt fin, overset 2 blocks", cs.datasets.blunt_fin_overset(fin), "density", {}),
         ("two blunt fins apart", [fin, far], "density", {}),
     ]
