@@ -80,6 +80,56 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
             assert holds[found]
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans(), st.sampled_from([0.0, 3e4]))
+def test_a_cell_that_shares_a_point_with_an_extent_meets_it(seed, spheres, origin):
+    """The list walk's overlap test (:func:`._lists._meets`: the two boxes, the mapped
+    corners' box, and a separating axis through the cell box's middle) never turns down
+    a cell that shares a point with the extent: on a randomly warped grid, extents of
+    random shape and size are placed so that a random point on a face of a random cell
+    lies just inside them (at unit-ball radius 1 - 1e-6 or deeper), most with their
+    centre beyond that point (grazing the cell), with the cell boxes in float32 as the
+    sampler keeps them."""
+    from curvisplat.geometry import bounding_radii, cell_boxes, unit_ball_maps
+    from curvisplat.geometry._trilinear import map_point
+    from curvisplat.geometry.cells import boxes_float32
+    from curvisplat.sampling import _lists
+
+    rng = np.random.default_rng(seed)
+    dims, size = np.array([5, 5, 5]), 0.1
+    grid = box_grid(tuple(dims), lengths=tuple(size * (dims - 1)), origin=(origin,) * 3)
+    nodes = grid.points + rng.uniform(-0.3, 0.3, grid.points.shape) * size  # warped cells
+    boxes = boxes_float32(cell_boxes(np.ascontiguousarray(nodes)))
+    flat = np.ascontiguousarray(nodes.reshape(-1, 3))
+    cells = dims - 1
+    si, sj = int(dims[1] * dims[2]), int(dims[2])
+    frame, p = np.empty((5, 3)), np.empty(3)
+    for _ in range(60):
+        i, j, k = (int(x) for x in rng.integers(0, cells))
+        g = i + cells[0] * (j + cells[1] * k)  # lattice order: i fastest
+        row = i * si + j * sj + k  # the corner (i, j, k) among the nodes (k fastest)
+        uvw = rng.random(3)
+        uvw[rng.integers(3)] = rng.integers(2)  # a point on a face of the cell
+        map_point(flat, row, si, sj, *uvw, p)
+        middle = np.empty(3)
+        map_point(flat, row, si, sj, 0.5, 0.5, 0.5, middle)
+        lengths = rng.uniform(0.2, 3.0, 3) * size
+        if spheres:
+            lengths[:] = lengths[0]
+        axes = (lengths[:, None] * np.linalg.qr(rng.normal(size=(3, 3)))[0])[None]
+        minv = np.ascontiguousarray(unit_ball_maps(axes))
+        depth = 1.0 - 10.0 ** rng.uniform(-6, 0)  # the point's unit-ball radius
+        # the extent's centre outside the cell, beyond the point (the extent only
+        # grazes the cell there), or in a random direction from the point
+        d = p - middle if rng.random() < 0.7 else rng.normal(size=3)
+        centers = (p + depth * d / np.linalg.norm(minv[0] @ d))[None]
+        rb = np.ascontiguousarray(bounding_radii(axes))
+        half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
+        unit = rb / rb**2 if spheres else np.zeros(1)
+        _lists._frame(0, centers, minv, half, rb, unit, frame)
+        assert _lists._meets(g, row, si, sj, frame, boxes, flat)
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     st.floats(1e-9, 1e6),
