@@ -576,3 +576,34 @@ def test_the_weights_inside_equal_a_brute_force_sum_over_the_cells_points():
     cells_error = np.sqrt(np.mean((want[inner] / fine - 1.0) ** 2))
     pattern_error = np.sqrt(np.mean((pattern / fine - 1.0) ** 2))
     assert cells_error < pattern_error
+
+
+def test_sparse_pools_cost_no_memory_to_read_and_release_their_pages():
+    """The sampler's pools (:func:`curvisplat._sparse.sparse_zeros`): pages never written
+    read as zeros without taking memory (private maps: the system's zero page), written
+    pages count, and :func:`~curvisplat._sparse.release` hands them back (the array
+    still usable, zeros again on Linux)."""
+    import os
+    import sys
+
+    from curvisplat._sparse import release, sparse_zeros
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("Linux's resident set only")
+
+    def rss() -> int:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+    pool = sparse_zeros((64 << 20) // 4, np.int32)  # 64 MiB
+    before = rss()
+    assert int(pool.sum()) == 0  # every page read
+    assert rss() - before < 8 << 20
+    pool[:] = 7
+    assert rss() - before > 56 << 20
+    release(pool)
+    assert rss() - before < 8 << 20
+    assert int(pool.sum()) == 0
+    pool[::1024] = 1  # written again: one int a page
+    assert int(pool.sum()) == pool.size // 1024
+    release(np.ones(10))  # not a pool: nothing happens

@@ -29,10 +29,35 @@ def sparse_zeros(shape: int | tuple[int, ...], dtype: np.dtype | type = np.float
     nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
     if nbytes < mmap.PAGESIZE:
         return np.zeros(shape, dtype=dtype)
-    buffer = mmap.mmap(-1, nbytes)
+    # private (where the platform has the flag): a read of a page never written maps
+    # the system's zero page, which costs no memory; a shared map (mmap's default) gave
+    # each such page memory of its own
+    private = getattr(mmap, "MAP_PRIVATE", None)
+    if private is None:
+        buffer = mmap.mmap(-1, nbytes)
+    else:
+        buffer = mmap.mmap(-1, nbytes, flags=private | mmap.MAP_ANONYMOUS)
     if hasattr(mmap, "MADV_NOHUGEPAGE"):
         buffer.madvise(mmap.MADV_NOHUGEPAGE)
     return np.frombuffer(buffer, dtype=dtype).reshape(shape)
+
+
+def release(array: np.ndarray) -> None:
+    """Hand the pages of a :func:`sparse_zeros` array back to the system; the array
+    stays usable, its contents afterwards unspecified (zeros on Linux), its pages taken
+    again as it is written. For a pool whose contents are done with, so that a run
+    holds only the part it is writing (nothing for any other array)."""
+    buffer = array.base
+    while isinstance(buffer, np.ndarray):
+        buffer = buffer.base
+    if isinstance(buffer, memoryview):
+        buffer = buffer.obj
+    # a private map's pages go with MADV_DONTNEED (a shared one's would only be
+    # unmapped, their memory still held: that takes MADV_REMOVE)
+    private = getattr(mmap, "MAP_PRIVATE", None) is not None
+    advice = getattr(mmap, "MADV_DONTNEED" if private else "MADV_REMOVE", None)
+    if isinstance(buffer, mmap.mmap) and advice is not None:
+        buffer.madvise(advice)
 
 
 def _switch() -> Callable[[bool], bool] | None:

@@ -196,8 +196,8 @@ def inside(p, k, centers, minv, rb, unit, slack) -> bool:
         return False
     # both maps, one chosen without a branch (spheres and ellipsoids mix near walls: a
     # branch there was mispredicted, the sampling of the 4-block fin 40 % slower); a
-    # sphere reads the ellipsoid map of row 0 instead of its own untouched row, which
-    # would cost the memory its page (read, it is counted resident)
+    # sphere reads the ellipsoid map of row 0 instead of its own untouched row, whose
+    # page the read would map (in cache row 0 stays)
     m = unit[k]
     ball = m > 0.0
     e = 0 if ball else k

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._sparse import sparse_zeros, trim_heap
+from .._sparse import release, sparse_zeros, trim_heap
 from ..splatset import PACKING
 
 #: at most this many slabs (enough to balance many threads; fixed, not the thread count)
@@ -432,6 +432,9 @@ class _SlabRun:
             _grow_chunks(self.list_states, self.chunks)
             raise Retry()
         self.links[:, _lists.PENDING] = 0
+        # the deferred entries are in the lists now: their pages go back (they are
+        # written again in the next phase's slabs only, some 6 MB at 128^3)
+        release(self.pending)
         after = states[members, _darts.N_POINTS]
         self.spans.extend((int(a), int(b)) for a, b in zip(before, after, strict=True) if b > a)
         # the passes' per-slab work arrays (the size of a slab's cells: below glibc's grown
