@@ -322,3 +322,34 @@ def test_a_search_stops_the_sampling_it_will_throw_away(blunt_fin, monkeypatch):
     fixed = cs.resample(blunt_fin, "density", variance_mode="linear", hierarchy=False,
                         lam=s.meta["parameters"]["lam"])  # fmt: skip
     assert _same(s, fixed) and np.array_equal(s.sphere_weights, fixed.sphere_weights)
+
+
+def test_a_run_told_it_is_done_lets_the_darts_arrays_go_and_a_later_run_remakes_them(
+    blunt_fin, monkeypatch
+):
+    """``done`` hears the run's count before its points are copied out; the node fields
+    and cell boxes let go there are made again, the same, by a later run on the same
+    preparation, whose set is the first's; and the search lets them go in the run it
+    keeps only (its stopped run kept them: the next one samples at once)."""
+    prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
+    fields, boxes = prep.grid.fields.copy(), prep.grid.cell_boxes.copy()
+    params = poisson.SamplingParameters(0.6, 4.0, 10.0, "sqrt", 2, 3.0, 0)
+    heard = []
+
+    def done(count: int) -> None:
+        heard.append(count)
+        poisson._drop_dart_arrays(prep)
+
+    first = poisson._run(prep, params, None, False, False, None, done)[0]
+    assert heard == [first["is_sphere"].shape[0]]
+    assert prep.grid.fields.shape[0] == 0 and prep.grid.cell_boxes.shape[0] == 0
+    again = poisson._run(prep, params, None, False, False)[0]
+    assert np.array_equal(prep.grid.fields, fields)
+    assert np.array_equal(prep.grid.cell_boxes, boxes)
+    assert all(np.array_equal(first[k], again[k]) for k in first)
+    dropped = []
+    drop = poisson._drop_dart_arrays
+    monkeypatch.setattr(poisson, "_drop_dart_arrays", lambda p: dropped.append(1) or drop(p))
+    cs.resample(blunt_fin, "density", variance_mode="linear", target_points=85_000,
+                hierarchy=False, weights=False)  # fmt: skip
+    assert dropped == [1]  # the kept run's, not the stopped one's

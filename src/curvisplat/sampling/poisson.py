@@ -384,6 +384,7 @@ def _run(
     progress: bool,
     weigh: bool = True,
     check=None,
+    done=None,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """One sampling at fixed lambda. Groups of blocks that cannot meet
     (:func:`_components`) are sampled in parallel threads, each with its own seed and
@@ -392,7 +393,9 @@ def _run(
     other. Returns the points' arrays, the number of darts thrown and the per-cell
     extent lists (None when sampled in parallel parts: their extents are numbered per
     part). ``check``: a single block's sampling in slabs asks it midway whether the
-    count it is heading for will do, and stops if not (:func:`.slabs.sample_slabs`)."""
+    count it is heading for will do, and stops if not (:func:`.slabs.sample_slabs`);
+    ``done``, where given, is told its count there once its points are in, before they
+    are copied out (see there)."""
     import threading
     from concurrent.futures import ThreadPoolExecutor
 
@@ -426,7 +429,7 @@ def _run(
         try:
             arrays, darts, lists = _sample(prep, params, rate, prep.block_order, params.seed,
                                            expect, max_points, bar, planned=planned,
-                                           check=check)  # fmt: skip
+                                           check=check, done=done)  # fmt: skip
         finally:
             bar.close()
         return arrays, darts, lists
@@ -623,6 +626,7 @@ def _sample(
     serial: bool = False,
     planned: list | None = None,
     check=None,
+    done=None,
 ) -> tuple[dict[str, np.ndarray], int, object]:
     """Sample ``groups`` (ranges of rows of ``prep.grid.cells``) one after the other with
     one set of structures and one random stream (``seed``); a single block in slabs, in
@@ -630,8 +634,8 @@ def _sample(
     ``planned``, where the caller has planned them: a list this empties, so that a plan
     thrown away goes). Arrays are sized from the predicted count ``expect``
     and, if they or the per-cell lists fill up, grown and the run started again from the
-    seed (so the result does not depend on the first guess). ``check``: see
-    :func:`_run` (slabs only)."""
+    seed (so the result does not depend on the first guess). ``check`` and ``done``:
+    see :func:`_run` (slabs only)."""
     from . import _darts, _lists
     from .slabs import ReachedTooFar, brick_order, plan_slabs, sample_slabs
 
@@ -641,7 +645,8 @@ def _sample(
         plan = planned.pop() if planned else plan_slabs(prep, rate, params.fill, FILL_MOST)
         while plan is not None:  # a single block: in slabs, in parallel
             try:
-                return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar, check)
+                return sample_slabs(prep, params, rate, plan, seed, FILL_MOST, bar, check,
+                                    done)  # fmt: skip
             except ReachedTooFar:  # slabs twice as thick (each plan's thicker: this ends)
                 # (not by the reach seen: the phase stops at the first slab that reached
                 # too far, so how far the others got depends on the threads' timing)
@@ -973,12 +978,17 @@ def resample(
     if target_points is not None:
 
         def trial(p: SamplingParameters, check=None):
-            result, darts, lists = _run(prep, p, None, progress, False, check)
+            def done(count: int) -> None:  # the search ends with this run's set: the
+                if check is None or check(count):  # darts' arrays go before its copy
+                    _drop_dart_arrays(prep)
+
+            result, darts, lists = _run(prep, p, None, progress, False, check, done)
             return result["is_sphere"].shape[0], (result, darts, lists)
 
         params, (result, darts, lists) = _lam_for_target(prep, int(target_points), params, trial)
     else:
-        result, darts, lists = _run(prep, params, max_points, progress, weights)
+        result, darts, lists = _run(prep, params, max_points, progress, weights,
+                                    done=lambda count: _drop_dart_arrays(prep))  # fmt: skip
     # the node fields, cell boxes and rows the darts read go before the weights allocate
     # theirs (some 250 bytes a node): the weights need only the grid's block set
     prep = None

@@ -227,14 +227,19 @@ class ReachedTooFar(Exception):
         self.reach = reach
 
 
-def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar, check=None):
+def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar, check=None,
+                 done=None):  # fmt: skip
     """Sample the block of ``prep`` in the slabs of ``plan`` (module docstring), the gap
     filling throwing at most ``most`` darts along a cell direction. ``check``, where
     given, is asked during the gap filling (:meth:`_SlabRun.sample`) whether the count
     the run is heading for will do: ``check(estimate, share)`` with the estimate
     (:meth:`_SlabRun.estimate`) and the share of the predicted points in the slabs
     filled so far; on False the run stops (:class:`StoppedEarly`), so that a search
-    for lambda need not finish a sampling it will throw away.
+    for lambda need not finish a sampling it will throw away. ``done``, where given, is
+    called with the run's count once its points are in, after its work arrays went and
+    before its points are copied out in order (the sampling's peak at half a point a
+    node): a caller that samples this grid no more lets the darts' node fields and cell
+    boxes go there.
 
     Returns
     -------
@@ -266,6 +271,8 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar, 
         break
     # the passes' work arrays go before the copies below (the sampling's peak)
     run.active = run.stamps = run.queues = run.misses = run.covered = run.pending = None
+    if done is not None:
+        done(int(run.counts().sum()))
     trim_heap()
     # the points in the order of the phases, each phase's slabs one after the other
     spans = np.array(run.spans, dtype=np.int64).reshape(-1, 2)

@@ -192,8 +192,8 @@ def kernel_weights(
     order = splats.order()  # acceptance order, as the lists are built
     cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
     point_blocks = splats.blocks()[order]
-    blocks = block_set(grids) if blocks is None else with_tree(blocks)
     if lists is None:
+        blocks = block_set(grids) if blocks is None else with_tree(blocks)
         lists = _build_lists(splats, grids, blocks, order, cells, point_blocks)
     # the extents renumbered in the order of their cells along a Morton curve: points
     # near in space are near in that order, so they read the same lists, and the
@@ -216,6 +216,10 @@ def kernel_weights(
     del balls
     rows = order[by_cell]  # each row's point in the set's storage
     del order, cells, point_blocks, by_cell
+    # the blocks' tree (what the kernels below search off a block's lattice) made only
+    # now, its boxes' temporaries past the renumbering's arrays (64^3: the weights'
+    # peak)
+    blocks = block_set(grids) if blocks is None else with_tree(blocks)
     # float32 where the set keeps float32 (the kernel reads them as float64: exact)
     centers = np.concatenate([splats.sphere_centers, splats.ellipsoid_centers])[rows]
     axes, minv, radii, sphere = _row_extents(splats, rows)
