@@ -158,17 +158,60 @@ def test_uniform_points_fill_a_shell_by_its_area_and_do_not_depend_on_the_chunk(
     np.testing.assert_array_equal(uniform_points(g.points, g.cells(), 20_000, seed=4), pts)
 
 
-@settings(deadline=None)  # (the first example may compile the kernel)
-@given(st.integers(0, 400), st.integers(1, 6), st.integers(0, 2**32 - 1))
-def test_the_morton_order_is_a_stable_sort_of_the_codes(m, spread, seed):
-    """One sort of packed keys (code, index) gives the stable argsort of the codes: ties
-    (boxes of one centre, frequent on a coarse lattice) in index order."""
-    from curvisplat.geometry import _bvh
+def _reference_tree_entries(grids, blanked):
+    """The tree's entries by plain numpy: the valid cells' corner boxes, widened by
+    1e-6 of their longest side (+1e-300), their ids stably sorted by the 30-bit Morton
+    code of the widened boxes' centres, and the boxes rounded outward to float32."""
+    from curvisplat.geometry.cells import cell_boxes_numpy
+
+    wide = np.concatenate([cell_boxes_numpy(g.points) for g in grids])
+    ids = np.nonzero(~blanked)[0]
+    wide = wide[ids]
+    if ids.size == 0:
+        return ids, np.zeros((0, 6), dtype=np.float32)
+    pad = 1e-6 * (wide[:, 3:] - wide[:, :3]).max(axis=1) + 1e-300
+    wide[:, :3] -= pad[:, None]
+    wide[:, 3:] += pad[:, None]
+    centre = 0.5 * (wide[:, :3] + wide[:, 3:])
+    lo, span = centre.min(axis=0), np.ptp(centre, axis=0)
+    q = np.where(span > 0, (1023.0 * (centre - lo) / np.where(span > 0, span, 1)), 0)
+    q = q.astype(np.int64)
+    code = np.zeros(ids.size, dtype=np.int64)
+    for bit in range(10):
+        for a in range(3):
+            code |= ((q[:, a] >> bit) & 1) << (3 * bit + a)
+    order = np.argsort(code, kind="stable")
+    boxes = wide.astype(np.float32)
+    low, high = boxes[:, :3], boxes[:, 3:]
+    low[low > wide[:, :3]] = np.nextafter(low, -np.inf)[low > wide[:, :3]]
+    high[high < wide[:, 3:]] = np.nextafter(high, np.inf)[high < wide[:, 3:]]
+    return ids[order], boxes[order]
+
+
+@settings(max_examples=30, deadline=None)  # (the first example may compile the kernel)
+@given(st.integers(0, 2**32 - 1), st.booleans(), st.booleans())
+def test_the_tree_entries_are_the_sorted_widened_boxes(seed, two, clustered):
+    """The hierarchy's entries made from the nodes in one kernel (no float64 boxes on the
+    way) are what the plain numpy pipeline gives, bit for bit: random warped blocks
+    (cells clustered a thousand-fold, so that many centres share a Morton code: ties in
+    index order), one or two of them, some cells blanked."""
+    from curvisplat.geometry.blocks import block_set
 
     rng = np.random.default_rng(seed)
-    boxes = np.sort(rng.integers(0, spread, size=(m, 2, 3)).astype(float), axis=1).reshape(-1, 6)
-    codes = _bvh.morton_keys(boxes) >> 33
-    np.testing.assert_array_equal(_bvh.morton_order(boxes), np.argsort(codes, kind="stable"))
+    grids = []
+    for b in range(1 + two):
+        dims = tuple(int(d) for d in rng.integers(2, 9, 3))
+        axes = [np.linspace(0.0, 1.0, d) for d in dims]
+        if clustered:
+            axes[2] = np.geomspace(1e-3, 1.0, dims[2]) - 1e-3
+        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+        pts += rng.uniform(-0.2, 0.2, pts.shape) / max(dims) + 0.5 * b
+        iblank = (rng.random(dims) > 0.1).astype(np.int32)
+        grids.append(cs.CurvilinearGrid(pts, iblank=iblank))
+    blocks = block_set(grids)
+    cells, boxes = _reference_tree_entries(grids, blocks.blanked)
+    np.testing.assert_array_equal(blocks.tree_cells, cells)
+    np.testing.assert_array_equal(blocks.tree_boxes, boxes)
 
 
 @settings(max_examples=60, deadline=None)

@@ -331,3 +331,87 @@ def pair_ratios(blocks) -> np.ndarray:
             if count[a, c] > 0:
                 out[a, c] = np.exp(total[a, c] / count[a, c])
     return out
+
+
+#: cells per chunk of :func:`tree_entries`' parallel loops
+ENTRY_CHUNK = 4096
+
+
+@inline
+def _widened_box(blocks, g, rel, box) -> None:
+    """Global cell ``g``'s corners' box into ``box`` (6,) float64, grown on every side
+    by ``rel`` times its longest side (plus 1e-300, so that a point box grows too),
+    bit for bit what :func:`..cells.cell_boxes` gives, grown likewise."""
+    b = blocks.cell_block[g]
+    lid = g - blocks.offset[b]
+    ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
+    row, si, sj = node_base(blocks.node_offset, blocks.dims, b, lid % ni, (lid // ni) % nj,
+                            lid // (ni * nj))  # fmt: skip
+    nodes = blocks.nodes
+    for a in range(3):
+        lo, hi = np.inf, -np.inf
+        for c in range(8):
+            x = nodes[row + (c & 1) * si + ((c >> 1) & 1) * sj + ((c >> 2) & 1), a]
+            lo = min(lo, x)
+            hi = max(hi, x)
+        box[a], box[3 + a] = lo, hi
+    side = max(box[3] - box[0], box[4] - box[1], box[5] - box[2])
+    pad = rel * side + 1e-300
+    for a in range(3):
+        box[a] -= pad
+        box[3 + a] += pad
+
+
+@parallel_kernel
+def tree_entries(blocks, ids, rel, boxes) -> np.ndarray:
+    """The hierarchy's entries for the valid cells ``ids`` (M,) int64, straight from the
+    nodes: each cell's widened box (:func:`_widened_box`) rounded outward to float32
+    into ``boxes`` (M, 6) (as :func:`..cells.boxes_float32` rounds), and the (M,) int64
+    sort keys of the widened float64 boxes along a 30-bit Morton curve of their centres
+    (the code above bit 33, the entry's index below: one sort gives the stable order),
+    without the (M, 6) float64 boxes a pass over stored boxes takes (48 bytes a cell)."""
+    m = ids.shape[0]
+    chunks = (m + ENTRY_CHUNK - 1) // ENTRY_CHUNK
+    bounds = np.empty((chunks, 6))  # each chunk's centres' box
+    down, up = np.float32(-np.inf), np.float32(np.inf)
+    for ch in prange(chunks):
+        box = np.empty(6)
+        lo0, lo1, lo2 = np.inf, np.inf, np.inf
+        hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
+        for e in range(ch * ENTRY_CHUNK, min(m, (ch + 1) * ENTRY_CHUNK)):
+            _widened_box(blocks, ids[e], rel, box)
+            for a in range(3):
+                lo = np.float32(box[a])
+                if lo > box[a]:
+                    lo = np.nextafter(lo, down)
+                hi = np.float32(box[3 + a])
+                if hi < box[3 + a]:
+                    hi = np.nextafter(hi, up)
+                boxes[e, a], boxes[e, 3 + a] = lo, hi
+            c0 = 0.5 * (box[0] + box[3])
+            c1 = 0.5 * (box[1] + box[4])
+            c2 = 0.5 * (box[2] + box[5])
+            lo0, lo1, lo2 = min(lo0, c0), min(lo1, c1), min(lo2, c2)
+            hi0, hi1, hi2 = max(hi0, c0), max(hi1, c1), max(hi2, c2)
+        bounds[ch, 0], bounds[ch, 1], bounds[ch, 2] = lo0, lo1, lo2
+        bounds[ch, 3], bounds[ch, 4], bounds[ch, 5] = hi0, hi1, hi2
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for ch in range(chunks):
+        for a in range(3):
+            lo[a] = min(lo[a], bounds[ch, a])
+            hi[a] = max(hi[a], bounds[ch, 3 + a])
+    keys = np.empty(m, dtype=np.int64)
+    for ch in prange(chunks):
+        box = np.empty(6)
+        for e in range(ch * ENTRY_CHUNK, min(m, (ch + 1) * ENTRY_CHUNK)):
+            _widened_box(blocks, ids[e], rel, box)
+            code = 0
+            for a in range(3):
+                c = 0.5 * (box[a] + box[3 + a])
+                span = hi[a] - lo[a]
+                q = int(1023.0 * (c - lo[a]) / span) if span > 0 else 0
+                for bit in range(10):
+                    code |= ((q >> bit) & 1) << (3 * bit + a)
+            keys[e] = (code << 33) | e
+    return keys

@@ -18,51 +18,6 @@ LEAF = 4
 STACK = 64  # deeper than any tree of 2^60 entries
 
 
-@kernel
-def morton_keys(boxes) -> np.ndarray:
-    """(M,) int64 sort keys of ``boxes`` (M, 6) along a 30-bit Morton curve of their
-    centres: the code above bit 33, the box's index below (:func:`morton_order`)."""
-    m = boxes.shape[0]
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    for e in range(m):
-        for a in range(3):
-            c = 0.5 * (boxes[e, a] + boxes[e, 3 + a])
-            lo[a] = min(lo[a], c)
-            hi[a] = max(hi[a], c)
-    codes = np.empty(m, dtype=np.int64)
-    for e in range(m):
-        code = 0
-        for a in range(3):
-            c = 0.5 * (boxes[e, a] + boxes[e, 3 + a])
-            span = hi[a] - lo[a]
-            q = int(1023.0 * (c - lo[a]) / span) if span > 0 else 0
-            for bit in range(10):
-                code |= ((q >> bit) & 1) << (3 * bit + a)
-        codes[e] = (code << 33) | e
-    return codes
-
-
-def morton_order(boxes) -> np.ndarray:
-    """The order of ``boxes`` (M, 6) along a 30-bit Morton curve of their centres, ties
-    in index order (a stable sort of the codes: one sort of the keys, no argsort)."""
-    if boxes.shape[0] >= 1 << 33:
-        raise ValueError("more than 2^33 boxes")
-    return np.sort(morton_keys(boxes)) & ((1 << 33) - 1)
-
-
-@kernel
-def widen(boxes, rel: float) -> None:
-    """Grow each box of ``boxes`` (M, 6) float64 in place on every side by ``rel`` times
-    its longest side (plus 1e-300, so that a point box grows too)."""
-    for e in range(boxes.shape[0]):
-        side = max(boxes[e, 3] - boxes[e, 0], boxes[e, 4] - boxes[e, 1], boxes[e, 5] - boxes[e, 2])
-        pad = rel * side + 1e-300
-        for a in range(3):
-            boxes[e, a] -= pad
-            boxes[e, 3 + a] += pad
-
-
 def n_nodes(m: int) -> int:
     """Size of the implicit tree's node array for ``m`` entries."""
     leaves = 1

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._columns import column_max, column_min
-from .cells import boxes_float32, cell_boxes, lattice_volumes
+from .cells import cell_boxes, lattice_volumes
 
 
 class BlockSet(NamedTuple):
@@ -89,28 +89,36 @@ def block_set(grids: Sequence, boxes: np.ndarray | None = None, tree: bool = Tru
     none = np.zeros(0, dtype=np.int64), np.zeros((0, 6), np.float32), np.zeros((0, 6), np.float32)
     blocks = BlockSet(
         flat_nodes(points), node_offset, dims, lattice, offset, cell_block, blanked, volume,
-        np.zeros(int(offset[-1]), dtype=bool), *(_tree(boxes[ids], ids) if tree else none),
-        _nodes_box(boxes[ids]),
+        np.zeros(int(offset[-1]), dtype=bool), *none, _nodes_box(boxes[ids]),
     )  # fmt: skip
+    if tree:
+        blocks = with_tree(blocks)
     if len(grids) > 1:
         _blocks.mark_overlaps(blocks, boxes, blocks.overlap, _apart(boxes, offset))
     return blocks
 
 
-def _tree(wide: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _tree(blocks: BlockSet, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The tree's arrays (:class:`BlockSet` ``tree_cells``, ``tree_boxes``,
-    ``tree_nodes``) over the valid cells ``ids`` (M,) and their boxes ``wide`` (M, 6)
-    float64, which it widens in place (they are its own)."""
-    from . import _bvh
+    ``tree_nodes``) over the valid cells ``ids`` (M,) of ``blocks``: their boxes widened
+    by 1e-6 of their longest side, rounded outward to float32 and sorted along a Morton
+    curve of the widened boxes' centres (:func:`._blocks.tree_entries`, from the nodes:
+    no (M, 6) float64 boxes on the way)."""
+    from . import _blocks, _bvh
 
-    _bvh.widen(wide, 1e-6)
-    order = _bvh.morton_order(wide) if ids.size else np.zeros(0, dtype=np.int64)
-    tree_boxes = boxes_float32(wide)
-    del wide
-    tree_boxes = tree_boxes[order]  # (rounding, then sorting: the same boxes)
+    if ids.size >= 1 << 33:
+        raise ValueError("more than 2^33 boxes")
+    ids = ids.astype(np.int64)
+    boxes = np.empty((ids.size, 6), dtype=np.float32)
+    keys = _blocks.tree_entries(blocks, ids, 1e-6, boxes)
+    keys.sort()  # (a stable order: the index below the code)
+    order = keys & ((1 << 33) - 1)
+    del keys
+    tree_boxes = boxes[order]
+    del boxes
     tree_nodes = np.empty((_bvh.n_nodes(ids.size), 6), dtype=np.float32)
     _bvh.build_node_boxes(tree_boxes, tree_nodes)
-    return ids[order].astype(np.int64), tree_boxes, tree_nodes
+    return ids[order], tree_boxes, tree_nodes
 
 
 def has_tree(blocks: BlockSet) -> bool:
@@ -120,20 +128,10 @@ def has_tree(blocks: BlockSet) -> bool:
 
 def with_tree(blocks: BlockSet) -> BlockSet:
     """``blocks`` with its tree (:func:`block_set`): itself where it has one, else with the
-    tree built from its nodes, the same as :func:`block_set` builds (its cell boxes the
-    only large array made on the way)."""
+    tree built from its nodes (:func:`_tree`), the same as :func:`block_set` builds."""
     if has_tree(blocks):
         return blocks
-    parts = []
-    for b in range(blocks.dims.shape[0]):
-        rows = blocks.nodes[blocks.node_offset[b] : blocks.node_offset[b + 1]]
-        parts.append(cell_boxes(rows.reshape(*blocks.dims[b], 3)))
-    boxes = parts[0] if len(parts) == 1 else np.concatenate(parts)
-    del parts
-    ids = np.nonzero(~blocks.blanked)[0]
-    if ids.size < boxes.shape[0]:
-        boxes = boxes[ids]
-    cells, tree_boxes, tree_nodes = _tree(boxes, ids)
+    cells, tree_boxes, tree_nodes = _tree(blocks, np.nonzero(~blocks.blanked)[0])
     return blocks._replace(tree_cells=cells, tree_boxes=tree_boxes, tree_nodes=tree_nodes)
 
 
