@@ -89,7 +89,8 @@ def block_set(grids: Sequence, boxes: np.ndarray | None = None, tree: bool = Tru
     none = np.zeros(0, dtype=np.int64), np.zeros((0, 6), np.float32), np.zeros((0, 6), np.float32)
     blocks = BlockSet(
         flat_nodes(points), node_offset, dims, lattice, offset, cell_block, blanked, volume,
-        np.zeros(int(offset[-1]), dtype=bool), *none, _nodes_box(boxes[ids]),
+        np.zeros(int(offset[-1]), dtype=bool), *none,
+        _nodes_box(boxes if ids.size == boxes.shape[0] else boxes[ids]),  # (no copy)
     )  # fmt: skip
     if tree:
         blocks = with_tree(blocks)
