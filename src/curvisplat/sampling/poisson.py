@@ -162,7 +162,8 @@ def _prepare(
             per_block = list(pool.map(fields_of, zip(grids, values, given, strict=True)))
     else:
         per_block = [fields_of((grids[0], values[0], given[0]))]
-    boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+    boxes = [cell_boxes(np.ascontiguousarray(g.points)) for g in grids]
+    boxes = boxes[0] if len(boxes) == 1 else np.concatenate(boxes)  # (one: no copy)
     # one block's darts never search the tree (no cell of another block overlaps): it
     # is built for the weights (:func:`.weights.kernel_weights`), after the sampling
     blocks = block_set(grids, boxes, tree=len(grids) > 1)
