@@ -127,7 +127,46 @@ def test_a_cell_that_shares_a_point_with_an_extent_meets_it(seed, spheres, origi
         half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
         unit = rb / rb**2 if spheres else np.zeros(1)
         _lists._frame(0, centers, minv, half, rb, unit, frame)
-        assert _lists._meets(g, row, si, sj, frame, boxes, flat)
+        assert _lists._meets(g, row, si, sj, frame, boxes, flat, spheres)
+        assert _lists._meets(g, row, si, sj, frame, boxes, flat, False)  # the general way
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.0, 3e4]))
+def test_the_walk_tests_a_sphere_as_the_ellipsoid_it_stands_for(seed, origin):
+    """:func:`._lists._meets` of a sphere by its radius alone (the map's first entry)
+    and by its whole stored map come out the same for every cell of a randomly warped
+    grid, spheres of random size placed anywhere near it (most cells turned down, some
+    by the boxes, some by the separating axis, some by the mapped corners' box)."""
+    from curvisplat.geometry import cell_boxes
+    from curvisplat.geometry.cells import boxes_float32
+    from curvisplat.sampling import _lists
+
+    rng = np.random.default_rng(seed)
+    dims, size = np.array([5, 5, 5]), 0.1
+    grid = box_grid(tuple(dims), lengths=tuple(size * (dims - 1)), origin=(origin,) * 3)
+    nodes = grid.points + rng.uniform(-0.3, 0.3, grid.points.shape) * size
+    boxes = boxes_float32(cell_boxes(np.ascontiguousarray(nodes)))
+    flat = np.ascontiguousarray(nodes.reshape(-1, 3))
+    cells = dims - 1
+    si, sj = int(dims[1] * dims[2]), int(dims[2])
+    frame = np.empty((5, 3))
+    met = 0
+    for _ in range(20):
+        r = rng.uniform(0.1, 2.0) * size
+        centers = origin + rng.uniform(-0.1, 0.5, size=(1, 3))
+        rb, half = np.array([r]), np.full((1, 3), r)
+        minv = (np.eye(3) / r)[None]
+        _lists._frame(0, centers, minv, half, rb, rb / rb**2, frame)
+        for k in range(cells[2]):
+            for j in range(cells[1]):
+                for i in range(cells[0]):
+                    g = i + cells[0] * (j + cells[1] * k)
+                    row = i * si + j * sj + k
+                    alone = _lists._meets(g, row, si, sj, frame, boxes, flat, True)
+                    assert alone == _lists._meets(g, row, si, sj, frame, boxes, flat, False)
+                    met += alone
+    assert 0 < met < 20 * cells.prod()  # both kinds of answer came up
 
 
 @settings(max_examples=300, deadline=None)

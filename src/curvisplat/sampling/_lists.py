@@ -229,11 +229,29 @@ def list_find(p, lid, centers, minv, rb, unit, heads, ids, balls, fill, nxt, sla
 
 
 @inline
-def _meets(g, n, si, sj, frame, cell_boxes, nodes) -> bool:
+def _mapped(frame, x, y, z, sphere):
+    """The vector (x, y, z) through the unit-ball map in rows 0-2 of ``frame``
+    (:func:`_meets`' ``sphere``: a multiple of the identity)."""
+    if sphere:
+        m = frame[0, 0]
+        return m * x, m * y, m * z
+    return (
+        frame[0, 0] * x + frame[0, 1] * y + frame[0, 2] * z,
+        frame[1, 0] * x + frame[1, 1] * y + frame[1, 2] * z,
+        frame[2, 0] * x + frame[2, 1] * y + frame[2, 2] * z,
+    )
+
+
+@inline
+def _meets(g, n, si, sj, frame, cell_boxes, nodes, sphere) -> bool:
     """Can an extent overlap global cell ``g``, whose corner (i, j, k) is node row ``n``
     of ``nodes`` and whose block's node strides are ``si``, ``sj``? ``frame`` (5, 3):
     the extent's unit-ball map (rows 0-2), the half widths of its axis-aligned box (row
-    3) and its centre (row 4), :func:`_frame`. First the two bounding boxes; then the
+    3) and its centre (row 4), :func:`_frame`; ``sphere``: is the map a multiple of the
+    identity (then only its first entry is read: the products with its zeros left out
+    are exact zeros)? Pass it as a constant, so that each inlined copy keeps one of the
+    two ways and no test in its loop (a test of a variable there made the walk 60 %
+    slower). First the two bounding boxes; then the
     cell's 8 corners mapped to the extent's unit-ball coordinates: the cell lies in the
     convex hull of its corners, so if the box around the mapped corners misses the unit
     ball, so does the cell, and likewise if every mapped corner lies beyond the plane at
@@ -250,9 +268,7 @@ def _meets(g, n, si, sj, frame, cell_boxes, nodes) -> bool:
     bx = 0.5 * (np.float64(cell_boxes[g, 0]) + np.float64(cell_boxes[g, 3])) - c[0]
     by = 0.5 * (np.float64(cell_boxes[g, 1]) + np.float64(cell_boxes[g, 4])) - c[1]
     bz = 0.5 * (np.float64(cell_boxes[g, 2]) + np.float64(cell_boxes[g, 5])) - c[2]
-    e0 = frame[0, 0] * bx + frame[0, 1] * by + frame[0, 2] * bz
-    e1 = frame[1, 0] * bx + frame[1, 1] * by + frame[1, 2] * bz
-    e2 = frame[2, 0] * bx + frame[2, 1] * by + frame[2, 2] * bz
+    e0, e1, e2 = _mapped(frame, bx, by, bz, sphere)
     en = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
     if en > 0.0:
         e0, e1, e2 = e0 / en, e1 / en, e2 / en
@@ -264,9 +280,7 @@ def _meets(g, n, si, sj, frame, cell_boxes, nodes) -> bool:
         dx = nodes[r, 0] - c[0]
         dy = nodes[r, 1] - c[1]
         dz = nodes[r, 2] - c[2]
-        u0 = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
-        u1 = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
-        u2 = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
+        u0, u1, u2 = _mapped(frame, dx, dy, dz, sphere)
         lo0, hi0 = min(lo0, u0), max(hi0, u0)
         lo1, hi1 = min(lo1, u1), max(hi1, u1)
         lo2, hi2 = min(lo2, u2), max(hi2, u2)
@@ -357,6 +371,7 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
     si = blocks.dims[b, 1] * sj
     set_ball(k, centers, rb, lists.balls)
     _frame(k, centers, minv, half, rb, unit, frame)
+    sphere = unit[k] > 0.0
     # the lists' arrays taken out once, and each entry made here, not by _enter: an
     # inlined helper given the lists (or their arrays) took a reference to each of
     # them, an atomic count, for every cell entered (about 25 a point: the walk's
@@ -412,7 +427,11 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
             if stamp[nb] == k:
                 continue
             stamp[nb] = k
-            if _meets(nb, nrow, si, sj, frame, cell_boxes, nodes):
+            if sphere:  # (a constant in each _meets: no test in its loop)
+                met = _meets(nb, nrow, si, sj, frame, cell_boxes, nodes, True)
+            else:
+                met = _meets(nb, nrow, si, sj, frame, cell_boxes, nodes, False)
+            if met:
                 queue[tail] = moved
                 tail += 1
     if block_boxes.shape[0] > 1:
@@ -451,7 +470,7 @@ def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, sta
         ni, nj = blocks.lattice[b2, 0], blocks.lattice[b2, 1]
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, lid % ni, (lid // ni) % nj,
                               lid // (ni * nj))  # fmt: skip
-        if _meets(g2, n, si, sj, frame, cell_boxes, blocks.nodes):
+        if _meets(g2, n, si, sj, frame, cell_boxes, blocks.nodes, False):
             _list_add(g2, k, lists)
 
 
