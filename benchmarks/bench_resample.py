@@ -54,8 +54,9 @@ def main() -> None:
         ("blunt fin", fin, "density", {"ratio_threshold": 15.0, "target_points": 85_000}),
         ("sheared shell 40x40x20", sheared_shell(), "front", {}),
         ("blunt fin, 4 blocks", cs.datasets.blunt_fin_blocks(fin), "density", {}),
-        # (sampled serially, its gap filling in lattice order: a search does not stop a
-        # sampling midway here)
+        # (sampled serially, its gap filling in lattice order: a search stops a sampling
+        # once the filled cells hold a quarter of the predicted points, from the first
+        # block's cells alone)
         (
             "blunt fin, 4 blocks",
             cs.datasets.blunt_fin_blocks(fin),

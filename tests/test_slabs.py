@@ -297,6 +297,35 @@ def test_a_check_that_turns_the_estimate_down_stops_the_run(blunt_fin):
     assert stopped.value.estimate == pytest.approx(full, rel=0.06)
 
 
+def test_a_search_stops_a_serial_sampling_it_will_throw_away(blunt_fin, monkeypatch):
+    """The blunt fin cut into 4 blocks is sampled serially, as one group: with linear
+    variance the search's first sampling stops once the filled cells hold a quarter of
+    the predicted points, the second holds the target, and the set is the one a fixed
+    run at the lambda found makes."""
+    grid = cs.datasets.blunt_fin_blocks(blunt_fin)
+    outcomes = []
+    run = poisson._run
+
+    def spy(*args, **kwargs):
+        try:
+            out = run(*args, **kwargs)
+        except slabs.StoppedEarly as early:
+            outcomes.append(("stopped", early.estimate))
+            raise
+        outcomes.append(("full", out[0]["is_sphere"].shape[0]))
+        return out
+
+    monkeypatch.setattr(poisson, "_run", spy)
+    s = cs.resample(grid, "density", variance_mode="linear", target_points=85_000,
+                    hierarchy=False)  # fmt: skip
+    assert [kind for kind, _ in outcomes] == ["stopped", "full"]
+    assert abs(s.n_points - 85_000) <= 0.05 * 85_000
+    monkeypatch.setattr(poisson, "_run", run)
+    fixed = cs.resample(grid, "density", variance_mode="linear", hierarchy=False,
+                        lam=s.meta["parameters"]["lam"])  # fmt: skip
+    assert _same(s, fixed) and np.array_equal(s.sphere_weights, fixed.sphere_weights)
+
+
 def test_a_search_stops_the_sampling_it_will_throw_away(blunt_fin, monkeypatch):
     """With linear variance the prediction is 12 % high on the fin: the first sampling
     stops midway, the second holds the target, and the set is the one a fixed run at the

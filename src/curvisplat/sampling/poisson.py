@@ -393,8 +393,9 @@ def _run(
     ``weigh``), and their points concatenated in order; the rest one group after the
     other. Returns the points' arrays, the number of darts thrown and the per-cell
     extent lists (None when sampled in parallel parts: their extents are numbered per
-    part). ``check``: a single block's sampling in slabs asks it midway whether the
-    count it is heading for will do, and stops if not (:func:`.slabs.sample_slabs`);
+    part). ``check``: a single block's sampling in slabs (or one group of blocks
+    sampled serially, :func:`_sample`) asks it midway whether the count it is heading
+    for will do, and stops if not (:func:`.slabs.sample_slabs`);
     ``done``, where given, is told its count there once its points are in, before they
     are copied out (see there)."""
     import threading
@@ -609,6 +610,23 @@ def _splat_set(result: dict[str, np.ndarray], multi: bool, boundary, meta: dict)
     )
 
 
+def _predicted_shares(prep: _Prepared, rate, params: SamplingParameters,
+                      order: np.ndarray) -> np.ndarray:  # fmt: skip
+    """(C,) float64: the share of the predicted points in the cells ``order[: c + 1]``
+    (rows of ``prep.grid.cells``), for each c: :func:`._darts.cell_stats`' cell volume
+    over the local extent's, summed in order."""
+    from . import _darts
+
+    grid = prep.grid
+    stats = _darts.cell_stats(
+        grid.fields, np.ascontiguousarray(grid.rows[order]),
+        np.ascontiguousarray(grid.strides[order]), rate,
+        np.ascontiguousarray(prep.cell_volume[order]), params.fill, FILL_MOST,
+    )  # fmt: skip
+    cum = np.cumsum(stats[:, 3])
+    return cum / cum[-1] if cum.size and cum[-1] > 0 else np.ones(order.size)
+
+
 def _in_slabs(groups: list, max_points: int | None, serial: bool) -> bool:
     """Is a sampling of ``groups`` one that :func:`_sample` makes in slabs (where
     :func:`.slabs.plan_slabs` finds them)?"""
@@ -636,9 +654,18 @@ def _sample(
     thrown away goes). Arrays are sized from the predicted count ``expect``
     and, if they or the per-cell lists fill up, grown and the run started again from the
     seed (so the result does not depend on the first guess). ``check`` and ``done``:
-    see :func:`_run` (slabs only)."""
+    see :func:`_run` (``done`` in slabs only; serially, where the blocks are sampled as
+    one group, ``check`` is asked once the filled cells hold a quarter of the predicted
+    points and again at :data:`.slabs.CHECK_SHARE`)."""
     from . import _darts, _lists
-    from .slabs import ReachedTooFar, brick_order, plan_slabs, sample_slabs
+    from .slabs import (
+        CHECK_SHARE,
+        ReachedTooFar,
+        StoppedEarly,
+        brick_order,
+        plan_slabs,
+        sample_slabs,
+    )
 
     if _in_slabs(groups, max_points, serial):
         # (a pure function of the grid and the parameters: the set does not depend on
@@ -688,15 +715,30 @@ def _sample(
                 bar.update(int(state[_darts.N_POINTS] - before))
             order = np.concatenate([np.arange(lo, hi, dtype=np.int64) for lo, hi in ranges])
             step = max(1, order.size // 20)
+            # a search's check (one group only): the count this run heads for, asked once
+            # the filled cells hold a quarter of the predicted points, and again at
+            # CHECK_SHARE (as the slabs' first gap filling phase and their later one)
+            share = (
+                _predicted_shares(prep, rate, params, order) if check and len(groups) == 1 else None
+            )
+            asks = [0.25, CHECK_SHARE]
+            passed = int(state[_darts.N_POINTS])
             for first in range(0, order.size, step):
                 if state[_darts.N_POINTS] >= limit or overflowed():
                     break
                 before = state[_darts.N_POINTS]
+                end = min(order.size, first + step)
                 _darts.gap_fill(
                     prep.grid, rate, out, lists, scratch, covered, state, params.fill,
-                    FILL_MOST, order, first, min(order.size, first + step), limit,
+                    FILL_MOST, order, first, end, limit,
                 )  # fmt: skip
                 bar.update(int(state[_darts.N_POINTS] - before))
+                if share is not None and asks and share[end - 1] >= asks[0] and end < order.size:
+                    gained = int(state[_darts.N_POINTS]) - passed
+                    estimate = passed + gained / share[end - 1]
+                    if not check(estimate, float(share[end - 1])):
+                        raise StoppedEarly(estimate)
+                    asks = [a for a in asks if a > share[end - 1]]
         n = int(state[_darts.N_POINTS])
         if overflowed():
             chunks *= 2
