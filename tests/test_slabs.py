@@ -278,6 +278,37 @@ def test_the_early_estimates_are_near_the_count_the_run_makes(blunt_fin, monkeyp
         assert abs(estimate / count - 1) <= (0.05 if share >= slabs.CHECK_SHARE else 0.06)
 
 
+def test_a_search_asks_after_half_the_first_colour_and_keeps_the_fixed_runs_set(
+    blunt_fin, monkeypatch
+):
+    """With linear variance the fin's plan has a first fill colour of 4 slabs: a run
+    with a check fills it in two halves and is first asked after the first (a smaller
+    share than the whole colour holds), and, every estimate accepted, makes the set
+    (points, order and darts) a run without a check makes."""
+    plans = _plans(monkeypatch)
+    seen, _ = _estimates(blunt_fin, monkeypatch, variance_mode="linear", lam=0.69)
+    plan = plans[-1]
+    colours = slabs.FILL_COLOURS if plan.n_slabs >= 2 * slabs.FILL_COLOURS else 2
+    first = np.arange(plan.n_slabs)[::colours]
+    assert first.size >= slabs.SPLIT_SLABS
+    half = plan.expect[first[0::2]].sum() / plan.expect.sum()
+    assert seen[0][1] == pytest.approx(half)
+    monkeypatch.undo()
+    options = dict(variance_mode="linear", lam=0.69, hierarchy=False)
+    checked = []
+    sample = slabs.sample_slabs
+
+    def spy(*args):
+        return sample(*args[:7], lambda estimate, share: checked.append(share) or True)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(slabs, "sample_slabs", spy)
+        asked = cs.resample(blunt_fin, "density", **options)
+    assert checked
+    plain = cs.resample(blunt_fin, "density", **options)
+    assert _same(asked, plain) and np.array_equal(asked.sphere_weights, plain.sphere_weights)
+
+
 def test_the_early_estimate_on_a_clustered_grid(monkeypatch):
     from helpers import wall_grid
 

@@ -53,6 +53,10 @@ ENTRIES_PER_ID = 4
 #: gap filling phase, and again once the filled slabs hold at least this share of the
 #: predicted points (each time only with a phase still to come)
 CHECK_SHARE = 0.5
+#: a run given a ``check`` fills the first colour's slabs in two halves (every other
+#: slab), and is first asked after the first half, where the colour has at least this
+#: many slabs (two a half: a half of one slab would leave a thread of two idle)
+SPLIT_SLABS = 4
 
 
 @dataclass
@@ -356,8 +360,9 @@ class _SlabRun:
         """Rounds of one random pass per slab, the even slabs' phase and the odd slabs'
         taking turns to go first, until no cell is active; then the gap filling, in
         phases of every :data:`FILL_COLOURS`-th slab. ``check``: as in
-        :func:`sample_slabs`, asked after the first gap filling phase and after the
-        first that brings the filled slabs to :data:`CHECK_SHARE` of the predicted
+        :func:`sample_slabs`, asked after the first gap filling phase (the first half of
+        the first colour's slabs, where it has :data:`SPLIT_SLABS` or more) and after
+        the first that brings the filled slabs to :data:`CHECK_SHARE` of the predicted
         points, each time only if another phase follows."""
         from . import _darts
 
@@ -378,11 +383,21 @@ class _SlabRun:
         colour = np.arange(self.plan.n_slabs) % colours
         passed = self.counts()  # each slab's points from the random passes
         expect = self.plan.expect
+        # the phases: each colour's slabs, the first colour's in two halves for a search
+        # (slabs of one colour never meet, so the halves give the same points and lists)
+        steps = [np.nonzero(colour == side)[0] for side in range(colours)]
+        split = check is not None and steps[0].size >= SPLIT_SLABS
+        if split:
+            steps[:1] = [steps[0][0::2], steps[0][1::2]]
+        filled = np.zeros(self.plan.n_slabs, dtype=np.bool_)
         asked = False
-        for side in range(colours):
-            self.phase(np.nonzero(colour == side)[0], 0, bar)
-            filled = colour <= side
-            if check is None or side == colours - 1:
+        mark = len(self.spans)
+        for step, members in enumerate(steps):
+            self.phase(members, 0, bar)
+            if split and step == 1:  # the halves' points numbered as one phase's
+                self.spans[mark:] = sorted(self.spans[mark:])
+            filled[members] = True
+            if check is None or step == len(steps) - 1:
                 continue
             share = float(expect[filled].sum() / expect.sum()) if expect.sum() > 0 else 1.0
             if share >= CHECK_SHARE or not asked:
