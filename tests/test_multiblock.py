@@ -283,3 +283,71 @@ def test_the_dart_kernels_rows_of_cells_are_their_corners_node_rows(blunt_fin):
     nodes = blocks.nodes[rows]  # the corner (i, j, k) of each cell, its block's node
     for c in (0, 1234, 4999):
         np.testing.assert_array_equal(nodes[c], grids[b[c]].points[i[c], j[c], k[c]])
+
+
+#: the split blocks' node ranges in the single grid (i, j), as blunt_fin_blocks cuts it
+SPLIT_NODES = [(slice(0, 22), slice(0, 18)), (slice(0, 22), slice(16, None)),
+               (slice(20, None), slice(0, 18)), (slice(20, None), slice(16, None))]  # fmt: skip
+
+
+def _volumes(grid) -> np.ndarray:
+    """(I-1, J-1, K-1) the grid's cell volumes."""
+    from curvisplat.geometry.cells import lattice_volumes
+
+    shape = tuple(n - 1 for n in grid.dims)
+    return lattice_volumes(grid.points).reshape(shape[::-1]).transpose(2, 1, 0)
+
+
+def _prepared(blocks, variances=None, nubar=None):
+    from curvisplat.sampling import poisson
+
+    values = [b.scalar_values("density")[0] for b in blocks]
+    return poisson._prepare(blocks, values, 4.0, variances, nubar=nubar)
+
+
+def test_each_cell_of_the_split_fin_counts_once_where_blocks_share_it(blunt_fin):
+    """Where two blocks share a layer of cells, one copy of each cell owns all of its
+    volume and the other none: the owned volumes, added up per cell of the single grid,
+    are its cell volumes (the blocks' own cell volumes count the layers twice)."""
+    blocks = cs.datasets.blunt_fin_blocks(blunt_fin)
+    prep = _prepared(blocks)
+    single = _volumes(blunt_fin)
+    per_cell = np.zeros_like(single)
+    owned = prep.owned_volume
+    offset = prep.grid.blocks.offset
+    for b, (si, sj) in enumerate(SPLIT_NODES):
+        shape = tuple(n - 1 for n in blocks[b].dims)
+        mine = owned[offset[b] : offset[b + 1]].reshape(shape[::-1]).transpose(2, 1, 0)
+        cells = (slice(si.start, None if si.stop is None else si.stop - 1),
+                 slice(sj.start, None if sj.stop is None else sj.stop - 1))  # fmt: skip
+        per_cell[cells] += mine
+        assert set(np.unique(mine / _volumes(blocks[b])).round(12)) <= {0.0, 1.0}
+    np.testing.assert_allclose(per_cell, single, rtol=1e-12)
+    assert prep.cell_volume.sum() > 1.01 * single.sum()
+
+
+def test_the_overset_fin_owns_the_single_grids_volume(blunt_fin):
+    """The background (a hole cut) and the refined block over it own the single grid's
+    volume between them: the shell where both are valid counts once."""
+    prep = _prepared(cs.datasets.blunt_fin_overset(blunt_fin))
+    single = float(_volumes(blunt_fin).sum())
+    assert prep.owned_volume.sum() == pytest.approx(single, rel=2e-3)
+    assert prep.cell_volume.sum() > prep.owned_volume.sum()
+
+
+def test_the_split_fins_predicted_count_is_the_single_grids(blunt_fin):
+    """With the single grid's variance and threshold the split fin's extents are the
+    single grid's (but for the one-sided Jacobians at the cuts), and so is its predicted
+    count: within 0.2 %, where counting the shared layers twice put it 5 % above."""
+    from curvisplat.analysis import scalar_variance
+    from curvisplat.sampling import poisson
+
+    variance = scalar_variance(blunt_fin.scalar_values("density")[0])
+    one = _prepared([blunt_fin], [variance])
+    split = _prepared(cs.datasets.blunt_fin_blocks(blunt_fin),
+                      [variance[i, j] for i, j in SPLIT_NODES], nubar=one.nubar)  # fmt: skip
+    for linear in (False, True):
+        for lam in (0.5, 0.79):
+            a = poisson._expected_points(one, lam, linear, 10.0)
+            b = poisson._expected_points(split, lam, linear, 10.0)
+            assert b == pytest.approx(a, rel=2e-3)

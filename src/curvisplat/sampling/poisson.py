@@ -125,6 +125,10 @@ class _Prepared:
     rmin: float
     block_order: list[list[tuple[int, int]]]  # groups of blocks' rows of grid.cells, in order
     source: tuple = ()  # (grids, values, variances) the structures were made from
+    #: (C,) the part of each cell's volume that is its own in the union (where blocks
+    #: overlap, :func:`owned_volume`): what the predicted counts integrate over (the
+    #: cell volumes themselves where no cells overlap, or None: likewise)
+    owned_volume: np.ndarray | None = None
 
 
 def _prepare(
@@ -180,6 +184,7 @@ def _prepare(
     )
     rows, strides = _cell_rows(blocks, cells)
     boxes = boxes_float32(boxes)  # (the walks of register read them: half the bytes)
+    volume = blocks.volume if cells.shape[0] == blocks.volume.shape[0] else blocks.volume[cells]
     return _Prepared(
         grid=SamplingGrid(
             blocks,
@@ -192,14 +197,56 @@ def _prepare(
         ),
         n_cells=int(blocks.offset[-1]),
         # (every cell sampled: the blocks' own array, not a copy of it)
-        cell_volume=blocks.volume
-        if cells.shape[0] == blocks.volume.shape[0]
-        else blocks.volume[cells],
+        cell_volume=volume,
         nubar=float(nu * sigma_mean) if nubar is None else float(nubar),
         rmin=1e-7 * diag if rmin is None else float(rmin),
         block_order=_finest_first(blocks, cells),
         source=(grids, values, variances),
+        owned_volume=owned_volume(grids, blocks, cells, volume),
     )
+
+
+#: :func:`owned_volume` tests this many points along each lattice direction of a cell
+OWNED_POINTS = 1
+
+
+def owned_volume(grids, blocks, cells: np.ndarray, volume: np.ndarray) -> np.ndarray:
+    """(C,) float64: the volume of each cell of ``cells`` (global ids) that the union
+    gives it, where a finer cell of another block (or an equal one of a lower block, as
+    at a shared layer of cells) holds part of it: its volume times the share of
+    :data:`OWNED_POINTS` cubed points (the middles of as many sub-cells) it owns
+    (:func:`.geometry.locate.locate_points`); ``volume`` (the cells' volumes) itself where
+    no cell may overlap another."""
+    from ..geometry.locate import locate_points
+
+    overlap = np.flatnonzero(blocks.overlap[cells])
+    if overlap.size == 0:
+        return volume
+    g = cells[overlap].astype(np.int64)
+    b = blocks.cell_block[g].astype(np.int64)
+    lid = g - blocks.offset[b]
+    lattice = blocks.lattice[b]
+    ijk = np.stack([lid % lattice[:, 0], (lid // lattice[:, 0]) % lattice[:, 1],
+                    lid // (lattice[:, 0] * lattice[:, 1])], axis=1)  # fmt: skip
+    corners = np.empty((g.size, 2, 2, 2, 3))
+    for block in np.unique(b).tolist():
+        at = np.flatnonzero(b == block)
+        i, j, k = ijk[at].T
+        pts = grids[block].points
+        for di, dj, dk in np.ndindex(2, 2, 2):
+            corners[at, di, dj, dk] = pts[i + di, j + dj, k + dk]
+    t = (np.arange(OWNED_POINTS) + 0.5) / OWNED_POINTS  # the sub-cells' middles
+    u, v, w = (a.ravel() for a in np.meshgrid(t, t, t, indexing="ij"))
+    # the trilinear map at each (u, v, w): (cells, points, 3)
+    weight = np.stack([np.where(di, u, 1 - u) * np.where(dj, v, 1 - v) * np.where(dk, w, 1 - w)
+                       for di, dj, dk in np.ndindex(2, 2, 2)], axis=1)  # fmt: skip
+    queries = np.einsum("pc,ncx->npx", weight, corners.reshape(g.size, 8, 3)).reshape(-1, 3)
+    hints = np.repeat(np.concatenate([b[:, None], ijk], axis=1), u.size, axis=0)
+    owner, owner_lid, _ = locate_points(blocks, queries, hints)
+    mine = (owner == np.repeat(b, u.size)) & (owner_lid == np.repeat(lid, u.size))
+    out = np.array(volume, dtype=np.float64, copy=True)
+    out[overlap] *= mine.reshape(g.size, u.size).mean(axis=1)
+    return out
 
 
 #: blocks whose cells, where they overlap, differ less than this in volume are sampled
@@ -308,6 +355,11 @@ def _rate(prep: _Prepared, lam: float, linear: bool, ratio: float):
     return RateParams(float(lam), prep.nubar, bool(linear), float(ratio), prep.rmin, SLACK)
 
 
+def _owned(prep: _Prepared) -> np.ndarray:
+    """(C,) the cells' volumes in the union (:func:`owned_volume`)."""
+    return prep.cell_volume if prep.owned_volume is None else prep.owned_volume
+
+
 def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float,
                      cells: int | None = None) -> float:  # fmt: skip
     """The predicted count at ``lam``: the packing factor times the number of extents
@@ -317,7 +369,7 @@ def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float,
 
     rate = _rate(prep, lam, linear, ratio)
     scratch = _darts.new_scratch(1)
-    grid, volume = prep.grid, prep.cell_volume
+    grid, volume = prep.grid, _owned(prep)
     step = 1 if cells is None else max(1, grid.rows.shape[0] // cells)
     if step > 1:
         grid = grid._replace(rows=np.ascontiguousarray(grid.rows[::step]),
@@ -621,7 +673,7 @@ def _predicted_shares(prep: _Prepared, rate, params: SamplingParameters,
     stats = _darts.cell_stats(
         grid.fields, np.ascontiguousarray(grid.rows[order]),
         np.ascontiguousarray(grid.strides[order]), rate,
-        np.ascontiguousarray(prep.cell_volume[order]), params.fill, FILL_MOST,
+        np.ascontiguousarray(_owned(prep)[order]), params.fill, FILL_MOST,
     )  # fmt: skip
     cum = np.cumsum(stats[:, 3])
     return cum / cum[-1] if cum.size and cum[-1] > 0 else np.ones(order.size)
