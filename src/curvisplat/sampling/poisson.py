@@ -207,16 +207,21 @@ def _prepare(
 
 
 #: :func:`owned_volume` tests this many points along each lattice direction of a cell
+#: (one: its middle; exact where the blocks' cells align, as at a shared layer or a
+#: refined block over a hole; elsewhere a cell cut by another block's edge counts whole
+#: or not at all: on a box with a finer box turned askew inside it the owned volumes
+#: added up miss the union's by 0.4 %, enough for a predicted count)
 OWNED_POINTS = 1
 
 
 def owned_volume(grids, blocks, cells: np.ndarray, volume: np.ndarray) -> np.ndarray:
     """(C,) float64: the volume of each cell of ``cells`` (global ids) that the union
     gives it, where a finer cell of another block (or an equal one of a lower block, as
-    at a shared layer of cells) holds part of it: its volume times the share of
-    :data:`OWNED_POINTS` cubed points (the middles of as many sub-cells) it owns
-    (:func:`.geometry.locate.locate_points`); ``volume`` (the cells' volumes) itself where
-    no cell may overlap another."""
+    at a shared layer of cells) may hold part of it: its volume times the share of
+    :data:`OWNED_POINTS` cubed points (the middles of as many sub-cells) its block owns
+    in it (:func:`.geometry.locate.locate_points`); ``volume`` (the cells' volumes)
+    itself where no cell may overlap another. (:func:`union_volume`, the union's volume
+    the set records, integrates the ownership by Monte Carlo instead.)"""
     from ..geometry.locate import locate_points
 
     overlap = np.flatnonzero(blocks.overlap[cells])
