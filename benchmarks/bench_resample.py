@@ -54,9 +54,10 @@ def main() -> None:
         ("blunt fin", fin, "density", {"ratio_threshold": 15.0, "target_points": 85_000}),
         ("sheared shell 40x40x20", sheared_shell(), "front", {}),
         ("blunt fin, 4 blocks", cs.datasets.blunt_fin_blocks(fin), "density", {}),
-        # (sampled serially, its gap filling in lattice order: a search stops a sampling
-        # once the filled cells hold a quarter of the predicted points, from the first
-        # block's cells alone)
+        # (sampled serially, its gap filling in lattice order: a search asks a sampling
+        # once the filled cells hold a quarter of the predicted points and again at half;
+        # at a quarter the estimate comes from the first block's cells alone, and runs
+        # some 5-7 % high)
         (
             "blunt fin, 4 blocks",
             cs.datasets.blunt_fin_blocks(fin),

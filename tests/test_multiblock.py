@@ -109,8 +109,8 @@ def test_one_poisson_set_covers_the_union(blunt_fin, case, request):
     assert splats.coverage(blocks, n=100_000) >= 0.9985
     assert splats.sphere_blocks.dtype == np.int32 and splats.ellipsoid_blocks.dtype == np.int32
     assert set(np.unique(splats.blocks())) == set(range(len(blocks)))
-    # the union is the single grid: its volume, to the Monte Carlo error of the cells
-    # that blocks may share (about 1e-4 here)
+    # the union is the single grid: its volume (the owned volumes, exact where the
+    # blocks' cells align, as here)
     assert splats.meta["volume"] == pytest.approx(
         cell_volumes(blunt_fin.points, all_cells(blunt_fin.dims)).sum(), rel=1e-3
     )
@@ -351,3 +351,31 @@ def test_the_split_fins_predicted_count_is_the_single_grids(blunt_fin):
             a = poisson._expected_points(one, lam, linear, 10.0)
             b = poisson._expected_points(split, lam, linear, 10.0)
             assert b == pytest.approx(a, rel=2e-3)
+
+
+def test_a_finer_box_askew_inside_a_box_owns_its_place(blunt_fin):
+    """A box with a finer box turned 17 degrees inside it (cells that do not align):
+    the union is the outer box, 1.0 cubed; the owned volumes add up to it within 1 %
+    (each cell the inner box's edge cuts counts whole or not at all), the cells' own to
+    the outer box plus the inner one, and the set records the owned sum."""
+    from helpers import box_grid
+
+    outer = box_grid((21, 21, 21))
+    s = np.linspace(-0.185, 0.185, 17)
+    x, y, z = np.meshgrid(s, s, s, indexing="ij")
+    turn = np.deg2rad(17.0)
+    inner = cs.CurvilinearGrid(np.stack([0.52 + np.cos(turn) * x - np.sin(turn) * y,
+                                         0.47 + np.sin(turn) * x + np.cos(turn) * y,
+                                         0.493 + z], axis=-1))  # fmt: skip
+    blocks = [outer, inner]
+    for b in blocks:
+        b.fields["density"] = b.points[..., 0] + 2.0 * b.points[..., 2]
+    prep = _prepared(blocks)
+    assert prep.cell_volume.sum() == pytest.approx(1.0 + 0.37**3, rel=1e-9)
+    assert prep.owned_volume.sum() == pytest.approx(1.0, rel=1e-2)
+    # the inner box's cells own themselves; the outer box's cells inside it own nothing
+    inner_cells = prep.grid.blocks.offset[1]
+    assert np.all(prep.owned_volume[inner_cells:] == prep.cell_volume[inner_cells:])
+    assert (prep.owned_volume[:inner_cells] == 0).sum() >= 0.9 * 0.37**3 / 0.05**3
+    splats = cs.resample(blocks, lam=0.5, weights=False, hierarchy=False)
+    assert splats.meta["volume"] == pytest.approx(float(prep.owned_volume.sum()), rel=1e-12)

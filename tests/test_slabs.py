@@ -330,9 +330,8 @@ def test_a_check_that_turns_the_estimate_down_stops_the_run(blunt_fin):
 
 def test_a_search_stops_a_serial_sampling_it_will_throw_away(blunt_fin, monkeypatch):
     """The blunt fin cut into 4 blocks is sampled serially, as one group: with linear
-    variance the search's first sampling stops once the filled cells hold a quarter of
-    the predicted points, the second holds the target, and the set is the one a fixed
-    run at the lambda found makes."""
+    variance the search's first sampling stops during its gap filling, the second holds
+    the target, and the set is the one a fixed run at the lambda found makes."""
     grid = cs.datasets.blunt_fin_blocks(blunt_fin)
     outcomes = []
     run = poisson._run

@@ -207,7 +207,8 @@ def resample_files(refs: list, scalar, params, *, weights: bool, hierarchy: bool
 
 
 def _volume(summaries: list) -> float:
-    """The union's volume as :func:`.poisson.union_volume` sums it for blocks apart."""
+    """The union's volume for blocks apart: their cells' volumes, every cell whole (as
+    :func:`.poisson.owned_volume` counts cells that overlap none)."""
     total = 0.0
     for s in summaries:
         total += s["volume"]

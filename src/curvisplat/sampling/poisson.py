@@ -210,7 +210,8 @@ def _prepare(
 #: (one: its middle; exact where the blocks' cells align, as at a shared layer or a
 #: refined block over a hole; elsewhere a cell cut by another block's edge counts whole
 #: or not at all: on a box with a finer box turned askew inside it the owned volumes
-#: added up miss the union's by 0.4 %, enough for a predicted count)
+#: added up miss the union's by 0.4 %; enough for a predicted count, and for the
+#: union's volume a set records, which scales its kernels only where it has no weights)
 OWNED_POINTS = 1
 
 
@@ -220,8 +221,9 @@ def owned_volume(grids, blocks, cells: np.ndarray, volume: np.ndarray) -> np.nda
     at a shared layer of cells) may hold part of it: its volume times the share of
     :data:`OWNED_POINTS` cubed points (the middles of as many sub-cells) its block owns
     in it (:func:`.geometry.locate.locate_points`); ``volume`` (the cells' volumes)
-    itself where no cell may overlap another. (:func:`union_volume`, the union's volume
-    the set records, integrates the ownership by Monte Carlo instead.)"""
+    itself where no cell may overlap another. Added up: the union's volume (the set's
+    ``meta["volume"]``). The cost is one point location a cell that may overlap
+    another, whatever the number of blocks."""
     from ..geometry.locate import locate_points
 
     overlap = np.flatnonzero(blocks.overlap[cells])
@@ -363,6 +365,17 @@ def _rate(prep: _Prepared, lam: float, linear: bool, ratio: float):
 def _owned(prep: _Prepared) -> np.ndarray:
     """(C,) the cells' volumes in the union (:func:`owned_volume`)."""
     return prep.cell_volume if prep.owned_volume is None else prep.owned_volume
+
+
+def _union_volume(prep: _Prepared) -> float:
+    """The union's volume, world units cubed: the cells' owned volumes summed block by
+    block (as a worker's summary of each block sums its own: the same float)."""
+    owned, cells, offset = _owned(prep), prep.grid.cells, prep.grid.blocks.offset
+    ends = np.searchsorted(cells, offset)
+    total = 0.0
+    for b in range(offset.shape[0] - 1):
+        total += float(owned[ends[b] : ends[b + 1]].sum())
+    return total
 
 
 def _expected_points(prep: _Prepared, lam: float, linear: bool, ratio: float,
@@ -1049,7 +1062,7 @@ def resample(
                 )
     prep = _prepare(grids, values, nu, variances)
     params = SamplingParameters(lam, nu, ratio_threshold, variance_mode, max_misses, fill, seed)
-    finish = _Finish(grids, values, prep.grid.blocks, float(prep.cell_volume.sum()), scalar_name,
+    finish = _Finish(grids, values, prep.grid.blocks, _union_volume(prep), scalar_name,
                      target_points, max_points, weights, hierarchy)  # fmt: skip
     if client is not None:
         from .distributed import submit_parts
@@ -1105,7 +1118,9 @@ class _Finish:
     grids: list
     values: list
     blocks: object  # the grid's BlockSet
-    cell_volume: float  # the sampled cells' volume, world units cubed
+    #: the union's volume, world units cubed: the sampled cells' volumes, where cells of
+    #: several blocks overlap the parts they own (:func:`owned_volume`)
+    volume: float
     scalar_name: str
     target_points: int | None
     max_points: int | None
@@ -1138,7 +1153,7 @@ class _Finish:
             "seed": params.seed,
             "darts": darts,
             "grid_dims": [list(g.dims) for g in grids] if multi else list(first.dims),
-            "volume": union_volume(blocks, params.seed) if multi else self.cell_volume,
+            "volume": self.volume,
             "bounds": list(union_bounds(grids)),
             "scalar_range": [
                 float(min(v.min() for v in values)),
@@ -1177,39 +1192,6 @@ class _Finish:
         del lists
         trim_heap()
         return hierarchical_order(splats) if self.hierarchy else splats
-
-
-def union_volume(blocks, seed: int = 0, per_block: int = 20_000) -> float:
-    """The volume of the union of a multi-block grid's valid cells (world units cubed).
-
-    A block's cells that no finer cell of another block can overlap count whole; each
-    cell it may share counts the mean of ``|det J| * [the block owns the point]`` over
-    points uniform in (u, v, w) (Monte Carlo, about ``per_block`` points a block, at
-    least one a cell; exact where blocks do not overlap).
-    """
-    from ..geometry import det_jacobian, locate_points, trilinear
-
-    rng = np.random.default_rng(seed)
-    total = 0.0
-    for b in range(blocks.lattice.shape[0]):
-        first, last = int(blocks.offset[b]), int(blocks.offset[b + 1])
-        valid = ~blocks.blanked[first:last]
-        shared = valid & blocks.overlap[first:last]
-        total += float(blocks.volume[first:last][valid & ~shared].sum())
-        if not shared.any():
-            continue
-        ids = np.nonzero(shared)[0]
-        each = max(1, per_block // ids.size)
-        ni, nj = blocks.lattice[b, 0], blocks.lattice[b, 1]
-        cells = np.stack([ids % ni, (ids // ni) % nj, ids // (ni * nj)], axis=1)
-        cells = np.repeat(cells, each, axis=0)
-        uvw = rng.random((cells.shape[0], 3))
-        nodes = blocks.nodes[blocks.node_offset[b] : blocks.node_offset[b + 1]]
-        nodes = nodes.reshape(*blocks.dims[b], 3)
-        det = np.abs(det_jacobian(nodes, cells, uvw))
-        owner, _, _ = locate_points(blocks, trilinear(nodes, cells, uvw))
-        total += float(det[owner == b].sum()) / each
-    return total
 
 
 def _version() -> str:
