@@ -379,3 +379,22 @@ def test_a_finer_box_askew_inside_a_box_owns_its_place(blunt_fin):
     assert (prep.owned_volume[:inner_cells] == 0).sum() >= 0.9 * 0.37**3 / 0.05**3
     splats = cs.resample(blocks, lam=0.5, weights=False, hierarchy=False)
     assert splats.meta["volume"] == pytest.approx(float(prep.owned_volume.sum()), rel=1e-12)
+
+
+def test_blocks_meet_where_they_overlap_at_the_ratio_of_their_cells(blunt_fin):
+    """The split fin's neighbours share a layer of the same cells: their ratio is 1,
+    and blocks 0 and 3 meet at 1 too, in the column of cells all four share (each of
+    its cells' centres lies in block 0's copy, the finest by the lower block); the
+    overset fin's refined block meets the background at about 1/8 (cells halved along
+    each direction), the ratios reciprocal."""
+    from curvisplat.geometry.blocks import centre_rivals, pair_ratios
+
+    split = block_set(cs.datasets.blunt_fin_blocks(blunt_fin))
+    r = pair_ratios(split, centre_rivals(split))
+    assert np.all(np.isnan(np.diag(r)))
+    for a, b in ((0, 1), (0, 2), (1, 3), (2, 3), (0, 3)):
+        assert r[a, b] == pytest.approx(1.0, rel=1e-12) and r[b, a] == pytest.approx(1.0)
+    overset = block_set(cs.datasets.blunt_fin_overset(blunt_fin))
+    r = pair_ratios(overset, centre_rivals(overset))
+    assert r[0, 1] == pytest.approx(1 / 8, rel=0.05)
+    assert r[1, 0] == pytest.approx(1.0 / r[0, 1], rel=1e-12)

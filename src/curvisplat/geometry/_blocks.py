@@ -293,43 +293,37 @@ def mark_overlaps(blocks, boxes, overlap, apart) -> None:
         overlap[g] = found
 
 
-@kernel
-def pair_ratios(blocks) -> np.ndarray:
-    """(B, B) float64: for blocks ``a`` and ``b`` that overlap, the geometric mean, over
-    the cells of either whose centre lies in a cell of the other, of the volume of
-    ``b``'s cell over ``a``'s (so ``r[b, a] = 1 / r[a, b]``); NaN where they do not
-    overlap. Only cells a finer cell of another block may overlap are looked at."""
-    nb = blocks.lattice.shape[0]
-    total = np.zeros((nb, nb))
-    count = np.zeros((nb, nb))
-    p = np.empty(3)
-    uvw = np.empty(3)
-    q = np.empty(3)
-    jac = np.empty((3, 3))
-    for g in range(blocks.overlap.size):
-        if not blocks.overlap[g] or blocks.volume[g] <= 0.0:
-            continue
-        b, ci, cj, ck = cell_of(blocks, g)
-        n, si, sj = node_base(blocks.node_offset, blocks.dims, b, ci, cj, ck)
-        for a in range(3):
-            p[a] = 0.0
-            for corner in range(8):
-                r = n + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
-                p[a] += 0.125 * blocks.nodes[r, a]
-        other = finest(blocks, p, np.inf, np.iinfo(np.int64).max, b, uvw, q, jac)
-        if other < 0 or blocks.volume[other] <= 0.0:
-            continue
-        ob = blocks.cell_block[other]
-        lr = np.log(blocks.volume[other] / blocks.volume[g])
-        total[b, ob] += lr
-        count[b, ob] += 1.0
-        total[ob, b] -= lr
-        count[ob, b] += 1.0
-    out = np.full((nb, nb), np.nan)
-    for a in range(nb):
-        for c in range(nb):
-            if count[a, c] > 0:
-                out[a, c] = np.exp(total[a, c] / count[a, c])
+#: cells per chunk of :func:`centre_rivals`' parallel loop (fixed: its result does not
+#: depend on the number of threads either way)
+RIVAL_CHUNK = 1024
+
+
+@parallel_kernel
+def centre_rivals(blocks) -> np.ndarray:
+    """(N,) int64: for each cell that a finer cell of another block may overlap
+    (``blocks.overlap``, of positive volume), the finest valid cell of another block
+    holding its centre (the mean of its corners), by :func:`finest_in`; -1 where none
+    does, and for every other cell."""
+    n = blocks.overlap.size
+    out = np.full(n, -1, dtype=np.int64)
+    chunks = (n + RIVAL_CHUNK - 1) // RIVAL_CHUNK
+    for ch in prange(chunks):
+        p = np.empty(3)
+        uvw = np.empty(3)
+        q = np.empty(3)
+        jac = np.empty((3, 3))
+        stack = np.empty((3, STACK), dtype=np.int64)
+        for g in range(ch * RIVAL_CHUNK, min(n, (ch + 1) * RIVAL_CHUNK)):
+            if not blocks.overlap[g] or blocks.volume[g] <= 0.0:
+                continue
+            b, ci, cj, ck = cell_of(blocks, g)
+            row, si, sj = node_base(blocks.node_offset, blocks.dims, b, ci, cj, ck)
+            for a in range(3):
+                p[a] = 0.0
+                for corner in range(8):
+                    r = row + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
+                    p[a] += 0.125 * blocks.nodes[r, a]
+            out[g] = finest_in(blocks, p, np.inf, np.iinfo(np.int64).max, b, uvw, q, jac, stack)
     return out
 
 

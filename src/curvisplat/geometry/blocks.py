@@ -148,3 +148,54 @@ def _apart(boxes: np.ndarray, offset: np.ndarray) -> np.ndarray:
     meet = np.all((lo[:, None] <= hi[None]) & (lo[None] <= hi[:, None]), axis=2)
     np.fill_diagonal(meet, False)
     return ~meet.any(axis=1)
+
+
+def pair_ratios(blocks: BlockSet, rivals: np.ndarray) -> np.ndarray:
+    """(B, B) float64: for blocks ``a`` and ``b`` that overlap, the geometric mean, over
+    the cells of either whose centre lies in a cell of the other, of the volume of
+    ``b``'s cell over ``a``'s (so ``r[b, a] = 1 / r[a, b]``); NaN where they do not
+    overlap. ``rivals``: :func:`._blocks.centre_rivals` of ``blocks`` (only cells a
+    finer cell of another block may overlap are looked at)."""
+    nb = blocks.lattice.shape[0]
+    cell = np.flatnonzero(rivals >= 0)
+    other = rivals[cell]
+    keep = blocks.volume[other] > 0.0
+    cell, other = cell[keep], other[keep]
+    a = blocks.cell_block[cell].astype(np.int64)
+    b = blocks.cell_block[other].astype(np.int64)
+    ratio = np.log(blocks.volume[other] / blocks.volume[cell])
+    # each cell adds to (a, b) and takes from (b, a), cell after cell
+    index = np.stack([a * nb + b, b * nb + a], axis=1).ravel()
+    total = np.zeros(nb * nb)
+    np.add.at(total, index, np.stack([ratio, -ratio], axis=1).ravel())
+    count = np.bincount(index, minlength=nb * nb)
+    out = np.full(nb * nb, np.nan)
+    met = count > 0
+    out[met] = np.exp(total[met] / count[met])
+    return out.reshape(nb, nb)
+
+
+def centre_owners(blocks: BlockSet, rivals: np.ndarray) -> np.ndarray:
+    """(N,) bool: does each cell's block own the cell's centre (no cell of another block
+    holding it is finer: smaller, or as small in a lower block)? ``rivals``:
+    :func:`._blocks.centre_rivals` of ``blocks``."""
+    out = np.ones(rivals.size, dtype=np.bool_)
+    cell = np.flatnonzero(rivals >= 0)
+    other = rivals[cell]
+    mine, theirs = blocks.volume[cell], blocks.volume[other]
+    outdone = (theirs < mine) | (
+        (theirs == mine) & (blocks.cell_block[other] < blocks.cell_block[cell])
+    )
+    out[cell[outdone]] = False
+    return out
+
+
+def centre_rivals(blocks: BlockSet) -> np.ndarray:
+    """(N,) int64: for each cell a finer cell of another block may overlap, the finest
+    cell of another block holding its centre, -1 where none does and for every other
+    cell (:func:`._blocks.centre_rivals`)."""
+    from . import _blocks
+
+    if not blocks.overlap.any():
+        return np.full(blocks.overlap.size, -1, dtype=np.int64)
+    return _blocks.centre_rivals(with_tree(blocks))

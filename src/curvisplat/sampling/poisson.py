@@ -144,7 +144,7 @@ def _prepare(
     grid's, when these blocks are a part of it (else their own)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from ..geometry.blocks import block_set, flat_nodes
+    from ..geometry.blocks import block_set, centre_rivals, flat_nodes
     from ._darts import SamplingGrid
     from ._lists import LOW
     from ._rate import NODE_DTYPE
@@ -185,6 +185,9 @@ def _prepare(
     rows, strides = _cell_rows(blocks, cells)
     boxes = boxes_float32(boxes)  # (the walks of register read them: half the bytes)
     volume = blocks.volume if cells.shape[0] == blocks.volume.shape[0] else blocks.volume[cells]
+    # where cells of several blocks may overlap: the finest cell of another block at each
+    # one's centre (which block goes first, and what each cell owns)
+    rivals = centre_rivals(blocks) if len(grids) > 1 else None
     return _Prepared(
         grid=SamplingGrid(
             blocks,
@@ -200,60 +203,31 @@ def _prepare(
         cell_volume=volume,
         nubar=float(nu * sigma_mean) if nubar is None else float(nubar),
         rmin=1e-7 * diag if rmin is None else float(rmin),
-        block_order=_finest_first(blocks, cells),
+        block_order=_finest_first(blocks, cells, rivals),
         source=(grids, values, variances),
-        owned_volume=owned_volume(grids, blocks, cells, volume),
+        owned_volume=owned_volume(blocks, cells, volume, rivals),
     )
 
 
-#: :func:`owned_volume` tests this many points along each lattice direction of a cell
-#: (one: its middle; exact where the blocks' cells align, as at a shared layer or a
-#: refined block over a hole; elsewhere a cell cut by another block's edge counts whole
-#: or not at all: on a box with a finer box turned askew inside it the owned volumes
-#: added up miss the union's by 0.4 %; enough for a predicted count, and for the
-#: union's volume a set records, which scales its kernels only where it has no weights)
-OWNED_POINTS = 1
-
-
-def owned_volume(grids, blocks, cells: np.ndarray, volume: np.ndarray) -> np.ndarray:
+def owned_volume(blocks, cells: np.ndarray, volume: np.ndarray,
+                 rivals: np.ndarray) -> np.ndarray:  # fmt: skip
     """(C,) float64: the volume of each cell of ``cells`` (global ids) that the union
-    gives it, where a finer cell of another block (or an equal one of a lower block, as
-    at a shared layer of cells) may hold part of it: its volume times the share of
-    :data:`OWNED_POINTS` cubed points (the middles of as many sub-cells) its block owns
-    in it (:func:`.geometry.locate.locate_points`); ``volume`` (the cells' volumes)
-    itself where no cell may overlap another. Added up: the union's volume (the set's
-    ``meta["volume"]``). The cost is one point location a cell that may overlap
-    another, whatever the number of blocks."""
-    from ..geometry.locate import locate_points
+    gives it: the cell's volume where its block owns its centre (no cell of another block
+    holding it is finer, or as fine in a lower block: :func:`.geometry.blocks.centre_owners`
+    from ``rivals``, :func:`.geometry.blocks.centre_rivals`), else 0; ``volume`` (the
+    cells' volumes) itself where no cell may overlap another. Added up: the union's
+    volume (the set's ``meta["volume"]``).
 
-    overlap = np.flatnonzero(blocks.overlap[cells])
-    if overlap.size == 0:
+    Exact where the blocks' cells align (a shared layer of cells, a refined block over a
+    hole). Elsewhere a cell that another block's edge cuts counts whole or not at all: on
+    a box with a finer box turned askew inside it the sum misses the union's volume by
+    0.4 %; enough for a predicted count, and for the volume a set records, which scales
+    its kernels only where it has no weights."""
+    from ..geometry.blocks import centre_owners
+
+    if not blocks.overlap[cells].any():
         return volume
-    g = cells[overlap].astype(np.int64)
-    b = blocks.cell_block[g].astype(np.int64)
-    lid = g - blocks.offset[b]
-    lattice = blocks.lattice[b]
-    ijk = np.stack([lid % lattice[:, 0], (lid // lattice[:, 0]) % lattice[:, 1],
-                    lid // (lattice[:, 0] * lattice[:, 1])], axis=1)  # fmt: skip
-    corners = np.empty((g.size, 2, 2, 2, 3))
-    for block in np.unique(b).tolist():
-        at = np.flatnonzero(b == block)
-        i, j, k = ijk[at].T
-        pts = grids[block].points
-        for di, dj, dk in np.ndindex(2, 2, 2):
-            corners[at, di, dj, dk] = pts[i + di, j + dj, k + dk]
-    t = (np.arange(OWNED_POINTS) + 0.5) / OWNED_POINTS  # the sub-cells' middles
-    u, v, w = (a.ravel() for a in np.meshgrid(t, t, t, indexing="ij"))
-    # the trilinear map at each (u, v, w): (cells, points, 3)
-    weight = np.stack([np.where(di, u, 1 - u) * np.where(dj, v, 1 - v) * np.where(dk, w, 1 - w)
-                       for di, dj, dk in np.ndindex(2, 2, 2)], axis=1)  # fmt: skip
-    queries = np.einsum("pc,ncx->npx", weight, corners.reshape(g.size, 8, 3)).reshape(-1, 3)
-    hints = np.repeat(np.concatenate([b[:, None], ijk], axis=1), u.size, axis=0)
-    owner, owner_lid, _ = locate_points(blocks, queries, hints)
-    mine = (owner == np.repeat(b, u.size)) & (owner_lid == np.repeat(lid, u.size))
-    out = np.array(volume, dtype=np.float64, copy=True)
-    out[overlap] *= mine.reshape(g.size, u.size).mean(axis=1)
-    return out
+    return np.where(centre_owners(blocks, rivals)[cells], volume, 0.0)
 
 
 #: blocks whose cells, where they overlap, differ less than this in volume are sampled
@@ -289,9 +263,11 @@ def _index_dtype(n: int) -> type:
     return np.int32 if n < 2**31 else np.int64
 
 
-def _finest_first(blocks, cells: np.ndarray) -> list[list[tuple[int, int]]]:
+def _finest_first(blocks, cells: np.ndarray,
+                  rivals: np.ndarray | None) -> list[list[tuple[int, int]]]:  # fmt: skip
     """The order of sampling: groups of blocks, each group's blocks (as ranges of rows of
-    ``cells``) sampled together, the groups one after the other.
+    ``cells``) sampled together, the groups one after the other (``rivals``:
+    :func:`.geometry.blocks.centre_rivals` of ``blocks``, None for one block).
 
     Where two blocks overlap, the median ratio of their cells' volumes there decides:
     within :data:`SIMILAR` they join one group (abutting blocks that share node layers:
@@ -299,7 +275,7 @@ def _finest_first(blocks, cells: np.ndarray) -> list[list[tuple[int, int]]]:
     so that its points fill the overlap up to its edge before the coarser block's larger
     extents could shut them out there (the ownership rule keeps the coarser block's darts
     out of the finer cells either way)."""
-    from ..geometry._blocks import pair_ratios
+    from ..geometry.blocks import pair_ratios
 
     n_blocks = blocks.lattice.shape[0]
     owner = blocks.cell_block[cells]
@@ -310,7 +286,7 @@ def _finest_first(blocks, cells: np.ndarray) -> list[list[tuple[int, int]]]:
             rows[b] = (int(where[0]), int(where[-1]) + 1)
     if n_blocks == 1:
         return [[rows[0]]]
-    ratios = pair_ratios(blocks)  # (B, B): median volume of b's cells over a's, where they meet
+    ratios = pair_ratios(blocks, rivals)  # (B, B): b's cells' volume over a's, where they meet
     group = list(range(n_blocks))
 
     def root(b: int) -> int:
