@@ -27,6 +27,8 @@ def _extents(rng, n, cell, spheres):
     st.integers(1, 40),
 )
 def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origin, spheres, n):
+    """Also the gap filling's search (:func:`._lists.near_find`) over the extents of the
+    point's brick's list that reach its cell's box (:func:`._lists.gather_near`)."""
     from curvisplat.geometry import bounding_radii, cell_boxes, unit_ball_maps
     from curvisplat.geometry.blocks import block_set
     from curvisplat.geometry.cells import boxes_float32
@@ -50,7 +52,7 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
     minv = np.ascontiguousarray(unit_ball_maps(axes))
     rb = np.ascontiguousarray(bounding_radii(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
-    lists = _lists.new_lists(int(cells.prod()), 4 * int(cells.prod()) + 4 * n, n)
+    lists = _lists.new_lists(blocks, 4 * int(cells.prod()) + 4 * n, n)
     # the spheres (rotated semi-axes of one length) by their radius alone, as sampled:
     # their maps' diagonal r / r^2, 0 for an ellipsoid
     unit = np.where(spheres, rb / rb**2, 0.0)
@@ -73,11 +75,22 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
         d = p - centers
         holds = (np.einsum("nab,nb->na", minv, d) ** 2).sum(axis=1) < 1.0
         holds &= (d**2).sum(axis=1) < rb**2
-        found = _lists.list_find(p, int(lid), centers, minv, rb, unit, lists.heads, lists.ids,
+        found = _lists.list_find(p, int(lists.of[lid]), centers, minv, rb, unit, lists.heads, lists.ids,
                                  lists.balls, lists.fill, lists.nxt, 1.0)  # fmt: skip
         assert (found >= 0) == holds.any()
         if found >= 0:
             assert holds[found]
+        # the gap filling's search: the extents of the cell's brick that reach its box
+        room = 4 * n + 2 * _lists.CHUNK
+        near_ids, near_balls = np.empty(room, dtype=np.int64), np.empty((4, room))
+        count = _lists.gather_near(lists.of[lid], boxes[lid], lists.heads, lists.ids,
+                                   lists.balls, lists.fill, lists.nxt, 1.0, near_ids,
+                                   near_balls, room - _lists.CHUNK)  # fmt: skip
+        assert 0 <= count <= n
+        got = _lists.near_find(p, count, near_ids, near_balls, centers, minv, rb, unit, 1.0)
+        assert (got >= 0) == holds.any()
+        if got >= 0:
+            assert holds[got]
 
 
 @settings(max_examples=40, deadline=None)

@@ -187,7 +187,7 @@ def test_the_predicted_fill_darts_are_the_darts_the_gap_filling_throws(blunt_fin
                                   poisson.FILL_MOST)  # fmt: skip
         cap = 200_000
         out = _lists.new_extents(cap)
-        lists = _lists.new_lists(prep.n_cells, 4 * cap, cap)
+        lists = _lists.new_lists(g.blocks, 4 * cap, cap)
         scratch = _darts.new_scratch(prep.n_cells, 1)
         covered = np.zeros(g.cells.shape[0], dtype=np.bool_)
         state = np.zeros(4, dtype=np.int64)
@@ -412,3 +412,54 @@ def test_a_run_told_it_is_done_lets_the_darts_arrays_go_and_a_later_run_remakes_
     cs.resample(blunt_fin, "density", variance_mode="linear", target_points=85_000,
                 hierarchy=False, weights=False)  # fmt: skip
     assert dropped == [1]  # the kept run's, not the stopped one's
+
+
+def test_a_slab_sampling_enters_each_extent_once_in_each_brick_that_it_can_reach(
+    blunt_fin, monkeypatch
+):
+    """A list serves a brick of 2 x 2 x 2 cells. The slabs write the bricks a cut runs
+    through directly and defer entries for their neighbours' other bricks: after a
+    sampling in slabs no list holds an extent twice (the weights would count it twice),
+    each extent is in its own cell's list, and each entry's box meets its brick's."""
+    from curvisplat.sampling import _darts, _lists
+
+    checked = []
+    sample = slabs._SlabRun.sample
+
+    def spy(self, bar, check=None):
+        sample(self, bar, check)
+        lists, out, lattice = self.lists, self.out, self.prep.grid.blocks.lattice[0]
+        ni, nj = int(lattice[0]), int(lattice[1])
+        n_lists = lists.heads.size
+        assert n_lists == int(np.prod(-(-lattice // 2)))
+        boxes = self.prep.grid.cell_boxes.astype(np.float64)
+        lo = np.full((n_lists, 3), np.inf)
+        hi = np.full((n_lists, 3), -np.inf)
+        np.minimum.at(lo, lists.of, boxes[:, :3])
+        np.maximum.at(hi, lists.of, boxes[:, 3:])
+        entries = 0
+        own = np.zeros(self.capacity, dtype=bool)
+        half = np.where((out.unit > 0)[:, None], out.rb[:, None], out.half)
+        for lid in range(n_lists):
+            held = []
+            h = lists.heads[lid]
+            while h != _lists.EMPTY:
+                held.extend(lists.ids[h, : lists.fill[h]].tolist())
+                h = lists.nxt[h]
+            held = np.array(held, dtype=np.int64)
+            assert np.unique(held).size == held.size  # no extent twice
+            entries += held.size
+            if held.size:
+                reach_lo = out.centers[held] - half[held]
+                reach_hi = out.centers[held] + half[held]
+                assert np.all((reach_hi >= lo[lid] - 1e-9) & (reach_lo <= hi[lid] + 1e-9))
+            c = out.cells[held]
+            own[held[lists.of[c[:, 0] + ni * (c[:, 1] + nj * c[:, 2])] == lid]] = True
+        for s in range(self.plan.n_slabs):
+            ids = np.arange(self.first_id[s], self.states[s, _darts.N_POINTS])
+            assert own[ids].all()  # each in its own cell's brick's list
+        checked.append((self.plan.n_slabs, entries))
+
+    monkeypatch.setattr(slabs._SlabRun, "sample", spy)
+    cs.resample(blunt_fin, "density", lam=0.79, weights=False, hierarchy=False)
+    assert checked and checked[-1][0] >= 4 and checked[-1][1] > 0

@@ -21,7 +21,20 @@ from numba import get_thread_id, prange
 from .._jit import inline, kernel, parallel_kernel
 from ..geometry._blocks import cell_of, finest
 from ..geometry._trilinear import cell_lerp, corners, det3, map_point
-from ._lists import CONFLICT, EMPTY, OVERFLOWED, CellLists, Extents, inside, list_find, register
+from ._lists import (
+    CHUNK,
+    CONFLICT,
+    EMPTY,
+    OVERFLOWED,
+    CellLists,
+    Extents,
+    add_near,
+    gather_near,
+    inside,
+    list_find,
+    near_find,
+    register,
+)
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
 #: the entries of the ``state`` array the dart kernels update: the next point's id, the
@@ -256,6 +269,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     unit = out.unit
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
+    of = lists.of  # (each cell's list: its brick's)
     rng, links = scratch.rng, scratch.links
     q = np.empty(3)
     p = np.empty(3)
@@ -294,7 +308,8 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                 u, v, w = uniform(rng), uniform(rng), uniform(rng)
                 g = cells[c]
                 map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
-                hit = list_find(p, g, centers, minv, rb, unit, heads, ids, balls, fill, nxt, slack)
+                hit = list_find(p, of[g], centers, minv, rb, unit, heads, ids, balls, fill, nxt,
+                                slack)  # fmt: skip
                 if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
                     _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                     n += 1
@@ -349,13 +364,16 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     wide stays uncovered. Neighbouring darts mostly fall in the same extent, so each is
     first tested against the extent that held the previous one, then against the ones
     that held its neighbours in the previous row and in the previous plane, before the
-    cell's list (which extent rejects a dart does not change the set)."""
+    extents of the cell's list that can reach the cell (:func:`._lists.gather_near`,
+    once a cell, and each point accepted in it; which extent rejects a dart does not
+    change the set)."""
     n, darts = state[N_POINTS], state[N_DARTS]
     nodes, cells, rows, strides = grid.blocks.nodes, grid.cells, grid.rows, grid.strides
     overlap = grid.blocks.overlap
     centers, minv, rb, slack = out.centers, out.minv, out.rb, rate.slack
     unit = out.unit
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
+    of = lists.of  # (each cell's list: its brick's)
     pool = lists.state  # (read for each dart: taken out of the bundle once, as the others)
     rng = scratch.rng
     counts = np.empty(3, dtype=np.int64)
@@ -366,12 +384,26 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     p = np.empty(3)  # the dart's (a copy: a view of row_p made per dart cost a reference count)
     links = scratch.links
     fields, jp, sp, gp, axes = grid.fields, scratch.jp, scratch.sp, scratch.gp, scratch.axes
+    cell_boxes = grid.cell_boxes
+    near_ids = np.empty(8 * CHUNK, dtype=np.int64)  # a cell's extents (gather_near)
+    near_balls = np.empty((4, 8 * CHUNK))
     for idx in range(first, last):
         c = order[idx]
         if covered[c] or links[CONFLICT]:
             continue
         _fill_counts(c, fields, rows, strides, rate, beta, most, counts, jp, sp, gp, axes)
         g = cells[c]
+        lid = of[g]
+        spare = counts[0] * counts[1] * counts[2] + CHUNK  # (its points, and the padding)
+        want = spare + 4 * CHUNK
+        n_near = -1
+        while n_near < 0:  # (room for the gathered extents, grown until they fit)
+            if near_ids.size < want:
+                near_ids = np.empty(2 * want, dtype=np.int64)
+                near_balls = np.empty((4, 2 * want))
+            n_near = gather_near(lid, cell_boxes[g], heads, ids, balls, fill, nxt, slack,
+                                 near_ids, near_balls, near_ids.size - spare)  # fmt: skip
+            want = 2 * near_ids.size
         row, si, sj = rows[c], strides[c, 0], strides[c, 1]
         x000, x100, x010, x110, x001, x101, x011, x111 = corners(nodes, row, si, sj, 0)
         y000, y100, y010, y110, y001, y101, y011, y111 = corners(nodes, row, si, sj, 1)
@@ -409,9 +441,8 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                                                      slack):  # fmt: skip
                         hit = plane[b, d]
                     else:
-                        hit = list_find(
-                            p, g, centers, minv, rb, unit, heads, ids, balls, fill, nxt, slack
-                        )
+                        hit = near_find(p, n_near, near_ids, near_balls, centers, minv, rb,
+                                        unit, slack)  # fmt: skip
                     if hit < 0:
                         if overlap[g] and not _owned(grid, g, p, scratch):
                             continue  # another block's finer cell owns it
@@ -419,6 +450,8 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                         v = (b + draws[3 * d + 1]) / n1
                         w = (d + draws[3 * d + 2]) / m
                         _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
+                        add_near(n, balls, slack, n_near, near_ids, near_balls)
+                        n_near += 1
                         hit = n
                         n += 1
                     hint = hit
@@ -430,7 +463,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
 @parallel_kernel
 def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
                  rate: RateParams, out: Extents, heads, ids, balls, fill, nxt, list_states,
-                 slab_of, members, slab_rows, slab_first, active, pending, links, rngs, states,
+                 of, slab_of, members, slab_rows, slab_first, active, pending, links, rngs, states,
                  stamps, queues, misses, covered, max_misses, passes, beta, most) -> None:  # fmt: skip
     """One phase of a parallel sampling: the slabs ``members`` side by side, each
     ``passes`` random passes over its active cells (``active[slab_first[s]:]``, the
@@ -453,7 +486,7 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
         s = members[t]
         me = get_thread_id()
         grid = SamplingGrid(blocks, fields, cells, rows, strides, cell_boxes, block_boxes)
-        lists = CellLists(heads, ids, balls, fill, nxt, list_states[s])
+        lists = CellLists(heads, ids, balls, fill, nxt, list_states[s], of)
         scratch = make_scratch(stamps[me], queues[me], slab_of, pending[s], links[s], rngs[s])
         state = states[s]
         limit = state[LIMIT]

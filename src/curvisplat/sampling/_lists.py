@@ -6,7 +6,14 @@ whose bounding box meets its own bounding box: in its own block, found by a
 breadth-first walk over the face neighbours from the extent's own cell; in the other
 blocks of a multi-block grid, when its box reaches theirs, through the blocks' tree of
 valid cell boxes. A dart is tested against its cell's list only. Cells are numbered
-globally (:class:`curvisplat.geometry.BlockSet`). Lists are chains of CHUNK-slot chunks
+globally (:class:`curvisplat.geometry.BlockSet`).
+
+A list serves a brick of 2 x 2 x 2 cells (fewer at a block's far ends,
+:func:`list_bricks`), not one cell: an extent is entered once in the list of each brick
+one of whose cells it can overlap. Where an extent overlaps a few cells along each
+direction it meets about a third as many bricks, so the lists take a quarter of the
+memory, for searches that read longer lists. The walk still tests cells, so a brick's list holds exactly the extents that can
+overlap one of its cells. Lists are chains of CHUNK-slot chunks
 of the extents' ids; each extent's centre and padded bounding radius are kept once, by
 its id (not once per list it is in, which took four fifths of the lists' memory), and a
 chunk's 16 are gathered and tested at once, so most extents are ruled out without
@@ -49,9 +56,10 @@ PENDING, CONFLICT, SLAB, REACH, DIVISOR, LENGTH = 0, 1, 2, 3, 4, 5
 
 
 class CellLists(NamedTuple):
-    """Per lattice cell, the extents that can overlap it: chains of chunks."""
+    """Per brick of lattice cells, the extents that can overlap one of its cells: chains
+    of chunks. A cell's list is ``of[cell]``'s."""
 
-    heads: np.ndarray  #: (cells,) int32 each cell's newest chunk (-1: none)
+    heads: np.ndarray  #: (lists,) int32 each list's newest chunk (-1: none)
     ids: np.ndarray  #: (chunks, CHUNK) int32 extent ids
     #: (extents, 4) float32 each extent's centre and padded bounding radius, by id
     #: (:func:`set_ball`): :func:`box_hits` tests a whole chunk's at once
@@ -61,6 +69,7 @@ class CellLists(NamedTuple):
     #: (3,) int64 [next chunk, overflowed (1: the pool ran out), end of the pool]: a
     #: slab sampled in parallel has its own range of the pool, and its own state
     state: np.ndarray
+    of: np.ndarray  #: (cells,) int32 by global cell id: its brick's list (:func:`list_bricks`)
 
 
 class Extents(NamedTuple):
@@ -104,19 +113,52 @@ def new_extents(capacity: int) -> Extents:
     )
 
 
-def new_lists(n_cells: int, n_chunks: int, n_extents: int) -> CellLists:
-    """Empty per-cell lists for ``n_cells`` cells with a pool of ``n_chunks`` chunks,
-    for extents numbered up to ``n_extents``.
+#: a list's brick spans 2^BRICK_SHIFT cells along each lattice direction
+BRICK_SHIFT = 1
+
+
+def list_bricks(blocks) -> tuple[np.ndarray, int]:
+    """Each cell's list: (cells,) int32 by global cell id, the brick of 2 x 2 x 2 cells
+    (:data:`BRICK_SHIFT`; fewer at a block's far end along a direction of odd length)
+    it lies in, bricks numbered block by block, i fastest; and the number of bricks."""
+    lattice = blocks.lattice.astype(np.int64)
+    bricks = (lattice + (1 << BRICK_SHIFT) - 1) >> BRICK_SHIFT
+    first = np.concatenate([[0], np.cumsum(np.prod(bricks, axis=1))])
+    of = np.empty(int(blocks.offset[-1]), dtype=np.int32)
+    _fill_bricks(lattice, bricks, first, blocks.offset.astype(np.int64), of)
+    return of, int(first[-1])
+
+
+@parallel_kernel
+def _fill_bricks(lattice, bricks, first, offset, of) -> None:
+    """:func:`list_bricks`' numbering, a plane of cells of a block at a time."""
+    for b in range(lattice.shape[0]):
+        ni, nj, nk = lattice[b, 0], lattice[b, 1], lattice[b, 2]
+        mi, mj = bricks[b, 0], bricks[b, 1]
+        for k in prange(nk):
+            for j in range(nj):
+                row = first[b] + mi * ((j >> BRICK_SHIFT) + mj * (k >> BRICK_SHIFT))
+                g = offset[b] + ni * (j + nj * k)
+                for i in range(ni):
+                    of[g + i] = row + (i >> BRICK_SHIFT)
+
+
+def new_lists(blocks, n_chunks: int, n_extents: int, of=None) -> CellLists:
+    """Empty lists for the cells of ``blocks`` (a list a brick, :func:`list_bricks`,
+    or ``of`` (cells,) int32 and the number of lists where the caller has them) with a
+    pool of ``n_chunks`` chunks, for extents numbered up to ``n_extents``.
 
     The pool lies in memory maps (:mod:`curvisplat._sparse`): the pages of the chunks a
     run does not use are never touched and cost no memory."""
+    of, n_lists = list_bricks(blocks) if of is None else of
     return CellLists(
-        np.full(n_cells, EMPTY, dtype=np.int32),
+        np.full(n_lists, EMPTY, dtype=np.int32),
         sparse_zeros((n_chunks, CHUNK), np.int32),
         sparse_zeros((n_extents, BALL), np.float32),
         sparse_zeros(n_chunks, np.int32),
         sparse_zeros(n_chunks, np.int32),
         np.array([0, 0, n_chunks], dtype=np.int64),
+        of,
     )
 
 
@@ -132,11 +174,17 @@ def set_ball(k, centers, rb, balls) -> None:
 
 
 @inline
-def _list_add(lid, k, lists) -> None:
-    """Enter extent ``k`` in cell ``lid``'s list (sets OVERFLOWED when the pool
-    of chunks is used up: the caller grows it and starts again)."""
+def _list_add(cell, k, lists) -> None:
+    """Enter extent ``k`` in global cell ``cell``'s list unless its newest entry is
+    ``k`` already (sets OVERFLOWED when the pool of chunks is used up: the caller grows
+    it and starts again). An extent's entries in one list come one after another (one
+    walk enters them, or a neighbouring slab's deferred entries, entered in order), so
+    that test enters it once in a brick however many of the brick's cells it meets."""
     heads, ids, fill, nxt, state = lists.heads, lists.ids, lists.fill, lists.nxt, lists.state
+    lid = lists.of[cell]
     h = heads[lid]
+    if h != EMPTY and ids[h, fill[h] - 1] == k:
+        return
     if h == EMPTY or fill[h] == CHUNK:
         if state[USED] >= state[END]:
             state[OVERFLOWED] = 1
@@ -212,7 +260,7 @@ def inside(p, k, centers, minv, rb, unit, slack) -> bool:
 
 @inline
 def list_find(p, lid, centers, minv, rb, unit, heads, ids, balls, fill, nxt, slack) -> int:
-    """An extent in cell ``lid``'s list (:class:`CellLists`' arrays) that holds ``p``
+    """An extent in list ``lid`` (a cell's is ``CellLists.of[cell]``) (:class:`CellLists`' arrays) that holds ``p``
     (grown by ``slack``), or -1. (The arrays, not the lists: an inlined helper given a
     tuple of arrays takes a reference to each, an atomic count, at every call.)"""
     x, y, z = p[0], p[1], p[2]
@@ -225,6 +273,78 @@ def list_find(p, lid, centers, minv, rb, unit, heads, ids, balls, fill, nxt, sla
             if inside(p, k, centers, minv, rb, unit, slack):
                 return k
         h = nxt[h]
+    return -1
+
+
+@inline
+def gather_near(lid, box, heads, ids, balls, fill, nxt, slack, near_ids, near_balls,
+                limit) -> int:  # fmt: skip
+    """The extents of list ``lid`` whose padded bounding balls, grown by ``slack``, meet
+    ``box`` (6,) (a cell's box, :attr:`._darts.SamplingGrid.cell_boxes`): their ids into
+    ``near_ids`` and their balls by columns into ``near_balls`` (4, ...), the radius
+    grown by ``slack``, in the list's order; returns their count, or -1 where they might
+    come to more than ``limit``. Every extent that can hold a point of the cell is among them, so a
+    cell's darts can be tested against them (:func:`near_find`) instead of against the
+    whole brick's list."""
+    lo0, lo1, lo2 = np.float64(box[0]), np.float64(box[1]), np.float64(box[2])
+    hi0, hi1, hi2 = np.float64(box[3]), np.float64(box[4]), np.float64(box[5])
+    count = 0
+    h = heads[lid]
+    while h != EMPTY:
+        if count + CHUNK > limit:
+            return -1
+        hits = 0
+        for e in range(CHUNK):  # (free of branches: in vector lanes, as box_hits)
+            k = ids[h, e]
+            x = np.float64(balls[k, 0])
+            y = np.float64(balls[k, 1])
+            z = np.float64(balls[k, 2])
+            dx = max(lo0 - x, 0.0, x - hi0)
+            dy = max(lo1 - y, 0.0, y - hi1)
+            dz = max(lo2 - z, 0.0, z - hi2)
+            r = np.float64(balls[k, 3]) * slack
+            hits |= np.int64(dx * dx + dy * dy + dz * dz <= r * r) << e
+        hits &= (np.int64(1) << fill[h]) - 1
+        while hits:
+            k = ids[h, lowest_bit(hits)]
+            hits &= hits - 1
+            add_near(k, balls, slack, count, near_ids, near_balls)
+            count += 1
+        h = nxt[h]
+    return count
+
+
+@inline
+def add_near(k, balls, slack, at, near_ids, near_balls) -> None:
+    """Extent ``k`` as entry ``at`` of :func:`gather_near`'s arrays."""
+    near_ids[at] = k
+    for a in range(3):
+        near_balls[a, at] = np.float64(balls[k, a])
+    near_balls[3, at] = np.float64(balls[k, 3]) * slack
+
+
+@inline
+def near_find(p, count, near_ids, near_balls, centers, minv, rb, unit, slack) -> int:
+    """:func:`list_find` over the ``count`` extents :func:`gather_near` gathered (its
+    arrays hold at least ``count`` rounded up to CHUNK columns: those past ``count`` are
+    masked off)."""
+    x, y, z = p[0], p[1], p[2]
+    for lo in range(0, count, CHUNK):
+        hits = 0
+        for e in range(CHUNK):
+            j = lo + e
+            dx = x - near_balls[0, j]
+            dy = y - near_balls[1, j]
+            dz = z - near_balls[2, j]
+            r = near_balls[3, j]
+            hits |= np.int64(dx * dx + dy * dy + dz * dz < r * r) << e
+        if count - lo < CHUNK:
+            hits &= (np.int64(1) << (count - lo)) - 1
+        while hits:
+            k = near_ids[lo + lowest_bit(hits)]
+            hits &= hits - 1
+            if inside(p, k, centers, minv, rb, unit, slack):
+                return k
     return -1
 
 
@@ -320,25 +440,37 @@ def _frame(k, centers, minv, half, rb, unit, frame) -> None:
 @inline
 def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
     """Enter extent ``k`` (of cell ``g``) in cell ``cur``'s list if the cell is in the
-    slab being sampled (``links[SLAB]``); in a neighbouring slab, defer it to ``pending``
+    slab being sampled (``links[SLAB]``), or in a neighbouring slab but its brick is
+    partly in this one; in a neighbouring slab, defer it to ``pending``
     (P, 2) int32 (cell, extent), counting in ``links[PENDING]`` even past P so that the
     caller learns the room it needs; further away, flag ``links[CONFLICT]``. Entries
-    outside the slab also record how far they reach (``links[REACH]``)."""
+    outside the slab also record how far they reach (``links[REACH]``).
+
+    A brick that a cut between two slabs runs through is written by those two slabs
+    only (each its own cells' and its neighbour's, directly), and they never sample at
+    once (the phases' slabs never meet); deferred entries go only to bricks wholly in
+    the receiving slab, so that :func:`apply_pending`'s slabs write apart."""
     t = slab_of[cur]
     me = links[SLAB]
     if t == me:
         _list_add(cur, k, lists)
         return
+    div, length = links[DIVISOR], links[LENGTH]
+    at = (cur // div) % length  # the cell's index along the cut
     if t == me - 1 or t == me + 1:
-        m = links[PENDING]
-        if m < pending.shape[0]:
-            pending[m, 0] = cur
-            pending[m, 1] = k
-        links[PENDING] = m + 1
+        # the other cell of its brick along the cut (:func:`list_bricks`: pairs from 0)
+        other = at ^ 1
+        if other < length and slab_of[cur + (other - at) * div] == me:
+            _list_add(cur, k, lists)
+        else:
+            m = links[PENDING]
+            if m < pending.shape[0]:
+                pending[m, 0] = cur
+                pending[m, 1] = k
+            links[PENDING] = m + 1
     else:
         links[CONFLICT] = 1
-    div, length = links[DIVISOR], links[LENGTH]
-    far = abs((cur // div) % length - (g // div) % length)
+    far = abs(at - (g // div) % length)
     if far > links[REACH]:
         links[REACH] = far
 
@@ -377,6 +509,7 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
     # them, an atomic count, for every cell entered (about 25 a point: the walk's
     # largest cost)
     heads, ids, fill, nxt, state = lists.heads, lists.ids, lists.fill, lists.nxt, lists.state
+    of = lists.of
     me = links[SLAB]
     nij = ni * nj
     # the queue holds the cells' lattice indices packed (PACK bits each), so that the
@@ -393,17 +526,22 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
         ck = packed >> (2 * PACK)
         cur = first + ci + ni * cj + nij * ck
         if slab_of[cur] == me:  # _list_add's entry
-            h = heads[cur]
-            if h == EMPTY or fill[h] == CHUNK:
+            lid = of[cur]
+            h = heads[lid]
+            if h != EMPTY and ids[h, fill[h] - 1] == k:
+                pass  # (in the brick's list already)
+            elif h == EMPTY or fill[h] == CHUNK:
                 if state[USED] >= state[END]:
                     state[OVERFLOWED] = 1
                 else:
                     c = state[USED]
                     state[USED] += 1
                     nxt[c] = h
-                    heads[cur] = c
+                    heads[lid] = c
                     h = c
-            if h != EMPTY and fill[h] < CHUNK:
+                    fill[h] = 1
+                    ids[h, 0] = k
+            else:
                 e = fill[h]
                 fill[h] = e + 1
                 ids[h, e] = k
@@ -494,27 +632,43 @@ def build_lists(centers, minv, half, rb, unit, start, cell_boxes, blocks, block_
 
 
 @parallel_kernel
-def apply_pending(heads, ids, balls, fill, nxt, states, slab_of, pending, links) -> None:
+def apply_pending(heads, ids, balls, fill, nxt, states, of, slab_of, pending, links) -> None:
     """Enter the entries the slabs deferred (:func:`_enter`) in their cells' lists, each
     slab's cells from its own part of the pool (``states`` (S, 3), a
-    :attr:`CellLists.state` per slab), in parallel over the receiving slabs: the lower
-    neighbour's entries first, then the upper's, each in the order they came."""
+    :attr:`CellLists.state` per slab): the lower neighbour's entries first, then the
+    upper's, each in the order they came; in parallel over the receiving slabs for the
+    bricks wholly in one slab, then one slab after another for the bricks a cut runs
+    through (two receiving slabs may share one)."""
     for t in prange(states.shape[0]):
-        _apply_slab(t, CellLists(heads, ids, balls, fill, nxt, states[t]), slab_of, pending,
-                    links)  # fmt: skip
+        _apply_slab(t, CellLists(heads, ids, balls, fill, nxt, states[t], of), slab_of, pending,
+                    links, False)  # fmt: skip
+    for t in range(states.shape[0]):
+        _apply_slab(t, CellLists(heads, ids, balls, fill, nxt, states[t], of), slab_of, pending,
+                    links, True)  # fmt: skip
+
+
+@inline
+def _straddles(cur, slab_of, div, length) -> bool:
+    """Does a cut between slabs run through the brick of cell ``cur`` (``div`` and
+    ``length``: :data:`DIVISOR`, :data:`LENGTH`)?"""
+    at = (cur // div) % length
+    other = at ^ 1
+    return other < length and slab_of[cur + (other - at) * div] != slab_of[cur]
 
 
 @kernel
-def _apply_slab(t, lists, slab_of, pending, links) -> None:
-    """Slab ``t``'s part of :func:`apply_pending` (a kernel of its own: inlined into the
-    parallel loop, the radius row of each entry came out unwritten)."""
+def _apply_slab(t, lists, slab_of, pending, links, cut) -> None:
+    """Slab ``t``'s part of :func:`apply_pending`: the entries for its bricks a cut runs
+    through (``cut``) or for the others (a kernel of its own: inlined into the parallel
+    loop, the radius row of each entry came out unwritten)."""
     n_slabs = links.shape[0]
+    div, length = links[t, DIVISOR], links[t, LENGTH]
     for s in (t - 1, t + 1):
         if s < 0 or s >= n_slabs:
             continue
         for m in range(min(links[s, PENDING], pending.shape[1])):
             cur = pending[s, m, 0]
-            if slab_of[cur] == t:
+            if slab_of[cur] == t and _straddles(cur, slab_of, div, length) == cut:
                 _list_add(cur, pending[s, m, 1], lists)
 
 

@@ -58,7 +58,7 @@ def _kept_hits(balls, f, x, y, z) -> int:
 
 @inline
 def _keep_list(g, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill, owner) -> None:
-    """Gather cell ``g``'s list into the next chunks of the ring ``kept_*`` (balls in
+    """Gather list ``g`` (a brick's, :attr:`._lists.CellLists.of`) into the next chunks of the ring ``kept_*`` (balls in
     rows per coordinate), each marked with ``g`` in ``owner``, and point cache ``slot``
     of ``kept`` (CACHED_CELLS, 3) [cell, first chunk, chunks] at them (``ring`` (1,)
     the ring's next chunk); first chunk -1
@@ -143,6 +143,7 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
     frac, inside : (n,) float64
     """
     heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
+    of = lists.of
     # the block set's arrays taken out once: each taken out in the loops below cost an
     # atomic reference count, which took a third of the time at 2 threads
     nodes, node_offset, dims, lattice = (
@@ -233,10 +234,12 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
                 x, y, z = p[0], p[1], p[2]
                 total = 0.0
                 own = 0.0
-                slot = np.int64((np.uint64(g) * FIBONACCI) >> np.uint64(64 - CACHED_BITS))
+                lg = np.int64(of[g])  # the cell's list (its brick's)
+                slot = np.int64((np.uint64(lg) * FIBONACCI) >> np.uint64(64 - CACHED_BITS))
                 held = kept[slot, 1]
-                if kept[slot, 0] != g or (held >= 0 and owner[held] != g):
-                    _keep_list(g, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill, owner)
+                if kept[slot, 0] != lg or (held >= 0 and owner[held] != lg):
+                    _keep_list(lg, slot, lists, kept, ring, kept_ids, kept_balls, kept_fill,
+                               owner)  # fmt: skip
                     held = kept[slot, 1]
                 for m in range(held, held + kept[slot, 2] if held >= 0 else held):
                     # the list kept gathered: contiguous loads
@@ -248,7 +251,7 @@ def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h
                         total += v
                         if k == me and v > 0.0:
                             own = v
-                c = heads[g] if held < 0 else EMPTY  # a list too long to keep (or empty)
+                c = heads[lg] if held < 0 else EMPTY  # a list too long to keep (or empty)
                 while c != EMPTY:
                     hits = box_hits(ids, balls, fill, c, x, y, z, 1.0)  # no gathers for misses
                     while hits:
@@ -299,6 +302,34 @@ def _meets_face(k, nodes, row, du, dv, centers, minv, radius, sphere) -> bool:
     return d2 < 1.0001
 
 
+@inline
+def corner_box(nodes, row, si, sj, box) -> None:
+    """The box (6,) [lo x, y, z, hi x, y, z] of the cell whose corner (i, j, k) is node
+    row ``row`` (its block's node strides ``si``, ``sj``) around its 8 corners: the cell
+    lies in their convex hull."""
+    for a in range(3):
+        box[a], box[3 + a] = np.inf, -np.inf
+    for corner in range(8):
+        r = row + (corner & 1) * si + ((corner >> 1) & 1) * sj + ((corner >> 2) & 1)
+        for a in range(3):
+            box[a] = min(box[a], nodes[r, a])
+            box[3 + a] = max(box[3 + a], nodes[r, a])
+
+
+@inline
+def ball_meets_box(balls, k, box) -> bool:
+    """Does extent ``k``'s padded bounding ball (:attr:`._lists.CellLists.balls`) meet
+    ``box`` (6,)? A brick's list holds the extents that can meet one of its cells: this
+    keeps those of one cell (all of those that meet it, and few others)."""
+    d2 = 0.0
+    for a in range(3):
+        x = np.float64(balls[k, a])
+        d = max(box[a] - x, 0.0, x - box[3 + a])
+        d2 += d * d
+    r = np.float64(balls[k, 3])
+    return d2 <= r * r
+
+
 @parallel_kernel
 def boundary_extents(blocks, lists, centers, minv, radius, sphere, near) -> None:
     """Mark in ``near`` (extents,) bool every extent that can meet a face of its block's
@@ -309,20 +340,27 @@ def boundary_extents(blocks, lists, centers, minv, radius, sphere, near) -> None
     a blanked cell crosses such a face or cell first), so all of its kernel is inside
     the grid. ``centers``, ``minv``, ``radius`` and ``sphere`` as :func:`point_weights`
     reads them."""
-    heads, ids, fill, nxt = lists.heads, lists.ids, lists.fill, lists.nxt
+    heads, ids, balls, fill, nxt, of = (
+        lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt, lists.of
+    )  # fmt: skip
     lattice, offset, blanked = blocks.lattice, blocks.offset, blocks.blanked
     nodes, node_offset, dims = blocks.nodes, blocks.node_offset, blocks.dims
     for b in range(lattice.shape[0]):
         ni, nj, nk = lattice[b, 0], lattice[b, 1], lattice[b, 2]
         for ck in prange(nk):
+            box = np.empty(6)
             for cj in range(nj):
                 for ci in range(ni):
                     g = offset[b] + ci + ni * (cj + nj * ck)
                     if blanked[g]:
-                        c = heads[g]
+                        row, si, sj = node_base(node_offset, dims, b, ci, cj, ck)
+                        corner_box(nodes, row, si, sj, box)
+                        c = heads[of[g]]
                         while c != EMPTY:
                             for e in range(fill[c]):
-                                near[ids[c, e]] = True  # (the same value from every thread)
+                                k = ids[c, e]
+                                if ball_meets_box(balls, k, box):  # (of the brick's)
+                                    near[k] = True  # (the same value from every thread)
                             c = nxt[c]
                         continue
                     for face in range(6):
@@ -335,7 +373,7 @@ def boundary_extents(blocks, lists, centers, minv, radius, sphere, near) -> None
                         # the face's two other directions' node strides
                         du = sj if a == 0 else (np.int64(1) if a == 1 else si)
                         dv = np.int64(1) if a == 0 else (si if a == 1 else sj)
-                        c = heads[g]
+                        c = heads[of[g]]
                         while c != EMPTY:
                             for e in range(fill[c]):
                                 k = ids[c, e]
@@ -378,37 +416,65 @@ def cell_points(key, count, out) -> None:
 
 
 @inline
-def _gather_list(g, heads, ids, fill, nxt, centers, minv, radius, sphere, inverse, kid, maps,
-                 inv, spheres) -> int:  # fmt: skip
-    """Cell ``g``'s list gathered for :func:`cell_shares`, its spheres first, then its
-    ellipsoids, each padded to a multiple of CHUNK with extents no point is in: the
-    extents' ids into ``kid``, one over their volumes (``inverse``) into ``inv``, their
-    centres into rows 0-2 of ``maps`` (12, cap), then a sphere's r / r^2
-    (:func:`._lists.sphere_map`) into row 3, an ellipsoid's unit-ball map row by row into
-    rows 3-11. Returns the number of columns, and the spheres' (padded) in ``spheres[0]``
-    and the largest of ``inv`` in ``spheres[1]``."""
+def _box_hits(ids, balls, fill, c, lo0, lo1, lo2, hi0, hi1, hi2) -> int:
+    """The entries of chunk ``c`` whose padded bounding balls (``balls``, by id) meet the
+    box [lo, hi]: bit e set for entry e. Free of branches over the chunk's slots, so
+    that the compiler tests them all at once in vector lanes (the slots past its fill,
+    never written, hold id 0 and are masked off, as in :func:`._lists.box_hits`)."""
+    hits = 0
+    for e in range(CHUNK):
+        k = ids[c, e]
+        x = np.float64(balls[k, 0])
+        y = np.float64(balls[k, 1])
+        z = np.float64(balls[k, 2])
+        dx = max(lo0 - x, 0.0, x - hi0)
+        dy = max(lo1 - y, 0.0, y - hi1)
+        dz = max(lo2 - z, 0.0, z - hi2)
+        r = np.float64(balls[k, 3])
+        hits |= np.int64(dx * dx + dy * dy + dz * dz <= r * r) << e
+    return hits & ((np.int64(1) << fill[c]) - 1)
+
+
+@inline
+def _gather_list(lg, box, heads, ids, balls, fill, nxt, centers, minv, radius, sphere, inverse,
+                 cand, kid, maps, inv, spheres) -> int:  # fmt: skip
+    """The extents of list ``lg`` (a cell's brick's) whose balls meet the cell's box
+    ``box`` (6,) (:func:`corner_box`; their ids into ``cand`` first), gathered for
+    :func:`cell_shares`, the spheres first, then the ellipsoids, each padded to a
+    multiple of CHUNK with extents no point is in: the extents' ids into ``kid``, one
+    over their volumes (``inverse``) into ``inv``, their centres into rows 0-2 of
+    ``maps`` (12, cap), then a sphere's r / r^2 (:func:`._lists.sphere_map`) into row 3,
+    an ellipsoid's unit-ball map row by row into rows 3-11. Returns the number of
+    columns, and the spheres' (padded) in ``spheres[0]`` and the largest of ``inv`` in
+    ``spheres[1]``."""
+    n = 0
+    c = heads[lg]
+    while c != EMPTY:
+        hits = _box_hits(ids, balls, fill, c, box[0], box[1], box[2], box[3], box[4], box[5])
+        while hits:  # the hits in slot order (_bits)
+            cand[n] = ids[c, lowest_bit(hits)]
+            hits &= hits - 1
+            n += 1
+        c = nxt[c]
     m = 0
     most = 0.0
     for ellipsoids in range(2):
-        c = heads[g]
-        while c != EMPTY:
-            for e in range(fill[c]):
-                k = np.int64(ids[c, e])
-                if sphere[k] == (ellipsoids == 1):
-                    continue
-                kid[m] = k
+        for t in range(n):
+            k = cand[t]
+            if sphere[k] == (ellipsoids == 1):
+                continue
+            kid[m] = k
+            for a in range(3):
+                maps[a, m] = np.float64(centers[k, a])
+            if ellipsoids:
                 for a in range(3):
-                    maps[a, m] = np.float64(centers[k, a])
-                if ellipsoids:
-                    for a in range(3):
-                        for b in range(3):
-                            maps[3 + 3 * a + b, m] = minv[k, a, b]
-                else:
-                    maps[3, m] = sphere_map(k, radius)
-                inv[m] = inverse[k]
-                most = max(most, inv[m])
-                m += 1
-            c = nxt[c]
+                    for b in range(3):
+                        maps[3 + 3 * a + b, m] = minv[k, a, b]
+            else:
+                maps[3, m] = sphere_map(k, radius)
+            inv[m] = inverse[k]
+            most = max(most, inv[m])
+            m += 1
         while m % CHUNK:
             for a in range(12):
                 maps[a, m] = 1e30 if a < 3 else (1.0 if a % 4 == 3 else 0.0)
@@ -476,7 +542,9 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
     (as :func:`..geometry._blocks.locate` finds it), and is that cell's (``blocks`` needs
     its tree; ``bits`` its nodes' float64 bits as uint64, :func:`cell_key`). ``centers`` (N, 3) float32 or float64, ``minv`` (N, 3, 3), ``radius`` and
     ``sphere`` (N,) as :func:`point_weights` reads them."""
-    heads, ids, fill, nxt = lists.heads, lists.ids, lists.fill, lists.nxt
+    heads, ids, balls, fill, nxt, of = (
+        lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt, lists.of
+    )  # fmt: skip
     nodes, node_offset, dims, lattice = (
         blocks.nodes,
         blocks.node_offset,
@@ -494,9 +562,18 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
     scale = np.float64(np.int64(1) << FIXED_BITS)
     chunks = (n_cells + CELL_CHUNK - 1) // CELL_CHUNK
     lanes = shares.shape[0]
+    longest = 0  # the most chunks in a list
+    for lg in range(heads.size):
+        m = 0
+        c = heads[lg]
+        while c != EMPTY:
+            m += 1
+            c = nxt[c]
+        longest = max(longest, m)
     for t in prange(lanes):  # lane t: chunks t, t + T, ... (each lane one thread's)
         cap = 256
         kid = np.empty(cap, dtype=np.int64)
+        cand = np.empty(cap, dtype=np.int64)
         maps = np.empty((12, cap))
         inv = np.empty(cap)
         r2 = np.empty(cap)
@@ -509,33 +586,35 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
         uvw = np.empty(3)
         q = np.empty(3)
         stack = np.empty((3, STACK), dtype=np.int64)
+        box = np.empty(6)
         for ch in range(t, chunks, lanes):
             for g in range(ch * CELL_CHUNK, min(n_cells, (ch + 1) * CELL_CHUNK)):
-                if blanked[g] or heads[g] == EMPTY:
+                lg = of[g]
+                if blanked[g] or heads[lg] == EMPTY:
                     continue
-                m = 2 * CHUNK  # (room for both paddings)
-                c = heads[g]
-                while c != EMPTY:
-                    m += CHUNK
-                    c = nxt[c]
+                m = 2 * CHUNK + CHUNK * longest  # (room for both paddings)
                 if m > cap:
                     cap = 2 * m
                     kid = np.empty(cap, dtype=np.int64)
+                    cand = np.empty(cap, dtype=np.int64)
                     maps = np.empty((12, cap))
                     inv = np.empty(cap)
                     r2 = np.empty(cap)
                     v = np.empty(cap)
                     masks = np.empty(cap // CHUNK, dtype=np.int64)
-                m = _gather_list(g, heads, ids, fill, nxt, centers, minv, radius, sphere, inverse,
-                                 kid, maps, inv, split)  # fmt: skip
-                first = np.int64(split[0]) // CHUNK  # the first group of ellipsoids
-                count = int(np.ceil(samples * cell_volume[g] * split[1]))
-                count = min(max(count, 1), MOST_PER_CELL)
                 b = cell_block[g]
                 lid = g - offset[b]
                 ni, nj = lattice[b, 0], lattice[b, 1]
                 row, si, sj = node_base(node_offset, dims, b, lid % ni, (lid // ni) % nj,
                                         lid // (ni * nj))  # fmt: skip
+                corner_box(nodes, row, si, sj, box)
+                m = _gather_list(lg, box, heads, ids, balls, fill, nxt, centers, minv, radius,
+                                 sphere, inverse, cand, kid, maps, inv, split)  # fmt: skip
+                if m == 0:
+                    continue  # (no extent of the brick's list reaches the cell)
+                first = np.int64(split[0]) // CHUNK  # the first group of ellipsoids
+                count = int(np.ceil(samples * cell_volume[g] * split[1]))
+                count = min(max(count, 1), MOST_PER_CELL)
                 cell_points(cell_key(bits, row, seed), count, offsets)
                 groups = m // CHUNK
                 # the cell's corners once (:func:`map_frame`'s map, without a call and its

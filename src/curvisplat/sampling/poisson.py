@@ -732,7 +732,7 @@ def _sample(
     chunks = int(max(4096, 2 * prep.n_cells + 2 * cap))
     while True:
         out = _lists.new_extents(cap)
-        lists = _lists.new_lists(prep.n_cells, chunks, cap)
+        lists = _lists.new_lists(prep.grid.blocks, chunks, cap)
         scratch = _darts.new_scratch(prep.n_cells, seed)
         misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int32)  # (at most max_misses)
         covered = np.zeros(prep.grid.cells.shape[0], dtype=np.bool_)

@@ -322,7 +322,7 @@ class _SlabRun:
         self.capacity = int(base[-1])
         self.pool = np.concatenate([[0], np.cumsum(chunks)])
         self.out = _lists.new_extents(self.capacity)
-        self.lists = _lists.new_lists(prep.n_cells, int(self.pool[-1]), self.capacity)
+        self.lists = _lists.new_lists(prep.grid.blocks, int(self.pool[-1]), self.capacity)
         # each slab's counters on a cache line of their own (8 int64): threads that share
         # one slow each other down on every update
         self.list_states = np.zeros((n_slabs, 8), dtype=np.int64)
@@ -437,7 +437,7 @@ class _SlabRun:
         try:
             _darts.sample_phase(
                 *grid, self.rate, self.out, lists.heads, lists.ids, lists.balls, lists.fill,
-                lists.nxt, self.list_states, self.plan.slab_of, members.astype(np.int64),
+                lists.nxt, self.list_states, lists.of, self.plan.slab_of, members.astype(np.int64),
                 self.plan.rows, self.plan.first, self.active, self.pending, self.links,
                 self.rngs, states, self.stamps, self.queues, self.misses, self.covered,
                 self.params.max_misses, passes, self.params.fill, self.most,
@@ -448,7 +448,7 @@ class _SlabRun:
                self.room)  # fmt: skip
         _lists.apply_pending(
             lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt, self.list_states,
-            self.plan.slab_of, self.pending, self.links,
+            lists.of, self.plan.slab_of, self.pending, self.links,
         )  # fmt: skip
         if self.list_states[:, _lists.OVERFLOWED].any():
             _grow_chunks(self.list_states, self.chunks)

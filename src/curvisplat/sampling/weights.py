@@ -59,7 +59,7 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     per = np.array([g.bounds for g in grids], dtype=np.float64)  # (a pass over the nodes each)
     block_boxes = np.ascontiguousarray(per[:, [0, 2, 4, 1, 3, 5]])
     while True:
-        lists = _lists.new_lists(n_cells, chunks, centers.shape[0])
+        lists = _lists.new_lists(blocks, chunks, centers.shape[0])
         _lists.build_lists(centers, minv, half, rb, unit, start, boxes, blocks, block_boxes,
                            lists)  # fmt: skip
         if not lists.state[_lists.OVERFLOWED]:
