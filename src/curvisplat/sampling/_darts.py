@@ -65,12 +65,12 @@ class Scratch(NamedTuple):
     sp: np.ndarray  #: (3,) float64 the grid size there
     gp: np.ndarray  #: (3,) float64 the variance there
     axes: np.ndarray  #: (3, 3) float64 the local extent
-    stamp: np.ndarray  #: (cells,) int32 the list walk's visited marks
+    stamp: np.ndarray  #: (lists,) int64 the list walk's visited marks (:func:`._lists._visit`)
     queue: np.ndarray  #: (cells,) int64 the list walk's queue
     q: np.ndarray  #: (3,) float64 Newton scratch of the ownership test
     jac: np.ndarray  #: (3, 3) float64 likewise
     uvw: np.ndarray  #: (3,) float64 likewise
-    slab_of: np.ndarray  #: (cells,) int32 each cell's slab (all 0: sampled serially)
+    slab_of: np.ndarray  #: (cells,) uint8 each cell's slab (all 0: sampled serially)
     pending: np.ndarray  #: (P, 2) int32 entries deferred to neighbouring slabs
     links: np.ndarray  #: (8,) int64 see :data:`._lists.PENDING`
     rng: np.ndarray  #: (1,) uint64 the random stream's state (:func:`uniform`)
@@ -102,13 +102,14 @@ def make_scratch(stamp, queue, slab_of, pending, links, rng) -> Scratch:
     )
 
 
-def new_scratch(n_cells: int, seed: int = 0) -> Scratch:
-    """Fresh :class:`Scratch` for sampling a grid of ``n_cells`` cells serially, its
-    random stream seeded with ``seed``."""
+def new_scratch(n_cells: int, seed: int = 0, n_lists: int | None = None) -> Scratch:
+    """Fresh :class:`Scratch` for sampling a grid of ``n_cells`` cells (and ``n_lists``
+    lists, :attr:`._lists.CellLists.heads`; at most the cells) serially, its random
+    stream seeded with ``seed``."""
     return make_scratch(
-        np.full(n_cells, EMPTY, dtype=np.int32),
+        np.full(n_cells if n_lists is None else n_lists, EMPTY, dtype=np.int64),
         np.empty(n_cells, dtype=np.int64),
-        np.zeros(n_cells, dtype=np.int32),
+        np.zeros(n_cells, dtype=np.uint8),
         np.empty((0, 2), dtype=np.int32),
         np.array([0, 0, 0, 0, 1, 1, 0, 0], dtype=np.int64),  # one slab: nothing deferred
         stream_states(seed, 1)[0],
@@ -477,7 +478,8 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
     points from ``states[s, N_POINTS]`` up to ``states[s, LIMIT]``, and defers the list
     entries for its neighbours' cells to ``pending[s]`` (``links[s]``,
     :func:`._lists.register`); it stops early when it runs out of ids or chunks.
-    ``stamps`` and ``queues`` (threads, cells): each thread's list walk scratch. Best
+    ``stamps`` (threads, lists) and ``queues`` (threads, cells): each thread's list walk
+    scratch. Best
     called with numba's parallel chunk size 1, so that slabs go to threads one at a
     time as they come free.
     """

@@ -476,14 +476,30 @@ def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
 
 
 @inline
+def _visit(stamp, lb, bit, k) -> bool:
+    """Mark cell ``bit`` (its lattice indices' parities i + 2 j + 4 k) of brick ``lb``
+    visited by extent ``k``'s walk; False where it was already. ``stamp`` (lists,)
+    int64 holds, per brick, the last walk to visit it above 8 bits of the cells it
+    visited (a mark a brick, not a cell: an eighth of the memory)."""
+    v = stamp[lb]
+    if (v >> 8) != k:
+        stamp[lb] = (np.int64(k) << 8) | (np.int64(1) << bit)
+        return True
+    if v & (np.int64(1) << bit):
+        return False
+    stamp[lb] = v | (np.int64(1) << bit)
+    return True
+
+
+@inline
 def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxes, lists,
              stamp, queue, frame, slab_of, pending, links):  # fmt: skip
     """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in global cell
     ``g`` and every cell connected to it in its
     block that the extent can overlap (breadth-first over the 6 face neighbours,
     :func:`_meets`), then in every valid cell of another block it can overlap;
-    ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (cells,) int32 and ``queue``
-    (cells,) int64 scratch. ``slab_of`` (cells,) int32, ``pending`` and ``links``: the
+    ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (lists,) int64 (:func:`_visit`) and ``queue``
+    (cells,) int64 scratch. ``slab_of`` (cells,) uint8, ``pending`` and ``links``: the
     slabs of a block sampled in parallel (:func:`_enter`; one slab, 0, for every cell
     when sampled serially).
 
@@ -516,7 +532,7 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
     # walk never divides (three integer divisions a cell entered took a tenth of it)
     lid = g - first
     queue[0] = (lid % ni) | ((lid // ni) % nj) << PACK | (lid // nij) << (2 * PACK)
-    stamp[g] = k
+    _visit(stamp, of[g], (lid % ni & 1) | ((lid // ni) % nj & 1) << 1 | (lid // nij & 1) << 2, k)
     head, tail = 0, 1
     while head < tail:
         packed = queue[head]
@@ -548,6 +564,7 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
         else:
             _enter(cur, g, k, lists, slab_of, pending, links)  # (deferred or too far)
         row = node0 + ci * si + cj * sj + ck
+        parity = (ci & 1) | (cj & 1) << 1 | (ck & 1) << 2  # the cell's place in its brick
         for face in range(6):
             a, step = face >> 1, 2 * (face & 1) - 1
             if a == 0:
@@ -562,9 +579,8 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
                 if not 0 <= ck + step < nk:
                     continue
                 nb, nrow, moved = cur + step * nij, row + step, packed + (step << (2 * PACK))
-            if stamp[nb] == k:
+            if not _visit(stamp, of[nb], parity ^ (1 << a), k):
                 continue
-            stamp[nb] = k
             if sphere:  # (a constant in each _meets: no test in its loop)
                 met = _meets(nb, nrow, si, sj, frame, cell_boxes, nodes, True)
             else:
@@ -600,14 +616,15 @@ def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, sta
                         found)  # fmt: skip
     for t in range(count):
         g2 = blocks.tree_cells[found[t]]
-        if blocks.cell_block[g2] == b or stamp[g2] == k:
-            continue
-        stamp[g2] = k
         b2 = blocks.cell_block[g2]
+        if b2 == b:
+            continue
         lid = g2 - blocks.offset[b2]
         ni, nj = blocks.lattice[b2, 0], blocks.lattice[b2, 1]
-        n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, lid % ni, (lid // ni) % nj,
-                              lid // (ni * nj))  # fmt: skip
+        i2, j2, k2 = lid % ni, (lid // ni) % nj, lid // (ni * nj)
+        if not _visit(stamp, lists.of[g2], (i2 & 1) | (j2 & 1) << 1 | (k2 & 1) << 2, k):
+            continue
+        n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, i2, j2, k2)
         if _meets(g2, n, si, sj, frame, cell_boxes, blocks.nodes, False):
             _list_add(g2, k, lists)
 
@@ -619,9 +636,9 @@ def build_lists(centers, minv, half, rb, unit, start, cell_boxes, blocks, block_
     ``start[k]`` is the global id of the cell holding extent k's centre, ``unit[k]``
     a sphere's map r / r^2 (:func:`sphere_map`), 0 for an ellipsoid."""
     n_cells = cell_boxes.shape[0]
-    stamp = np.full(n_cells, EMPTY, dtype=np.int32)
+    stamp = np.full(lists.heads.size, EMPTY, dtype=np.int64)
     queue = np.empty(n_cells, dtype=np.int64)
-    one_slab = np.zeros(n_cells, dtype=np.int32)
+    one_slab = np.zeros(n_cells, dtype=np.uint8)
     pending = np.empty((0, 2), dtype=np.int32)
     links = np.zeros(8, dtype=np.int64)
     links[DIVISOR] = links[LENGTH] = 1

@@ -66,7 +66,7 @@ class SlabPlan:
     axis: int  #: the lattice direction cut (0, 1, 2: i, j, k)
     n_slabs: int
     width: int  #: the least thickness of a slab, in cells
-    slab_of: np.ndarray  #: (cells,) int32 each cell's slab (every cell, blanked ones too)
+    slab_of: np.ndarray  #: (cells,) uint8 each cell's slab (every cell, blanked ones too)
     rows: np.ndarray  #: (C,) the rows of ``grid.cells`` slab after slab (its dtype)
     first: np.ndarray  #: (S + 1,) int64 where each slab's rows start in ``rows``
     expect: np.ndarray  #: (S,) float64 each slab's predicted count
@@ -171,7 +171,7 @@ def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, leas
             return None
         index, profile, work, cuts = along(axis)
     count = int(possible[axis])
-    slab_of = np.searchsorted(cuts, index, side="right").astype(np.int32)
+    slab_of = np.searchsorted(cuts, index, side="right").astype(np.uint8)  # (MOST_SLABS)
     of_rows = slab_of[grid.cells]
     # (a stable sort of 16-bit keys is a radix sort: 2 M rows of int32 took 0.1 s)
     rows = np.argsort(of_rows.astype(np.int16), kind="stable").astype(grid.cells.dtype)
@@ -344,7 +344,7 @@ class _SlabRun:
         slab = np.repeat(np.arange(n_slabs, dtype=np.int64), np.diff(plan.first))
         self.active = brick_order(prep.grid, plan.rows, slab)
         threads = _threads()
-        self.stamps = np.full((threads, prep.n_cells), _lists.EMPTY, dtype=np.int32)
+        self.stamps = np.full((threads, self.lists.heads.size), _lists.EMPTY, dtype=np.int64)
         self.queues = sparse_zeros((threads, prep.n_cells), np.int64)
         ncell = prep.grid.cells.shape[0]
         self.misses = np.zeros(ncell, dtype=np.int32)  # (at most max_misses)
@@ -375,6 +375,9 @@ class _SlabRun:
                 if members.size:
                     self.phase(members, 1, bar)
             first = 1 - first
+        # the passes' arrays go before the gap filling (its end is the sampling's peak)
+        self.active = np.empty(0, dtype=self.active.dtype)
+        self.misses = np.empty(0, dtype=self.misses.dtype)
         # the gap filling in FILL_COLOURS phases, slab s in phase s mod FILL_COLOURS:
         # each fills its cells in lattice order, as the serial sampler does, so a seam
         # is filled from its lower side first, as everywhere else, except where the
