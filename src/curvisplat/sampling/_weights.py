@@ -527,7 +527,8 @@ def _held_by(maps, lo, x, y, z, r2) -> int:
 def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, lists, samples, seed,
                 gaussian, sigma, shares, owned, counts):  # fmt: skip
     """Each valid cell's points (:func:`cell_points`), shared among the extents that
-    hold them: for each extent not ``near`` (:func:`boundary_extents`), the sums over the
+    hold them (the cells brick by brick, :attr:`._lists.CellLists.of`): for each extent
+    not ``near`` (:func:`boundary_extents`), the sums over the
     points it holds of the point's Shepard share h_k / sum_j h_j times the volume the
     point stands for, and of the kernel's value times that volume, both times
     ``inverse`` (N,), one over the extent's volume, in fixed point (:data:`FIXED_BITS`), and the points' count, into the calling thread's
@@ -542,9 +543,7 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
     (as :func:`..geometry._blocks.locate` finds it), and is that cell's (``blocks`` needs
     its tree; ``bits`` its nodes' float64 bits as uint64, :func:`cell_key`). ``centers`` (N, 3) float32 or float64, ``minv`` (N, 3, 3), ``radius`` and
     ``sphere`` (N,) as :func:`point_weights` reads them."""
-    heads, ids, balls, fill, nxt, of = (
-        lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt, lists.of
-    )  # fmt: skip
+    heads, ids, balls, fill, nxt = lists.heads, lists.ids, lists.balls, lists.fill, lists.nxt
     nodes, node_offset, dims, lattice = (
         blocks.nodes,
         blocks.node_offset,
@@ -557,10 +556,18 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
         blocks.overlap,
         blocks.volume,
     )
-    cell_block = blocks.cell_block
-    n_cells = offset[-1]
     scale = np.float64(np.int64(1) << FIXED_BITS)
-    chunks = (n_cells + CELL_CHUNK - 1) // CELL_CHUNK
+    # the cells brick by brick (a list's cells one after another: its extents in cache):
+    # slot 8 l + w is cell w (i + 2 j + 4 k within the brick) of list l's brick, if any
+    n_blocks = lattice.shape[0]
+    bricks = np.empty((n_blocks, 3), dtype=np.int64)
+    first_brick = np.zeros(n_blocks + 1, dtype=np.int64)
+    for b in range(n_blocks):
+        for a in range(3):
+            bricks[b, a] = (lattice[b, a] + 1) >> 1
+        first_brick[b + 1] = first_brick[b] + bricks[b, 0] * bricks[b, 1] * bricks[b, 2]
+    slots = 8 * heads.size
+    chunks = (slots + CELL_CHUNK - 1) // CELL_CHUNK
     lanes = shares.shape[0]
     longest = 0  # the most chunks in a list
     for lg in range(heads.size):
@@ -588,9 +595,20 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
         stack = np.empty((3, STACK), dtype=np.int64)
         box = np.empty(6)
         for ch in range(t, chunks, lanes):
-            for g in range(ch * CELL_CHUNK, min(n_cells, (ch + 1) * CELL_CHUNK)):
-                lg = of[g]
-                if blanked[g] or heads[lg] == EMPTY:
+            for slot in range(ch * CELL_CHUNK, min(slots, (ch + 1) * CELL_CHUNK)):
+                lg, w = slot >> 3, slot & 7
+                if heads[lg] == EMPTY:
+                    continue
+                b = np.searchsorted(first_brick, lg, side="right") - 1
+                at = lg - first_brick[b]
+                ni, nj = lattice[b, 0], lattice[b, 1]
+                ci = 2 * (at % bricks[b, 0]) + (w & 1)
+                cj = 2 * ((at // bricks[b, 0]) % bricks[b, 1]) + ((w >> 1) & 1)
+                ck = 2 * (at // (bricks[b, 0] * bricks[b, 1])) + (w >> 2)
+                if ci >= ni or cj >= nj or ck >= lattice[b, 2]:
+                    continue
+                g = offset[b] + ci + ni * (cj + nj * ck)
+                if blanked[g]:
                     continue
                 m = 2 * CHUNK + CHUNK * longest  # (room for both paddings)
                 if m > cap:
@@ -602,11 +620,7 @@ def cell_shares(blocks, bits, centers, minv, radius, sphere, inverse, near, list
                     r2 = np.empty(cap)
                     v = np.empty(cap)
                     masks = np.empty(cap // CHUNK, dtype=np.int64)
-                b = cell_block[g]
-                lid = g - offset[b]
-                ni, nj = lattice[b, 0], lattice[b, 1]
-                row, si, sj = node_base(node_offset, dims, b, lid % ni, (lid // ni) % nj,
-                                        lid // (ni * nj))  # fmt: skip
+                row, si, sj = node_base(node_offset, dims, b, ci, cj, ck)
                 corner_box(nodes, row, si, sj, box)
                 m = _gather_list(lg, box, heads, ids, balls, fill, nxt, centers, minv, radius,
                                  sphere, inverse, cand, kid, maps, inv, split)  # fmt: skip
