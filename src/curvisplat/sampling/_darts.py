@@ -19,12 +19,12 @@ import numpy as np
 from numba import get_thread_id, prange
 
 from .._jit import inline, kernel, parallel_kernel
+from .._sparse import sparse_zeros
 from ..geometry._blocks import cell_of, finest
 from ..geometry._trilinear import cell_lerp, corners, det3, map_point
 from ._lists import (
     CHUNK,
     CONFLICT,
-    EMPTY,
     OVERFLOWED,
     CellLists,
     Extents,
@@ -65,8 +65,10 @@ class Scratch(NamedTuple):
     sp: np.ndarray  #: (3,) float64 the grid size there
     gp: np.ndarray  #: (3,) float64 the variance there
     axes: np.ndarray  #: (3, 3) float64 the local extent
-    stamp: np.ndarray  #: (lists,) int64 the list walk's visited marks (:func:`._lists._visit`)
-    queue: np.ndarray  #: (cells,) int64 the list walk's queue
+    stamp: (
+        np.ndarray
+    )  #: (cells / 8 + 1,) uint8 the list walk's visited marks (:func:`._lists._visit`)
+    queue: np.ndarray  #: (2 cells,) int64 the list walk's queue and marks
     q: np.ndarray  #: (3,) float64 Newton scratch of the ownership test
     jac: np.ndarray  #: (3, 3) float64 likewise
     uvw: np.ndarray  #: (3,) float64 likewise
@@ -102,13 +104,12 @@ def make_scratch(stamp, queue, slab_of, pending, links, rng) -> Scratch:
     )
 
 
-def new_scratch(n_cells: int, seed: int = 0, n_lists: int | None = None) -> Scratch:
-    """Fresh :class:`Scratch` for sampling a grid of ``n_cells`` cells (and ``n_lists``
-    lists, :attr:`._lists.CellLists.heads`; at most the cells) serially, its random
-    stream seeded with ``seed``."""
+def new_scratch(n_cells: int, seed: int = 0) -> Scratch:
+    """Fresh :class:`Scratch` for sampling a grid of ``n_cells`` cells serially, its
+    random stream seeded with ``seed``."""
     return make_scratch(
-        np.full(n_cells if n_lists is None else n_lists, EMPTY, dtype=np.int64),
-        np.empty(n_cells, dtype=np.int64),
+        np.zeros(n_cells // 8 + 1, dtype=np.uint8),
+        sparse_zeros(2 * n_cells, np.int64),
         np.zeros(n_cells, dtype=np.uint8),
         np.empty((0, 2), dtype=np.int32),
         np.array([0, 0, 0, 0, 1, 1, 0, 0], dtype=np.int64),  # one slab: nothing deferred
@@ -478,8 +479,8 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
     points from ``states[s, N_POINTS]`` up to ``states[s, LIMIT]``, and defers the list
     entries for its neighbours' cells to ``pending[s]`` (``links[s]``,
     :func:`._lists.register`); it stops early when it runs out of ids or chunks.
-    ``stamps`` (threads, lists) and ``queues`` (threads, cells): each thread's list walk
-    scratch. Best
+    ``stamps`` (threads, cells / 8 + 1) and ``queues`` (threads, 2 cells): each thread's
+    list walk scratch (:func:`._lists.register`). Best
     called with numba's parallel chunk size 1, so that slabs go to threads one at a
     time as they come free.
     """

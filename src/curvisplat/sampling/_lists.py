@@ -476,19 +476,25 @@ def _enter(cur, g, k, lists, slab_of, pending, links) -> None:
 
 
 @inline
-def _visit(stamp, lb, bit, k) -> bool:
-    """Mark cell ``bit`` (its lattice indices' parities i + 2 j + 4 k) of brick ``lb``
-    visited by extent ``k``'s walk; False where it was already. ``stamp`` (lists,)
-    int64 holds, per brick, the last walk to visit it above 8 bits of the cells it
-    visited (a mark a brick, not a cell: an eighth of the memory)."""
-    v = stamp[lb]
-    if (v >> 8) != k:
-        stamp[lb] = (np.int64(k) << 8) | (np.int64(1) << bit)
-        return True
-    if v & (np.int64(1) << bit):
+def _visit(stamp, queue, marks, cell) -> bool:
+    """Mark ``cell`` visited by the walk in ``stamp`` (cells / 8 + 1,) uint8, a bit a
+    cell (:func:`_forget` clears the walk's marks after it), the ``marks``-th mark kept
+    at the end of ``queue``; False where it was already."""
+    at = cell >> 3
+    bit = np.uint8(1 << (cell & 7))
+    byte = stamp[at]
+    if byte & bit:
         return False
-    stamp[lb] = v | (np.int64(1) << bit)
+    stamp[at] = byte | bit
+    queue[queue.size - 1 - marks] = cell
     return True
+
+
+@inline
+def _forget(stamp, queue, marks) -> None:
+    """Clear the ``marks`` marks of a walk (:func:`_visit`)."""
+    for m in range(marks):
+        stamp[queue[queue.size - 1 - m] >> 3] = 0
 
 
 @inline
@@ -498,8 +504,9 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
     ``g`` and every cell connected to it in its
     block that the extent can overlap (breadth-first over the 6 face neighbours,
     :func:`_meets`), then in every valid cell of another block it can overlap;
-    ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (lists,) int64 (:func:`_visit`) and ``queue``
-    (cells,) int64 scratch. ``slab_of`` (cells,) uint8, ``pending`` and ``links``: the
+    ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (cells / 8 + 1,) uint8
+    (zeros, and left so: :func:`_visit`) and ``queue`` (2 cells,) int64 scratch (the
+    walk's queue from its start, its marks from its end). ``slab_of`` (cells,) uint8, ``pending`` and ``links``: the
     slabs of a block sampled in parallel (:func:`_enter`; one slab, 0, for every cell
     when sampled serially).
 
@@ -532,7 +539,8 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
     # walk never divides (three integer divisions a cell entered took a tenth of it)
     lid = g - first
     queue[0] = (lid % ni) | ((lid // ni) % nj) << PACK | (lid // nij) << (2 * PACK)
-    _visit(stamp, of[g], (lid % ni & 1) | ((lid // ni) % nj & 1) << 1 | (lid // nij & 1) << 2, k)
+    _visit(stamp, queue, 0, g)
+    marks = 1
     head, tail = 0, 1
     while head < tail:
         packed = queue[head]
@@ -564,7 +572,6 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
         else:
             _enter(cur, g, k, lists, slab_of, pending, links)  # (deferred or too far)
         row = node0 + ci * si + cj * sj + ck
-        parity = (ci & 1) | (cj & 1) << 1 | (ck & 1) << 2  # the cell's place in its brick
         for face in range(6):
             a, step = face >> 1, 2 * (face & 1) - 1
             if a == 0:
@@ -579,8 +586,9 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
                 if not 0 <= ck + step < nk:
                     continue
                 nb, nrow, moved = cur + step * nij, row + step, packed + (step << (2 * PACK))
-            if not _visit(stamp, of[nb], parity ^ (1 << a), k):
+            if not _visit(stamp, queue, marks, nb):
                 continue
+            marks += 1
             if sphere:  # (a constant in each _meets: no test in its loop)
                 met = _meets(nb, nrow, si, sj, frame, cell_boxes, nodes, True)
             else:
@@ -589,11 +597,14 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxe
                 queue[tail] = moved
                 tail += 1
     if block_boxes.shape[0] > 1:
-        _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp)
+        marks = _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp,
+                                    queue, marks)  # fmt: skip
+    _forget(stamp, queue, marks)
 
 
 @kernel
-def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp) -> None:
+def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp, queue,
+                        marks) -> int:  # fmt: skip
     """Enter extent ``k`` of block ``b`` (``frame`` of :func:`_frame`) in the valid cells
     of other blocks it can overlap, found through the blocks' tree of cell boxes over its
     bounding box."""
@@ -605,7 +616,7 @@ def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, sta
         if o != b and boxes_meet(block_boxes[o], lo0, lo1, lo2, hi0, hi1, hi2):
             reaches = True
     if not reaches:
-        return
+        return marks
     found = np.empty(256, dtype=np.int64)
     m = blocks.tree_cells.size
     count = entries_meeting(blocks.tree_nodes, blocks.tree_boxes, m, lo0, lo1, lo2, hi0, hi1,
@@ -622,11 +633,13 @@ def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, sta
         lid = g2 - blocks.offset[b2]
         ni, nj = blocks.lattice[b2, 0], blocks.lattice[b2, 1]
         i2, j2, k2 = lid % ni, (lid // ni) % nj, lid // (ni * nj)
-        if not _visit(stamp, lists.of[g2], (i2 & 1) | (j2 & 1) << 1 | (k2 & 1) << 2, k):
+        if not _visit(stamp, queue, marks, g2):
             continue
+        marks += 1
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, i2, j2, k2)
         if _meets(g2, n, si, sj, frame, cell_boxes, blocks.nodes, False):
             _list_add(g2, k, lists)
+    return marks
 
 
 @kernel
@@ -636,8 +649,8 @@ def build_lists(centers, minv, half, rb, unit, start, cell_boxes, blocks, block_
     ``start[k]`` is the global id of the cell holding extent k's centre, ``unit[k]``
     a sphere's map r / r^2 (:func:`sphere_map`), 0 for an ellipsoid."""
     n_cells = cell_boxes.shape[0]
-    stamp = np.full(lists.heads.size, EMPTY, dtype=np.int64)
-    queue = np.empty(n_cells, dtype=np.int64)
+    stamp = np.zeros(n_cells // 8 + 1, dtype=np.uint8)
+    queue = np.empty(2 * n_cells, dtype=np.int64)
     one_slab = np.zeros(n_cells, dtype=np.uint8)
     pending = np.empty((0, 2), dtype=np.int32)
     links = np.zeros(8, dtype=np.int64)

@@ -733,7 +733,7 @@ def _sample(
     while True:
         out = _lists.new_extents(cap)
         lists = _lists.new_lists(prep.grid.blocks, chunks, cap)
-        scratch = _darts.new_scratch(prep.n_cells, seed, lists.heads.size)
+        scratch = _darts.new_scratch(prep.n_cells, seed)
         misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int32)  # (at most max_misses)
         covered = np.zeros(prep.grid.cells.shape[0], dtype=np.bool_)
         state = np.zeros(4, dtype=np.int64)  # points, darts, active cells, (limit)

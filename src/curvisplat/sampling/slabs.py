@@ -344,8 +344,8 @@ class _SlabRun:
         slab = np.repeat(np.arange(n_slabs, dtype=np.int64), np.diff(plan.first))
         self.active = brick_order(prep.grid, plan.rows, slab)
         threads = _threads()
-        self.stamps = np.full((threads, self.lists.heads.size), _lists.EMPTY, dtype=np.int64)
-        self.queues = sparse_zeros((threads, prep.n_cells), np.int64)
+        self.stamps = np.zeros((threads, prep.n_cells // 8 + 1), dtype=np.uint8)
+        self.queues = sparse_zeros((threads, 2 * prep.n_cells), np.int64)
         ncell = prep.grid.cells.shape[0]
         self.misses = np.zeros(ncell, dtype=np.int32)  # (at most max_misses)
         self.covered = np.zeros(ncell, dtype=np.bool_)
