@@ -277,6 +277,26 @@ def list_find(p, lid, centers, minv, rb, unit, heads, ids, balls, fill, nxt, sla
 
 
 @inline
+def ball_box_hits(ids, balls, fill, h, lo0, lo1, lo2, hi0, hi1, hi2, slack) -> int:
+    """The entries of chunk ``h`` whose padded bounding balls (``balls``, by id), grown
+    by ``slack``, meet the box [lo, hi]: bit e set for entry e. Free of branches over
+    the chunk's slots, so that the compiler tests them all at once in vector lanes (the
+    slots past its fill masked off, as in :func:`box_hits`)."""
+    hits = 0
+    for e in range(CHUNK):
+        k = ids[h, e]
+        x = np.float64(balls[k, 0])
+        y = np.float64(balls[k, 1])
+        z = np.float64(balls[k, 2])
+        dx = max(lo0 - x, 0.0, x - hi0)
+        dy = max(lo1 - y, 0.0, y - hi1)
+        dz = max(lo2 - z, 0.0, z - hi2)
+        r = np.float64(balls[k, 3]) * slack
+        hits |= np.int64(dx * dx + dy * dy + dz * dz <= r * r) << e
+    return hits & ((np.int64(1) << fill[h]) - 1)
+
+
+@inline
 def gather_near(lid, box, heads, ids, balls, fill, nxt, slack, near_ids, near_balls,
                 limit) -> int:  # fmt: skip
     """The extents of list ``lid`` whose padded bounding balls, grown by ``slack``, meet
@@ -293,18 +313,7 @@ def gather_near(lid, box, heads, ids, balls, fill, nxt, slack, near_ids, near_ba
     while h != EMPTY:
         if count + CHUNK > limit:
             return -1
-        hits = 0
-        for e in range(CHUNK):  # (free of branches: in vector lanes, as box_hits)
-            k = ids[h, e]
-            x = np.float64(balls[k, 0])
-            y = np.float64(balls[k, 1])
-            z = np.float64(balls[k, 2])
-            dx = max(lo0 - x, 0.0, x - hi0)
-            dy = max(lo1 - y, 0.0, y - hi1)
-            dz = max(lo2 - z, 0.0, z - hi2)
-            r = np.float64(balls[k, 3]) * slack
-            hits |= np.int64(dx * dx + dy * dy + dz * dz <= r * r) << e
-        hits &= (np.int64(1) << fill[h]) - 1
+        hits = ball_box_hits(ids, balls, fill, h, lo0, lo1, lo2, hi0, hi1, hi2, slack)
         while hits:
             k = ids[h, lowest_bit(hits)]
             hits &= hits - 1

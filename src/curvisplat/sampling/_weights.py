@@ -14,7 +14,7 @@ from .._jit import inline, parallel_kernel
 from ..geometry._blocks import finest_in, locate_elsewhere_in, walk_nodes
 from ..geometry._bvh import STACK
 from ..geometry._trilinear import cell_gradient, cell_lerp, corners, det3, map_frame, node_base
-from ._lists import BALL, CHUNK, EMPTY, box_hits, sphere_map
+from ._lists import BALL, CHUNK, EMPTY, ball_box_hits, box_hits, sphere_map
 
 #: a pattern point's cell is all the weights need of its location: its Newton solve
 #: stops once settled this far inside the cell (:func:`..geometry._trilinear.invert`)
@@ -416,26 +416,6 @@ def cell_points(key, count, out) -> None:
 
 
 @inline
-def _box_hits(ids, balls, fill, c, lo0, lo1, lo2, hi0, hi1, hi2) -> int:
-    """The entries of chunk ``c`` whose padded bounding balls (``balls``, by id) meet the
-    box [lo, hi]: bit e set for entry e. Free of branches over the chunk's slots, so
-    that the compiler tests them all at once in vector lanes (the slots past its fill,
-    never written, hold id 0 and are masked off, as in :func:`._lists.box_hits`)."""
-    hits = 0
-    for e in range(CHUNK):
-        k = ids[c, e]
-        x = np.float64(balls[k, 0])
-        y = np.float64(balls[k, 1])
-        z = np.float64(balls[k, 2])
-        dx = max(lo0 - x, 0.0, x - hi0)
-        dy = max(lo1 - y, 0.0, y - hi1)
-        dz = max(lo2 - z, 0.0, z - hi2)
-        r = np.float64(balls[k, 3])
-        hits |= np.int64(dx * dx + dy * dy + dz * dz <= r * r) << e
-    return hits & ((np.int64(1) << fill[c]) - 1)
-
-
-@inline
 def _gather_list(lg, box, heads, ids, balls, fill, nxt, centers, minv, radius, sphere, inverse,
                  cand, kid, maps, inv, spheres) -> int:  # fmt: skip
     """The extents of list ``lg`` (a cell's brick's) whose balls meet the cell's box
@@ -450,7 +430,8 @@ def _gather_list(lg, box, heads, ids, balls, fill, nxt, centers, minv, radius, s
     n = 0
     c = heads[lg]
     while c != EMPTY:
-        hits = _box_hits(ids, balls, fill, c, box[0], box[1], box[2], box[3], box[4], box[5])
+        hits = ball_box_hits(ids, balls, fill, c, box[0], box[1], box[2], box[3], box[4],
+                             box[5], 1.0)  # fmt: skip
         while hits:  # the hits in slot order (_bits)
             cand[n] = ids[c, lowest_bit(hits)]
             hits &= hits - 1
