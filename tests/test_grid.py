@@ -161,7 +161,8 @@ def test_uniform_points_fill_a_shell_by_its_area_and_do_not_depend_on_the_chunk(
 def _reference_tree_entries(grids, blanked):
     """The tree's entries by plain numpy: the valid cells' corner boxes, widened by
     1e-6 of their longest side (+1e-300), their ids stably sorted by the 30-bit Morton
-    code of the widened boxes' centres, and the boxes rounded outward to float32."""
+    code of the widened boxes' centres (of the cells' lattice indices in a single block),
+    and the boxes rounded outward to float32."""
     from curvisplat.geometry.cells import cell_boxes_numpy
 
     wide = np.concatenate([cell_boxes_numpy(g.points) for g in grids])
@@ -176,6 +177,13 @@ def _reference_tree_entries(grids, blanked):
     lo, span = centre.min(axis=0), np.ptp(centre, axis=0)
     q = np.where(span > 0, (1023.0 * (centre - lo) / np.where(span > 0, span, 1)), 0)
     q = q.astype(np.int64)
+    if len(grids) == 1:
+        lattice = np.array(grids[0].dims) - 1
+        q = np.stack(np.unravel_index(ids, lattice[::-1])[::-1], axis=1).astype(np.int64)
+        shift = 0
+        while (lattice.max() - 1) >> shift >= 1024:
+            shift += 1
+        q >>= shift
     code = np.zeros(ids.size, dtype=np.int64)
     for bit in range(10):
         for a in range(3):
@@ -212,6 +220,32 @@ def test_the_tree_entries_are_the_sorted_widened_boxes(seed, two, clustered):
     cells, boxes = _reference_tree_entries(grids, blocks.blanked)
     np.testing.assert_array_equal(blocks.tree_cells, cells)
     np.testing.assert_array_equal(blocks.tree_boxes, boxes)
+
+
+@pytest.mark.parametrize("dims", [(1500, 3, 2), (2, 2100, 4)])
+def test_a_long_blocks_tree_follows_its_lattice_coarsened_to_ten_bits(dims):
+    """A single block's tree orders its cells by the Morton code of their lattice
+    indices, each shifted down alike until the longest fits 10 bits (ties in index
+    order), as the numpy reference does; and it locates every cell's centre in that
+    cell."""
+    from curvisplat.geometry import block_set, locate_points
+
+    rng = np.random.default_rng(7)
+    axes = [np.linspace(0.0, 1.0, d) for d in dims]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+    pts += rng.uniform(-0.2, 0.2, pts.shape) / max(dims)
+    grid = cs.CurvilinearGrid(pts)
+    blocks = block_set([grid])
+    cells, boxes = _reference_tree_entries([grid], blocks.blanked)
+    np.testing.assert_array_equal(blocks.tree_cells, cells)
+    np.testing.assert_array_equal(blocks.tree_boxes, boxes)
+    assert not np.array_equal(cells, np.sort(cells))  # (the order is not the lattice's)
+    centres = np.concatenate([grid.points[i : i + 2, j : j + 2, k : k + 2].reshape(-1, 3).mean(0)[None]
+                              for k in range(dims[2] - 1) for j in range(dims[1] - 1)
+                              for i in range(dims[0] - 1)])  # fmt: skip
+    found, lids, _ = locate_points(blocks, centres)
+    np.testing.assert_array_equal(found, 0)
+    np.testing.assert_array_equal(lids, np.arange(centres.shape[0]))
 
 
 @settings(max_examples=60, deadline=None)

@@ -409,3 +409,52 @@ def tree_entries(blocks, ids, rel, boxes) -> np.ndarray:
                     code |= ((q >> bit) & 1) << (3 * bit + a)
             keys[e] = (code << 33) | e
     return keys
+
+
+@parallel_kernel
+def lattice_keys(lattice, ids) -> np.ndarray:
+    """The sort keys of one block's valid cells ``ids`` (M,) int64 (lattice ids, i
+    fastest, of a block of ``lattice`` (3,) cells) for its tree: the 30-bit Morton code
+    of their lattice indices (each shifted down to 10 bits alike) above bit 33, the
+    entry's index below (one sort gives the stable order). Neighbours in the lattice are
+    neighbours in space: no box and no node is read for them."""
+    ni, nj = lattice[0], lattice[1]
+    shift = 0
+    while max(lattice[0], lattice[1], lattice[2]) - 1 >> shift >= 1024:
+        shift += 1
+    m = ids.shape[0]
+    keys = np.empty(m, dtype=np.int64)
+    chunks = (m + ENTRY_CHUNK - 1) // ENTRY_CHUNK
+    for ch in prange(chunks):
+        for e in range(ch * ENTRY_CHUNK, min(m, (ch + 1) * ENTRY_CHUNK)):
+            lid = ids[e]
+            index = (lid % ni, (lid // ni) % nj, lid // (ni * nj))
+            code = 0
+            for a in range(3):
+                q = index[a] >> shift
+                for bit in range(10):
+                    code |= ((q >> bit) & 1) << (3 * bit + a)
+            keys[e] = (code << 33) | e
+    return keys
+
+
+@parallel_kernel
+def widened_boxes(blocks, cells, rel, boxes) -> None:
+    """Each of the global cells ``cells`` (M,) int64's widened box
+    (:func:`_widened_box`) rounded outward to float32 into ``boxes`` (M, 6), as
+    :func:`tree_entries` gives it (cells already in the tree's order: no gather after)."""
+    m = cells.shape[0]
+    down, up = np.float32(-np.inf), np.float32(np.inf)
+    chunks = (m + ENTRY_CHUNK - 1) // ENTRY_CHUNK
+    for ch in prange(chunks):
+        box = np.empty(6)
+        for e in range(ch * ENTRY_CHUNK, min(m, (ch + 1) * ENTRY_CHUNK)):
+            _widened_box(blocks, cells[e], rel, box)
+            for a in range(3):
+                lo = np.float32(box[a])
+                if lo > box[a]:
+                    lo = np.nextafter(lo, down)
+                hi = np.float32(box[3 + a])
+                if hi < box[3 + a]:
+                    hi = np.nextafter(hi, up)
+                boxes[e, a], boxes[e, 3 + a] = lo, hi

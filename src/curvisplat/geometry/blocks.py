@@ -102,24 +102,36 @@ def block_set(grids: Sequence, boxes: np.ndarray | None = None, tree: bool = Tru
 def _tree(blocks: BlockSet, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The tree's arrays (:class:`BlockSet` ``tree_cells``, ``tree_boxes``,
     ``tree_nodes``) over the valid cells ``ids`` (M,) of ``blocks``: their boxes widened
-    by 1e-6 of their longest side, rounded outward to float32 and sorted along a Morton
-    curve of the widened boxes' centres (:func:`._blocks.tree_entries`, from the nodes:
-    no (M, 6) float64 boxes on the way)."""
+    by 1e-6 of their longest side and rounded outward to float32, sorted along a Morton
+    curve. Across several blocks, that of the widened boxes' centres
+    (:func:`._blocks.tree_entries`, from the nodes: no (M, 6) float64 boxes on the way);
+    in one block, that of the cells' lattice indices (:func:`._blocks.lattice_keys`:
+    neighbours in the lattice are neighbours in space), the boxes then made in the
+    tree's order (no gather of them after the sort, the slowest step at 10 M cells)."""
     from . import _blocks, _bvh
 
     if ids.size >= 1 << 33:
         raise ValueError("more than 2^33 boxes")
     ids = ids.astype(np.int64)
-    boxes = np.empty((ids.size, 6), dtype=np.float32)
-    keys = _blocks.tree_entries(blocks, ids, 1e-6, boxes)
-    keys.sort()  # (a stable order: the index below the code)
-    order = keys & ((1 << 33) - 1)
-    del keys
-    tree_boxes = boxes[order]
-    del boxes
+    if blocks.lattice.shape[0] == 1:
+        keys = _blocks.lattice_keys(blocks.lattice[0], ids)
+        keys.sort()  # (a stable order: the index below the code)
+        cells = ids[keys & ((1 << 33) - 1)]
+        del keys
+        tree_boxes = np.empty((ids.size, 6), dtype=np.float32)
+        _blocks.widened_boxes(blocks, cells, 1e-6, tree_boxes)
+    else:
+        boxes = np.empty((ids.size, 6), dtype=np.float32)
+        keys = _blocks.tree_entries(blocks, ids, 1e-6, boxes)
+        keys.sort()  # (a stable order: the index below the code)
+        order = keys & ((1 << 33) - 1)
+        del keys
+        tree_boxes = boxes[order]
+        del boxes
+        cells = ids[order]
     tree_nodes = np.empty((_bvh.n_nodes(ids.size), 6), dtype=np.float32)
     _bvh.build_node_boxes(tree_boxes, tree_nodes)
-    return ids[order], tree_boxes, tree_nodes
+    return cells, tree_boxes, tree_nodes
 
 
 def has_tree(blocks: BlockSet) -> bool:
