@@ -115,6 +115,14 @@ def test_lattice_volumes_equal_the_gathered_cell_volumes(dims, seed):
     np.testing.assert_array_equal(fast, cell_volumes(pts, all_cells(dims)))
     np.testing.assert_array_equal(fast, lattice_volumes_numpy(pts))
     np.testing.assert_array_equal(cell_boxes(pts), cell_boxes_numpy(pts))
+    # the float32 boxes from the nodes in one pass: the float64 boxes rounded outward
+    from curvisplat.geometry.blocks import _nodes_box, block_set
+    from curvisplat.geometry.cells import boxes_float32, cell_boxes_float32
+
+    np.testing.assert_array_equal(cell_boxes_float32(pts), boxes_float32(cell_boxes(pts)))
+    # and one unblanked block's box is its nodes' (no cell boxes made for it)
+    box = block_set([cs.CurvilinearGrid(pts)], tree=False).box
+    np.testing.assert_array_equal(box, _nodes_box(cell_boxes(pts)))
 
 
 @given(

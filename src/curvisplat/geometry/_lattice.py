@@ -67,6 +67,33 @@ def cell_boxes(points: np.ndarray, out: np.ndarray) -> None:
 
 
 @parallel_kernel
+def cell_boxes_float32(points: np.ndarray, out: np.ndarray) -> None:
+    """:func:`cell_boxes` rounded outward to float32 as :func:`boxes_float32` rounds, in
+    one pass (no float64 boxes on the way): ``out`` ((I-1) (J-1) (K-1), 6) float32."""
+    ni, nj, nk = points.shape[0] - 1, points.shape[1] - 1, points.shape[2] - 1
+    down, up = np.float32(-np.inf), np.float32(np.inf)
+    for k in prange(nk):
+        for j in range(nj):
+            for i in range(ni):
+                n = i + ni * (j + nj * k)
+                for r in range(3):
+                    lo = np.inf
+                    hi = -np.inf
+                    for c in range(8):
+                        x = points[i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1), r]
+                        lo = min(lo, x)
+                        hi = max(hi, x)
+                    lo32 = np.float32(lo)
+                    if lo32 > lo:
+                        lo32 = np.nextafter(lo32, down)
+                    hi32 = np.float32(hi)
+                    if hi32 < hi:
+                        hi32 = np.nextafter(hi32, up)
+                    out[n, r] = lo32
+                    out[n, 3 + r] = hi32
+
+
+@parallel_kernel
 def boxes_float32(boxes: np.ndarray, out: np.ndarray) -> None:
     """``out`` (C, 6) float32: the float64 ``boxes`` (C, 6) (lower corner, upper corner)
     each bound rounded to float32 outward (:func:`.cells.boxes_float32`)."""

@@ -81,16 +81,21 @@ def block_set(grids: Sequence, boxes: np.ndarray | None = None, tree: bool = Tru
     offset = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     node_offset = np.concatenate([[0], np.cumsum(dims.prod(axis=1))]).astype(np.int64)
     cell_block = np.repeat(np.arange(len(grids), dtype=np.int32), counts)
-    if boxes is None:
-        boxes = np.concatenate([cell_boxes(p) for p in points])
     blanked = np.concatenate([g.cell_blanked().transpose(2, 1, 0).ravel() for g in grids])
     volume = np.concatenate([lattice_volumes(p) for p in points])
     ids = np.nonzero(~blanked)[0]
+    nodes = flat_nodes(points)
+    if boxes is None and len(grids) == 1 and ids.size == blanked.size:
+        # every node is a corner of a valid cell: their box is the nodes' (no cell boxes)
+        box = np.concatenate([column_min(nodes), column_max(nodes)])
+    else:
+        if boxes is None:
+            boxes = np.concatenate([cell_boxes(p) for p in points])
+        box = _nodes_box(boxes if ids.size == boxes.shape[0] else boxes[ids])  # (no copy)
     none = np.zeros(0, dtype=np.int64), np.zeros((0, 6), np.float32), np.zeros((0, 6), np.float32)
     blocks = BlockSet(
-        flat_nodes(points), node_offset, dims, lattice, offset, cell_block, blanked, volume,
-        np.zeros(int(offset[-1]), dtype=bool), *none,
-        _nodes_box(boxes if ids.size == boxes.shape[0] else boxes[ids]),  # (no copy)
+        nodes, node_offset, dims, lattice, offset, cell_block, blanked, volume,
+        np.zeros(int(offset[-1]), dtype=bool), *none, box,
     )  # fmt: skip
     if tree:
         blocks = with_tree(blocks)

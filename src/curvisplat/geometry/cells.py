@@ -324,6 +324,17 @@ def boxes_float32(boxes: np.ndarray) -> np.ndarray:
     return out
 
 
+def cell_boxes_float32(points: np.ndarray) -> np.ndarray:
+    """``boxes_float32(cell_boxes(points))``, bit for bit, in one parallel pass: ((I-1)
+    (J-1) (K-1), 6) float32 (half the bytes of the float64 boxes, never made)."""
+    from . import _lattice
+
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    out = np.empty((int(np.prod([d - 1 for d in pts.shape[:3]])), 6), dtype=np.float32)
+    _lattice.cell_boxes_float32(pts, out)
+    return out
+
+
 def cell_boxes_numpy(points: np.ndarray) -> np.ndarray:
     """:func:`cell_boxes` in numpy (the same arrays and shapes): the reference the
     kernel is tested against."""

@@ -27,7 +27,7 @@ from .._sparse import trim_heap, with_small_pages
 from ..analysis import grid_size
 from ..errors import FieldError, GridError, ParameterError, require
 from ..geometry import cell_boxes
-from ..geometry.cells import boxes_float32
+from ..geometry.cells import boxes_float32, cell_boxes_float32
 from ..grid import CurvilinearGrid, union_bounds
 from ..splatset import PACKING, SplatSet
 
@@ -166,11 +166,15 @@ def _prepare(
             per_block = list(pool.map(fields_of, zip(grids, values, given, strict=True)))
     else:
         per_block = [fields_of((grids[0], values[0], given[0]))]
-    boxes = [cell_boxes(np.ascontiguousarray(g.points)) for g in grids]
-    boxes = boxes[0] if len(boxes) == 1 else np.concatenate(boxes)  # (one: no copy)
-    # one block's darts never search the tree (no cell of another block overlaps): it
-    # is built for the weights (:func:`.weights.kernel_weights`), after the sampling
-    blocks = block_set(grids, boxes, tree=len(grids) > 1)
+    if len(grids) == 1:
+        # one block's darts never search the tree (no cell of another block overlaps):
+        # it is built for the weights (:func:`.weights.kernel_weights`), after the
+        # sampling; and its float32 cell boxes come from the nodes in one pass
+        blocks = block_set(grids, tree=False)
+        boxes = cell_boxes_float32(grids[0].points)
+    else:
+        boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
+        blocks = block_set(grids, boxes)
     cells = np.nonzero(~blocks.blanked)[0].astype(_index_dtype(int(blocks.offset[-1])))
     if cells.shape[0] == 0:
         raise GridError("every cell of the grid is blanked: nothing to resample")
@@ -183,7 +187,8 @@ def _prepare(
         sum(sig.sum() for _, sig in per_block) / sum(sig.size for _, sig in per_block)
     )
     rows, strides = _cell_rows(blocks, cells)
-    boxes = boxes_float32(boxes)  # (the walks of register read them: half the bytes)
+    if boxes.dtype != np.float32:
+        boxes = boxes_float32(boxes)  # (the walks of register read them: half the bytes)
     volume = blocks.volume if cells.shape[0] == blocks.volume.shape[0] else blocks.volume[cells]
     # where cells of several blocks may overlap: the finest cell of another block at each
     # one's centre (which block goes first, and what each cell owns)
