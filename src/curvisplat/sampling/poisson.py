@@ -259,6 +259,8 @@ def _cell_rows(blocks, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         part += np.arange(nk, dtype=index)[:, None, None]
         part += (np.arange(nj, dtype=index) * sj)[None, :, None]
         part += (np.arange(ni, dtype=index) * si)[None, None, :]
+    if cells.shape[0] == every.shape[0]:  # every cell (in order): no copy of the rows
+        return every, stride[blocks.cell_block]
     return every[cells], stride[blocks.cell_block[cells]]
 
 
