@@ -15,6 +15,7 @@ from numba import prange
 
 from .._jit import inline, kernel, parallel_kernel
 from ._bvh import LEAF, STACK, box_holds, boxes_meet
+from ._lattice import float32_out
 from ._trilinear import invert, invert_in, node_base
 
 EPS = 1e-7  # (u, v, w) tolerance of "inside a cell"
@@ -367,7 +368,6 @@ def tree_entries(blocks, ids, rel, boxes) -> np.ndarray:
     m = ids.shape[0]
     chunks = (m + ENTRY_CHUNK - 1) // ENTRY_CHUNK
     bounds = np.empty((chunks, 6))  # each chunk's centres' box
-    down, up = np.float32(-np.inf), np.float32(np.inf)
     for ch in prange(chunks):
         box = np.empty(6)
         lo0, lo1, lo2 = np.inf, np.inf, np.inf
@@ -375,13 +375,7 @@ def tree_entries(blocks, ids, rel, boxes) -> np.ndarray:
         for e in range(ch * ENTRY_CHUNK, min(m, (ch + 1) * ENTRY_CHUNK)):
             _widened_box(blocks, ids[e], rel, box)
             for a in range(3):
-                lo = np.float32(box[a])
-                if lo > box[a]:
-                    lo = np.nextafter(lo, down)
-                hi = np.float32(box[3 + a])
-                if hi < box[3 + a]:
-                    hi = np.nextafter(hi, up)
-                boxes[e, a], boxes[e, 3 + a] = lo, hi
+                boxes[e, a], boxes[e, 3 + a] = float32_out(box[a], box[3 + a])
             c0 = 0.5 * (box[0] + box[3])
             c1 = 0.5 * (box[1] + box[4])
             c2 = 0.5 * (box[2] + box[5])
@@ -444,17 +438,10 @@ def widened_boxes(blocks, cells, rel, boxes) -> None:
     (:func:`_widened_box`) rounded outward to float32 into ``boxes`` (M, 6), as
     :func:`tree_entries` gives it (cells already in the tree's order: no gather after)."""
     m = cells.shape[0]
-    down, up = np.float32(-np.inf), np.float32(np.inf)
     chunks = (m + ENTRY_CHUNK - 1) // ENTRY_CHUNK
     for ch in prange(chunks):
         box = np.empty(6)
         for e in range(ch * ENTRY_CHUNK, min(m, (ch + 1) * ENTRY_CHUNK)):
             _widened_box(blocks, cells[e], rel, box)
             for a in range(3):
-                lo = np.float32(box[a])
-                if lo > box[a]:
-                    lo = np.nextafter(lo, down)
-                hi = np.float32(box[3 + a])
-                if hi < box[3 + a]:
-                    hi = np.nextafter(hi, up)
-                boxes[e, a], boxes[e, 3 + a] = lo, hi
+                boxes[e, a], boxes[e, 3 + a] = float32_out(box[a], box[3 + a])

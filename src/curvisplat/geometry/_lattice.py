@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .._jit import parallel_kernel
+from .._jit import inline, parallel_kernel
 
 
 @parallel_kernel
@@ -46,6 +46,32 @@ def lattice_volumes(points: np.ndarray, weights: np.ndarray, out: np.ndarray) ->
                 out[i + ni * (j + nj * k)] = abs(vol) / 8.0
 
 
+@inline
+def corner_range(points, i, j, k, r):
+    """The least and the greatest coordinate ``r`` of lattice cell (i, j, k)'s 8 corners
+    (``points`` (I, J, K, 3))."""
+    lo = np.inf
+    hi = -np.inf
+    for c in range(8):
+        x = points[i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1), r]
+        lo = min(lo, x)
+        hi = max(hi, x)
+    return lo, hi
+
+
+@inline
+def float32_out(lo, hi):
+    """``lo`` rounded down and ``hi`` rounded up to float32: the nearest float32 bounds
+    that hold [lo, hi]."""
+    lo32 = np.float32(lo)
+    if lo32 > lo:
+        lo32 = np.nextafter(lo32, np.float32(-np.inf))
+    hi32 = np.float32(hi)
+    if hi32 < hi:
+        hi32 = np.nextafter(hi32, np.float32(np.inf))
+    return lo32, hi32
+
+
 @parallel_kernel
 def cell_boxes(points: np.ndarray, out: np.ndarray) -> None:
     """``out`` ((I-1) (J-1) (K-1), 6) float64, lattice id order: each cell's corners'
@@ -56,14 +82,7 @@ def cell_boxes(points: np.ndarray, out: np.ndarray) -> None:
             for i in range(ni):
                 n = i + ni * (j + nj * k)
                 for r in range(3):
-                    lo = np.inf
-                    hi = -np.inf
-                    for c in range(8):
-                        x = points[i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1), r]
-                        lo = min(lo, x)
-                        hi = max(hi, x)
-                    out[n, r] = lo
-                    out[n, 3 + r] = hi
+                    out[n, r], out[n, 3 + r] = corner_range(points, i, j, k, r)
 
 
 @parallel_kernel
@@ -71,39 +90,19 @@ def cell_boxes_float32(points: np.ndarray, out: np.ndarray) -> None:
     """:func:`cell_boxes` rounded outward to float32 as :func:`boxes_float32` rounds, in
     one pass (no float64 boxes on the way): ``out`` ((I-1) (J-1) (K-1), 6) float32."""
     ni, nj, nk = points.shape[0] - 1, points.shape[1] - 1, points.shape[2] - 1
-    down, up = np.float32(-np.inf), np.float32(np.inf)
     for k in prange(nk):
         for j in range(nj):
             for i in range(ni):
                 n = i + ni * (j + nj * k)
                 for r in range(3):
-                    lo = np.inf
-                    hi = -np.inf
-                    for c in range(8):
-                        x = points[i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1), r]
-                        lo = min(lo, x)
-                        hi = max(hi, x)
-                    lo32 = np.float32(lo)
-                    if lo32 > lo:
-                        lo32 = np.nextafter(lo32, down)
-                    hi32 = np.float32(hi)
-                    if hi32 < hi:
-                        hi32 = np.nextafter(hi32, up)
-                    out[n, r] = lo32
-                    out[n, 3 + r] = hi32
+                    lo, hi = corner_range(points, i, j, k, r)
+                    out[n, r], out[n, 3 + r] = float32_out(lo, hi)
 
 
 @parallel_kernel
 def boxes_float32(boxes: np.ndarray, out: np.ndarray) -> None:
     """``out`` (C, 6) float32: the float64 ``boxes`` (C, 6) (lower corner, upper corner)
     each bound rounded to float32 outward (:func:`.cells.boxes_float32`)."""
-    down, up = np.float32(-np.inf), np.float32(np.inf)
     for e in prange(boxes.shape[0]):
         for a in range(3):
-            lo = np.float32(boxes[e, a])
-            if lo > boxes[e, a]:
-                lo = np.nextafter(lo, down)
-            hi = np.float32(boxes[e, 3 + a])
-            if hi < boxes[e, 3 + a]:
-                hi = np.nextafter(hi, up)
-            out[e, a], out[e, 3 + a] = lo, hi
+            out[e, a], out[e, 3 + a] = float32_out(boxes[e, a], boxes[e, 3 + a])

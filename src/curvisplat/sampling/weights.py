@@ -27,9 +27,9 @@ import numpy as np
 
 from .._sparse import sparse_zeros, trim_heap, with_small_pages
 from ..errors import SplatFileError
-from ..geometry import bounding_radii, cell_boxes, extent_volumes, unit_ball_maps
+from ..geometry import bounding_radii, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set, with_tree
-from ..geometry.cells import boxes_float32, morton_codes
+from ..geometry.cells import cell_boxes_float32, morton_codes
 from ..kernels import SIGMA, check_kernel, profile
 from ..splatset import SplatSet
 
@@ -53,9 +53,7 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     start = blocks.offset[point_blocks] + cells[:, 0] + ni * (cells[:, 1] + nj * cells[:, 2])
     n_cells = int(blocks.offset[-1])
     chunks = 2 * n_cells + 2 * centers.shape[0]  # doubled if it overflows
-    boxes = boxes_float32(
-        np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
-    )
+    boxes = np.concatenate([cell_boxes_float32(g.points) for g in grids])
     per = np.array([g.bounds for g in grids], dtype=np.float64)  # (a pass over the nodes each)
     block_boxes = np.ascontiguousarray(per[:, [0, 2, 4, 1, 3, 5]])
     while True:
