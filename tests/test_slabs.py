@@ -199,6 +199,57 @@ def test_the_predicted_fill_darts_are_the_darts_the_gap_filling_throws(blunt_fin
         assert stats[:, 4].min() >= 1 and stats[:, 4].max() <= poisson.FILL_MOST**3
 
 
+def test_the_gap_fillings_darts_are_the_streams_numbers_on_a_jittered_lattice(blunt_fin):
+    """A cell's gap filling takes 3 numbers of its stream a dart of its lattice, in
+    lattice order, as :func:`._darts.uniform` gives them one by one: with no extent yet,
+    the first dart (lattice corner 0) is taken, at (u, v, w) = the first three numbers
+    over the counts (stored as float32), and the stream ends 3 darts' numbers further
+    on."""
+    from curvisplat.sampling import _darts, _lists
+
+    prep = poisson._prepare([blunt_fin], [blunt_fin.fields["density"]], 4.0)
+    rate = poisson._rate(prep, 0.6, False, 10.0)
+    g = prep.grid
+    rng = np.random.default_rng(3)
+    jp, sp, gp, axes = np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((3, 3))
+    counts = np.empty(3, dtype=np.int64)
+    seen = set()
+    for c in rng.choice(g.cells.shape[0], 40, replace=False):
+        _darts._fill_counts(c, g.fields, g.rows, g.strides, rate, 3.0, poisson.FILL_MOST,
+                            counts, jp, sp, gp, axes)  # fmt: skip
+        seen.add(tuple(counts))
+        out = _lists.new_extents(4096)
+        lists = _lists.new_lists(g.blocks, 4 * 4096, 4096)
+        scratch = _darts.new_scratch(prep.n_cells, int(c))
+        stream = scratch.rng.copy()
+        first = [_darts.uniform(stream) for _ in range(3)]
+        darts = int(np.prod(counts))
+        for _ in range(3 * darts - 3):
+            _darts.uniform(stream)
+        state = np.zeros(4, dtype=np.int64)
+        order = np.array([c], dtype=np.int64)
+        covered = np.zeros(g.cells.shape[0], dtype=np.bool_)
+        _darts.gap_fill(g, rate, out, lists, scratch, covered, state, 3.0, poisson.FILL_MOST,
+                        order, 0, 1, 4096)  # fmt: skip
+        assert state[_darts.N_DARTS] == darts and state[_darts.N_POINTS] >= 1
+        np.testing.assert_array_equal(out.uvw[0], (np.array(first) / counts).astype(out.uvw.dtype))
+        assert scratch.rng[0] == stream[0]
+    assert len(seen) > 1  # (cells of more than one lattice)
+
+
+def test_a_streams_nth_number_is_that_many_calls_on():
+    """:func:`._darts.nth` (the gap filling's numbers, many at once) is what as many
+    calls of :func:`._darts.uniform` give, for states across the 64-bit range."""
+    from curvisplat.sampling import _darts
+
+    for z0 in (0, 1, 2**63 + 12345, 2**64 - 1, *_darts.stream_states(7, 5).ravel()):
+        stream = np.array([z0], dtype=np.uint64)
+        calls = [_darts.uniform(stream) for _ in range(50)]
+        nths = [_darts.nth(np.uint64(z0), e) for e in range(50)]
+        assert calls == nths
+        assert all(0.0 <= x < 1.0 for x in calls) and len(set(calls)) == 50
+
+
 def test_a_plan_from_every_sth_cell_is_near_the_plan_from_all(blunt_fin, monkeypatch):
     """On a big grid the plan and the predicted count come from every s-th cell's
     extent: the same slabs' count and thickness, the predictions within a few per cent."""

@@ -145,14 +145,11 @@ def uniform(rng) -> float:
 
 
 @inline
-def uniforms(rng, out, m) -> None:
-    """The next ``m`` numbers of the stream ``rng`` into ``out[:m]``, as ``m`` calls of
-    :func:`uniform` give them (SplitMix64's state is a counter: one loop without a
-    carried dependence, which vectorises)."""
-    z0 = rng[0]
-    for e in range(m):
-        out[e] = _mix(z0 + np.uint64(e + 1) * GOLDEN)
-    rng[0] = z0 + np.uint64(m) * GOLDEN
+def nth(z0, e) -> float:
+    """Number ``e`` (from 0) of the stream whose state is ``z0``: what the ``e + 1``-th
+    call of :func:`uniform` gives (SplitMix64's state is a counter, so a loop over many
+    has no carried dependence and vectorises)."""
+    return _mix(z0 + np.uint64(e + 1) * GOLDEN)
 
 
 @inline
@@ -381,9 +378,11 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
     counts = np.empty(3, dtype=np.int64)
     prev = np.empty(most, dtype=np.int64)  # per w index: the extent of the previous row
     plane = np.empty((most, most), dtype=np.int64)  # per (v, w): that of the previous plane
-    draws = np.empty(3 * most)  # a row's darts' random numbers, u v w a dart
-    row_p = np.empty((most, 3))  # and their world positions
-    p = np.empty(3)  # the dart's (a copy: a view of row_p made per dart cost a reference count)
+    # a cell's darts at once, in lattice order (the loops over them vectorise): their
+    # lattice offsets and their world positions
+    lat = np.empty((3, most**3))
+    cell_p = np.empty((3, most**3))
+    p = np.empty(3)  # the dart's (a copy: a view of cell_p made per dart cost a reference count)
     links = scratch.links
     fields, jp, sp, gp, axes = grid.fields, scratch.jp, scratch.sp, scratch.gp, scratch.axes
     cell_boxes = grid.cell_boxes
@@ -414,27 +413,32 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
         hint = -1
         prev[:] = -1
         plane[:, :] = -1
+        total = n0 * n1 * m
+        e = 0
         for a in range(n0):
             for b in range(n1):
-                # the row's darts drawn and mapped at once (loops that vectorise), as
-                # map_point maps them one by one; then tested one after the other
-                uniforms(rng, draws, 3 * m)
                 for d in range(m):
-                    u = (a + draws[3 * d]) / n0
-                    v = (b + draws[3 * d + 1]) / n1
-                    w = (d + draws[3 * d + 2]) / m
-                    row_p[d, 0] = cell_lerp(x000, x100, x010, x110, x001, x101, x011, x111, u,
-                                            v, w)  # fmt: skip
-                    row_p[d, 1] = cell_lerp(y000, y100, y010, y110, y001, y101, y011, y111, u,
-                                            v, w)  # fmt: skip
-                    row_p[d, 2] = cell_lerp(z000, z100, z010, z110, z001, z101, z011, z111, u,
-                                            v, w)  # fmt: skip
+                    lat[0, e], lat[1, e], lat[2, e] = a, b, d
+                    e += 1
+        z0 = rng[0]  # the stream's next 3 total numbers, u v w a dart
+        rng[0] = z0 + np.uint64(3 * total) * GOLDEN
+        for e in range(total):  # as map_point maps them one by one
+            u = (lat[0, e] + nth(z0, 3 * e)) / n0
+            v = (lat[1, e] + nth(z0, 3 * e + 1)) / n1
+            w = (lat[2, e] + nth(z0, 3 * e + 2)) / m
+            cell_p[0, e] = cell_lerp(x000, x100, x010, x110, x001, x101, x011, x111, u, v, w)
+            cell_p[1, e] = cell_lerp(y000, y100, y010, y110, y001, y101, y011, y111, u, v, w)
+            cell_p[2, e] = cell_lerp(z000, z100, z010, z110, z001, z101, z011, z111, u, v, w)
+        e = 0
+        for a in range(n0):
+            for b in range(n1):
                 for d in range(m):
                     if n >= stop_at or pool[OVERFLOWED]:
                         state[N_POINTS], state[N_DARTS] = n, darts
                         return
                     darts += 1
-                    p[0], p[1], p[2] = row_p[d, 0], row_p[d, 1], row_p[d, 2]
+                    p[0], p[1], p[2] = cell_p[0, e], cell_p[1, e], cell_p[2, e]
+                    e += 1
                     if hint >= 0 and inside(p, hint, centers, minv, rb, unit, slack):
                         hit = hint
                     elif prev[d] >= 0 and inside(p, prev[d], centers, minv, rb, unit, slack):
@@ -448,9 +452,10 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
                     if hit < 0:
                         if overlap[g] and not _owned(grid, g, p, scratch):
                             continue  # another block's finer cell owns it
-                        u = (a + draws[3 * d]) / n0
-                        v = (b + draws[3 * d + 1]) / n1
-                        w = (d + draws[3 * d + 2]) / m
+                        f = 3 * (e - 1)  # (e is the next dart's)
+                        u = (a + nth(z0, f)) / n0
+                        v = (b + nth(z0, f + 1)) / n1
+                        w = (d + nth(z0, f + 2)) / m
                         _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                         add_near(n, balls, slack, n_near, near_ids, near_balls)
                         n_near += 1
