@@ -273,3 +273,17 @@ def test_column_extremes_are_numpys_reductions_along_the_rows(a):
     np.testing.assert_array_equal(column_max(a), a.max(axis=0))
     strided = a[::2]
     np.testing.assert_array_equal(column_min(strided), strided.min(axis=0))
+
+
+@pytest.mark.parametrize("dtype", [np.int32, np.int64])
+def test_valid_cells_are_the_unblanked_ids_in_order(dtype):
+    """:func:`..geometry.blocks.valid_cells` (an ``arange`` where nothing is blanked) is
+    ``np.flatnonzero`` of the unblanked cells, in the dtype asked for."""
+    from curvisplat.geometry.blocks import valid_cells
+
+    rng = np.random.default_rng(5)
+    for blanked in (np.zeros(1000, bool), rng.random(1000) < 0.3, np.ones(7, bool),
+                    np.zeros(0, bool)):  # fmt: skip
+        got = valid_cells(blanked, dtype)
+        assert got.dtype == dtype
+        np.testing.assert_array_equal(got, np.flatnonzero(~blanked))

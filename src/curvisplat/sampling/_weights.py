@@ -118,6 +118,37 @@ def kernel_profile(r2, gaussian, sigma):
     return np.exp(-r2 / (2.0 * sigma * sigma)) if gaussian else 1.0 - np.sqrt(r2)
 
 
+@inline
+def _spread(x):
+    """The low 21 bits of ``x`` (uint64) spread to every third bit
+    (:func:`..geometry.cells.morton_codes`' steps)."""
+    x = x & np.uint64(0x1FFFFF)
+    x = (x | (x << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
+    x = (x | (x << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
+    x = (x | (x << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
+    x = (x | (x << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
+    return (x | (x << np.uint64(2))) & np.uint64(0x1249249249249249)
+
+
+@parallel_kernel
+def order_keys(cells, blocks, code_bits, index_bits) -> np.ndarray:
+    """(N,) int64 the sort keys of :func:`.weights._cell_order`: each point's block above
+    the Morton code of its cell ``cells`` (N, 3) (:func:`..geometry.cells.morton_codes`,
+    ``code_bits`` wide) above its index (``index_bits`` wide), in one pass (numpy's
+    took 0.8 s at 5 M points, one thread)."""
+    n = cells.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    for e in prange(n):
+        code = (
+            _spread(np.uint64(cells[e, 0]))
+            | _spread(np.uint64(cells[e, 1])) << np.uint64(1)
+            | _spread(np.uint64(cells[e, 2])) << np.uint64(2)
+        )
+        key = np.int64(blocks[e]) << code_bits | np.int64(code)
+        out[e] = key << index_bits | e
+    return out
+
+
 @parallel_kernel
 def point_weights(blocks, centers, axes, minv, radius, sphere, lists, pattern, h, hints, uvws,
                   rows, gaussian, sigma):  # fmt: skip

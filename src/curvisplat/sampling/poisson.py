@@ -144,7 +144,7 @@ def _prepare(
     grid's, when these blocks are a part of it (else their own)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from ..geometry.blocks import block_set, centre_rivals, flat_nodes
+    from ..geometry.blocks import block_set, centre_rivals, flat_nodes, valid_cells
     from ._darts import SamplingGrid
     from ._lists import LOW
     from ._rate import NODE_DTYPE
@@ -175,7 +175,7 @@ def _prepare(
     else:
         boxes = np.concatenate([cell_boxes(np.ascontiguousarray(g.points)) for g in grids])
         blocks = block_set(grids, boxes)
-    cells = np.nonzero(~blocks.blanked)[0].astype(_index_dtype(int(blocks.offset[-1])))
+    cells = valid_cells(blocks.blanked, _index_dtype(int(blocks.offset[-1])))
     if cells.shape[0] == 0:
         raise GridError("every cell of the grid is blanked: nothing to resample")
     per = np.array([g.bounds for g in grids], dtype=np.float64)  # (a pass over the nodes each)
@@ -260,6 +260,8 @@ def _cell_rows(blocks, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         part += (np.arange(nj, dtype=index) * sj)[None, :, None]
         part += (np.arange(ni, dtype=index) * si)[None, None, :]
     if cells.shape[0] == every.shape[0]:  # every cell (in order): no copy of the rows
+        if stride.shape[0] == 1:  # (one block: its strides copied, not gathered)
+            return every, np.tile(stride, (every.shape[0], 1))
         return every, stride[blocks.cell_block]
     return every[cells], stride[blocks.cell_block[cells]]
 
@@ -285,14 +287,14 @@ def _finest_first(blocks, cells: np.ndarray,
     from ..geometry.blocks import pair_ratios
 
     n_blocks = blocks.lattice.shape[0]
+    if n_blocks == 1:
+        return [[(0, cells.shape[0])]]
     owner = blocks.cell_block[cells]
     rows = {}
     for b in range(n_blocks):
         where = np.nonzero(owner == b)[0]
         if where.size:
             rows[b] = (int(where[0]), int(where[-1]) + 1)
-    if n_blocks == 1:
-        return [[rows[0]]]
     ratios = pair_ratios(blocks, rivals)  # (B, B): b's cells' volume over a's, where they meet
     group = list(range(n_blocks))
 

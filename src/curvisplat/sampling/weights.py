@@ -70,17 +70,17 @@ def _cell_order(cells: np.ndarray, blocks: np.ndarray) -> np.ndarray:
     cell (``cells`` (N, 3) non-negative int, ``blocks`` (N,)): ``np.lexsort``'s order, by
     one sort of (block, code, index) packed in an int64 where they fit (four times as
     quick at 2 M points)."""
+    from . import _weights
+
     n = cells.shape[0]
-    codes = morton_codes(cells)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
     code_bits = 3 * max(1, int(cells.max()).bit_length())
     block_bits = max(1, int(blocks.max()).bit_length())
     index_bits = max(1, (n - 1).bit_length())
     if code_bits + block_bits + index_bits > 63:
-        return np.lexsort((codes, blocks)).astype(np.int64)
-    key = (blocks.astype(np.int64) << code_bits) | codes.astype(np.int64)
-    key = (key << index_bits) | np.arange(n, dtype=np.int64)
+        return np.lexsort((morton_codes(cells), blocks)).astype(np.int64)
+    key = _weights.order_keys(cells, blocks, code_bits, index_bits)
     key.sort()
     return key & ((1 << index_bits) - 1)
 
