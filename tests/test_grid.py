@@ -125,6 +125,31 @@ def test_lattice_volumes_equal_the_gathered_cell_volumes(dims, seed):
     np.testing.assert_array_equal(box, _nodes_box(cell_boxes(pts)))
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.floats(allow_nan=False, allow_infinity=False, width=64)
+        | st.floats(allow_nan=False, width=32).map(float)
+        | st.sampled_from([0.0, -0.0, 1e-50, -1e-50, 1e-45, -1e-45, 3.5e38, -3.5e38]),
+        min_size=6,
+        max_size=60,
+    ).filter(lambda v: len(v) % 6 == 0)
+)
+def test_float32_rounding_outward_is_numpys_nextafter_bit_for_bit(values):
+    # the kernels step to a float32's neighbour from its bits (no library call): the
+    # same float32 as numpy's rounding and nextafter, for zeros of either sign,
+    # subnormals, values a float32 holds exactly, and values past its range
+    from curvisplat.geometry.cells import boxes_float32
+
+    boxes = np.array(values).reshape(-1, 6)
+    with np.errstate(over="ignore"):
+        low, high = boxes[:, :3].astype(np.float32), boxes[:, 3:].astype(np.float32)
+        low = np.where(low > boxes[:, :3], np.nextafter(low, np.float32(-np.inf)), low)
+        high = np.where(high < boxes[:, 3:], np.nextafter(high, np.float32(np.inf)), high)
+    got = boxes_float32(boxes)
+    np.testing.assert_array_equal(got.view(np.int32), np.hstack([low, high]).view(np.int32))
+
+
 @given(
     st.lists(
         st.floats(-1e30, 1e30, allow_nan=False, allow_subnormal=False), min_size=6, max_size=60
