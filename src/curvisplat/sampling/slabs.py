@@ -133,20 +133,19 @@ def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, leas
     if least > 0 and axis is not None:  # thicker than slabs an extent reached past
         width[axis] = max(width[axis], least)
     possible = np.minimum(MOST_SLABS, lattice // width).astype(np.int64)
-    ids = np.arange(int(blocks.offset[-1]), dtype=np.int64)
 
     def along(a: int):
-        """Each cell's index along direction ``a``, the profiles and the cuts."""
-        index = (ids // np.prod(lattice[:a]).astype(np.int64)) % lattice[a]
+        """The profiles along direction ``a`` (from the sampled cells' indices along
+        it) and the cuts."""
         if thinner is not None and thinner.axis == a:
             profile, work = thinner.profile, thinner.work
         else:
-            at = index[grid.cells[::stride]]
+            at = (grid.cells[::stride] // np.prod(lattice[:a]).astype(np.int64)) % lattice[a]
             profile = stride * np.bincount(at, weights=stats[:, 3], minlength=int(lattice[a]))
             work = PACKING * profile + stride * DART_WORK * np.bincount(
                 at, weights=stats[:, 4], minlength=int(lattice[a])
             )
-        return index, profile, work, _cuts(work, int(possible[a]), int(width[a]))
+        return profile, work, _cuts(work, int(possible[a]), int(width[a]))
 
     if axis is None:
         # the direction whose slabs share the work most evenly, counted as the slabs of
@@ -160,18 +159,23 @@ def plan_slabs(prep, rate, fill: float, most: int, axis: int | None = None, leas
         if not tried:
             return None
         worth = {}
-        for a, (_, _, work, cuts) in tried.items():
+        for a, (_, work, cuts) in tried.items():
             shares = np.add.reduceat(work, np.r_[0, cuts])
             worth[a] = float(shares.sum() / shares.max()) if shares.max() > 0 else 0.0
         best = max(worth.values())
         axis = next(a for a in tried if worth[a] >= 0.7 * best)
-        index, profile, work, cuts = tried[axis]
+        profile, work, cuts = tried[axis]
     else:
         if possible[axis] < LEAST_SLABS:
             return None
-        index, profile, work, cuts = along(axis)
+        profile, work, cuts = along(axis)
     count = int(possible[axis])
-    slab_of = np.searchsorted(cuts, index, side="right").astype(np.uint8)  # (MOST_SLABS)
+    # each cell's slab: that of its index along the axis, spread over the lattice (k
+    # slowest; no per-cell index or search made)
+    at_index = np.searchsorted(cuts, np.arange(lattice[axis]), side="right").astype(np.uint8)
+    shape = [1, 1, 1]
+    shape[2 - axis] = int(lattice[axis])
+    slab_of = np.broadcast_to(at_index.reshape(shape), tuple(lattice[::-1])).ravel()
     of_rows = slab_of[grid.cells]
     # (a stable sort of 16-bit keys is a radix sort: 2 M rows of int32 took 0.1 s)
     rows = np.argsort(of_rows.astype(np.int16), kind="stable").astype(grid.cells.dtype)
