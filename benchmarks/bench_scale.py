@@ -10,7 +10,7 @@ weights, the hierarchical order and the whole default resampling, peak RSS of th
 grid (the peak over the RSS with the grid loaded), and a 1024 x 1024 frame's ms in full, at a budget of 1/8 and at 250,000 points
 (median of 5). With ``--fixed``, also how many samplings the search made (and how many
 of them it stopped midway) and what it cost against a resampling at the lambda it found (sampling and weights, after the
-frames: the issue's bar is 1.3x).
+frames: the issue's bar is 1.3x), and that fixed-lambda resampling's points a second.
 
     python benchmarks/bench_scale.py [--sizes 64 96 128] [--points-per-node 1.0] [--fixed]
 """
@@ -116,10 +116,10 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
     del r, splats
     stopped = samplings.count("stopped")
     search = f"{len(samplings)}" + (f" ({stopped} stopped midway)" if stopped else "")
-    fixed_cost = None
+    fixed_cost = fixed_points = None
     if fixed:  # the same grid at the lambda found, weighed as above
         t = time.perf_counter()
-        cs.resample(grid, "density", lam=lam, hierarchy=False)
+        fixed_points = cs.resample(grid, "density", lam=lam, hierarchy=False).n_points
         fixed_cost = time.perf_counter() - t
     return {
         "n": n,
@@ -137,6 +137,7 @@ def one(n: int, per_node: float, threads: int | None, fixed: bool = False) -> di
         "frame_250k": frames.get("250k"),
         "samplings": search,
         "search_vs_fixed": None if fixed_cost is None else (t2 - t0) / fixed_cost,
+        "fixed_rate": None if fixed_cost is None else fixed_points / fixed_cost,
     }
 
 
@@ -180,14 +181,20 @@ def main() -> None:
                 f"{r['frame']:.0f} / {r['frame_eighth']:.0f}"
                 + (f" / {r['frame_250k']:.0f}" if r.get("frame_250k") else ""),
             ]
-            + ([f"{r['samplings']}", f"{r['search_vs_fixed']:.2f}"] if args.fixed else [])
+            + (
+                [f"{r['samplings']}", f"{r['search_vs_fixed']:.2f}", f"{r['fixed_rate'] / 1e3:.0f}"]
+                if args.fixed
+                else []
+            )
         )
         print(f"  {n}^3 done", file=sys.stderr, flush=True)
     print(f"big grids, {machine()}, threads {args.threads or 'all'}")
     header = ["grid", "nodes", "points", "lam", "sampling s", "weights s", "order s"]
     header += ["whole resample s"]
     header += ["k points/s", "peak GB", "peak B/point", "1024 frame ms (full / 1/8 / 250k)"]
-    header += ["samplings", "search / fixed lambda"] if args.fixed else []
+    header += (
+        ["samplings", "search / fixed lambda", "k points/s at fixed lambda"] if args.fixed else []
+    )
     print(table(header, rows))
 
 
