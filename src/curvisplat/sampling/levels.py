@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._sparse import with_small_pages
+from .._take import take
 from ..geometry.extents import bounding_radii, unit_ball_maps
 
 #: how much each level grows the extents: about half the points of the level below
@@ -99,7 +100,7 @@ def _levels(extents: list, order) -> np.ndarray:
             break
         rows = candidates[keep]
         points = points[keep]
-        centers, minv, rb, half = centers[rows], minv[rows], rb[rows], half[rows]
+        centers, minv, rb, half = take(centers, rows), take(minv, rows), rb[rows], take(half, rows)
         candidates = np.arange(rows.size, dtype=np.int64)
         lv += 1
         level[points] = lv

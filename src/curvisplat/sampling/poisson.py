@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from .._sparse import trim_heap, with_small_pages
+from .._take import take
 from ..analysis import grid_size
 from ..errors import FieldError, GridError, ParameterError, require
 from ..geometry import cell_boxes
@@ -644,17 +645,17 @@ def _splat_set(result: dict[str, np.ndarray], multi: bool, boundary, meta: dict)
             more[f"sphere_{key}"] = result[key][sph]
             more[f"ellipsoid_{key}"] = result[key][ell]
     return SplatSet(
-        sphere_centers=result["centers"][sph],
+        sphere_centers=take(result["centers"], sph),
         sphere_radii=result["rb"][sph],  # (a sphere keeps no axes: _lists.Extents)
         sphere_values=result["values"][sph],
-        ellipsoid_centers=result["centers"][ell],
-        ellipsoid_axes=result["axes"][ell],
+        ellipsoid_centers=take(result["centers"], ell),
+        ellipsoid_axes=take(result["axes"], ell),
         ellipsoid_values=result["values"][ell],
-        sphere_cells=result["cells"][sph],
-        sphere_uvw=result["uvw"][sph],
+        sphere_cells=take(result["cells"], sph),
+        sphere_uvw=take(result["uvw"], sph),
         sphere_rank=sph.astype(np.int64),
-        ellipsoid_cells=result["cells"][ell],
-        ellipsoid_uvw=result["uvw"][ell],
+        ellipsoid_cells=take(result["cells"], ell),
+        ellipsoid_uvw=take(result["uvw"], ell),
         ellipsoid_rank=ell.astype(np.int64),
         sphere_blocks=blocks_of[sph] if multi else None,
         ellipsoid_blocks=blocks_of[ell] if multi else None,

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._sparse import release, sparse_zeros, trim_heap
+from .._take import take
 from ..splatset import PACKING
 
 #: at most this many slabs (enough to balance many threads; fixed, not the thread count)
@@ -306,9 +307,9 @@ def sample_slabs(prep, params, rate, plan: SlabPlan, seed: int, most: int, bar, 
             arrays[name] = sparse_zeros((n, *a.shape[1:]), a.dtype)
             arrays[name][ellipsoids] = a[perm[ellipsoids]]
         else:
-            arrays[name] = a[perm]
+            arrays[name] = take(a, perm)
     whole = np.array([0, 0, int(run.pool[-1])], dtype=np.int64)
-    balls = run.lists.balls[perm]  # by the new ids
+    balls = take(run.lists.balls, perm)  # by the new ids
     return arrays, run.darts(), run.lists._replace(balls=balls, state=whole)
 
 

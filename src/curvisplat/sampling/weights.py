@@ -26,6 +26,7 @@ import numba
 import numpy as np
 
 from .._sparse import sparse_zeros, trim_heap, with_small_pages
+from .._take import take
 from ..errors import SplatFileError
 from ..geometry import bounding_radii, extent_volumes, unit_ball_maps
 from ..geometry.blocks import block_set, with_tree
@@ -41,8 +42,8 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     the points' cells and blocks in that order."""
     from . import _lists
 
-    centers = np.ascontiguousarray(splats.centers()[order])
-    axes = np.ascontiguousarray(splats.axes()[order])
+    centers = take(splats.centers(), order)
+    axes = take(splats.axes(), order)
     minv = np.ascontiguousarray(unit_ball_maps(axes))
     half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
     rb = np.ascontiguousarray(bounding_radii(axes))
@@ -188,7 +189,8 @@ def kernel_weights(
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     pattern = radius[:, None] * direction
     order = splats.order()  # acceptance order, as the lists are built
-    cells = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]).astype(np.int64)[order]
+    cells = take(np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]), order)
+    cells = cells.astype(np.int64, copy=False)
     point_blocks = splats.blocks()[order]
     if lists is None:
         blocks = block_set(grids) if blocks is None else with_tree(blocks)
@@ -209,7 +211,7 @@ def kernel_weights(
     del new_id
     # the lists are the weights' own from here (their ids renumbered in place above): the
     # balls follow in place too, the gathered copy freed at once
-    balls = lists.balls[by_cell]
+    balls = take(lists.balls, by_cell)
     lists.balls[:n] = balls  # (the rows past the points: room the sampler left)
     del balls
     rows = order[by_cell]  # each row's point in the set's storage
@@ -219,7 +221,7 @@ def kernel_weights(
     # peak)
     blocks = block_set(grids) if blocks is None else with_tree(blocks)
     # float32 where the set keeps float32 (the kernel reads them as float64: exact)
-    centers = np.concatenate([splats.sphere_centers, splats.ellipsoid_centers])[rows]
+    centers = take(np.concatenate([splats.sphere_centers, splats.ellipsoid_centers]), rows)
     axes, minv, radii, sphere = _row_extents(splats, rows)
     # (the volumes themselves made again at the end, and the walks' start cells after
     # the cells' points: neither held through the peak of those)
@@ -247,12 +249,12 @@ def kernel_weights(
     mine = np.flatnonzero(near).astype(np.int32)
     hints = np.empty((n, 4), dtype=np.int32)  # (block, i, j, k), read as int64
     hints[:, 0] = splats.blocks()[rows]
-    hints[:, 1:] = np.concatenate([splats.sphere_cells, splats.ellipsoid_cells])[rows]
+    hints[:, 1:] = take(np.concatenate([splats.sphere_cells, splats.ellipsoid_cells]), rows)
     h = np.ascontiguousarray(profile(kernel, radius * radius), dtype=np.float64)
     if splats.sphere_uvw is None or splats.ellipsoid_uvw is None:
         uvw = np.full((n, 3), 0.5)  # the walk's start: the cells' middles
     else:
-        uvw = np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw])[rows]
+        uvw = take(np.concatenate([splats.sphere_uvw, splats.ellipsoid_uvw]), rows)
     frac_sorted[mine], inside_sorted[mine] = _weights.point_weights(
         blocks, centers, axes, minv, radii, sphere, lists, np.ascontiguousarray(pattern), h, hints,
         np.ascontiguousarray(uvw), mine, kernel == "gaussian", SIGMA,
