@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import get_thread_id, prange
 
+from .._borrowed import borrowed
 from .._jit import inline, kernel, parallel_kernel
 from .._sparse import sparse_zeros
 from ..geometry._blocks import cell_of, finest
@@ -101,6 +102,35 @@ def make_scratch(stamp, queue, slab_of, pending, links, rng) -> Scratch:
         links,
         rng,
         np.empty((5, 3)),
+    )
+
+
+#: a thread's row of :func:`scratch_in`'s work buffer (float64): its 57 numbers from
+#: offset 8, the rows 640 bytes apart (no cache line holds two threads' numbers)
+SCRATCH_ROW = 80
+
+
+@inline
+def scratch_in(buf, stamp, queue, slab_of, pending, links, rng) -> Scratch:
+    """:func:`make_scratch`'s bundle with its own arrays in ``buf`` (:data:`SCRATCH_ROW`,)
+    float64 (a thread's row of a buffer that outlives the bundle, so that the bundle can
+    be :func:`.._borrowed.borrowed`)."""
+    return Scratch(
+        buf[8:11],
+        buf[11:20].reshape((3, 3)),
+        buf[20:23],
+        buf[23:26],
+        buf[26:35].reshape((3, 3)),
+        stamp,
+        queue,
+        buf[35:38],
+        buf[38:47].reshape((3, 3)),
+        buf[47:50],
+        slab_of,
+        pending,
+        links,
+        rng,
+        buf[50:65].reshape((5, 3)),
     )
 
 
@@ -490,23 +520,30 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
     time as they come free.
     """
     abort = np.zeros(1, dtype=np.int64)  # (dart_passes: a slab that must start again)
+    work = np.empty((stamps.shape[0], SCRATCH_ROW))  # each thread's scratch numbers
     for t in prange(members.shape[0]):
         s = members[t]
         me = get_thread_id()
-        grid = SamplingGrid(blocks, fields, cells, rows, strides, cell_boxes, block_boxes)
-        lists = CellLists(heads, ids, balls, fill, nxt, list_states[s], of)
-        scratch = make_scratch(stamps[me], queues[me], slab_of, pending[s], links[s], rngs[s])
-        state = states[s]
+        # every array the threads share, borrowed (no reference counts: their atomic
+        # adds on one cache line from both threads; the arrays outlive the loop)
+        grid = borrowed(SamplingGrid(blocks, fields, cells, rows, strides, cell_boxes,
+                                     block_boxes))  # fmt: skip
+        lists = borrowed(CellLists(heads, ids, balls, fill, nxt, list_states[s], of))
+        scratch = borrowed(scratch_in(work[me], stamps[me], queues[me], slab_of, pending[s],
+                                      links[s], rngs[s]))  # fmt: skip
+        shared = borrowed(out)
+        state = borrowed(states[s])
         limit = state[LIMIT]
         if state[N_POINTS] >= limit or lists.state[OVERFLOWED]:
             continue
         lo, hi = slab_first[s], slab_first[s + 1]
         if passes > 0:
-            dart_passes(grid, rate, out, lists, scratch, misses, active[lo:hi], covered, state,
-                        max_misses, limit, passes, abort)  # fmt: skip
+            dart_passes(grid, rate, shared, lists, scratch, borrowed(misses),
+                        borrowed(active[lo:hi]), borrowed(covered), state, max_misses, limit,
+                        passes, borrowed(abort))  # fmt: skip
         else:
-            gap_fill(grid, rate, out, lists, scratch, covered, state, beta, most,
-                     slab_rows[lo:hi], 0, hi - lo, limit)  # fmt: skip
+            gap_fill(grid, rate, shared, lists, scratch, borrowed(covered), state, beta, most,
+                     borrowed(slab_rows[lo:hi]), 0, hi - lo, limit)  # fmt: skip
 
 
 @parallel_kernel
