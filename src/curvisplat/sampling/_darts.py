@@ -56,6 +56,8 @@ class SamplingGrid(NamedTuple):
     #: (cells, 6) float32 every cell's box (:func:`curvisplat.geometry.cells.boxes_float32`), by global id
     cell_boxes: np.ndarray
     block_boxes: np.ndarray  #: (B, 6) float64 every block's box
+    #: (bricks, 6) float32 every list's brick's box (:func:`._lists.brick_boxes`)
+    brick_boxes: np.ndarray
 
 
 class Scratch(NamedTuple):
@@ -183,6 +185,16 @@ def nth(z0, e) -> float:
 
 
 @inline
+def stored(x) -> float:
+    """``x`` rounded to float32, the set's precision: each dart is tested where its
+    centre will be stored, so that the stored set holds no centre inside an earlier
+    extent (the slack, :data:`.poisson.SLACK`, then covers only the extents' own
+    rounding; a centre rounded after its test moved by up to 1e-7 of its distance from
+    the origin, 2e-5 of a small extent's radius on a unit grid, past the slack)."""
+    return np.float64(np.float32(x))
+
+
+@inline
 def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents,
             lists: CellLists, scratch: Scratch) -> None:  # fmt: skip
     """Store the dart at (u, v, w) of cell ``grid.cells[c]`` (world position ``p``,
@@ -206,8 +218,8 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     out.uvw[n, 1] = v
     out.uvw[n, 2] = w
     register(
-        n, g, out.centers, out.minv, out.half, out.rb, out.unit, grid.cell_boxes, blocks,
-        grid.block_boxes, lists, s.stamp, s.queue, s.frame, s.slab_of, s.pending, s.links,
+        n, g, out.centers, out.minv, out.half, out.rb, out.unit, grid.cell_boxes,
+        grid.brick_boxes, blocks, grid.block_boxes, lists, s.stamp, s.queue, s.frame, s.slab_of, s.pending, s.links,
     )  # fmt: skip
 
 
@@ -337,6 +349,7 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                 u, v, w = uniform(rng), uniform(rng), uniform(rng)
                 g = cells[c]
                 map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
+                p[0], p[1], p[2] = stored(p[0]), stored(p[1]), stored(p[2])
                 hit = list_find(p, of[g], centers, minv, rb, unit, heads, ids, balls, fill, nxt,
                                 slack)  # fmt: skip
                 if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
@@ -456,9 +469,10 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
             u = (lat[0, e] + nth(z0, 3 * e)) / n0
             v = (lat[1, e] + nth(z0, 3 * e + 1)) / n1
             w = (lat[2, e] + nth(z0, 3 * e + 2)) / m
-            cell_p[0, e] = cell_lerp(x000, x100, x010, x110, x001, x101, x011, x111, u, v, w)
-            cell_p[1, e] = cell_lerp(y000, y100, y010, y110, y001, y101, y011, y111, u, v, w)
-            cell_p[2, e] = cell_lerp(z000, z100, z010, z110, z001, z101, z011, z111, u, v, w)
+            x = cell_lerp(x000, x100, x010, x110, x001, x101, x011, x111, u, v, w)
+            y = cell_lerp(y000, y100, y010, y110, y001, y101, y011, y111, u, v, w)
+            z = cell_lerp(z000, z100, z010, z110, z001, z101, z011, z111, u, v, w)
+            cell_p[0, e], cell_p[1, e], cell_p[2, e] = stored(x), stored(y), stored(z)
         e = 0
         for a in range(n0):
             for b in range(n1):
@@ -498,7 +512,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
 
 
 @parallel_kernel
-def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
+def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes, brick_boxes,
                  rate: RateParams, out: Extents, heads, ids, balls, fill, nxt, list_states,
                  of, slab_of, members, slab_rows, slab_first, active, pending, links, rngs, states,
                  stamps, queues, misses, covered, max_misses, passes, beta, most) -> None:  # fmt: skip
@@ -527,7 +541,7 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
         # every array the threads share, borrowed (no reference counts: their atomic
         # adds on one cache line from both threads; the arrays outlive the loop)
         grid = borrowed(SamplingGrid(blocks, fields, cells, rows, strides, cell_boxes,
-                                     block_boxes))  # fmt: skip
+                                     block_boxes, brick_boxes))  # fmt: skip
         lists = borrowed(CellLists(heads, ids, balls, fill, nxt, list_states[s], of))
         scratch = borrowed(scratch_in(work[me], stamps[me], queues[me], slab_of, pending[s],
                                       links[s], rngs[s]))  # fmt: skip

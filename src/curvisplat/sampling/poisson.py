@@ -34,7 +34,9 @@ from ..splatset import PACKING, SplatSet
 
 FILL_MOST = 12  # gap filling throws at most this many darts along a cell direction
 TARGET_TOLERANCE = 0.05  # target_points: the set holds the target within this share
-SLACK = 1.0 + 1e-5  # darts must clear earlier extents by this factor (float32 storage)
+#: darts must clear earlier extents by this factor (the extents' float32 storage: each
+#: dart is tested at its float32 position, :func:`._darts.stored`)
+SLACK = 1.0 + 1e-5
 #: the lambda search's first guess predicts the count from about this many cells (every
 #: s-th): the pilot's windows then say how far off it is (a pass over all of a 128^3
 #: grid's cells took 0.21 s)
@@ -147,7 +149,7 @@ def _prepare(
 
     from ..geometry.blocks import block_set, centre_rivals, flat_nodes, valid_cells
     from ._darts import SamplingGrid
-    from ._lists import LOW
+    from ._lists import LOW, brick_boxes
     from ._rate import NODE_DTYPE
 
     for grid in grids:
@@ -203,6 +205,7 @@ def _prepare(
             strides,
             boxes,
             block_boxes,
+            brick_boxes(blocks.lattice, blocks.offset, boxes),
         ),
         n_cells=int(blocks.offset[-1]),
         # (every cell sampled: the blocks' own array, not a copy of it)
@@ -518,6 +521,7 @@ def _drop_dart_arrays(prep: _Prepared) -> None:
         rows=g.rows[:0].copy(),
         strides=g.strides[:0].copy(),
         cell_boxes=np.zeros((0, 6), dtype=np.float32),
+        brick_boxes=np.zeros((0, 6), dtype=np.float32),
     )
 
 
@@ -529,7 +533,8 @@ def _with_dart_arrays(prep: _Prepared) -> _Prepared:
     grids, values, variances = prep.source
     fresh = _prepare(grids, values, 1.0, variances, nubar=prep.nubar, rmin=prep.rmin).grid
     prep.grid = prep.grid._replace(fields=fresh.fields, rows=fresh.rows, strides=fresh.strides,
-                                   cell_boxes=fresh.cell_boxes)  # fmt: skip
+                                   cell_boxes=fresh.cell_boxes,
+                                   brick_boxes=fresh.brick_boxes)  # fmt: skip
     return prep
 
 
