@@ -28,6 +28,20 @@ def test_uniform_box_gives_spheres_of_the_expected_radius():
     assert s.coverage(g, n=20_000) >= 0.999
 
 
+@pytest.mark.parametrize("origin", [3e3, -7e4])
+def test_a_grid_far_from_the_origin_keeps_no_centre_inside_an_earlier_extent(origin):
+    """The set stores its centres in float32: 1e-7 of their distance from the origin
+    is up to a hundredth of a radius here, far past the sampler's slack. Each dart is
+    tested where it will be stored, so the stored set holds no centre inside an earlier
+    extent (darts rounded only after their test left 1 and 67), and still covers the
+    grid."""
+    g = box_grid((9, 9, 9), (4.0, 1.0, 1.0), origin=(origin, origin, -origin))
+    s = cs.resample(g, _const(g), lam=0.8, weights=False)
+    assert s.n_points > 700
+    assert s.poisson_violations() == 0
+    assert s.coverage(g, n=20_000) >= 0.999
+
+
 def test_box_stretched_50_fold_gives_ellipsoids_along_the_stretch():
     g = box_grid((6, 6, 6), (50.0, 1.0, 1.0))  # cells 10 x 0.2 x 0.2
     s = cs.resample(g, _const(g), lam=1.0)
