@@ -4,8 +4,6 @@ and of the cells' boxes far from the origin."""
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import numpy as np
 from helpers import box_grid
 from hypothesis import given, settings
@@ -58,9 +56,8 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
     # the spheres (rotated semi-axes of one length) by their radius alone, as sampled:
     # their maps' diagonal r / r^2, 0 for an ellipsoid
     unit = np.where(spheres, rb / rb**2, 0.0)
-    bricks = _lists.brick_boxes(blocks.lattice, blocks.offset, boxes)
-    _lists.build_lists(centers, minv, half, rb, unit, start.astype(np.int64), boxes, bricks,
-                       blocks, block_boxes, lists)  # fmt: skip
+    _lists.build_lists(centers, minv, half, rb, unit, start.astype(np.int64), boxes, blocks,
+                       block_boxes, lists)  # fmt: skip
     assert not lists.state[_lists.OVERFLOWED]
     # query points: uniform in the grid, and just inside and outside the extents' surfaces
     points, lids = place(300)
@@ -99,8 +96,7 @@ def test_list_find_finds_an_extent_exactly_where_one_holds_the_point(seed, origi
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.booleans(), st.sampled_from([0.0, 3e4]))
 def test_a_cell_that_shares_a_point_with_an_extent_meets_it(seed, spheres, origin):
-    """The list walk's overlap test (:func:`._lists._cell_meets`: the cell's box against
-    the extent's box and ball, then for an ellipsoid :func:`._lists._meets`: the mapped
+    """The list walk's overlap test (:func:`._lists._meets`: the two boxes, the mapped
     corners' box, and a separating axis through the cell box's middle) never turns down
     a cell that shares a point with the extent: on a randomly warped grid, extents of
     random shape and size are placed so that a random point on a face of a random cell
@@ -144,19 +140,17 @@ def test_a_cell_that_shares_a_point_with_an_extent_meets_it(seed, spheres, origi
         half = np.ascontiguousarray(np.sqrt(np.einsum("nab,nab->nb", axes, axes)))
         unit = rb / rb**2 if spheres else np.zeros(1)
         _lists._frame(0, centers, minv, half, rb, unit, frame)
-        reach2 = 1.001 * rb[0] ** 2  # (as the walk grows it)
-        assert _lists._cell_meets(g, row, si, sj, frame, boxes, flat, reach2, spheres)
-        assert _lists._meets(g, row, si, sj, frame, boxes, flat)  # the corners, any extent
+        assert _lists._meets(g, row, si, sj, frame, boxes, flat, spheres)
+        assert _lists._meets(g, row, si, sj, frame, boxes, flat, False)  # the general way
 
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from([0.0, 3e4]))
-def test_the_walk_tests_a_sphere_by_its_distance_from_the_cell_box(seed, origin):
-    """:func:`._lists._cell_meets` of a sphere is the sphere's distance from the cell's
-    float32 box against its radius (grown by the walk's thousandth), as numpy computes
-    it, for every cell of a randomly warped grid and spheres of random size placed
-    anywhere near it; and it lets through every cell the corners' test
-    (:func:`._lists._meets`) lets through (both answers come up)."""
+def test_the_walk_tests_a_sphere_as_the_ellipsoid_it_stands_for(seed, origin):
+    """:func:`._lists._meets` of a sphere by its radius alone (the map's first entry)
+    and by its whole stored map come out the same for every cell of a randomly warped
+    grid, spheres of random size placed anywhere near it (most cells turned down, some
+    by the boxes, some by the separating axis, some by the mapped corners' box)."""
     from curvisplat.geometry import cell_boxes
     from curvisplat.geometry.cells import boxes_float32
     from curvisplat.sampling import _lists
@@ -177,48 +171,15 @@ def test_the_walk_tests_a_sphere_by_its_distance_from_the_cell_box(seed, origin)
         rb, half = np.array([r]), np.full((1, 3), r)
         minv = (np.eye(3) / r)[None]
         _lists._frame(0, centers, minv, half, rb, rb / rb**2, frame)
-        lo, hi = boxes[:, :3].astype(np.float64), boxes[:, 3:].astype(np.float64)
-        gap = np.maximum(np.maximum(lo - centers, 0.0), centers - hi)
-        expect = (gap**2).sum(axis=1) < 1.001 * r * r
         for k in range(cells[2]):
             for j in range(cells[1]):
                 for i in range(cells[0]):
                     g = i + cells[0] * (j + cells[1] * k)
                     row = i * si + j * sj + k
-                    got = _lists._cell_meets(g, row, si, sj, frame, boxes, flat,
-                                             1.001 * r * r, True)  # fmt: skip
-                    assert got == expect[g]
-                    assert got or not _lists._meets(g, row, si, sj, frame, boxes, flat)
-                    met += got
+                    alone = _lists._meets(g, row, si, sj, frame, boxes, flat, True)
+                    assert alone == _lists._meets(g, row, si, sj, frame, boxes, flat, False)
+                    met += alone
     assert 0 < met < 20 * cells.prod()  # both kinds of answer came up
-
-
-@settings(max_examples=30, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.lists(st.integers(1, 6), min_size=3, max_size=3))
-def test_a_brick_box_is_the_box_of_its_cells_boxes(seed, lattice):
-    """:func:`._lists.brick_boxes` gives each list's brick (:func:`._lists.list_bricks`'
-    numbering, odd lattices included) the least and greatest of its cells' boxes, as
-    numpy's grouped reductions over ``of`` give them, for two blocks."""
-    from curvisplat.sampling import _lists
-
-    rng = np.random.default_rng(seed)
-    shapes = [np.array(lattice), np.array(lattice[::-1]) + 1]
-    sizes = [int(s.prod()) for s in shapes]
-    blocks = SimpleNamespace(
-        lattice=np.array(shapes, dtype=np.int64),
-        offset=np.array([0, sizes[0], sizes[0] + sizes[1]], dtype=np.int64),
-    )
-    lo = rng.normal(size=(sum(sizes), 3)).astype(np.float32)
-    boxes = np.ascontiguousarray(np.concatenate([lo, lo + rng.random(lo.shape).astype(np.float32)],
-                                                axis=1))  # fmt: skip
-    of, n = _lists.list_bricks(blocks)
-    got = _lists.brick_boxes(blocks.lattice, blocks.offset, boxes)
-    assert got.shape == (n, 6) and got.dtype == np.float32
-    want_lo = np.full((n, 3), np.inf, dtype=np.float32)
-    want_hi = np.full((n, 3), -np.inf, dtype=np.float32)
-    np.minimum.at(want_lo, of, boxes[:, :3])
-    np.maximum.at(want_hi, of, boxes[:, 3:])
-    assert np.array_equal(got, np.concatenate([want_lo, want_hi], axis=1))
 
 
 @settings(max_examples=300, deadline=None)

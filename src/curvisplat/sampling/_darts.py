@@ -56,8 +56,6 @@ class SamplingGrid(NamedTuple):
     #: (cells, 6) float32 every cell's box (:func:`curvisplat.geometry.cells.boxes_float32`), by global id
     cell_boxes: np.ndarray
     block_boxes: np.ndarray  #: (B, 6) float64 every block's box
-    #: (bricks, 6) float32 every list's brick's box (:func:`._lists.brick_boxes`)
-    brick_boxes: np.ndarray
 
 
 class Scratch(NamedTuple):
@@ -218,8 +216,8 @@ def _accept(c, u, v, w, n, p, grid: SamplingGrid, rate: RateParams, out: Extents
     out.uvw[n, 1] = v
     out.uvw[n, 2] = w
     register(
-        n, g, out.centers, out.minv, out.half, out.rb, out.unit, grid.cell_boxes,
-        grid.brick_boxes, blocks, grid.block_boxes, lists, s.stamp, s.queue, s.frame, s.slab_of, s.pending, s.links,
+        n, g, out.centers, out.minv, out.half, out.rb, out.unit, grid.cell_boxes, blocks,
+        grid.block_boxes, lists, s.stamp, s.queue, s.frame, s.slab_of, s.pending, s.links,
     )  # fmt: skip
 
 
@@ -512,7 +510,7 @@ def gap_fill(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellList
 
 
 @parallel_kernel
-def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes, brick_boxes,
+def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes,
                  rate: RateParams, out: Extents, heads, ids, balls, fill, nxt, list_states,
                  of, slab_of, members, slab_rows, slab_first, active, pending, links, rngs, states,
                  stamps, queues, misses, covered, max_misses, passes, beta, most) -> None:  # fmt: skip
@@ -541,7 +539,7 @@ def sample_phase(blocks, fields, cells, rows, strides, cell_boxes, block_boxes, 
         # every array the threads share, borrowed (no reference counts: their atomic
         # adds on one cache line from both threads; the arrays outlive the loop)
         grid = borrowed(SamplingGrid(blocks, fields, cells, rows, strides, cell_boxes,
-                                     block_boxes, brick_boxes))  # fmt: skip
+                                     block_boxes))  # fmt: skip
         lists = borrowed(CellLists(heads, ids, balls, fill, nxt, list_states[s], of))
         scratch = borrowed(scratch_in(work[me], stamps[me], queues[me], slab_of, pending[s],
                                       links[s], rngs[s]))  # fmt: skip

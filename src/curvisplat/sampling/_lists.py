@@ -12,16 +12,14 @@ A list serves a brick of 2 x 2 x 2 cells (fewer at a block's far ends,
 :func:`list_bricks`), not one cell: an extent is entered once in the list of each brick
 one of whose cells it can overlap. Where an extent overlaps a few cells along each
 direction it meets about a third as many bricks, so the lists take a quarter of the
-memory, for searches that read longer lists. The walk goes brick by brick, each brick's
-box first (:func:`brick_boxes`), then its cells' boxes (and an ellipsoid's mapped
-corners), so a brick's list holds the extents that can overlap one of its cells. Lists
-are chains of CHUNK-slot chunks
+memory, for searches that read longer lists. The walk still tests cells, so a brick's list holds exactly the extents that can
+overlap one of its cells. Lists are chains of CHUNK-slot chunks
 of the extents' ids; each extent's centre and padded bounding radius are kept once, by
 its id (not once per list it is in, which took four fifths of the lists' memory), and a
 chunk's 16 are gathered and tested at once, so most extents are ruled out without
 reading them (a sphere's ball is the sphere itself).
 
-The walk finds every brick of a block that meets the extent as long as the cells it
+The walk finds every cell of a block that meets the extent as long as the cells it
 overlaps are connected in the lattice, which holds unless an extent reaches across a
 seam where the grid touches itself (an O-grid's cut) or across a solid body thinner
 than the extent. ``SplatSet.poisson_violations`` checks the result independently with a
@@ -143,42 +141,6 @@ def _fill_bricks(lattice, bricks, first, offset, of) -> None:
                 g = offset[b] + ni * (j + nj * k)
                 for i in range(ni):
                     of[g + i] = row + (i >> BRICK_SHIFT)
-
-
-@parallel_kernel
-def brick_boxes(lattice, offset, cell_boxes) -> np.ndarray:
-    """(bricks, 6) float32: each list's brick's box (:func:`list_bricks`' numbering), the
-    box of its cells' ``cell_boxes`` (cells, 6) float32 by global id (lows, then highs:
-    the least and greatest of them, exact), for :func:`register`'s walk over bricks;
-    ``lattice`` and ``offset`` as in :class:`curvisplat.geometry.BlockSet`."""
-    n_blocks = lattice.shape[0]
-    total = 0
-    for b in range(n_blocks):
-        total += (
-            ((lattice[b, 0] + 1) >> 1) * ((lattice[b, 1] + 1) >> 1) * ((lattice[b, 2] + 1) >> 1)
-        )
-    out = np.empty((total, 6), dtype=np.float32)
-    row0 = 0
-    for b in range(n_blocks):
-        ni, nj, nk = lattice[b, 0], lattice[b, 1], lattice[b, 2]
-        mi, mj, mk = (ni + 1) >> 1, (nj + 1) >> 1, (nk + 1) >> 1
-        for t in prange(mj * mk):
-            j0, k0 = 2 * (t % mj), 2 * (t // mj)
-            for bi in range(mi):
-                i0 = 2 * bi
-                row = row0 + bi + mi * t
-                for a in range(3):
-                    out[row, a] = np.inf
-                    out[row, 3 + a] = -np.inf
-                for k in range(k0, min(k0 + 2, nk)):
-                    for j in range(j0, min(j0 + 2, nj)):
-                        for i in range(i0, min(i0 + 2, ni)):
-                            g = offset[b] + i + ni * (j + nj * k)
-                            for a in range(3):
-                                out[row, a] = min(out[row, a], cell_boxes[g, a])
-                                out[row, 3 + a] = max(out[row, 3 + a], cell_boxes[g, 3 + a])
-        row0 += mi * mj * mk
-    return out
 
 
 def new_lists(blocks, n_chunks: int, n_extents: int, of=None) -> CellLists:
@@ -396,8 +358,12 @@ def near_find(p, count, near_ids, near_balls, centers, minv, rb, unit, slack) ->
 
 
 @inline
-def _mapped(frame, x, y, z):
-    """The vector (x, y, z) through the unit-ball map in rows 0-2 of ``frame``."""
+def _mapped(frame, x, y, z, sphere):
+    """The vector (x, y, z) through the unit-ball map in rows 0-2 of ``frame``
+    (:func:`_meets`' ``sphere``: a multiple of the identity)."""
+    if sphere:
+        m = frame[0, 0]
+        return m * x, m * y, m * z
     return (
         frame[0, 0] * x + frame[0, 1] * y + frame[0, 2] * z,
         frame[1, 0] * x + frame[1, 1] * y + frame[1, 2] * z,
@@ -406,29 +372,42 @@ def _mapped(frame, x, y, z):
 
 
 @inline
-def _meets(g, n, si, sj, frame, cell_boxes, nodes) -> bool:
-    """Can an ellipsoid overlap global cell ``g``, whose corner (i, j, k) is node row
-    ``n`` of ``nodes`` and whose block's node strides are ``si``, ``sj``? ``frame``
-    (5, 3): the extent's unit-ball map (rows 0-2), the half widths of its axis-aligned
-    box (row 3) and its centre (row 4), :func:`_frame`. First the two bounding boxes;
-    then the cell's 8 corners mapped to the extent's unit-ball coordinates: the cell
-    lies in the convex hull of its corners, so if the box around the mapped corners
-    misses the unit ball, so does the cell, and likewise if every mapped corner lies
-    beyond the plane at distance 1 across the direction of the cell box's middle (a
-    separating axis: it turns down a sixth of the cells the boxes let through). No
-    point of a cell turned down lies in the extent, so its list loses only entries no
-    search could find there (though which of the others a search meets first may
-    change, and with it the set, as with another seed). (A sphere's frame gives what
-    its own map would, bit for bit: :func:`_frame`.)"""
+def _meets(g, n, si, sj, frame, cell_boxes, nodes, sphere) -> bool:
+    """Can an extent overlap global cell ``g``, whose corner (i, j, k) is node row ``n``
+    of ``nodes`` and whose block's node strides are ``si``, ``sj``? ``frame`` (5, 3):
+    the extent's unit-ball map (rows 0-2), the half widths of its axis-aligned box (row
+    3) and its centre (row 4), :func:`_frame`; ``sphere``: is the map a multiple of the
+    identity (then only its first entry is read: the products with its zeros left out
+    are exact zeros)? Pass it as a constant, so that each inlined copy keeps one of the
+    two ways and no test in its loop (a test of a variable there made the walk 60 %
+    slower). First the two bounding boxes (and a sphere's distance from the cell's box);
+    then the cell's 8 corners mapped to the extent's unit-ball coordinates: the cell lies in the
+    convex hull of its corners, so if the box around the mapped corners misses the unit
+    ball, so does the cell, and likewise if every mapped corner lies beyond the plane at
+    distance 1 across the direction of the cell box's middle (a separating axis: it
+    turns down a sixth of the cells the boxes let through). No point of a cell turned
+    down lies in the extent, so its list loses only entries no search could find there
+    (though which of the others a search meets first may change, and with it the set,
+    as with another seed)."""
     c = frame[4]
     for a in range(3):
         if c[a] + frame[3, a] < cell_boxes[g, a] or c[a] - frame[3, a] > cell_boxes[g, 3 + a]:
+            return False
+    if sphere:
+        # the cell box's distance from the centre, no more than the corners' box's (which
+        # lies in it): a box that far misses the ball, and the nodes are not read
+        d2 = 0.0
+        for a in range(3):
+            lo, hi = np.float64(cell_boxes[g, a]), np.float64(cell_boxes[g, 3 + a])
+            gap = max(lo - c[a], 0.0, c[a] - hi)
+            d2 += gap * gap
+        if d2 * (frame[0, 0] * frame[0, 0]) >= 1.001:
             return False
     # the cell box's middle in unit-ball coordinates: the separating axis's direction
     bx = 0.5 * (np.float64(cell_boxes[g, 0]) + np.float64(cell_boxes[g, 3])) - c[0]
     by = 0.5 * (np.float64(cell_boxes[g, 1]) + np.float64(cell_boxes[g, 4])) - c[1]
     bz = 0.5 * (np.float64(cell_boxes[g, 2]) + np.float64(cell_boxes[g, 5])) - c[2]
-    e0, e1, e2 = _mapped(frame, bx, by, bz)
+    e0, e1, e2 = _mapped(frame, bx, by, bz, sphere)
     en = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
     if en > 0.0:
         e0, e1, e2 = e0 / en, e1 / en, e2 / en
@@ -440,7 +419,7 @@ def _meets(g, n, si, sj, frame, cell_boxes, nodes) -> bool:
         dx = nodes[r, 0] - c[0]
         dy = nodes[r, 1] - c[1]
         dz = nodes[r, 2] - c[2]
-        u0, u1, u2 = _mapped(frame, dx, dy, dz)
+        u0, u1, u2 = _mapped(frame, dx, dy, dz, sphere)
         lo0, hi0 = min(lo0, u0), max(hi0, u0)
         lo1, hi1 = min(lo1, u1), max(hi1, u1)
         lo2, hi2 = min(lo2, u2), max(hi2, u2)
@@ -538,77 +517,23 @@ def _forget(stamp, queue, marks) -> None:
 
 
 @inline
-def _cell_meets(cell, row, si, sj, frame, cell_boxes, nodes, reach2, sphere) -> bool:
-    """Can an extent overlap global cell ``cell``, whose corner (i, j, k) is node row
-    ``row``? The cell's box against the extent's bounding box and ball
-    (:func:`_box_reaches`, ``reach2`` the ball's radius squared, grown by a thousandth):
-    for a sphere that is all (its ball is the sphere itself); for an ellipsoid then
-    :func:`_meets` on the cell's corners. (A sphere's corner test, a separating axis,
-    turned down a seventh of the bricks the boxes let through, for three times the
-    walk's time.)"""
-    if not _box_reaches(cell, cell_boxes, frame, reach2):
-        return False
-    return True if sphere else _meets(cell, row, si, sj, frame, cell_boxes, nodes)
-
-
-@inline
-def _brick_meets(cell0, row0, i0, j0, k0, ni, nj, nk, si, sj, frame, cell_boxes, nodes,
-                 reach2, sphere) -> bool:  # fmt: skip
-    """Can an extent overlap one of the cells of the brick whose first cell (lattice
-    indices ``i0``, ``j0``, ``k0``, even) is global cell ``cell0`` at node row ``row0``
-    (:func:`_cell_meets` of each in turn)?"""
-    for k in range(k0, min(k0 + 2, nk)):
-        for j in range(j0, min(j0 + 2, nj)):
-            for i in range(i0, min(i0 + 2, ni)):
-                di, dj, dk = i - i0, j - j0, k - k0
-                cell = cell0 + di + ni * (dj + nj * dk)
-                row = row0 + di * si + dj * sj + dk
-                if _cell_meets(cell, row, si, sj, frame, cell_boxes, nodes, reach2, sphere):
-                    return True
-    return False
-
-
-@inline
-def _box_reaches(t, brick_boxes, frame, reach2) -> bool:
-    """Does brick ``t``'s box (:func:`brick_boxes`) meet the extent's bounding box
-    (``frame`` of :func:`_frame`) and its bounding ball, ``reach2`` its radius squared
-    (grown by a thousandth)? Where it does not, no cell of the brick passes
-    :func:`_meets` (each cell's box lies in the brick's, its corners in its box)."""
-    d2 = 0.0
-    for a in range(3):
-        c, h = frame[4, a], frame[3, a]
-        lo, hi = np.float64(brick_boxes[t, a]), np.float64(brick_boxes[t, 3 + a])
-        if c + h < lo or c - h > hi:
-            return False
-        gap = max(lo - c, 0.0, c - hi)
-        d2 += gap * gap
-    return d2 < reach2
-
-
-@inline
-def register(k, g, centers, minv, half, rb, unit, cell_boxes, brick_boxes, blocks,
-             block_boxes, lists, stamp, queue, frame, slab_of, pending, links):  # fmt: skip
-    """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in the list of
-    global cell ``g``'s brick and of every brick connected to it in its block one of
-    whose cells the extent can overlap (breadth-first over the bricks' 6 face
-    neighbours: :func:`_box_reaches` on the brick's box, then :func:`_cell_meets` on its
-    cells), then in every valid cell of another block it can overlap; ``brick_boxes``
-    (bricks, 6) float32 the bricks' boxes (:func:`brick_boxes`), ``block_boxes`` (B, 6)
-    the blocks' boxes, ``stamp`` (cells / 8 + 1,) uint8 (zeros, and left so:
-    :func:`_visit`) and ``queue`` (2 cells,) int64 scratch (the walk's queue from its
-    start, its marks from its end). ``slab_of`` (cells,) uint8, ``pending`` and
-    ``links``: the slabs of a block sampled in parallel (:func:`_enter`, for each cell
-    of a brick that is not wholly in the slab being sampled; one slab, 0, for every
-    cell when sampled serially).
+def register(k, g, centers, minv, half, rb, unit, cell_boxes, blocks, block_boxes, lists,
+             stamp, queue, frame, slab_of, pending, links):  # fmt: skip
+    """Keep extent ``k``'s ball (:func:`set_ball`) and enter the extent in global cell
+    ``g`` and every cell connected to it in its
+    block that the extent can overlap (breadth-first over the 6 face neighbours,
+    :func:`_meets`), then in every valid cell of another block it can overlap;
+    ``block_boxes`` (B, 6) are the blocks' boxes, ``stamp`` (cells / 8 + 1,) uint8
+    (zeros, and left so: :func:`_visit`) and ``queue`` (2 cells,) int64 scratch (the
+    walk's queue from its start, its marks from its end). ``slab_of`` (cells,) uint8, ``pending`` and ``links``: the
+    slabs of a block sampled in parallel (:func:`_enter`; one slab, 0, for every cell
+    when sampled serially).
 
     Face neighbours suffice within a block: the cells a convex extent overlaps are
     joined by paths inside it, and a path can always cross from cell to cell through a
-    face rather than an edge or a corner (those are of measure zero); two cells that
-    share a face lie in one brick or in two that share a face. So the walk enters every
-    brick that holds a cell the extent overlaps, and a brick's list holds the extents
-    that :func:`_cell_meets` lets meet one of its cells (a walk over the cells
-    themselves, each sphere's tested by its corners too, made a seventh fewer entries in
-    three times the time).
+    face rather than an edge or a corner (those are of measure zero); the cells only
+    the edge and corner neighbours would add are ones :func:`_meets` admits without any
+    overlap, which no coverage test can hit.
     """
     b = blocks.cell_block[g]
     first = blocks.offset[b]
@@ -621,39 +546,31 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, brick_boxes, block
     set_ball(k, centers, rb, lists.balls)
     _frame(k, centers, minv, half, rb, unit, frame)
     sphere = unit[k] > 0.0
-    reach2 = 1.001 * rb[k] * rb[k]
     # the lists' arrays taken out once, and each entry made here, not by _enter: an
     # inlined helper given the lists (or their arrays) took a reference to each of
-    # them, an atomic count, for every brick entered
+    # them, an atomic count, for every cell entered (about 25 a point: the walk's
+    # largest cost)
     heads, ids, fill, nxt, state = lists.heads, lists.ids, lists.fill, lists.nxt, lists.state
     of = lists.of
     me = links[SLAB]
     nij = ni * nj
-    mi, mj, mk = (ni + 1) >> 1, (nj + 1) >> 1, (nk + 1) >> 1
-    mij = mi * mj
-    bfirst = of[first]  # (the block's first brick: that of its cell (0, 0, 0))
-    # the queue holds the bricks' lattice indices packed (PACK bits each), so that the
-    # walk never divides
+    # the queue holds the cells' lattice indices packed (PACK bits each), so that the
+    # walk never divides (three integer divisions a cell entered took a tenth of it)
     lid = g - first
-    gi, gj, gk = lid % ni, (lid // ni) % nj, lid // nij
-    queue[0] = (gi >> 1) | (gj >> 1) << PACK | (gk >> 1) << (2 * PACK)
-    _visit(stamp, queue, 0, bfirst + (gi >> 1) + mi * (gj >> 1) + mij * (gk >> 1))
+    queue[0] = (lid % ni) | ((lid // ni) % nj) << PACK | (lid // nij) << (2 * PACK)
+    _visit(stamp, queue, 0, g)
     marks = 1
     head, tail = 0, 1
     while head < tail:
         packed = queue[head]
         head += 1
-        bi = packed & LOW
-        bj = (packed >> PACK) & LOW
-        bk = packed >> (2 * PACK)
-        cur = bfirst + bi + mi * bj + mij * bk
-        i0, j0, k0 = 2 * bi, 2 * bj, 2 * bk
-        cell0 = first + i0 + ni * j0 + nij * k0
-        # the brick's last cell (slab_of follows the cut's index alone: these two give
-        # the brick's slabs)
-        last = first + min(i0 + 1, ni - 1) + ni * min(j0 + 1, nj - 1) + nij * min(k0 + 1, nk - 1)
-        if slab_of[cell0] == me and slab_of[last] == me:  # _list_add's entry
-            h = heads[cur]
+        ci = packed & LOW
+        cj = (packed >> PACK) & LOW
+        ck = packed >> (2 * PACK)
+        cur = first + ci + ni * cj + nij * ck
+        if slab_of[cur] == me:  # _list_add's entry
+            lid = of[cur]
+            h = heads[lid]
             if h != EMPTY and ids[h, fill[h] - 1] == k:
                 pass  # (in the brick's list already)
             elif h == EMPTY or fill[h] == CHUNK:
@@ -663,7 +580,7 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, brick_boxes, block
                     c = state[USED]
                     state[USED] += 1
                     nxt[c] = h
-                    heads[cur] = c
+                    heads[lid] = c
                     h = c
                     fill[h] = 1
                     ids[h, 0] = k
@@ -671,49 +588,37 @@ def register(k, g, centers, minv, half, rb, unit, cell_boxes, brick_boxes, block
                 e = fill[h]
                 fill[h] = e + 1
                 ids[h, e] = k
-        else:  # a brick a cut runs through, or in another slab: cell by cell
-            row0 = node0 + i0 * si + j0 * sj + k0
-            for kk in range(k0, min(k0 + 2, nk)):
-                for jj in range(j0, min(j0 + 2, nj)):
-                    for ii in range(i0, min(i0 + 2, ni)):
-                        cell = first + ii + ni * jj + nij * kk
-                        row = row0 + (ii - i0) * si + (jj - j0) * sj + (kk - k0)
-                        if cell == g or _cell_meets(cell, row, si, sj, frame, cell_boxes,
-                                                    nodes, reach2, sphere):  # fmt: skip
-                            _enter(cell, g, k, lists, slab_of, pending, links)
+        else:
+            _enter(cur, g, k, lists, slab_of, pending, links)  # (deferred or too far)
+        row = node0 + ci * si + cj * sj + ck
         for face in range(6):
             a, step = face >> 1, 2 * (face & 1) - 1
             if a == 0:
-                if not 0 <= bi + step < mi:
+                if not 0 <= ci + step < ni:
                     continue
-                nb, moved = cur + step, packed + step
-                ni0, nj0, nk0 = i0 + 2 * step, j0, k0
+                nb, nrow, moved = cur + step, row + step * si, packed + step
             elif a == 1:
-                if not 0 <= bj + step < mj:
+                if not 0 <= cj + step < nj:
                     continue
-                nb, moved = cur + step * mi, packed + (step << PACK)
-                ni0, nj0, nk0 = i0, j0 + 2 * step, k0
+                nb, nrow, moved = cur + step * ni, row + step * sj, packed + (step << PACK)
             else:
-                if not 0 <= bk + step < mk:
+                if not 0 <= ck + step < nk:
                     continue
-                nb, moved = cur + step * mij, packed + (step << (2 * PACK))
-                ni0, nj0, nk0 = i0, j0, k0 + 2 * step
+                nb, nrow, moved = cur + step * nij, row + step, packed + (step << (2 * PACK))
             if not _visit(stamp, queue, marks, nb):
                 continue
             marks += 1
-            if not _box_reaches(nb, brick_boxes, frame, reach2):
-                continue
-            ncell = first + ni0 + ni * nj0 + nij * nk0
-            nrow = node0 + ni0 * si + nj0 * sj + nk0
-            if _brick_meets(ncell, nrow, ni0, nj0, nk0, ni, nj, nk, si, sj, frame, cell_boxes,
-                            nodes, reach2, sphere):  # fmt: skip
+            if sphere:  # (a constant in each _meets: no test in its loop)
+                met = _meets(nb, nrow, si, sj, frame, cell_boxes, nodes, True)
+            else:
+                met = _meets(nb, nrow, si, sj, frame, cell_boxes, nodes, False)
+            if met:
                 queue[tail] = moved
                 tail += 1
-    _forget(stamp, queue, marks)  # (the bricks' marks: the other blocks' walk marks cells)
     if block_boxes.shape[0] > 1:
         marks = _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, stamp,
-                                    queue, 0)  # fmt: skip
-        _forget(stamp, queue, marks)
+                                    queue, marks)  # fmt: skip
+    _forget(stamp, queue, marks)
 
 
 @kernel
@@ -751,14 +656,14 @@ def _register_elsewhere(k, b, frame, cell_boxes, blocks, block_boxes, lists, sta
             continue
         marks += 1
         n, si, sj = node_base(blocks.node_offset, blocks.dims, b2, i2, j2, k2)
-        if _meets(g2, n, si, sj, frame, cell_boxes, blocks.nodes):
+        if _meets(g2, n, si, sj, frame, cell_boxes, blocks.nodes, False):
             _list_add(g2, k, lists)
     return marks
 
 
 @kernel
-def build_lists(centers, minv, half, rb, unit, start, cell_boxes, brick_boxes, blocks,
-                block_boxes, lists) -> None:  # fmt: skip
+def build_lists(centers, minv, half, rb, unit, start, cell_boxes, blocks, block_boxes,
+                lists) -> None:  # fmt: skip
     """Enter every extent of a finished set in the per-cell lists, as sampling does;
     ``start[k]`` is the global id of the cell holding extent k's centre, ``unit[k]``
     a sphere's map r / r^2 (:func:`sphere_map`), 0 for an ellipsoid."""
@@ -771,8 +676,8 @@ def build_lists(centers, minv, half, rb, unit, start, cell_boxes, brick_boxes, b
     links[DIVISOR] = links[LENGTH] = 1
     frame = np.empty((5, 3))
     for k in range(centers.shape[0]):
-        register(k, start[k], centers, minv, half, rb, unit, cell_boxes, brick_boxes, blocks,
-                 block_boxes, lists, stamp, queue, frame, one_slab, pending, links)  # fmt: skip
+        register(k, start[k], centers, minv, half, rb, unit, cell_boxes, blocks, block_boxes,
+                 lists, stamp, queue, frame, one_slab, pending, links)  # fmt: skip
 
 
 @parallel_kernel

@@ -149,7 +149,7 @@ def _prepare(
 
     from ..geometry.blocks import block_set, centre_rivals, flat_nodes, valid_cells
     from ._darts import SamplingGrid
-    from ._lists import LOW, brick_boxes
+    from ._lists import LOW
     from ._rate import NODE_DTYPE
 
     for grid in grids:
@@ -205,7 +205,6 @@ def _prepare(
             strides,
             boxes,
             block_boxes,
-            brick_boxes(blocks.lattice, blocks.offset, boxes),
         ),
         n_cells=int(blocks.offset[-1]),
         # (every cell sampled: the blocks' own array, not a copy of it)
@@ -521,7 +520,6 @@ def _drop_dart_arrays(prep: _Prepared) -> None:
         rows=g.rows[:0].copy(),
         strides=g.strides[:0].copy(),
         cell_boxes=np.zeros((0, 6), dtype=np.float32),
-        brick_boxes=np.zeros((0, 6), dtype=np.float32),
     )
 
 
@@ -533,8 +531,7 @@ def _with_dart_arrays(prep: _Prepared) -> _Prepared:
     grids, values, variances = prep.source
     fresh = _prepare(grids, values, 1.0, variances, nubar=prep.nubar, rmin=prep.rmin).grid
     prep.grid = prep.grid._replace(fields=fresh.fields, rows=fresh.rows, strides=fresh.strides,
-                                   cell_boxes=fresh.cell_boxes,
-                                   brick_boxes=fresh.brick_boxes)  # fmt: skip
+                                   cell_boxes=fresh.cell_boxes)  # fmt: skip
     return prep
 
 

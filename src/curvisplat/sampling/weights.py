@@ -57,11 +57,10 @@ def _build_lists(splats: SplatSet, grids: list, blocks, order: np.ndarray, cells
     boxes = np.concatenate([cell_boxes_float32(g.points) for g in grids])
     per = np.array([g.bounds for g in grids], dtype=np.float64)  # (a pass over the nodes each)
     block_boxes = np.ascontiguousarray(per[:, [0, 2, 4, 1, 3, 5]])
-    bricks = _lists.brick_boxes(blocks.lattice, blocks.offset, boxes)
     while True:
         lists = _lists.new_lists(blocks, chunks, centers.shape[0])
-        _lists.build_lists(centers, minv, half, rb, unit, start, boxes, bricks, blocks,
-                           block_boxes, lists)  # fmt: skip
+        _lists.build_lists(centers, minv, half, rb, unit, start, boxes, blocks, block_boxes,
+                           lists)  # fmt: skip
         if not lists.state[_lists.OVERFLOWED]:
             return lists
         chunks *= 2  # again with more room
