@@ -38,6 +38,11 @@ from ._lists import (
 )
 from ._rate import RateParams, interpolate_fields, local_extent, store_extent
 
+#: :func:`dart_passes`' ``misses`` keep a cell's consecutive misses in their low MISS_BITS
+#: bits (``max_misses`` is below 2^31), and the extent that held its last dart above them
+MISS_BITS = 32
+MISS_MASK = (1 << MISS_BITS) - 1
+
 #: the entries of the ``state`` array the dart kernels update: the next point's id, the
 #: darts thrown, the cells still active, the end of the ids the sampling may use
 N_POINTS, N_DARTS, N_ACTIVE, LIMIT = 0, 1, 2, 3
@@ -286,7 +291,10 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
     """Phase 1 of sampling (section 4): passes over the active cells in a random order,
     one uniform dart in (u, v, w) per cell. A cell retires after ``max_misses``
     consecutive misses, or at once when a dart's covering extent holds the whole cell
-    (then ``covered[c]`` is set).
+    (then ``covered[c]`` is set). ``misses`` (C,) int64 holds each cell's consecutive
+    misses in its low :data:`MISS_BITS` bits and, above them, one more than the id of
+    the extent that last held one of its darts: the next dart there is tested against
+    that extent first (where it holds that dart, too, the cell's list is not read).
 
     The order is random brick by brick (:data:`BRICK_SHIFT`): ``active``'s cells come
     grouped by brick (:func:`.slabs.brick_order`), and each pass visits its bricks in a
@@ -348,21 +356,25 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                 g = cells[c]
                 map_point(nodes, rows[c], strides[c, 0], strides[c, 1], u, v, w, p)
                 p[0], p[1], p[2] = stored(p[0]), stored(p[1]), stored(p[2])
-                hit = list_find(p, of[g], centers, minv, rb, unit, heads, ids, balls, fill, nxt,
-                                slack)  # fmt: skip
+                last = (misses[c] >> MISS_BITS) - 1  # the extent that held its last dart
+                if last >= 0 and inside(p, last, centers, minv, rb, unit, slack):
+                    hit = last
+                else:
+                    hit = list_find(p, of[g], centers, minv, rb, unit, heads, ids, balls, fill,
+                                    nxt, slack)  # fmt: skip
                 if hit < 0 and (not overlap[g] or _owned(grid, g, p, scratch)):
                     _accept(c, u, v, w, n, p, grid, rate, out, lists, scratch)
                     n += 1
                     misses[c] = 0
                     if links[CONFLICT]:
                         abort[0] = 1
-                else:
-                    misses[c] += 1  # covered, or another block's finer cell owns the point
+                else:  # covered, or another block's finer cell owns the point
+                    misses[c] = np.int64(hit + 1) << MISS_BITS | ((misses[c] & MISS_MASK) + 1)
                     if hit >= 0 and _cell_within(c, hit, nodes, rows, strides, centers, minv,
                                                  rb, unit, q):  # fmt: skip
                         covered[c] = True
                         continue
-                if misses[c] < max_misses:
+                if (misses[c] & MISS_MASK) < max_misses:
                     kept[keep] = c
                     keep += 1
         active[:keep] = kept[:keep]

@@ -746,7 +746,7 @@ def _sample(
         out = _lists.new_extents(cap)
         lists = _lists.new_lists(prep.grid.blocks, chunks, cap)
         scratch = _darts.new_scratch(prep.n_cells, seed)
-        misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int32)  # (at most max_misses)
+        misses = np.zeros(prep.grid.cells.shape[0], dtype=np.int64)  # (_darts.dart_passes)
         covered = np.zeros(prep.grid.cells.shape[0], dtype=np.bool_)
         state = np.zeros(4, dtype=np.int64)  # points, darts, active cells, (limit)
         limit = min(cap, stop_at)

@@ -352,7 +352,7 @@ class _SlabRun:
         self.stamps = np.zeros((threads, prep.n_cells // 8 + 1), dtype=np.uint8)
         self.queues = sparse_zeros((threads, 2 * prep.n_cells), np.int64)
         ncell = prep.grid.cells.shape[0]
-        self.misses = np.zeros(ncell, dtype=np.int32)  # (at most max_misses)
+        self.misses = np.zeros(ncell, dtype=np.int64)  # (:func:`._darts.dart_passes`)
         self.covered = np.zeros(ncell, dtype=np.bool_)
         self.spans: list[tuple[int, int]] = []  # (first id, end) per slab per phase, in order
 
