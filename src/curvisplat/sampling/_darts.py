@@ -370,8 +370,9 @@ def dart_passes(grid: SamplingGrid, rate: RateParams, out: Extents, lists: CellL
                         abort[0] = 1
                 else:  # covered, or another block's finer cell owns the point
                     misses[c] = np.int64(hit + 1) << MISS_BITS | ((misses[c] & MISS_MASK) + 1)
-                    if hit >= 0 and _cell_within(c, hit, nodes, rows, strides, centers, minv,
-                                                 rb, unit, q):  # fmt: skip
+                    # (the extent of its last dart was found not to hold the whole cell)
+                    if hit >= 0 and hit != last and _cell_within(c, hit, nodes, rows, strides,
+                                                                 centers, minv, rb, unit, q):  # fmt: skip
                         covered[c] = True
                         continue
                 if (misses[c] & MISS_MASK) < max_misses:
