@@ -314,7 +314,6 @@ EARLY = [
     {},
     {"variance_mode": "linear", "lam": 0.69},
     {"ratio_threshold": 15.0, "lam": 0.63},
-    {"lam": 0.5, "seed": 3},
 ]
 
 
@@ -327,6 +326,26 @@ def test_the_early_estimates_are_near_the_count_the_run_makes(blunt_fin, monkeyp
     assert 1 <= len(seen) <= 2 and seen[0][1] < 1.0
     for estimate, share in seen:
         assert abs(estimate / count - 1) <= (0.05 if share >= slabs.CHECK_SHARE else 0.06)
+
+
+def test_the_early_estimates_of_a_small_set_stay_in_the_searchs_band_over_seeds(
+    blunt_fin, monkeypatch
+):
+    """At lam 0.5 (some 20 k points) the fin's first estimate runs high by about 5 %, by
+    3-6.6 % over 16 seeds (a single seed at a 6 % bound passed or failed by chance): over
+    8 seeds every estimate lies within the band the search grants it (twice its
+    tolerance before :data:`.slabs.CHECK_SHARE`, its tolerance after: no run is stopped
+    for nothing), and the first estimates' mean error within 6 %."""
+    first = []
+    for seed in range(8):
+        seen, count = _estimates(blunt_fin, monkeypatch, lam=0.5, seed=seed)
+        monkeypatch.undo()
+        assert 1 <= len(seen) <= 2 and seen[0][1] < 1.0
+        for estimate, share in seen:
+            band = poisson.TARGET_TOLERANCE * (1.0 if share >= slabs.CHECK_SHARE else 2.0)
+            assert abs(estimate / count - 1) <= band
+        first.append(seen[0][0] / count - 1)
+    assert abs(np.mean(first)) <= 0.06
 
 
 def test_a_search_asks_after_half_the_first_colour_and_keeps_the_fixed_runs_set(
